@@ -1,0 +1,39 @@
+"""Scene loaders and image writers.
+
+:func:`load_scene` takes a built-in scene name or a path to an OBJ, glTF or GLB
+file and returns a :class:`~radiosity.scene.Scene`, or raises
+:class:`~radiosity.errors.RadiosityError` with one clear line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import RadiosityError
+from ..scene import Scene
+from .builtin import BUILTIN_SCENES
+
+__all__ = ["load_scene", "BUILTIN_SCENES"]
+
+LOADERS = {".obj": "obj", ".gltf": "gltf", ".glb": "gltf"}
+
+
+def load_scene(spec: str | Path) -> Scene:
+    """Load a scene from a built-in name (``cornell-box``) or a file path."""
+    if isinstance(spec, str) and spec in BUILTIN_SCENES:
+        return BUILTIN_SCENES[spec]()
+    path = Path(spec)
+    ext = path.suffix.lower()
+    if ext not in LOADERS:
+        known = ", ".join(sorted(BUILTIN_SCENES))
+        if not path.suffix and not path.exists():
+            raise RadiosityError(f"unknown scene '{spec}': not a file and not a built-in ({known})")
+        raise RadiosityError(
+            f"{path}: unsupported file type '{path.suffix or '(none)'}' (use .obj, .gltf or .glb)")
+    if not path.is_file():
+        raise RadiosityError(f"{path}: no such file")
+    if LOADERS[ext] == "obj":
+        from .obj import load_obj
+        return load_obj(path)
+    from .gltf import load_gltf
+    return load_gltf(path)

@@ -1,0 +1,48 @@
+"""Built-in scenes, shipped inside the package (no files outside it needed)."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import numpy as np
+
+from ..scene import Camera, Material, Scene, Surface
+
+__all__ = ["BUILTIN_SCENES", "cornell_box"]
+
+# Reflectances and emission as in Bitterli's and McGuire's RGB Cornell box.
+_CORNELL_MATERIALS = {
+    "white": Material("white", diffuse=(0.725, 0.71, 0.68)),
+    "red": Material("red", diffuse=(0.63, 0.065, 0.05)),
+    "green": Material("green", diffuse=(0.14, 0.45, 0.091)),
+    "light": Material("light", diffuse=(0.78, 0.78, 0.78), emission=(17.0, 12.0, 4.0)),
+}
+_LIGHT_DROP_MM = 0.5      # the light is coplanar with the ceiling in the data; Mitsuba lowers it
+
+
+def cornell_box() -> Scene:
+    """The measured Cornell box (millimetres, y up), with its standard camera."""
+    data = json.loads(resources.files("radiosity").joinpath("data/cornell_box.json").read_text())
+    surfaces = []
+    for name, s in data["surfaces"].items():
+        v = np.array(s["vertices"], dtype=np.float64)
+        if name == "light":
+            v[:, 1] -= _LIGHT_DROP_MM
+        if s.get("max_offplane_deviation_mm", 0.0) > 0:
+            # not planar (the left wall is 0.8 mm off): two triangles, both planar
+            surfaces.append(Surface.from_triangles(name, s["material"], v, [[0, 1, 2], [0, 2, 3]]))
+        else:
+            surfaces.append(Surface.from_polygons(name, s["material"], [v]))
+    for name, b in data["blocks"].items():
+        faces = [f["vertices"] for f in b["faces_top_then_sides"]]
+        surfaces.append(Surface.from_polygons(name, b["material"], faces))
+    cam = data["camera"]
+    pos = np.array(cam["position"], dtype=np.float64)
+    camera = Camera(position=tuple(pos), look_at=tuple(pos + np.array(cam["direction"])),
+                    up=tuple(cam["up"]), fov=float(cam["equivalent_fov_deg"]),
+                    width=256, height=256)
+    return Scene(surfaces, dict(_CORNELL_MATERIALS), camera, name="cornell-box")
+
+
+BUILTIN_SCENES = {"cornell-box": cornell_box}

@@ -1,0 +1,147 @@
+"""The mesh every later stage reads: patches, and elements inside patches.
+
+A two-level hierarchy (Cohen et al. 1986): form factors and the global solve work
+on *patches*; *elements* subdivide patches for display and for h-refinement,
+where an element's radiosity is gathered from the patch solution.
+
+Cells are convex quads or triangles stored as rows of a (N, 4) index array into
+``Mesh.vertices``; a triangle has ``-1`` in its last column. Vertices are shared
+within a surface (the mesh is conforming there) and never across surfaces, so
+nothing is ever averaged across a surface boundary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Mesh", "cell_geometry"]
+
+
+def cell_geometry(vertices: np.ndarray, cells: np.ndarray):
+    """Areas (N,), unit normals (N, 3) and centroids (N, 3) of tri/quad cells.
+
+    The centroid is the area centroid (exact for planar quads), not the mean of
+    the corners: a hemicube placed there sees the patch's true centre.
+    """
+    cells = np.asarray(cells)
+    a = vertices[cells[:, 0]]
+    b = vertices[cells[:, 1]]
+    c = vertices[cells[:, 2]]
+    is_quad = cells[:, 3] >= 0
+    d = vertices[np.where(is_quad, cells[:, 3], cells[:, 2])]
+    v1 = 0.5 * np.cross(b - a, c - a)          # triangle abc
+    v2 = 0.5 * np.cross(c - a, d - a)          # triangle acd (zero for triangles)
+    vec = v1 + v2
+    area = np.linalg.norm(vec, axis=1)
+    a1 = np.linalg.norm(v1, axis=1)
+    a2 = np.linalg.norm(v2, axis=1)
+    c1 = (a + b + c) / 3.0
+    c2 = (a + c + d) / 3.0
+    w = np.maximum(a1 + a2, 1e-300)
+    centroid = (c1 * a1[:, None] + c2 * a2[:, None]) / w[:, None]
+    normal = vec / np.maximum(area, 1e-300)[:, None]
+    return area, normal, centroid
+
+
+@dataclass
+class Mesh:
+    """Patches and elements of a scene.
+
+    Attributes
+    ----------
+    vertices : (V, 3) float64
+    patches : (P, 4) int64
+        Patch corners, counter-clockwise seen from the front; ``-1`` pads triangles.
+    patch_surface : (P,) int64
+        Index of each patch's surface into ``surface_names``.
+    elements : (E, 4) int64
+    element_patch : (E,) int64
+        The patch each element lies in.
+    surface_names, surface_materials : list[str]
+    reflectance : (S, 3) float64
+        Diffuse reflectance per surface.
+    emission : (S, 3) float64
+        Emitted radiance per surface (radiosity is pi times this).
+    """
+
+    vertices: np.ndarray
+    patches: np.ndarray
+    patch_surface: np.ndarray
+    elements: np.ndarray
+    element_patch: np.ndarray
+    surface_names: list[str]
+    surface_materials: list[str]
+    reflectance: np.ndarray
+    emission: np.ndarray
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def n_patches(self) -> int:
+        return len(self.patches)
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.elements)
+
+    def _geometry(self, which: str):
+        if which not in self._cache:
+            cells = self.patches if which == "patch" else self.elements
+            self._cache[which] = cell_geometry(self.vertices, cells)
+        return self._cache[which]
+
+    @property
+    def patch_area(self) -> np.ndarray:
+        return self._geometry("patch")[0]
+
+    @property
+    def patch_normal(self) -> np.ndarray:
+        return self._geometry("patch")[1]
+
+    @property
+    def patch_centroid(self) -> np.ndarray:
+        return self._geometry("patch")[2]
+
+    @property
+    def element_area(self) -> np.ndarray:
+        return self._geometry("element")[0]
+
+    @property
+    def element_normal(self) -> np.ndarray:
+        return self._geometry("element")[1]
+
+    @property
+    def element_centroid(self) -> np.ndarray:
+        return self._geometry("element")[2]
+
+    @property
+    def element_surface(self) -> np.ndarray:
+        return self.patch_surface[self.element_patch]
+
+    @property
+    def patch_reflectance(self) -> np.ndarray:
+        """(P, 3) diffuse reflectance of each patch."""
+        return self.reflectance[self.patch_surface]
+
+    @property
+    def patch_emission(self) -> np.ndarray:
+        """(P, 3) emitted radiosity E = pi L_e of each patch."""
+        return np.pi * self.emission[self.patch_surface]
+
+    def surface_area(self) -> np.ndarray:
+        """(S,) total area of each surface."""
+        return np.bincount(self.patch_surface, weights=self.patch_area,
+                           minlength=len(self.surface_names))
+
+    def cell_edges(self, cells: np.ndarray) -> np.ndarray:
+        """Edge lengths of cells, shape (N, 4); a triangle's fourth is 0."""
+        cells = np.asarray(cells)
+        nxt = np.where(cells[:, [1, 2, 3, 0]] >= 0, cells[:, [1, 2, 3, 0]], cells[:, [0] * 4])
+        # triangle: edges 0-1, 1-2, 2-0 (column 2's successor is -1 -> wrap to 0)
+        tri = cells[:, 3] < 0
+        nxt[tri, 2] = cells[tri, 0]
+        start = np.where(cells >= 0, cells, cells[:, [0]])
+        lengths = np.linalg.norm(self.vertices[nxt] - self.vertices[start], axis=2)
+        lengths[tri, 3] = 0.0
+        return lengths

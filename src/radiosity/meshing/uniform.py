@@ -1,0 +1,424 @@
+"""Uniform meshing: every surface cut into patches no longer than a given edge.
+
+- A planar convex quad becomes a grid of quads, sized so that no edge exceeds
+  ``max_edge`` and cells stay close to square (aspect ratio <= 2 wherever the
+  quad's short side is longer than ``max_edge``).
+- Any other polygon (triangles, n-gons, concave or warped polygons) is
+  triangulated by ear clipping, and the surface's triangles are refined together
+  by Rivara's longest-edge bisection until no edge exceeds ``max_edge``.
+  Longest-edge bisection keeps the mesh conforming (no T-junctions) and bounds
+  the smallest angle below by half the input's (Rivara 1984).
+- Patches are then split into ``element_split**2`` elements each, at the same
+  parameters on both sides of every shared edge, so elements conform too.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from ..errors import SceneError
+from ..scene import Scene, Surface
+from .mesh import Mesh
+
+__all__ = ["mesh_scene", "max_edge_for_patches"]
+
+_PLANAR_TOL = 1e-6   # off-plane deviation, relative to the polygon's size
+
+
+class _VertexPool:
+    """Collects positions of one surface; merges equal ones so shared edges share vertices.
+
+    ``add`` hands out provisional ids; ``finish`` merges positions equal to within
+    1e-9 of the surface size (points on a shared edge computed from either side
+    differ only by rounding) and returns the map from provisional to final ids.
+    """
+
+    def __init__(self, scale: float):
+        self.q = max(scale, 1e-300) * 1e-9
+        self.chunks: list[np.ndarray] = []
+        self.n = 0
+
+    def add(self, pts: np.ndarray) -> np.ndarray:
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+        self.chunks.append(pts)
+        ids = np.arange(self.n, self.n + len(pts))
+        self.n += len(pts)
+        return ids
+
+    def array(self) -> np.ndarray:
+        return np.concatenate(self.chunks) if self.chunks else np.zeros((0, 3))
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        pts = self.array()
+        keys = np.round(pts / self.q).astype(np.int64)
+        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        return pts[first], inverse.reshape(-1)
+
+
+def _newell(p: np.ndarray) -> np.ndarray:
+    return 0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)
+
+
+def _is_planar_convex_quad(p: np.ndarray) -> bool:
+    if len(p) != 4:
+        return False
+    n = _newell(p)
+    area = np.linalg.norm(n)
+    if area == 0:
+        return False
+    n = n / area
+    size = np.ptp(p, axis=0).max()
+    if np.abs((p - p.mean(axis=0)) @ n).max() > _PLANAR_TOL * size:
+        return False
+    e = np.roll(p, -1, axis=0) - p
+    turns = np.cross(e, np.roll(e, -1, axis=0)) @ n
+    return bool(np.all(turns > 1e-12 * size * size))
+
+
+def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangulate a simple polygon (convex or not) in its best-fit plane."""
+    n = _newell(p)
+    if np.linalg.norm(n) == 0:
+        return []
+    axis = int(np.argmax(np.abs(n)))
+    uv = np.delete(p, axis, axis=1)
+    if n[axis] < 0:            # keep counter-clockwise in the projection
+        uv = uv[:, ::-1]
+    idx = list(range(len(p)))
+    tris = []
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    guard = 0
+    while len(idx) > 3 and guard < 10 * len(p) ** 2:
+        guard += 1
+        m = len(idx)
+        for k in range(m):
+            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % m]
+            a, b, c = uv[i0], uv[i1], uv[i2]
+            if cross(a, b, c) <= 0:
+                continue          # reflex corner: not an ear
+            inside = False
+            for j in idx:
+                if j in (i0, i1, i2):
+                    continue
+                q = uv[j]
+                if cross(a, b, q) >= 0 and cross(b, c, q) >= 0 and cross(c, a, q) >= 0:
+                    inside = True
+                    break
+            if not inside:
+                tris.append((i0, i1, i2))
+                idx.pop(k)
+                break
+        else:
+            break                 # self-intersecting: fan the rest
+    for k in range(1, len(idx) - 1):
+        tris.append((idx[0], idx[k], idx[k + 1]))
+    return tris
+
+
+def _grid_counts(p: np.ndarray, max_edge: float) -> tuple[int, int]:
+    lu = max(np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[3]))
+    lv = max(np.linalg.norm(p[3] - p[0]), np.linalg.norm(p[2] - p[1]))
+    short, long_ = (lu, lv) if lu <= lv else (lv, lu)
+    n_short = max(1, math.ceil(short / max_edge - 1e-9))
+    h = short / n_short
+    n_long = max(math.ceil(long_ / max_edge - 1e-9), round(long_ / h), 1)
+    return (n_short, n_long) if lu <= lv else (n_long, n_short)
+
+
+def _bilinear(p: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    s = s[..., None]
+    t = t[..., None]
+    return ((1 - s) * (1 - t) * p[0] + s * (1 - t) * p[1] + s * t * p[2] + (1 - s) * t * p[3])
+
+
+def _grid_quads(pool: _VertexPool, p: np.ndarray, nu: int, nv: int) -> np.ndarray:
+    s, t = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
+    ids = pool.add(_bilinear(p, s, t).reshape(-1, 3)).reshape(nu + 1, nv + 1)
+    return np.stack([ids[:-1, :-1], ids[1:, :-1], ids[1:, 1:], ids[:-1, 1:]], axis=-1).reshape(-1, 4)
+
+
+def _bisect_triangles(points: list, tris: list[list[int]], max_edge: float) -> list[list[int]]:
+    """Rivara longest-edge (LEPP) bisection until every edge is <= max_edge.
+
+    ``points`` (a list of 3-sequences) is extended in place with the new
+    midpoints. Edges are ranked by squared length with the vertex pair as
+    tie-break, a total order shared by both triangles of an edge, so every
+    propagation path terminates. Plain Python floats: this runs once per
+    triangle and numpy's per-call overhead would dominate.
+    """
+    pts = [tuple(map(float, p)) for p in points]
+
+    def rank(a, b):
+        pa, pb = pts[a], pts[b]
+        dx, dy, dz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+        return (dx * dx + dy * dy + dz * dz, a if a < b else b, b if a < b else a)
+
+    longest: list = []
+    edge_tris: dict[tuple[int, int], list[int]] = {}
+
+    def add_tri(tri):
+        t = len(tris_all)
+        tris_all.append(tri)
+        a, b, c = tri
+        longest.append(max((rank(a, b), 0), (rank(b, c), 1), (rank(c, a), 2)))
+        for u, v in ((a, b), (b, c), (c, a)):
+            edge_tris.setdefault((u, v) if u < v else (v, u), []).append(t)
+        alive.append(True)
+        return t
+
+    def remove_tri(t):
+        a, b, c = tris_all[t]
+        for u, v in ((a, b), (b, c), (c, a)):
+            key = (u, v) if u < v else (v, u)
+            lst = edge_tris[key]
+            lst.remove(t)
+            if not lst:
+                del edge_tris[key]
+        alive[t] = False
+
+    tris_all: list = []
+    alive: list = []
+    for tri in tris:
+        add_tri(list(tri))
+    limit = max_edge * max_edge * (1 + 1e-9)
+    heap = [(-longest[t][0][0], t) for t in range(len(tris_all))]
+    heapq.heapify(heap)
+    midpoint: dict[tuple[int, int], int] = {}
+
+    def split(t, k):
+        """Bisect triangle t across its edge k (corner k to corner k+1)."""
+        tri = tris_all[t]
+        a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+        key = (a, b) if a < b else (b, a)
+        m = midpoint.get(key)
+        if m is None:
+            m = len(pts)
+            pa, pb = pts[a], pts[b]
+            pts.append(((pa[0] + pb[0]) * 0.5, (pa[1] + pb[1]) * 0.5, (pa[2] + pb[2]) * 0.5))
+            midpoint[key] = m
+        remove_tri(t)
+        return [add_tri([a, m, c]), add_tri([m, b, c])]
+
+    while heap:
+        neg, t = heapq.heappop(heap)
+        if not alive[t] or -neg <= limit:
+            continue
+        stack = [t]          # the longest-edge propagation path from t
+        while stack:
+            u = stack[-1]
+            if not alive[u]:
+                stack.pop()
+                continue
+            r, k = longest[u]
+            a, b = tris_all[u][k], tris_all[u][(k + 1) % 3]
+            others = [w for w in edge_tris[(a, b) if a < b else (b, a)] if w != u]
+            if not others:
+                new = split(u, k)
+            else:
+                w = others[0]
+                if longest[w][0] != r:
+                    stack.append(w)
+                    continue
+                new = split(u, k)
+                tw = tris_all[w]
+                kw = next(j for j in range(3) if {tw[j], tw[(j + 1) % 3]} == {a, b})
+                new += split(w, kw)
+            stack.pop()
+            for n in new:
+                heapq.heappush(heap, (-longest[n][0][0], n))
+    points[:] = [np.array(p) for p in pts]
+    return [tris_all[t] for t in range(len(tris_all)) if alive[t]]
+
+
+def _split_cells(pool: _VertexPool, verts: np.ndarray, cells: np.ndarray, s: int):
+    """Split each cell into s*s sub-cells; returns (sub_cells, parent index)."""
+    out, parent = [], []
+    u = np.linspace(0, 1, s + 1)
+    for ci, cell in enumerate(cells):
+        if cell[3] >= 0:
+            sub = _grid_quads(pool, verts[cell], s, s)
+        else:
+            a, b, c = verts[cell[:3]]
+            # barycentric lattice: point (i, j) = a + i/s (b - a) + j/s (c - a)
+            ids = {}
+            lattice = [(i, j) for i in range(s + 1) for j in range(s + 1 - i)]
+            pts = np.array([a + u[i] * (b - a) + u[j] * (c - a) for i, j in lattice])
+            for (i, j), vid in zip(lattice, pool.add(pts)):
+                ids[i, j] = vid
+            sub = []
+            for i in range(s):
+                for j in range(s - i):
+                    sub.append([ids[i, j], ids[i + 1, j], ids[i, j + 1], -1])
+                    if i + j < s - 1:
+                        sub.append([ids[i + 1, j], ids[i + 1, j + 1], ids[i, j + 1], -1])
+            sub = np.array(sub, dtype=np.int64)
+        out.append(sub)
+        parent.append(np.full(len(sub), ci))
+    return np.concatenate(out), np.concatenate(parent)
+
+
+def _surface_cells(surface: Surface, max_edge: float):
+    """Patches of one surface as (pool, cells) with provisional vertex ids."""
+    scale = float(np.ptp(surface.vertices, axis=0).max())
+    pool = _VertexPool(scale)
+    quads, tris = [], []
+    for k in range(surface.n_faces):
+        p = surface.face(k)
+        if _is_planar_convex_quad(p):
+            quads.append(_grid_quads(pool, p, *_grid_counts(p, max_edge)))
+        else:
+            ids = pool.add(p)
+            tris.extend([[ids[a], ids[b], ids[c]] for a, b, c in _ear_clip(p)])
+    cells = []
+    if tris:
+        # bisection needs shared corners merged first, or it cannot see neighbours
+        pts, remap = pool.finish()
+        tris = remap[np.asarray(tris, dtype=np.int64)]
+        # a uniform n-split first, sized to the smallest triangle, gives counts that
+        # grow smoothly as the edge shrinks; bisection then finishes larger ones
+        longest = np.linalg.norm(pts[tris] - pts[np.roll(tris, -1, axis=1)], axis=2).max(axis=1)
+        n = max(1, math.ceil(longest.min() / max_edge - 1e-9))
+        if n > 1:
+            sub = _VertexPool(scale)
+            sub.add(pts)
+            cells3 = np.concatenate([tris, -np.ones((len(tris), 1), np.int64)], axis=1)
+            fine, _ = _split_cells(sub, pts, cells3, n)
+            pts, remap = sub.finish()
+            tris = remap[fine[:, :3]]
+        tri_pts = list(pts)
+        tris = _bisect_triangles(tri_pts, tris.tolist(), max_edge)
+        base = pool.n
+        pool.add(np.array(tri_pts))
+        t = np.asarray(tris, dtype=np.int64) + base
+        cells.append(np.concatenate([t, -np.ones((len(t), 1), np.int64)], axis=1))
+    if quads:
+        cells.insert(0, np.concatenate(quads))
+    return pool, np.concatenate(cells)
+
+
+def _count_quads(surface: Surface, max_edge: float) -> tuple[int, list]:
+    """Quad-grid patch count of a surface, and the polygons that will be triangulated."""
+    n, others = 0, []
+    for k in range(surface.n_faces):
+        p = surface.face(k)
+        if _is_planar_convex_quad(p):
+            nu, nv = _grid_counts(p, max_edge)
+            n += nu * nv
+        else:
+            others.append(p)
+    return n, others
+
+
+def _mesh_surface(surface: Surface, max_edge: float, element_split: int):
+    pool, patches = _surface_cells(surface, max_edge)
+    if element_split > 1:
+        elements, parent = _split_cells(pool, pool.array(), patches, element_split)
+    else:
+        elements, parent = patches.copy(), np.arange(len(patches))
+    verts, remap = pool.finish()
+    patches = remap[patches] * (patches >= 0) - (patches < 0)
+    elements = remap[elements] * (elements >= 0) - (elements < 0)
+    return verts, patches, elements, parent
+
+
+def mesh_scene(scene: Scene, max_edge: float | None = None, patches: int | None = None,
+               element_split: int = 1) -> Mesh:
+    """Mesh every surface of ``scene`` uniformly.
+
+    Parameters
+    ----------
+    scene : Scene
+    max_edge : float, optional
+        Longest patch edge, in scene units.
+    patches : int, optional
+        Target total number of patches instead of ``max_edge`` (met to within a
+        few percent by adjusting the edge length).
+    element_split : int
+        Each patch is cut into ``element_split**2`` elements.
+    """
+    if max_edge is not None and patches is not None:
+        raise SceneError("give either a maximum edge length or a patch count, not both")
+    if element_split < 1:
+        raise SceneError("element split must be at least 1")
+    if patches is not None:
+        if patches < 1:
+            raise SceneError("the patch count must be positive")
+        max_edge = max_edge_for_patches(scene, patches)
+    if max_edge is None:
+        max_edge = max_edge_for_patches(scene, DEFAULT_PATCHES)
+    if not (max_edge > 0 and math.isfinite(max_edge)):
+        raise SceneError(f"maximum edge length must be positive, got {max_edge}")
+    return _mesh(scene, max_edge, element_split)
+
+
+DEFAULT_PATCHES = 3000
+
+
+def _mesh(scene: Scene, max_edge: float, element_split: int) -> Mesh:
+    verts, pats, elems, epatch, psurf = [], [], [], [], []
+    nv = npch = 0
+    for si, s in enumerate(scene.surfaces):
+        v, p, e, parent = _mesh_surface(s, max_edge, element_split)
+        pats.append(np.where(p >= 0, p + nv, -1))
+        elems.append(np.where(e >= 0, e + nv, -1))
+        epatch.append(parent + npch)
+        psurf.append(np.full(len(p), si))
+        verts.append(v)
+        nv += len(v)
+        npch += len(p)
+    mats = [scene.materials[s.material] for s in scene.surfaces]
+    return Mesh(
+        vertices=np.concatenate(verts),
+        patches=np.concatenate(pats).astype(np.int64),
+        patch_surface=np.concatenate(psurf).astype(np.int64),
+        elements=np.concatenate(elems).astype(np.int64),
+        element_patch=np.concatenate(epatch).astype(np.int64),
+        surface_names=[s.name for s in scene.surfaces],
+        surface_materials=[s.material for s in scene.surfaces],
+        reflectance=np.array([m.diffuse for m in mats]),
+        emission=np.array([m.emission for m in mats]),
+    )
+
+
+def max_edge_for_patches(scene: Scene, target: int) -> float:
+    """The edge length whose uniform mesh has about ``target`` patches.
+
+    Quad grids are counted exactly. Bisected triangles are counted once, at a
+    first guess of the edge, and scaled as 1 / L^2 (their count is a power-of-two
+    staircase in L, so an exact count would not help a search). The count is a
+    step function of L, falling as 1 / L^2: bisect log L and keep the best try.
+    """
+    length = math.sqrt(scene.total_area / target)
+    split = [_count_quads(s, length) for s in scene.surfaces]
+    tri_polys = [p for _, others in split for p in others]
+    tri_density = 0.0
+    if tri_polys:
+        n_tri = len(_surface_cells(Surface.from_polygons("t", "t", tri_polys), length)[1])
+        tri_density = n_tri * length * length
+
+    def count(x):
+        return sum(_count_quads(s, x)[0] for s in scene.surfaces) + tri_density / (x * x)
+
+    lo = hi = length
+    while count(lo) < target and lo > 1e-12 * length:
+        lo *= 0.5
+    while count(hi) > target:
+        hi *= 2.0
+    best = min((abs(count(x) - target), x) for x in (lo, hi))
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        n = count(mid)
+        best = min(best, (abs(n - target), mid))
+        if hi / lo < 1 + 1e-9:
+            break
+        if n > target:
+            lo = mid
+        else:
+            hi = mid
+    return best[1]
