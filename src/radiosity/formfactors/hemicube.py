@@ -1,0 +1,422 @@
+"""Hemicube form factors (Cohen and Greenberg 1985).
+
+A unit hemicube sits on each sending patch's centre, oriented by the patch
+normal: a top face z = 1 with (x, y) in [-1, 1]^2 and four half side faces. Every
+patch of the scene is projected onto the five faces and rasterized with a
+z-buffer, so each hemicube pixel records the nearest patch in its direction.
+Summing the pixels' *delta form factors* over the pixels a patch won gives the
+form factor F_ij from the sending patch i to receiving patch j.
+
+Delta form factors are the form factors from the differential area at the
+hemicube's centre to each pixel. Cohen and Greenberg evaluate the integrand at
+the pixel centre (top: dA / (pi (x^2 + y^2 + 1)^2); side: z dA / (pi (y^2 + z^2
++ 1)^2)); we integrate each pixel exactly with Lambert's contour formula
+instead (``delta="exact"``, the default), so that the pixels of one hemicube sum
+to 1 to rounding and closure holds by construction. ``delta="midpoint"`` keeps the
+textbook formula.
+
+Conventions: one-sided surfaces. A receiver whose front faces the hemicube
+centre contributes its id; a receiver seen from behind is opaque and black (it
+hides what lies behind it and receives nothing), as in the path tracer.
+Coverage follows a top-left fill rule, so a pixel centre on an edge shared by two
+patches is counted exactly once.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numba as nb
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["delta_form_factors", "hemicube_form_factors", "HemicubeRows"]
+
+# Side faces: (forward axis, screen-u axis, screen-v axis) as signed axes of the
+# patch frame (0 = x tangent, 1 = y tangent, 2 = normal); v is always the normal.
+_FACE_AXES = np.array([
+    # fwd axis, fwd sign, u axis, u sign, v axis, v sign
+    [2, 1, 0, 1, 1, 1],      # top
+    [0, 1, 1, 1, 2, 1],      # +x
+    [0, -1, 1, -1, 2, 1],    # -x
+    [1, 1, 0, -1, 2, 1],     # +y
+    [1, -1, 0, 1, 2, 1],     # -y
+], dtype=np.int64)
+
+
+def _face_pixel_corners(res: int):
+    """Corners of every hemicube pixel in the patch frame, (n_pixels, 4, 3)."""
+    out = []
+    for face in range(5):
+        rows = res if face == 0 else res // 2
+        v0 = -1.0 if face == 0 else 0.0
+        u = np.linspace(-1.0, 1.0, res + 1)
+        v = np.linspace(v0, 1.0, rows + 1)
+        uu0, vv0 = np.meshgrid(u[:-1], v[:-1])
+        uu1, vv1 = np.meshgrid(u[1:], v[1:])
+        cu = np.stack([uu0, uu1, uu1, uu0], axis=-1)
+        cv = np.stack([vv0, vv0, vv1, vv1], axis=-1)
+        fa, fs, ua, us, va, vs = _FACE_AXES[face]
+        pts = np.zeros(cu.shape + (3,))
+        pts[..., fa] = fs * 1.0
+        pts[..., ua] = us * cu
+        pts[..., va] = vs * cv
+        out.append(pts.reshape(-1, 4, 3))
+    return np.concatenate(out)
+
+
+@lru_cache(maxsize=8)
+def delta_form_factors(res: int, delta: str = "exact") -> np.ndarray:
+    """Delta form factors of every hemicube pixel, faces concatenated.
+
+    Layout: the top face (res x res, row-major, v rows then u columns), then the
+    four side faces (+x, -x, +y, -y), each (res/2) x res.
+
+    Parameters
+    ----------
+    res : int
+        Pixels along a full face edge; must be even.
+    delta : {"exact", "midpoint"}
+        ``exact`` integrates each pixel with Lambert's contour formula (sums to
+        1); ``midpoint`` is Cohen and Greenberg's pixel-centre formula.
+
+    Returns
+    -------
+    (3 res^2,) float64
+    """
+    if res < 2 or res % 2:
+        raise ValueError("hemicube resolution must be an even number >= 2")
+    corners = _face_pixel_corners(res)
+    if delta == "midpoint":
+        centre = corners.mean(axis=1)
+        d_a = (2.0 / res) ** 2
+        r2 = (centre ** 2).sum(axis=1)
+        # cos at the patch (z / r) times cos at the pixel (face distance 1 / r), / (pi r^2)
+        return centre[:, 2] * d_a / (np.pi * r2 ** 2)
+    if delta != "exact":
+        raise ValueError(f"unknown delta form factor rule '{delta}'")
+    r = corners / np.linalg.norm(corners, axis=2, keepdims=True)
+    total = np.zeros(len(corners))
+    for k in range(4):
+        a, b = r[:, k], r[:, (k + 1) % 4]
+        cr = np.cross(a, b)
+        sin = np.linalg.norm(cr, axis=1)
+        gamma = np.arctan2(sin, (a * b).sum(axis=1))
+        total += gamma * cr[:, 2] / np.maximum(sin, 1e-300)
+    return np.abs(total) / (2.0 * np.pi)
+
+
+def _frames(normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """Orthonormal (t1, t2, n) frames, (N, 3, 3), t1 from the given tangent."""
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    t = tangents - (tangents * n).sum(axis=1, keepdims=True) * n
+    bad = np.linalg.norm(t, axis=1) < 1e-9
+    if np.any(bad):
+        alt = np.where(np.abs(n[bad, 0:1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        t[bad] = alt - (alt * n[bad]).sum(axis=1, keepdims=True) * n[bad]
+    t1 = t / np.linalg.norm(t, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return np.stack([t1, t2, n], axis=1)
+
+
+@nb.njit(cache=True, inline="always")
+def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
+    """Sutherland-Hodgman clip of a polygon to fw >= near; returns vertex count."""
+    m = 0
+    for k in range(n):
+        k2 = (k + 1) % n
+        a_in = fw[k] >= near
+        b_in = fw[k2] >= near
+        if a_in:
+            ofw[m] = fw[k]
+            osu[m] = su[k]
+            osv[m] = sv[k]
+            m += 1
+        if a_in != b_in:
+            t = (near - fw[k]) / (fw[k2] - fw[k])
+            ofw[m] = near
+            osu[m] = su[k] + t * (su[k2] - su[k])
+            osv[m] = sv[k] + t * (sv[k2] - sv[k])
+            m += 1
+    return m
+
+
+@nb.njit(cache=True)
+def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0, dv,
+                 item_id, zbuf, ident):
+    """Rasterize a convex projected polygon into one face's buffers.
+
+    px, py are pixel coordinates of the m vertices. Depth is stored as 1 / fw,
+    which is affine in screen space; larger is nearer.
+    """
+    area = 0.0
+    for k in range(m):
+        k2 = (k + 1) % m
+        area += px[k] * py[k2] - px[k2] * py[k]
+    if area == 0.0:
+        return
+    sign = 1.0 if area > 0 else -1.0
+    xmin = px[0]
+    xmax = px[0]
+    ymin = py[0]
+    ymax = py[0]
+    for k in range(1, m):
+        xmin = min(xmin, px[k])
+        xmax = max(xmax, px[k])
+        ymin = min(ymin, py[k])
+        ymax = max(ymax, py[k])
+    # pixel centres at i + 0.5
+    i0 = max(0, int(math.floor(xmin - 0.5)))
+    i1 = min(cols - 1, int(math.ceil(xmax - 0.5)))
+    j0 = max(0, int(math.floor(ymin - 0.5)))
+    j1 = min(rows - 1, int(math.ceil(ymax - 0.5)))
+    if i0 > i1 or j0 > j1:
+        return
+    for j in range(j0, j1 + 1):
+        y = j + 0.5
+        for i in range(i0, i1 + 1):
+            x = i + 0.5
+            inside = True
+            for k in range(m):
+                k2 = (k + 1) % m
+                ex = (px[k2] - px[k]) * sign
+                ey = (py[k2] - py[k]) * sign
+                e = ex * (y - py[k]) - ey * (x - px[k])
+                if e < 0.0:
+                    inside = False
+                    break
+                if e == 0.0:
+                    # top-left rule: a shared edge is owned by exactly one side
+                    if not (ey < 0.0 or (ey == 0.0 and ex > 0.0)):
+                        inside = False
+                        break
+            if not inside:
+                continue
+            u = u0 + x * du
+            v = v0 + y * dv
+            inv = (nsu * u + nsv * v + nfw) / dplane
+            p = base + j * cols + i
+            if inv > zbuf[p]:
+                zbuf[p] = inv
+                item_id[p] = ident
+
+
+@nb.njit(cache=True)
+def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
+                  item_id, zbuf):
+    """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n)."""
+    nrec = verts.shape[0]
+    lx = np.empty(4)
+    ly = np.empty(4)
+    lz = np.empty(4)
+    fw = np.empty(4)
+    su = np.empty(4)
+    sv = np.empty(4)
+    cfw = np.empty(6)
+    csu = np.empty(6)
+    csv = np.empty(6)
+    px = np.empty(6)
+    py = np.empty(6)
+    loc = np.empty(3)
+    for p in range(item_id.shape[0]):
+        item_id[p] = -1
+        zbuf[p] = 0.0
+    for j in range(nrec):
+        # signed distance of the hemicube centre from receiver j's plane
+        side = rnormal[j, 0] * c[0] + rnormal[j, 1] * c[1] + rnormal[j, 2] * c[2] - roffset[j]
+        n = nvert[j]
+        above = False
+        for k in range(n):
+            dx = verts[j, k, 0] - c[0]
+            dy = verts[j, k, 1] - c[1]
+            dz = verts[j, k, 2] - c[2]
+            lx[k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
+            ly[k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
+            lz[k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
+            if lz[k] > near:
+                above = True
+        if not above:
+            continue
+        scale = abs(lx[0]) + abs(ly[0]) + abs(lz[0]) + 1e-300
+        if abs(side) <= 1e-9 * scale:
+            continue                    # seen edge-on: covers no solid angle
+        ident = j if side > 0 else -2    # back faces occlude but receive nothing
+        # receiver plane in the patch frame: N . q = D
+        for a in range(3):
+            loc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
+        dpl = loc[0] * lx[0] + loc[1] * ly[0] + loc[2] * lz[0]
+        base = 0
+        for f in range(5):
+            rows = res if f == 0 else res // 2
+            fa = face_axes[f, 0]
+            fsg = face_axes[f, 1]
+            ua = face_axes[f, 2]
+            usg = face_axes[f, 3]
+            va = face_axes[f, 4]
+            vsg = face_axes[f, 5]
+            vmin = -1.0 if f == 0 else 0.0
+            out_r = True
+            out_l = True
+            out_t = True
+            out_b = True
+            out_n = True
+            for k in range(n):
+                q0 = lx[k]
+                q1 = ly[k]
+                q2 = lz[k]
+                fwv = fsg * (q0 if fa == 0 else (q1 if fa == 1 else q2))
+                suv = usg * (q0 if ua == 0 else (q1 if ua == 1 else q2))
+                svv = vsg * (q0 if va == 0 else (q1 if va == 1 else q2))
+                fw[k] = fwv
+                su[k] = suv
+                sv[k] = svv
+                if suv <= fwv:
+                    out_r = False
+                if suv >= -fwv:
+                    out_l = False
+                if svv <= fwv:
+                    out_t = False
+                if svv >= vmin * fwv:
+                    out_b = False
+                if fwv >= near:
+                    out_n = False
+            if out_r or out_l or out_t or out_b or out_n:
+                base += rows * res
+                continue
+            m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
+            if m < 3:
+                base += rows * res
+                continue
+            scale_u = res / 2.0
+            scale_v = rows / (1.0 - vmin)
+            for k in range(m):
+                px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
+                py[k] = (csv[k] / cfw[k] - vmin) * scale_v
+            nfw = fsg * loc[fa]
+            nsu = usg * loc[ua]
+            nsv = vsg * loc[va]
+            _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
+                         -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v, item_id, zbuf, ident)
+            base += rows * res
+
+
+@nb.njit(cache=True, parallel=True)
+def _hemicube_rows(senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
+                   face_axes, dff, out):
+    """Dense rows ``out[k, :] = F[senders[k], :]`` (float32)."""
+    npix = dff.shape[0]
+    for k in nb.prange(senders.shape[0]):
+        i = senders[k]
+        item_id = np.empty(npix, np.int64)
+        zbuf = np.empty(npix)
+        _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
+                      face_axes, item_id, zbuf)
+        for p in range(npix):
+            j = item_id[p]
+            if j >= 0:
+                out[k, j] += dff[p]
+
+
+class _Receivers:
+    """Receiver polygons packed for the kernel."""
+
+    def __init__(self, vertices, cells):
+        cells = np.asarray(cells)
+        self.nvert = np.where(cells[:, 3] >= 0, 4, 3).astype(np.int64)
+        idx = np.where(cells >= 0, cells, cells[:, [0]])
+        self.verts = np.ascontiguousarray(vertices[idx])
+        # plane through the centroid with the Newell normal (robust for quads)
+        v = self.verts
+        nrm = np.zeros((len(cells), 3))
+        for k in range(4):
+            nrm += np.cross(v[:, k], v[:, (k + 1) % 4])
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        self.normal = np.ascontiguousarray(nrm)
+        cen = v.sum(axis=1) / 4.0
+        tri = self.nvert == 3
+        cen[tri] = v[tri, :3].mean(axis=1)
+        self.offset = (nrm * cen).sum(axis=1)
+
+
+class HemicubeRows:
+    """Form factor rows on demand: ``row(i)`` runs one hemicube from patch i.
+
+    A row oracle for matrix-free progressive refinement (memory O(n)), and the
+    engine behind :func:`hemicube_form_factors`.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    resolution : int
+        Hemicube pixels along a full face edge (even).
+    delta : {"exact", "midpoint"}
+    """
+
+    def __init__(self, mesh, resolution: int = 256, delta: str = "exact"):
+        self.mesh = mesh
+        self.resolution = int(resolution)
+        self.dff = delta_form_factors(self.resolution, delta)
+        self.rec = _Receivers(mesh.vertices, mesh.patches)
+        first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
+        self.frames = np.ascontiguousarray(_frames(mesh.patch_normal, first_edge))
+        self.centres = np.ascontiguousarray(mesh.patch_centroid)
+        lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+        self.near = 1e-7 * float(np.linalg.norm(hi - lo))
+        self.shape = (mesh.n_patches, mesh.n_patches)
+
+    def rows_dense(self, senders: np.ndarray) -> np.ndarray:
+        senders = np.ascontiguousarray(senders, dtype=np.int64)
+        out = np.zeros((len(senders), self.shape[1]), dtype=np.float32)
+        _hemicube_rows(senders, self.centres, self.frames, self.rec.verts, self.rec.nvert,
+                       self.rec.normal, self.rec.offset, self.resolution, self.near,
+                       _FACE_AXES, self.dff, out)
+        return out
+
+    def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Column indices and values of the nonzero entries of row i."""
+        dense = self.rows_dense(np.array([i]))[0]
+        idx = np.flatnonzero(dense)
+        return idx, dense[idx]
+
+    def matrix(self, chunk: int = 256, progress=None) -> sp.csr_matrix:
+        """All rows as a CSR float32 matrix, built chunk by chunk."""
+        n = self.shape[0]
+        indptr = [np.zeros(1, np.int64)]
+        indices, data = [], []
+        nnz = 0
+        for start in range(0, n, chunk):
+            rows = self.rows_dense(np.arange(start, min(n, start + chunk)))
+            r, c = np.nonzero(rows)
+            counts = np.bincount(r, minlength=len(rows))
+            indptr.append(nnz + np.cumsum(counts))
+            nnz += len(c)
+            indices.append(c.astype(np.int32))
+            data.append(rows[r, c])
+            if progress is not None:
+                progress(len(rows))
+        return sp.csr_matrix((np.concatenate(data) if data else np.zeros(0, np.float32),
+                              np.concatenate(indices) if indices else np.zeros(0, np.int32),
+                              np.concatenate(indptr)), shape=self.shape)
+
+
+def hemicube_form_factors(mesh, resolution: int = 256, delta: str = "exact",
+                          progress=None) -> sp.csr_matrix:
+    """Patch-to-patch form factors by the hemicube method.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    resolution : int
+        Hemicube pixels along a full face edge (even); the face count is 3 res^2.
+    delta : {"exact", "midpoint"}
+        Delta form factor rule (see module docstring).
+    progress : callable, optional
+        Called with the number of rows finished after each chunk.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, (P, P) float32
+        ``F[i, j]``: fraction of the energy leaving patch i that reaches patch j.
+    """
+    return HemicubeRows(mesh, resolution, delta).matrix(progress=progress)
