@@ -1,0 +1,267 @@
+"""The ``radiosity`` command.
+
+Exit status: 0 on success, 2 on a usage error (typer/click), 1 on a failure,
+which is reported as one ``error:`` line on stderr, never a traceback. Set
+``RADIOSITY_DEBUG=1`` to see the traceback of an unexpected error.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import warnings
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import __version__
+from .errors import RadiosityError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Light scenes by the radiosity method.")
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"radiosity {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")):
+    """Light scenes by the radiosity method."""
+
+
+def _err(msg: str) -> None:
+    typer.echo(f"error: {msg}", err=True)
+
+
+@contextmanager
+def _user_errors():
+    """Turn known failures into one line and exit 1; show warnings as one line each."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        typer.echo(f"warning: {message}", err=True)
+
+    old = warnings.showwarning
+    warnings.showwarning = show
+    try:
+        yield
+    except RadiosityError as e:
+        _err(str(e))
+        raise typer.Exit(1)
+    except (typer.Exit, typer.Abort, KeyboardInterrupt):
+        raise
+    except MemoryError:
+        _err("out of memory: try fewer patches (--patches) or a lower --resolution")
+        raise typer.Exit(1)
+    except Exception as e:  # noqa: BLE001 - the promise is: no tracebacks for users
+        if os.environ.get("RADIOSITY_DEBUG"):
+            raise
+        _err(f"internal error ({type(e).__name__}: {e}); rerun with RADIOSITY_DEBUG=1 "
+             "for a traceback and please report it")
+        raise typer.Exit(1)
+    finally:
+        warnings.showwarning = old
+
+
+def _vec3(text: Optional[str], name: str):
+    if text is None:
+        return None
+    try:
+        parts = [float(x) for x in text.replace(" ", "").split(",")]
+    except ValueError:
+        raise typer.BadParameter(f"expected three numbers like 1,2,3, got '{text}'",
+                                 param_hint=name)
+    if len(parts) != 3:
+        raise typer.BadParameter(f"expected three numbers like 1,2,3, got '{text}'",
+                                 param_hint=name)
+    return tuple(parts)
+
+
+class _Progress:
+    """Rich progress bars keyed by stage name, quiet when stderr is not a terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.tasks = {}
+        self.bar = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                       TimeElapsedColumn)
+            self.bar = Progress(TextColumn("{task.description:<14}"), BarColumn(),
+                                MofNCompleteColumn(), TimeElapsedColumn(),
+                                console=Console(stderr=True), transient=False)
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def __call__(self, stage: str, total=None, advance=None):
+        if self.bar is None:
+            return
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bar.add_task(stage.replace("_", " "), total=total)
+        if advance:
+            self.bar.advance(self.tasks[stage], advance)
+        elif total is not None:
+            self.bar.update(self.tasks[stage], total=total)
+
+
+def _atomic_json(path: Path, data) -> None:
+    from .io.atomic import atomic_write_text
+    atomic_write_text(path, json.dumps(data, indent=2))
+
+
+@app.command()
+def render(
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
+    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
+    method: str = typer.Option("hemicube", "--method", help="Form factor method."),
+    resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (pixels along a face edge, even)."),
+    solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
+    tol: float = typer.Option(1e-4, "--tol", help="Stop when the residual is below this."),
+    max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
+    interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud."),
+    spp: int = typer.Option(4, "--spp", help="Samples per pixel (antialiasing)."),
+    width: Optional[int] = typer.Option(None, "--width", help="Image width in pixels."),
+    height: Optional[int] = typer.Option(None, "--height", help="Image height in pixels."),
+    camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z"),
+    look_at: Optional[str] = typer.Option(None, "--look-at", help="x,y,z"),
+    up: Optional[str] = typer.Option(None, "--up", help="x,y,z"),
+    fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees."),
+    exposure: float = typer.Option(0.0, "--exposure", help="Exposure in stops (PNG only)."),
+    tonemap: str = typer.Option("clamp", "--tonemap", help="clamp | reinhard | aces (PNG only)."),
+    stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Light SCENE by radiosity and render it to an image."""
+    cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
+                                 _vec3(look_at, "--look-at"), _vec3(up, "--up"))
+    with _user_errors():
+        from .io import load_scene
+        from .io.images import IMAGE_EXTENSIONS, write_image
+        from .pipeline import Settings, default_camera, render_result, solve_scene
+        from .scene import Camera
+
+        if output.suffix.lower() not in IMAGE_EXTENSIONS:
+            raise RadiosityError(f"{output}: unsupported image type '{output.suffix}' "
+                                 f"(use {', '.join(IMAGE_EXTENSIONS)})")
+        if max_edge is not None and patches is not None:
+            raise RadiosityError("give --max-edge or --patches, not both")
+        sc = load_scene(scene)
+        base = sc.camera or default_camera(sc)
+        camera = Camera(
+            position=cam_pos or base.position, look_at=cam_look or base.look_at,
+            up=cam_up or base.up, fov=fov if fov is not None else base.fov,
+            width=width or base.width, height=height or base.height)
+        settings = Settings(max_edge=max_edge, patches=patches, method=method,
+                            resolution=resolution, solver=solver, tol=tol,
+                            max_iterations=max_iterations, interpolation=interpolation,
+                            spp=spp, camera=camera)
+        with _Progress(not quiet and sys.stderr.isatty()) as progress:
+            result = solve_scene(sc, settings, progress)
+            image = render_result(result, settings)
+        write_image(output, image, exposure=exposure, tonemap=tonemap)
+        if stats is not None:
+            _atomic_json(stats, _stats(result, settings))
+        sol = result.solution
+        typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
+                   f"{sol.iterations} iterations, residual {sol.residual:.2e}, "
+                   f"{sum(result.timings.values()):.1f} s)", err=True)
+
+
+def _stats(result, settings) -> dict:
+    import resource
+
+    m = result.mesh
+    sol = result.solution
+    areas = m.surface_area()
+    radiance = result.surface_radiance()
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {
+        "scene": result.scene.name,
+        "patches": m.n_patches,
+        "elements": m.n_elements,
+        "form_factors": {"method": settings.method, "resolution": settings.resolution,
+                         "nonzeros": int(result.form_factors.nnz),
+                         "bytes": int(result.form_factors.data.nbytes
+                                      + result.form_factors.indices.nbytes
+                                      + result.form_factors.indptr.nbytes)},
+        "solver": settings.solver,
+        "iterations": int(sol.iterations),
+        "residual": float(sol.residual),
+        "timings": {k: round(v, 4) for k, v in result.timings.items()},
+        "peak_memory_bytes": int(peak_kb) * 1024,
+        "surfaces": {
+            name: {"area": float(areas[s]),
+                   "radiance": [float(x) for x in radiance[name]],
+                   "radiosity": [float(x) for x in radiance[name] * 3.141592653589793],
+                   "material": m.surface_materials[s]}
+            for s, name in enumerate(m.surface_names)
+        },
+    }
+
+
+@app.command()
+def info(
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
+    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
+):
+    """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
+    with _user_errors():
+        import numpy as np
+        from rich.console import Console
+        from rich.table import Table
+
+        from .io import load_scene
+        from .meshing import mesh_scene
+
+        if max_edge is not None and patches is not None:
+            raise RadiosityError("give --max-edge or --patches, not both")
+        sc = load_scene(scene)
+        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
+        con = Console()
+        lo, hi = sc.bounds
+        con.print(f"[bold]{sc.name}[/bold]: {len(sc.surfaces)} surfaces, "
+                  f"{sum(s.n_faces for s in sc.surfaces)} polygons, total area {sc.total_area:.6g}, "
+                  f"bounds {np.round(lo, 4).tolist()} to {np.round(hi, 4).tolist()}")
+        t = Table("surface", "material", "polygons", "area", "patches")
+        for s, n in zip(sc.surfaces, counts):
+            t.add_row(s.name, s.material, str(s.n_faces), f"{s.area:.6g}", str(int(n)))
+        con.print(t)
+        t = Table("material", "diffuse", "emission (radiance)", "specular")
+        for mname, mat in sc.materials.items():
+            t.add_row(mname, _fmt(mat.diffuse), _fmt(mat.emission), _fmt(mat.specular))
+        con.print(t)
+        em = ", ".join(s.name for s in sc.emitters) or "none (the image will be black)"
+        con.print(f"emitters: {em}")
+        con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
+        if sc.camera:
+            c = sc.camera
+            con.print(f"camera: position {list(c.position)}, look-at {list(c.look_at)}, "
+                      f"up {list(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
+
+
+def _fmt(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

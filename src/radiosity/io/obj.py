@@ -1,0 +1,435 @@
+"""Wavefront OBJ + MTL reader.
+
+Written by hand rather than through trimesh because trimesh rounds ``Kd`` to
+8-bit colours and drops ``Ke``, and radiosity needs both at full precision.
+
+What is read
+------------
+- ``v x y z [w | r g b]``: positions; the optional weight or vertex colour is
+  ignored.
+- ``f`` / ``fo`` with corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``,
+  1-based or negative (relative to the vertices read so far). Polygons are kept
+  as polygons, in file order, so the front is the side from which the corners
+  run counter-clockwise. Only position indices are range-checked: texture and
+  normal indices are syntax-checked and otherwise ignored, as is their data.
+- ``o name`` and ``g name``: the last of the two seen names the surface that
+  the following faces belong to. All faces under one name form one surface,
+  even when the name comes back later in the file. A name whose faces use
+  several materials is split into one surface per material, named
+  ``name.material``. Faces before any ``o``/``g`` belong to a surface named
+  after the file stem.
+- ``usemtl`` and ``mtllib`` (several files on one line allowed, each resolved
+  relative to the OBJ file's folder).
+- MTL ``newmtl``, ``Kd``, ``Ke``, ``Ks``, ``Ns`` and ``illum``; other MTL
+  statements are ignored. A material without ``Kd`` gets Material's default
+  reflectance.
+
+Other OBJ statements (``vt``, ``vn``, ``s``, ``l``, ``p``, free-form geometry,
+...) are ignored; statements with unknown keywords are reported in one warning.
+
+Faces without ``usemtl`` and materials named but not defined get a grey
+material (reflectance 0.5) with a warning; so does everything when an
+``mtllib`` file is missing.
+
+Every problem the file itself causes raises :class:`~radiosity.errors.SceneError`
+with one line naming the file and line number.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+from ..scene import Material, Scene, Surface
+
+__all__ = ["load_obj", "parse_obj", "parse_mtl", "DEFAULT_MATERIAL"]
+
+DEFAULT_MATERIAL = "default"
+_DEFAULT_DIFFUSE = 0.5
+
+# Python's float() and int() also accept '1_0', non-ASCII digits, 'infinity'
+# and surrounding whitespace; OBJ numbers are plain ASCII, so match them first.
+_FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_NONFINITE_RE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.ASCII | re.IGNORECASE)
+# 18 digits keep int() clear of Python's limit on long digit strings; anything
+# longer is out of range for any real file anyway.
+_INT_RE = re.compile(r"[+-]?\d{1,18}", re.ASCII)
+# C0 controls other than whitespace, and DEL: such bytes mean a binary file.
+_BINARY_RE = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
+
+# OBJ statements that carry nothing a radiosity scene uses.
+_IGNORED_OBJ = frozenset({
+    "vt", "vn", "vp", "s", "l", "p", "mg", "cstype", "deg", "bmat", "step", "curv",
+    "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "lod",
+    "usemap", "maplib", "shadow_obj", "trace_obj", "ctech", "stech", "c_interp",
+    "d_interp", "bevel", "call", "csh",
+})
+
+
+class _Context:
+    """Where we are in a file, for one-line error messages."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.line = 0
+
+    def error(self, message: str) -> SceneError:
+        return SceneError(f"{self.source}:{self.line}: {message}")
+
+
+def _show(token: str, limit: int = 40) -> str:
+    """A token quoted for an error message, kept on one line and short."""
+    text = repr(token)
+    return text if len(text) <= limit else text[:limit - 4] + "...'"
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise SceneError(f"{source}:{line}: not UTF-8 text (is this a binary file?)") from None
+
+
+def _statements(text: str, ctx: _Context):
+    """Yield (line number, tokens, rest of line) per statement.
+
+    Handles comments and backslash line continuation; ``ctx.line`` is set to
+    the statement's first line before each yield.
+    """
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    i = 0
+    while i < len(lines):
+        start = i
+        line = lines[i]
+        i += 1
+        while line.endswith("\\") and i < len(lines):
+            line = line[:-1] + " " + lines[i]
+            i += 1
+        ctx.line = start + 1
+        bad = _BINARY_RE.search(line)
+        if bad:
+            raise ctx.error(f"control character {bad.group()!r}: not OBJ/MTL text "
+                            "(is this a binary file?)")
+        tokens = line.split("#", 1)[0].split()
+        if not tokens:
+            continue
+        keyword = tokens[0]
+        rest = line.split("#", 1)[0].strip()[len(keyword):].strip()
+        yield keyword, tokens[1:], rest
+
+
+def _float(token: str, ctx: _Context, what: str) -> float:
+    if _FLOAT_RE.fullmatch(token):
+        value = float(token)
+        if np.isfinite(value):
+            return value
+        raise ctx.error(f"{what} {_show(token)} overflows to infinity")
+    if _NONFINITE_RE.fullmatch(token):
+        raise ctx.error(f"{what} is NaN or infinite ({_show(token)})")
+    raise ctx.error(f"cannot parse {what} {_show(token)} as a number")
+
+
+def _floats(tokens: list[str], ctx: _Context, what: str) -> list[float]:
+    return [_float(t, ctx, what) for t in tokens]
+
+
+def _index(token: str, ctx: _Context, what: str) -> int:
+    if not _INT_RE.fullmatch(token):
+        if re.fullmatch(r"[+-]?\d+", token, re.ASCII):
+            raise ctx.error(f"{what} index {_show(token)} is out of range")
+        raise ctx.error(f"cannot parse {what} index {_show(token)} as an integer")
+    value = int(token)
+    if value == 0:
+        raise ctx.error(f"{what} index 0 is invalid (OBJ indices start at 1)")
+    return value
+
+
+def _rgb(tokens: list[str], ctx: _Context, keyword: str) -> list[float]:
+    if tokens and tokens[0] in ("spectral", "xyz"):
+        raise ctx.error(f"'{keyword} {tokens[0]}' colours are not supported; give RGB values")
+    if len(tokens) not in (1, 3):
+        raise ctx.error(f"'{keyword}' needs one or three numbers, got {len(tokens)}")
+    values = _floats(tokens, ctx, f"'{keyword}' value")
+    return values * 3 if len(values) == 1 else values
+
+
+def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
+    """Parse MTL text into materials keyed by name.
+
+    Parameters
+    ----------
+    text : str
+        The MTL file's contents.
+    source : str
+        Name used in error messages.
+
+    Returns
+    -------
+    dict of str to Material
+        In file order. A name defined twice keeps its first definition, with a
+        warning.
+
+    Raises
+    ------
+    SceneError
+        On an unparsable statement or a material the scene model rejects
+        (reflectance not in [0, 1), negative emission, ...).
+    """
+    ctx = _Context(source)
+    materials: dict[str, Material] = {}
+    current: dict | None = None
+    defined_at = 0
+
+    def finish():
+        if current is None:
+            return
+        name = current.pop("name")
+        if name in materials:
+            warnings.warn(f"{source}:{defined_at}: material '{name}' is defined again; "
+                          "keeping the first definition", stacklevel=4)
+            return
+        try:
+            materials[name] = Material(name, **current)
+        except SceneError as exc:
+            raise SceneError(f"{source}:{defined_at}: {exc}") from None
+
+    for keyword, tokens, rest in _statements(text, ctx):
+        if keyword == "newmtl":
+            finish()
+            if not rest:
+                raise ctx.error("'newmtl' without a material name")
+            current, defined_at = {"name": rest}, ctx.line
+        elif current is None:
+            continue  # statements before the first newmtl describe nothing
+        elif keyword == "Kd":
+            current["diffuse"] = _rgb(tokens, ctx, "Kd")
+        elif keyword == "Ke":
+            current["emission"] = _rgb(tokens, ctx, "Ke")
+        elif keyword == "Ks":
+            current["specular"] = _rgb(tokens, ctx, "Ks")
+        elif keyword == "Ns":
+            if len(tokens) != 1:
+                raise ctx.error(f"'Ns' needs one number, got {len(tokens)}")
+            current["shininess"] = _float(tokens[0], ctx, "'Ns' value")
+        elif keyword == "illum":
+            if len(tokens) != 1:
+                raise ctx.error(f"'illum' needs one integer, got {len(tokens)}")
+            if not _INT_RE.fullmatch(tokens[0]):
+                raise ctx.error(f"cannot parse 'illum' value {_show(tokens[0])} as an integer")
+            current["illum"] = int(tokens[0])
+    finish()
+    return materials
+
+
+def _read_mtllib(rest: str, base_dir: Path, ctx: _Context) -> dict[str, Material]:
+    """Materials from one ``mtllib`` line; missing files only warn."""
+    whole = base_dir / rest
+    # A single file name may contain spaces; several names are space-separated.
+    names = [rest] if whole.is_file() else rest.split()
+    materials: dict[str, Material] = {}
+    for name in names:
+        path = base_dir / name
+        if not path.is_file():
+            warnings.warn(f"{ctx.source}:{ctx.line}: material library '{name}' not found "
+                          f"(looked in {base_dir}); its materials become grey", stacklevel=4)
+            continue
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise ctx.error(f"cannot read material library '{name}': {exc.strerror}") from None
+        for mat_name, mat in parse_mtl(_decode(data, str(path)), str(path)).items():
+            materials.setdefault(mat_name, mat)
+    return materials
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    """``name``, or ``name_2``, ``name_3``, ... if already taken; marks it taken."""
+    candidate, k = name, 1
+    while candidate in taken:
+        k += 1
+        candidate = f"{name}_{k}"
+    taken.add(candidate)
+    return candidate
+
+
+def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene",
+              source: str | None = None) -> Scene:
+    """Parse OBJ text into a Scene.
+
+    Parameters
+    ----------
+    text : str
+        The OBJ file's contents.
+    base_dir : str or Path, optional
+        Folder that ``mtllib`` names are relative to. Without it ``mtllib`` is
+        skipped with a warning (so parsing text never touches the disk).
+    name : str
+        Scene name, and the name of the surface holding faces that come before
+        any ``o``/``g``.
+    source : str, optional
+        Name used in error messages; defaults to ``name``.
+
+    Returns
+    -------
+    Scene
+        Without a camera: OBJ has none.
+
+    Raises
+    ------
+    SceneError
+        With one line naming ``source`` and the line number.
+    """
+    ctx = _Context(source or name)
+    base = Path(base_dir) if base_dir is not None else None
+
+    coords: list[list[float]] = []
+    materials: dict[str, Material] = {}
+    unknown: dict[str, int] = {}
+    # group name -> material name (None: no usemtl) -> (corner indices, corner counts)
+    groups: dict[str, dict[str | None, tuple[list[int], list[int]]]] = {}
+    # Positive indices may point at vertices defined further down (other readers
+    # accept that), so the largest one is checked once the whole file is read.
+    max_index, max_index_line = -1, 0
+    group, material = name, None
+
+    for keyword, tokens, rest in _statements(text, ctx):
+        if keyword == "v":
+            if len(tokens) < 3:
+                raise ctx.error(f"vertex needs three coordinates, got {len(tokens)}")
+            coords.append(_floats(tokens[:3], ctx, "vertex coordinate"))
+        elif keyword in ("f", "fo"):
+            corners = _face(tokens, len(coords), ctx)
+            if max(corners) > max_index:
+                max_index, max_index_line = max(corners), ctx.line
+            flat, counts = groups.setdefault(group, {}).setdefault(material, ([], []))
+            flat.extend(corners)
+            counts.append(len(corners))
+        elif keyword in ("o", "g"):
+            group = rest or name
+        elif keyword == "usemtl":
+            material = rest or None
+        elif keyword == "mtllib":
+            if not rest:
+                raise ctx.error("'mtllib' without a file name")
+            if base is None:
+                warnings.warn(f"{ctx.source}:{ctx.line}: no folder to resolve 'mtllib {rest}' "
+                              "against; its materials become grey", stacklevel=2)
+                continue
+            for mat_name, mat in _read_mtllib(rest, base, ctx).items():
+                materials.setdefault(mat_name, mat)
+        elif keyword not in _IGNORED_OBJ:
+            unknown.setdefault(keyword, ctx.line)
+
+    if max_index >= len(coords):
+        ctx.line = max_index_line
+        raise ctx.error(f"vertex index {max_index + 1} is out of range "
+                        f"(the file has {len(coords)} vertices)")
+    if unknown:
+        listed = ", ".join(f"{_show(k)} (line {n})" for k, n in list(unknown.items())[:5])
+        more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+        warnings.warn(f"{ctx.source}: ignored unknown statements {listed}{more}", stacklevel=2)
+    if not groups:
+        raise SceneError(f"{ctx.source}: empty scene: the file has no faces")
+
+    used = _resolve_materials(groups, materials, ctx.source)
+    vertices = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
+    taken = set(groups)
+    surfaces = []
+    for group_name, by_material in groups.items():
+        split = len(by_material) > 1
+        if split:
+            taken.discard(group_name)
+        for mat, (flat, counts) in by_material.items():
+            mat_name = used[mat].name
+            surf_name = _unique(f"{group_name}.{mat_name}", taken) if split else group_name
+            # each surface keeps only the vertices its faces use
+            keep, local = np.unique(np.asarray(flat, dtype=np.int64), return_inverse=True)
+            offsets = np.concatenate([[0], np.cumsum(counts)])
+            try:
+                surfaces.append(Surface(surf_name, mat_name, vertices[keep], local, offsets))
+            except SceneError as exc:
+                raise SceneError(f"{ctx.source}: {exc}") from None
+    try:
+        return Scene(surfaces, {m.name: m for m in used.values()}, camera=None, name=name)
+    except SceneError as exc:
+        raise SceneError(f"{ctx.source}: {exc}") from None
+
+
+def _face(tokens: list[str], n_vertices: int, ctx: _Context) -> list[int]:
+    """Zero-based position indices of one ``f`` statement's corners."""
+    if len(tokens) < 3:
+        raise ctx.error(f"face needs at least three vertices, got {len(tokens)}")
+    corners = []
+    for token in tokens:
+        parts = token.split("/")
+        if len(parts) > 3 or not parts[0]:
+            raise ctx.error(f"cannot parse face vertex {_show(token)} "
+                            "(expected v, v/vt, v//vn or v/vt/vn)")
+        for part, what in zip(parts[1:], ("texture", "normal")):
+            if part:
+                _index(part, ctx, what)
+        idx = _index(parts[0], ctx, "vertex")
+        if idx < 0:
+            if -idx > n_vertices:
+                raise ctx.error(f"vertex index {idx} is out of range "
+                                f"(only {n_vertices} vertices so far)")
+            corners.append(n_vertices + idx)
+        else:
+            corners.append(idx - 1)
+    return corners
+
+
+def _resolve_materials(groups, materials: dict[str, Material],
+                       source: str) -> dict[str | None, Material]:
+    """The material for each ``usemtl`` name in use (None: faces without one).
+
+    Undefined names and faces without ``usemtl`` get grey materials, with one
+    warning each.
+    """
+    wanted = {mat for by_material in groups.values() for mat in by_material}
+    used: dict[str | None, Material] = {}
+    for mat in sorted(wanted - {None}):
+        if mat in materials:
+            used[mat] = materials[mat]
+        else:
+            warnings.warn(f"{source}: material '{mat}' is not defined; it becomes grey "
+                          f"(reflectance {_DEFAULT_DIFFUSE})", stacklevel=3)
+            used[mat] = Material(mat, diffuse=_DEFAULT_DIFFUSE)
+    if None in wanted:
+        default = _unique(DEFAULT_MATERIAL, set(used))
+        warnings.warn(f"{source}: faces without 'usemtl' get the grey material '{default}' "
+                      f"(reflectance {_DEFAULT_DIFFUSE})", stacklevel=3)
+        used[None] = Material(default, diffuse=_DEFAULT_DIFFUSE)
+    return used
+
+
+def load_obj(path: str | Path) -> Scene:
+    """Load a Wavefront OBJ file (and its MTL libraries) as a Scene.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Scene
+        Named after the file stem, without a camera.
+
+    Raises
+    ------
+    SceneError
+        If the file cannot be read or is not a valid OBJ scene; the message is
+        one line naming the file and, where there is one, the line number.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    return parse_obj(_decode(data, str(path)), base_dir=path.parent, name=path.stem,
+                     source=str(path))

@@ -1,0 +1,149 @@
+"""The one place the stages are wired together.
+
+scene -> mesh -> form factors -> solution -> shading -> image. Each stage is
+timed; the command line and the library both call :func:`run`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import RadiosityError
+from .meshing import Mesh, mesh_scene
+from .scene import Camera, Scene
+
+__all__ = ["Settings", "Result", "run", "solve_scene", "render_result"]
+
+
+@dataclass
+class Settings:
+    """Everything a run can be told; defaults give an accurate Cornell box."""
+
+    max_edge: float | None = None
+    patches: int | None = None
+    element_split: int = 1
+    method: str = "hemicube"
+    resolution: int = 256
+    solver: str = "gauss-seidel"
+    tol: float = 1e-4
+    max_iterations: int | None = None
+    interpolation: str = "gouraud"
+    crease_angle: float = 30.0
+    spp: int = 4
+    camera: Camera | None = None
+
+
+@dataclass
+class Result:
+    """What a run produced, stage by stage."""
+
+    scene: Scene
+    mesh: Mesh
+    form_factors: object
+    solution: object
+    patch_radiosity: np.ndarray          # (P, 3) B
+    timings: dict = field(default_factory=dict)
+    image: np.ndarray | None = None      # (H, W, 3) radiance
+
+    @property
+    def patch_radiance(self) -> np.ndarray:
+        """(P, 3) outgoing radiance L = B / pi."""
+        return self.patch_radiosity / np.pi
+
+    def surface_radiance(self) -> dict[str, np.ndarray]:
+        """Area-weighted mean radiance of each surface, by name."""
+        m = self.mesh
+        out = {}
+        for s, name in enumerate(m.surface_names):
+            sel = m.patch_surface == s
+            a = m.patch_area[sel]
+            out[name] = (self.patch_radiance[sel] * a[:, None]).sum(axis=0) / a.sum()
+        return out
+
+
+class _Stage:
+    def __init__(self, timings: dict, name: str):
+        self.timings, self.name = timings, name
+
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.timings[self.name] = time.perf_counter() - self.t0
+
+
+def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
+    """Mesh, form factors and solve; no image."""
+    from .formfactors import form_factors
+    from .solve import solve
+
+    notify = progress or (lambda *a, **k: None)
+    timings: dict = {}
+    with _Stage(timings, "mesh"):
+        mesh = mesh_scene(scene, max_edge=settings.max_edge, patches=settings.patches,
+                          element_split=settings.element_split)
+    with _Stage(timings, "form_factors"):
+        notify("form_factors", total=mesh.n_patches)
+        F = form_factors(mesh, settings.method, resolution=settings.resolution,
+                         progress=lambda k: notify("form_factors", advance=k))
+    with _Stage(timings, "solve"):
+        notify("solve", total=None)
+        sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solver,
+                    tol=settings.tol, max_iterations=settings.max_iterations,
+                    areas=mesh.patch_area)
+    radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
+    if not np.all(np.isfinite(radiosity)):
+        raise RadiosityError("the solve produced non-finite radiosity")
+    return Result(scene, mesh, F, sol, radiosity, timings)
+
+
+def render_result(result: Result, settings: Settings) -> np.ndarray:
+    """Shade the solution and render it from the settings' or the scene's camera."""
+    from .render import render_image
+    from .shading import vertex_radiosity
+
+    camera = settings.camera or result.scene.camera
+    if camera is None:
+        camera = default_camera(result.scene)
+    mesh = result.mesh
+    with _Stage(result.timings, "render"):
+        element_radiance = result.patch_radiance[mesh.element_patch]
+        if settings.interpolation == "flat":
+            verts, cells, values = vertex_radiosity(mesh, element_radiance,
+                                                    crease_angle_deg=settings.crease_angle)
+            image = render_image(camera, verts, cells, values, spp=settings.spp,
+                                 flat_values=element_radiance)
+        elif settings.interpolation == "gouraud":
+            verts, cells, values = vertex_radiosity(mesh, element_radiance,
+                                                    crease_angle_deg=settings.crease_angle)
+            image = render_image(camera, verts, cells, values, spp=settings.spp)
+        else:
+            raise RadiosityError(f"unknown interpolation '{settings.interpolation}'")
+    result.image = image
+    return image
+
+
+def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
+    """A camera looking at the scene's bounding box centre from its -z side."""
+    lo, hi = scene.bounds
+    centre = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    fov = 40.0
+    dist = radius / np.tan(np.radians(fov / 2)) * 1.1
+    return Camera(tuple(centre - np.array([0, 0, dist])), tuple(centre), (0, 1, 0), fov,
+                  width, height)
+
+
+def run(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
+    """The whole pipeline: solve, then render an image."""
+    settings = settings or Settings()
+    result = solve_scene(scene, settings, progress)
+    render_result(result, settings)
+    return result
+
+
+def with_camera(settings: Settings, camera: Camera) -> Settings:
+    return replace(settings, camera=camera)
