@@ -395,15 +395,24 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     step function of L, falling as 1 / L^2: bisect log L and keep the best try.
     """
     length = math.sqrt(scene.total_area / target)
-    split = [_count_quads(s, length) for s in scene.surfaces]
-    tri_polys = [p for _, others in split for p in others]
+    tri_polys = [p for s in scene.surfaces for p in _count_quads(s, length)[1]]
+    tri_longest = np.array([np.linalg.norm(t - np.roll(t, -1, axis=0), axis=1).max()
+                            for p in tri_polys for t in (p[list(c)] for c in _ear_clip(p))])
     tri_density = 0.0
     if tri_polys:
         n_tri = len(_surface_cells(Surface.from_polygons("t", "t", tri_polys), length)[1])
         tri_density = n_tri * length * length
 
+    def count_triangles(x):
+        if not len(tri_longest):
+            return 0.0
+        n = max(1, math.ceil(tri_longest.min() / x - 1e-9))
+        if tri_longest.max() / n <= x * (1 + 1e-9):
+            return len(tri_longest) * n * n       # the uniform split alone suffices
+        return tri_density / (x * x)
+
     def count(x):
-        return sum(_count_quads(s, x)[0] for s in scene.surfaces) + tri_density / (x * x)
+        return sum(_count_quads(s, x)[0] for s in scene.surfaces) + count_triangles(x)
 
     lo = hi = length
     while count(lo) < target and lo > 1e-12 * length:

@@ -1,0 +1,146 @@
+import math
+
+import numpy as np
+import pytest
+
+from radiosity.errors import RadiosityError
+from radiosity.io import load_scene
+from radiosity.meshing import mesh_scene
+from radiosity.scene import Material, Scene, Surface
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return load_scene("cornell-box")
+
+
+def _scene(*surfaces):
+    return Scene(list(surfaces), {"m": Material("m")})
+
+
+def _edges(cells):
+    """Undirected edges of tri/quad cells with multiplicity, as (k, 2) sorted pairs."""
+    out = []
+    for c in cells:
+        n = 4 if c[3] >= 0 else 3
+        for k in range(n):
+            a, b = c[k], c[(k + 1) % n]
+            out.append((min(a, b), max(a, b)))
+    return out
+
+
+def _boundary_length(mesh, cells):
+    from collections import Counter
+    cnt = Counter(_edges(cells))
+    return sum(np.linalg.norm(mesh.vertices[a] - mesh.vertices[b])
+               for (a, b), k in cnt.items() if k == 1)
+
+
+@pytest.mark.parametrize("max_edge", [200.0, 61.0, 25.0])
+def test_area_preserved_and_max_edge(cornell, max_edge):
+    mesh = mesh_scene(cornell, max_edge=max_edge)
+    areas = mesh.surface_area()
+    for s, surf in enumerate(cornell.surfaces):
+        assert areas[s] == pytest.approx(surf.area, rel=1e-9)
+    assert mesh.patch_area.sum() == pytest.approx(cornell.total_area, rel=1e-9)
+    assert mesh.cell_edges(mesh.patches).max() <= max_edge * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("target", [300, 1000, 3000, 10000])
+def test_patch_count_near_target(cornell, target):
+    mesh = mesh_scene(cornell, patches=target)
+    assert abs(mesh.n_patches - target) <= 0.05 * target
+
+
+def test_elements_nest_in_patches(cornell):
+    mesh = mesh_scene(cornell, max_edge=100.0, element_split=3)
+    assert mesh.n_elements == 9 * mesh.n_patches
+    per_patch = np.bincount(mesh.element_patch, weights=mesh.element_area,
+                            minlength=mesh.n_patches)
+    np.testing.assert_allclose(per_patch, mesh.patch_area, rtol=1e-9)
+    # each element's centroid lies in its patch's plane
+    d = ((mesh.element_centroid - mesh.patch_centroid[mesh.element_patch])
+         * mesh.patch_normal[mesh.element_patch]).sum(axis=1)
+    assert np.abs(d).max() < 1e-6
+
+
+def test_conforming_within_surface(cornell):
+    """No T-junctions: edges used by one cell only trace the surface outline."""
+    mesh = mesh_scene(cornell, max_edge=40.0, element_split=2)
+    for s, surf in enumerate(cornell.surfaces):
+        if surf.n_faces != 1 and s != [x.name for x in cornell.surfaces].index("left_wall"):
+            continue
+        sel = mesh.patch_surface == s
+        poly = surf.vertices[surf.face_vertices]
+        perimeter = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1).sum()
+        if surf.name == "left_wall":   # two triangles: the outline is the quad's
+            quad = surf.vertices
+            perimeter = np.linalg.norm(np.roll(quad, -1, axis=0) - quad, axis=1).sum()
+        assert _boundary_length(mesh, mesh.patches[sel]) == pytest.approx(perimeter, rel=1e-9)
+        esel = sel[mesh.element_patch]
+        assert _boundary_length(mesh, mesh.elements[esel]) == pytest.approx(perimeter, rel=1e-9)
+
+
+def test_quads_stay_quads_and_are_well_shaped(cornell):
+    mesh = mesh_scene(cornell, max_edge=30.0)
+    names = mesh.surface_names
+    quads = mesh.patches[:, 3] >= 0
+    floor = mesh.patch_surface == names.index("floor")
+    left = mesh.patch_surface == names.index("left_wall")
+    assert quads[floor].all()          # a planar quad meshes into quads
+    assert not quads[left].any()       # the warped left wall is triangulated
+    e = mesh.cell_edges(mesh.patches)
+    eq = e[quads]
+    assert (eq.max(axis=1) / eq.min(axis=1)).max() < 2.5
+
+
+def test_triangles_bounded_angles():
+    """Rivara bisection keeps the smallest angle above half the input's."""
+    tri = Surface.from_triangles("t", "m", [[0, 0, 0], [3, 0, 0], [0.4, 2, 0]], [[0, 1, 2]])
+    mesh = mesh_scene(_scene(tri), max_edge=0.1)
+    v = mesh.vertices[mesh.patches[:, :3]]
+
+    def min_angle(p):
+        out = []
+        for k in range(3):
+            a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+            cos = (a * b).sum(1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+            out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        return np.min(out, axis=0)
+
+    input_min = min_angle(np.array([[[0, 0, 0], [3, 0, 0], [0.4, 2, 0]]], float))[0]
+    assert min_angle(v).min() >= input_min / 2 - 1e-9
+    assert mesh.cell_edges(mesh.patches).max() <= 0.1 * (1 + 1e-9)
+    assert mesh.patch_area.sum() == pytest.approx(3.0, rel=1e-9)
+
+
+def test_concave_polygon_area():
+    # an L-shaped hexagon, area 3
+    L = Surface.from_polygons("L", "m", [[[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0],
+                                          [1, 2, 0], [0, 2, 0]]])
+    mesh = mesh_scene(_scene(L), max_edge=0.3)
+    assert mesh.patch_area.sum() == pytest.approx(3.0, rel=1e-9)
+    # every patch faces +z: the triangulation kept the orientation
+    assert np.allclose(mesh.patch_normal, [0, 0, 1])
+    # no patch centroid in the notch
+    c = mesh.patch_centroid
+    assert not np.any((c[:, 0] > 1) & (c[:, 1] > 1))
+
+
+def test_orientation_kept(cornell):
+    mesh = mesh_scene(cornell, max_edge=100.0)
+    floor = mesh.patch_surface == mesh.surface_names.index("floor")
+    assert np.allclose(mesh.patch_normal[floor], [0, 1, 0])
+    light = mesh.patch_surface == mesh.surface_names.index("light")
+    assert np.allclose(mesh.patch_normal[light], [0, -1, 0])
+
+
+def test_bad_sizes(cornell):
+    with pytest.raises(RadiosityError):
+        mesh_scene(cornell, max_edge=-1.0)
+    with pytest.raises(RadiosityError):
+        mesh_scene(cornell, max_edge=math.nan)
+    with pytest.raises(RadiosityError):
+        mesh_scene(cornell, patches=0)
+    with pytest.raises(RadiosityError):
+        mesh_scene(cornell, max_edge=10.0, patches=10)
