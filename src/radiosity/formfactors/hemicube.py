@@ -180,9 +180,19 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
             inside = True
             for k in range(m):
                 k2 = (k + 1) % m
-                ex = (px[k2] - px[k]) * sign
-                ey = (py[k2] - py[k]) * sign
-                e = ex * (y - py[k]) - ey * (x - px[k])
+                # evaluate from the lexicographically first endpoint, so the two
+                # patches sharing an edge get exactly opposite values there
+                a = k
+                b = k2
+                flip = sign
+                if px[k2] < px[k] or (px[k2] == px[k] and py[k2] < py[k]):
+                    a = k2
+                    b = k
+                    flip = -sign
+                ex = (px[b] - px[a]) * flip
+                ey = (py[b] - py[a]) * flip
+                e = (px[b] - px[a]) * (y - py[a]) - (py[b] - py[a]) * (x - px[a])
+                e *= flip
                 if e < 0.0:
                     inside = False
                     break

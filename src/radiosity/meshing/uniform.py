@@ -121,6 +121,90 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     return tris
 
 
+def _is_convex(p: np.ndarray) -> bool:
+    n = _newell(p)
+    size = np.ptp(p, axis=0).max()
+    e = np.roll(p, -1, axis=0) - p
+    turns = np.cross(e, np.roll(e, -1, axis=0)) @ n
+    return bool(np.all(turns > -1e-12 * size ** 3))
+
+
+def _resample_loop(loop: np.ndarray, m: int) -> np.ndarray:
+    """m points evenly spaced by arc length along a closed polyline."""
+    seg = np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.arange(m) * cum[-1] / m
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(loop) - 1)
+    t = (s - cum[k]) / np.maximum(seg[k], 1e-300)
+    return loop[k] + t[:, None] * (np.roll(loop, -1, axis=0)[k] - loop[k])
+
+
+def _stitch(inner: list[int], outer: list[int], pos) -> list[tuple[int, int, int]]:
+    """Triangulate the band between two closed loops of vertex ids (same winding).
+
+    The classic greedy strip: advance along whichever loop gives the shorter
+    diagonal. ``inner`` may be a single point (a fan).
+    """
+    if len(inner) == 1:
+        c = inner[0]
+        return [(c, outer[k], outer[(k + 1) % len(outer)]) for k in range(len(outer))]
+    pa, pb = pos(inner), pos(outer)
+    start = int(np.argmin(np.linalg.norm(pb - pa[0], axis=1)))
+    outer = outer[start:] + outer[:start]
+    pb = np.roll(pb, -start, axis=0)
+    na, nb = len(inner), len(outer)
+    i = j = 0
+    tris = []
+    while i < na or j < nb:
+        a0, b0 = inner[i % na], outer[j % nb]
+        a1, b1 = inner[(i + 1) % na], outer[(j + 1) % nb]
+        adv_a = i < na and (j >= nb or np.linalg.norm(pa[(i + 1) % na] - pb[j % nb])
+                            <= np.linalg.norm(pb[(j + 1) % nb] - pa[i % na]))
+        if adv_a:
+            tris.append((a0, b0, a1))
+            i += 1
+        else:
+            tris.append((a0, b0, b1))
+            j += 1
+    return tris
+
+
+def _ring_triangulate(pool: "_VertexPool", p: np.ndarray, max_edge: float) -> list:
+    """Triangulate a convex polygon in rings shrinking to its centroid.
+
+    Ear clipping a many-sided convex polygon (a disk) makes a fan of slivers
+    that bisection can only fix with thousands of triangles; rings of evenly
+    spaced points give triangles with edges near ``max_edge`` from the start.
+    """
+    centre = p.mean(axis=0)
+    # the area centroid of the fan around the vertex mean
+    tri_c = (p + np.roll(p, -1, axis=0) + centre) / 3.0
+    w = np.linalg.norm(np.cross(p - centre, np.roll(p, -1, axis=0) - centre), axis=1)
+    centre = (tri_c * w[:, None]).sum(axis=0) / max(w.sum(), 1e-300)
+    radius = np.linalg.norm(p - centre, axis=1).max()
+    # band diagonals run about sqrt(2) times the spacing: keep them under max_edge
+    max_edge = 0.7 * max_edge
+    rings = max(1, math.ceil(radius / max_edge - 1e-9))
+    # boundary ring: the polygon's corners and its edges split to max_edge
+    boundary = []
+    for k in range(len(p)):
+        a, b = p[k], p[(k + 1) % len(p)]
+        m = max(1, math.ceil(np.linalg.norm(b - a) / max_edge - 1e-9))
+        boundary.extend(a + (b - a) * (t / m) for t in range(m))
+    loops = [np.array(boundary)]
+    for r in range(rings - 1, 0, -1):
+        scaled = centre + (p - centre) * (r / rings)
+        perim = np.linalg.norm(np.roll(scaled, -1, axis=0) - scaled, axis=1).sum()
+        loops.append(_resample_loop(scaled, max(3, math.ceil(perim / max_edge - 1e-9))))
+    loops.append(centre[None, :])
+    ids = [list(pool.add(lp)) for lp in loops]
+    allpts = pool.array()
+    tris = []
+    for outer, inner in zip(ids[:-1], ids[1:]):
+        tris.extend(_stitch(inner, outer, lambda v: allpts[v]))
+    return tris
+
+
 def _grid_counts(p: np.ndarray, max_edge: float) -> tuple[int, int]:
     lu = max(np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[3]))
     lv = max(np.linalg.norm(p[3] - p[0]), np.linalg.norm(p[2] - p[1]))
@@ -272,6 +356,8 @@ def _surface_cells(surface: Surface, max_edge: float):
         p = surface.face(k)
         if _is_planar_convex_quad(p):
             quads.append(_grid_quads(pool, p, *_grid_counts(p, max_edge)))
+        elif len(p) > 4 and _is_convex(p):
+            tris.extend([list(t) for t in _ring_triangulate(pool, p, max_edge)])
         else:
             ids = pool.add(p)
             tris.extend([[ids[a], ids[b], ids[c]] for a, b, c in _ear_clip(p)])
