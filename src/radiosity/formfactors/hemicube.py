@@ -142,12 +142,41 @@ def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
     return m
 
 
+@nb.njit(cache=True, inline="always")
+def _inside(px, py, m, sign, x, y):
+    """Exact point-in-convex-polygon test with the top-left rule on edges."""
+    for k in range(m):
+        k2 = (k + 1) % m
+        # evaluate from the lexicographically first endpoint, so the two patches
+        # sharing an edge get exactly opposite values on it
+        a = k
+        b = k2
+        flip = sign
+        if px[k2] < px[k] or (px[k2] == px[k] and py[k2] < py[k]):
+            a = k2
+            b = k
+            flip = -sign
+        e = ((px[b] - px[a]) * (y - py[a]) - (py[b] - py[a]) * (x - px[a])) * flip
+        if e < 0.0:
+            return False
+        if e == 0.0:
+            # top-left rule: a shared edge is owned by exactly one of its patches
+            ex = (px[b] - px[a]) * flip
+            ey = (py[b] - py[a]) * flip
+            if not (ey < 0.0 or (ey == 0.0 and ex > 0.0)):
+                return False
+    return True
+
+
 @nb.njit(cache=True)
 def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0, dv,
                  item_id, zbuf, ident):
     """Rasterize a convex projected polygon into one face's buffers.
 
-    px, py are pixel coordinates of the m vertices. Depth is stored as 1 / fw,
+    px, py are pixel coordinates of the m vertices; pixel centres lie at
+    (i + 0.5, j + 0.5). Each row's span is found from the edges, then its two
+    ends are settled by the exact test, so the fill rule holds while the
+    interior costs one depth compare per pixel. Depth is stored as 1 / fw,
     which is affine in screen space; larger is nearer.
     """
     area = 0.0
@@ -157,59 +186,52 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
     if area == 0.0:
         return
     sign = 1.0 if area > 0 else -1.0
-    xmin = px[0]
-    xmax = px[0]
     ymin = py[0]
     ymax = py[0]
     for k in range(1, m):
-        xmin = min(xmin, px[k])
-        xmax = max(xmax, px[k])
         ymin = min(ymin, py[k])
         ymax = max(ymax, py[k])
-    # pixel centres at i + 0.5
-    i0 = max(0, int(math.floor(xmin - 0.5)))
-    i1 = min(cols - 1, int(math.ceil(xmax - 0.5)))
     j0 = max(0, int(math.floor(ymin - 0.5)))
     j1 = min(rows - 1, int(math.ceil(ymax - 0.5)))
-    if i0 > i1 or j0 > j1:
-        return
     for j in range(j0, j1 + 1):
         y = j + 0.5
+        # span of the row: intersect the half-planes (edges as x-constraints)
+        xl = -1e300
+        xr = 1e300
+        empty = False
+        for k in range(m):
+            k2 = (k + 1) % m
+            ex = (px[k2] - px[k]) * sign
+            ey = (py[k2] - py[k]) * sign
+            # inside: ex (y - py) - ey (x - px) >= 0
+            c = ex * (y - py[k])
+            if ey > 0.0:
+                xr = min(xr, px[k] + c / ey)
+            elif ey < 0.0:
+                xl = max(xl, px[k] + c / ey)
+            elif c < 0.0:
+                empty = True
+        if empty or xl > xr + 1.0:
+            continue
+        i0 = max(0, int(math.floor(xl - 0.5)) - 1)
+        i1 = min(cols - 1, int(math.ceil(xr - 0.5)) + 1)
+        while i0 <= i1 and not _inside(px, py, m, sign, i0 + 0.5, y):
+            i0 += 1
+        while i1 >= i0 and not _inside(px, py, m, sign, i1 + 0.5, y):
+            i1 -= 1
+        if i0 > i1:
+            continue
+        v = v0 + y * dv
+        row_inv = (nsv * v + nfw) / dplane
+        step = nsu * du / dplane
+        inv = row_inv + nsu * (u0 + (i0 + 0.5) * du) / dplane
+        p = base + j * cols + i0
         for i in range(i0, i1 + 1):
-            x = i + 0.5
-            inside = True
-            for k in range(m):
-                k2 = (k + 1) % m
-                # evaluate from the lexicographically first endpoint, so the two
-                # patches sharing an edge get exactly opposite values there
-                a = k
-                b = k2
-                flip = sign
-                if px[k2] < px[k] or (px[k2] == px[k] and py[k2] < py[k]):
-                    a = k2
-                    b = k
-                    flip = -sign
-                ex = (px[b] - px[a]) * flip
-                ey = (py[b] - py[a]) * flip
-                e = (px[b] - px[a]) * (y - py[a]) - (py[b] - py[a]) * (x - px[a])
-                e *= flip
-                if e < 0.0:
-                    inside = False
-                    break
-                if e == 0.0:
-                    # top-left rule: a shared edge is owned by exactly one side
-                    if not (ey < 0.0 or (ey == 0.0 and ex > 0.0)):
-                        inside = False
-                        break
-            if not inside:
-                continue
-            u = u0 + x * du
-            v = v0 + y * dv
-            inv = (nsu * u + nsv * v + nfw) / dplane
-            p = base + j * cols + i
             if inv > zbuf[p]:
                 zbuf[p] = inv
                 item_id[p] = ident
+            inv += step
+            p += 1
 
 
 @nb.njit(cache=True)
