@@ -77,10 +77,11 @@ class Material:
             )
         if np.any(e < 0):
             raise SceneError(f"material '{self.name}': emission {e.tolist()} is negative")
-        if np.any(s < 0) or (np.any(s > 0) and np.any(d + s >= 1)):
-            raise SceneError(
-                f"material '{self.name}': diffuse + specular reflectance must stay below 1"
-            )
+        if np.any(s < 0) or np.any(s > 1):
+            # Kd + Ks >= 1 is common in exported MTL files; the radiosity solve
+            # only sees Kd, so only the specular value itself is checked here
+            raise SceneError(f"material '{self.name}': specular reflectance {s.tolist()} "
+                             "must lie in [0, 1]")
         shin = float(self.shininess)
         if not np.isfinite(shin) or shin < 0:
             raise SceneError(f"material '{self.name}': shininess {self.shininess} must be >= 0")
@@ -193,6 +194,8 @@ class Surface:
     def drop_degenerate_faces(self, rel_tol: float = 1e-12) -> int:
         """Remove zero-area polygons in place; return how many were removed."""
         areas = self.face_areas
+        if not np.all(np.isfinite(areas)):
+            raise SceneError(f"surface '{self.name}': coordinates too large (areas overflow)")
         scale = np.ptp(self.vertices, axis=0).max() if len(self.vertices) else 0.0
         keep = areas > rel_tol * max(scale, 1e-300) ** 2
         n_drop = int((~keep).sum())

@@ -13,7 +13,8 @@ What is read
   run counter-clockwise. Only position indices are range-checked: texture and
   normal indices are syntax-checked and otherwise ignored, as is their data.
 - ``o name`` and ``g name``: the last of the two seen names the surface that
-  the following faces belong to. All faces under one name form one surface,
+  the following faces belong to (``g a b``, several groups, is the one name
+  ``a b``). All faces under one name form one surface,
   even when the name comes back later in the file. A name whose faces use
   several materials is split into one surface per material, named
   ``name.material``. Faces before any ``o``/``g`` belong to a surface named
@@ -32,7 +33,9 @@ material (reflectance 0.5) with a warning; so does everything when an
 ``mtllib`` file is missing.
 
 Every problem the file itself causes raises :class:`~radiosity.errors.SceneError`
-with one line naming the file and line number.
+with one line naming the file and line number. :func:`parse_obj` reads OBJ
+text without touching the disk (``mtllib`` needs ``base_dir``), for tests and
+fuzzing.
 """
 
 from __future__ import annotations
@@ -96,7 +99,7 @@ def _decode(data: bytes, source: str) -> str:
 
 
 def _statements(text: str, ctx: _Context):
-    """Yield (line number, tokens, rest of line) per statement.
+    """Yield (keyword, argument tokens, argument text) per statement.
 
     Handles comments and backslash line continuation; ``ctx.line`` is set to
     the statement's first line before each yield.
@@ -391,9 +394,10 @@ def _resolve_materials(groups, materials: dict[str, Material],
     Undefined names and faces without ``usemtl`` get grey materials, with one
     warning each.
     """
-    wanted = {mat for by_material in groups.values() for mat in by_material}
+    # a dict, not a set: materials stay in the order the file first uses them
+    wanted = {mat: None for by_material in groups.values() for mat in by_material}
     used: dict[str | None, Material] = {}
-    for mat in sorted(wanted - {None}):
+    for mat in (m for m in wanted if m is not None):
         if mat in materials:
             used[mat] = materials[mat]
         else:

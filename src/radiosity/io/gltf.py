@@ -1,0 +1,663 @@
+"""glTF 2.0 reader (``.gltf`` with external or ``data:`` buffers, and ``.glb``).
+
+Parsed with json, struct and numpy only, to need no extra dependency.
+
+What is read
+------------
+- The default scene (``scene``, else the first of ``scenes``, else every root
+  node), its node hierarchy and node transforms (``matrix``, or ``translation``
+  / ``rotation`` quaternion / ``scale``).
+- Mesh primitives of mode 4 (triangles), 5 (strip) and 6 (fan), indexed or
+  not. Modes 0 to 3 (points and lines) have no area: they are skipped with a
+  warning. Any other mode is an error.
+- Accessors of any component type, with ``byteOffset``, ``byteStride``,
+  ``normalized`` (``KHR_mesh_quantization``) and sparse substitution.
+  Indices must be unsigned bytes, shorts or ints.
+- Materials: ``pbrMetallicRoughness.baseColorFactor`` RGB is the diffuse
+  reflectance; ``emissiveFactor`` times ``KHR_materials_emissive_strength`` is
+  the emitted radiance. A reflectance of 1 or more is an error, also where it is
+  glTF's default of 1 for a material without ``baseColorFactor``. Textures,
+  ``metallicFactor`` and ``roughnessFactor`` are not used: the scene model's
+  Material has no place for them yet. A primitive without a material gets a
+  grey one (reflectance 0.5) with a warning, as glTF's default is white.
+- The first perspective camera met in the node hierarchy becomes
+  ``Scene.camera``: it looks down its node's -Z with +Y up, ``yfov`` is
+  converted to degrees and the image is 256 pixels high, ``aspectRatio`` times
+  that wide.
+
+Surfaces
+--------
+One Surface per node and material: a node whose mesh has one material gives a
+surface named after the node (else the mesh, else ``node<i>``); where the mesh
+uses several materials the surfaces are named ``name.material``. Names are made
+unique with ``_2``, ``_3``, ... suffixes. Triangles are kept in file order, and
+reversed under a node whose world transform mirrors (negative determinant), as
+the glTF spec asks, so the front is always the counter-clockwise side.
+
+Every problem the file causes raises :class:`~radiosity.errors.SceneError` with
+one line naming the file.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+import struct
+import urllib.parse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+from ..scene import Camera, Material, Scene, Surface
+
+__all__ = ["load_gltf", "parse_gltf", "parse_glb", "GLB_MAGIC"]
+
+GLB_MAGIC = b"glTF"
+_CHUNK_JSON = 0x4E4F534A
+_CHUNK_BIN = 0x004E4942
+_DEFAULT_DIFFUSE = 0.5
+_IMAGE_HEIGHT = 256
+
+_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_DTYPES = {5120: np.dtype("<i1"), 5121: np.dtype("<u1"), 5122: np.dtype("<i2"),
+           5123: np.dtype("<u2"), 5125: np.dtype("<u4"), 5126: np.dtype("<f4")}
+_INDEX_TYPES = (5121, 5123, 5125)
+# Extensions whose absence of support cannot change the geometry or light we
+# read; a file that *requires* any other one cannot be read faithfully.
+_SUPPORTED_EXTENSIONS = frozenset({
+    "KHR_materials_emissive_strength", "KHR_mesh_quantization", "KHR_texture_transform",
+})
+
+
+class _Reader:
+    """One glTF document and its buffers; methods raise one-line SceneErrors."""
+
+    def __init__(self, doc, source: str, base_dir: Path | None, glb_bin: bytes | None):
+        if not isinstance(doc, dict):
+            raise self.error_at(source, "the JSON top level is not an object")
+        self.doc = doc
+        self.source = source
+        self.base_dir = base_dir
+        self.glb_bin = glb_bin
+        self._buffers: dict[int, bytes] = {}
+
+    @staticmethod
+    def error_at(source: str, message: str) -> SceneError:
+        return SceneError(f"{source}: {message}")
+
+    def error(self, message: str) -> SceneError:
+        return self.error_at(self.source, message)
+
+    # --- generic JSON access -------------------------------------------------
+
+    def array(self, name: str) -> list:
+        value = self.doc.get(name, [])
+        if not isinstance(value, list):
+            raise self.error(f"'{name}' is not an array")
+        return value
+
+    def item(self, name: str, index, what: str) -> dict:
+        """``doc[name][index]``, checked to exist and to be an object."""
+        items = self.array(name)
+        if not _is_int(index) or not 0 <= index < len(items):
+            raise self.error(f"{what} refers to {name}[{index!r}], which does not exist "
+                             f"(there are {len(items)})")
+        value = items[index]
+        if not isinstance(value, dict):
+            raise self.error(f"{name}[{index}] is not an object")
+        return value
+
+    def number(self, obj: dict, key: str, default, what: str, size: int | None = None):
+        """A finite number, or a list of ``size`` of them, from ``obj[key]``."""
+        value = obj.get(key, default)
+        if size is None:
+            if not _is_number(value) or not math.isfinite(value):
+                raise self.error(f"{what}: '{key}' must be a finite number, got {_short(value)}")
+            return float(value)
+        if not (isinstance(value, list) and len(value) == size
+                and all(_is_number(x) for x in value)):
+            raise self.error(f"{what}: '{key}' must be {size} numbers, got {_short(value)}")
+        arr = np.asarray(value, dtype=np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise self.error(f"{what}: '{key}' contains NaN or infinity")
+        return arr
+
+    def integer(self, obj: dict, key: str, default, what: str, minimum: int = 0) -> int:
+        value = obj.get(key, default)
+        if not _is_int(value) or value < minimum:
+            raise self.error(f"{what}: '{key}' must be an integer >= {minimum}, "
+                             f"got {_short(value)}")
+        return value
+
+    # --- buffers and accessors -----------------------------------------------
+
+    def buffer(self, index, what: str) -> bytes:
+        buf = self.item("buffers", index, what)
+        if index in self._buffers:
+            return self._buffers[index]
+        label = f"buffers[{index}]"
+        length = self.integer(buf, "byteLength", None, label, minimum=0)
+        uri = buf.get("uri")
+        if uri is None:
+            if self.glb_bin is None or index != 0:
+                raise self.error(f"missing buffer: {label} has no 'uri' and the file has "
+                                 "no GLB binary chunk for it")
+            data = self.glb_bin
+        elif not isinstance(uri, str):
+            raise self.error(f"{label}: 'uri' is not a string")
+        elif uri.startswith("data:"):
+            data = self._data_uri(uri, label)
+        else:
+            data = self._external(uri, label)
+        if len(data) < length:
+            raise self.error(f"{label} declares {length} bytes but holds only {len(data)}")
+        self._buffers[index] = data[:length]
+        return self._buffers[index]
+
+    def _data_uri(self, uri: str, label: str) -> bytes:
+        header, sep, payload = uri.partition(",")
+        if not sep or not header.endswith(";base64"):
+            raise self.error(f"{label}: only base64 'data:' URIs are supported")
+        try:
+            return base64.b64decode(payload, validate=True)
+        except (binascii.Error, ValueError):
+            raise self.error(f"{label}: the base64 data URI is corrupt") from None
+
+    def _external(self, uri: str, label: str) -> bytes:
+        if self.base_dir is None:
+            raise self.error(f"missing buffer: {label} refers to the file '{_short(uri)}' "
+                             "but there is no folder to look for it in")
+        path = self.base_dir / urllib.parse.unquote(uri)
+        try:
+            return path.read_bytes()
+        except OSError:
+            raise self.error(f"missing buffer: {label} file '{path}' cannot be read") from None
+
+    def accessor(self, index, what: str, allowed: tuple[int, ...] | None = None,
+                 types: tuple[str, ...] | None = None) -> np.ndarray:
+        """The accessor's elements as an (count, components) array of its dtype."""
+        acc = self.item("accessors", index, what)
+        label = f"accessors[{index}]"
+        ctype = acc.get("componentType")
+        if not _is_int(ctype) or ctype not in _DTYPES or (allowed and ctype not in allowed):
+            raise self.error(f"{label} ({what}): unsupported componentType {_short(ctype)}")
+        kind = acc.get("type")
+        if not isinstance(kind, str) or kind not in _COMPONENTS or (types and kind not in types):
+            raise self.error(f"{label} ({what}): unsupported type {_short(kind)}")
+        dtype, ncomp = _DTYPES[ctype], _COMPONENTS[kind]
+        count = self.integer(acc, "count", None, label, minimum=1)
+        offset = self.integer(acc, "byteOffset", 0, label)
+        if "bufferView" in acc:
+            out = self._view_elements(acc["bufferView"], label, offset, count, dtype, ncomp)
+        else:
+            out = np.zeros((count, ncomp), dtype)  # the spec's all-zero accessor
+        if "sparse" in acc:
+            out = self._sparse(acc["sparse"], label, out)
+        if acc.get("normalized") is True and ctype != 5126:
+            out = _denormalize(out)
+        return out
+
+    def _view_elements(self, view_index, label: str, offset: int, count: int,
+                       dtype: np.dtype, ncomp: int) -> np.ndarray:
+        view = self.item("bufferViews", view_index, label)
+        vlabel = f"bufferViews[{view_index}]"
+        data = self.buffer(view.get("buffer"), vlabel)
+        v_offset = self.integer(view, "byteOffset", 0, vlabel)
+        v_length = self.integer(view, "byteLength", None, vlabel, minimum=1)
+        elem = dtype.itemsize * ncomp
+        stride = self.integer(view, "byteStride", elem, vlabel, minimum=1)
+        if stride < elem:
+            raise self.error(f"{vlabel}: byteStride {stride} is smaller than the "
+                             f"{elem}-byte elements of {label}")
+        if v_offset + v_length > len(data):
+            raise self.error(f"{vlabel} (bytes {v_offset} to {v_offset + v_length}) lies "
+                             f"outside its {len(data)}-byte buffer")
+        end = offset + stride * (count - 1) + elem
+        if end > v_length:
+            raise self.error(f"{label} is out of bounds: it needs {end} bytes of "
+                             f"{vlabel}, which has {v_length}")
+        raw = np.frombuffer(data, np.uint8, count=v_length - offset, offset=v_offset + offset)
+        rows = np.lib.stride_tricks.as_strided(raw, shape=(count, elem), strides=(stride, 1))
+        return np.ascontiguousarray(rows).view(dtype).reshape(count, ncomp)
+
+    def _sparse(self, sparse, label: str, out: np.ndarray) -> np.ndarray:
+        if not isinstance(sparse, dict):
+            raise self.error(f"{label}: 'sparse' is not an object")
+        n = self.integer(sparse, "count", None, f"{label} sparse", minimum=1)
+        idx_spec, val_spec = sparse.get("indices"), sparse.get("values")
+        if not isinstance(idx_spec, dict) or not isinstance(val_spec, dict):
+            raise self.error(f"{label}: sparse 'indices' and 'values' must be objects")
+        ctype = idx_spec.get("componentType")
+        if not _is_int(ctype) or ctype not in _INDEX_TYPES:
+            raise self.error(f"{label}: unsupported sparse index componentType {_short(ctype)}")
+        where = self._view_elements(
+            idx_spec.get("bufferView"), f"{label} sparse indices",
+            self.integer(idx_spec, "byteOffset", 0, label), n, _DTYPES[ctype], 1).reshape(-1)
+        values = self._view_elements(
+            val_spec.get("bufferView"), f"{label} sparse values",
+            self.integer(val_spec, "byteOffset", 0, label), n, out.dtype, out.shape[1])
+        if np.any(where >= len(out)):
+            raise self.error(f"{label}: sparse index out of range")
+        out = out.copy()
+        out[where.astype(np.int64)] = values
+        return out
+
+    # --- scene content -------------------------------------------------------
+
+    def material(self, index, taken: set[str], cache: dict) -> Material:
+        if index in cache:
+            return cache[index]
+        if index is None:
+            name = _unique("default", taken)
+            warnings.warn(f"{self.source}: primitives without a material get the grey "
+                          f"material '{name}' (reflectance {_DEFAULT_DIFFUSE})", stacklevel=4)
+            cache[None] = Material(name, diffuse=_DEFAULT_DIFFUSE)
+            return cache[None]
+        mat = self.item("materials", index, "a primitive")
+        raw_name = mat.get("name")
+        name = _unique(raw_name if isinstance(raw_name, str) and raw_name
+                       else f"material{index}", taken)
+        label = f"material '{name}'"
+        pbr = mat.get("pbrMetallicRoughness", {})
+        if not isinstance(pbr, dict):
+            raise self.error(f"{label}: 'pbrMetallicRoughness' is not an object")
+        base = self.number(pbr, "baseColorFactor", [1.0, 1.0, 1.0, 1.0], label, size=4)[:3]
+        if np.any(base >= 1):
+            absent = " (glTF's default when baseColorFactor is absent)" \
+                if "baseColorFactor" not in pbr else ""
+            raise self.error(f"{label}: baseColorFactor RGB {base.tolist()}{absent} is a "
+                             "diffuse reflectance of 1 or more; reflectance must be < 1 "
+                             "for the radiosity equation to converge")
+        emissive = self.number(mat, "emissiveFactor", [0.0, 0.0, 0.0], label, size=3)
+        ext = mat.get("extensions", {})
+        strength_ext = ext.get("KHR_materials_emissive_strength", {}) \
+            if isinstance(ext, dict) else {}
+        if not isinstance(strength_ext, dict):
+            raise self.error(f"{label}: KHR_materials_emissive_strength is not an object")
+        strength = self.number(strength_ext, "emissiveStrength", 1.0, label)
+        try:
+            cache[index] = Material(name, diffuse=base, emission=emissive * strength)
+        except SceneError as exc:
+            raise self.error(str(exc)) from None
+        return cache[index]
+
+    def camera(self, index, world: np.ndarray) -> Camera | None:
+        cam = self.item("cameras", index, "a node")
+        if cam.get("type") != "perspective":
+            warnings.warn(f"{self.source}: cameras[{index}] is not a perspective camera; "
+                          "ignored", stacklevel=4)
+            return None
+        persp = cam.get("perspective")
+        if not isinstance(persp, dict):
+            raise self.error(f"cameras[{index}]: 'perspective' is not an object")
+        label = f"cameras[{index}]"
+        yfov = self.number(persp, "yfov", None, label)
+        aspect = self.number(persp, "aspectRatio", 1.0, label)
+        if not 1 / _IMAGE_HEIGHT <= aspect <= _IMAGE_HEIGHT:
+            raise self.error(f"{label}: aspectRatio {aspect} is out of range "
+                             f"[1/{_IMAGE_HEIGHT}, {_IMAGE_HEIGHT}]")
+        linear = world[:3, :3]
+        position = world[:3, 3]
+        forward = linear @ np.array([0.0, 0.0, -1.0])
+        up = linear @ np.array([0.0, 1.0, 0.0])
+        if np.linalg.norm(forward) == 0 or np.linalg.norm(up) == 0:
+            raise self.error(f"{label}: its node transform is singular")
+        forward /= np.linalg.norm(forward)
+        try:
+            return Camera(position=tuple(position), look_at=tuple(position + forward),
+                          up=tuple(up / np.linalg.norm(up)), fov=math.degrees(yfov),
+                          width=max(1, round(_IMAGE_HEIGHT * aspect)), height=_IMAGE_HEIGHT)
+        except SceneError as exc:
+            raise self.error(f"{label}: {exc}") from None
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _short(value, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    """``name``, or ``name_2``, ``name_3``, ... if already taken; marks it taken."""
+    candidate, k = name, 1
+    while candidate in taken:
+        k += 1
+        candidate = f"{name}_{k}"
+    taken.add(candidate)
+    return candidate
+
+
+def _denormalize(values: np.ndarray) -> np.ndarray:
+    """Normalized integers to floats, as the glTF spec maps them."""
+    info = np.iinfo(values.dtype)
+    out = values.astype(np.float64) / info.max
+    return np.maximum(out, -1.0) if info.min < 0 else out
+
+
+def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _local_matrix(reader: _Reader, node: dict, label: str) -> np.ndarray:
+    if "matrix" in node:
+        # glTF stores matrices column-major
+        return reader.number(node, "matrix", None, label, size=16).reshape(4, 4).T
+    t = reader.number(node, "translation", [0.0, 0.0, 0.0], label, size=3)
+    r = reader.number(node, "rotation", [0.0, 0.0, 0.0, 1.0], label, size=4)
+    s = reader.number(node, "scale", [1.0, 1.0, 1.0], label, size=3)
+    if np.linalg.norm(r) == 0:
+        raise reader.error(f"{label}: rotation quaternion is zero")
+    m = np.eye(4)
+    m[:3, :3] = _quaternion_matrix(r) * s  # R @ diag(s)
+    m[:3, 3] = t
+    return m
+
+
+def _triangles(reader: _Reader, prim: dict, n_vertices: int, label: str) -> np.ndarray | None:
+    """(T, 3) vertex indices of a primitive, or None if it has no area."""
+    mode = prim.get("mode", 4)
+    if _is_int(mode) and 0 <= mode <= 3:
+        warnings.warn(f"{reader.source}: {label} has point or line mode {mode}, which has "
+                      "no area; skipped", stacklevel=4)
+        return None
+    if not _is_int(mode) or mode not in (4, 5, 6):
+        raise reader.error(f"{label}: unsupported primitive mode {_short(mode)} "
+                           "(supported: 4 triangles, 5 strip, 6 fan)")
+    if "indices" in prim:
+        idx = reader.accessor(prim["indices"], f"{label} indices", allowed=_INDEX_TYPES,
+                              types=("SCALAR",)).reshape(-1).astype(np.int64)
+        if idx.size and idx.max() >= n_vertices:
+            raise reader.error(f"{label}: vertex index {int(idx.max())} is out of range "
+                               f"({n_vertices} vertices)")
+    else:
+        idx = np.arange(n_vertices, dtype=np.int64)
+    if mode == 4:
+        if len(idx) % 3:
+            raise reader.error(f"{label}: {len(idx)} triangle indices is not a multiple of 3")
+        return idx.reshape(-1, 3)
+    n = len(idx) - 2
+    if n < 1:
+        raise reader.error(f"{label}: a strip or fan needs at least 3 vertices")
+    i = np.arange(n)
+    if mode == 5:
+        # every other strip triangle is flipped back to the strip's winding
+        odd = i % 2
+        return np.stack([idx[i], idx[i + 1 + odd], idx[i + 2 - odd]], axis=1)
+    return np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)
+
+
+def _scene_roots(reader: _Reader) -> list[int]:
+    scenes = reader.array("scenes")
+    nodes = reader.array("nodes")
+    if scenes:
+        index = reader.doc.get("scene", 0)
+        scene = reader.item("scenes", index, "'scene'")
+        roots = scene.get("nodes", [])
+        if not isinstance(roots, list):
+            raise reader.error(f"scenes[{index}]: 'nodes' is not an array")
+        return roots
+    children = set()
+    for node in nodes:
+        if isinstance(node, dict) and isinstance(node.get("children"), list):
+            children.update(c for c in node["children"] if _is_int(c))
+    return [i for i in range(len(nodes)) if i not in children]
+
+
+def _check_extensions(reader: _Reader) -> None:
+    required = reader.doc.get("extensionsRequired", [])
+    if not isinstance(required, list):
+        raise reader.error("'extensionsRequired' is not an array")
+    missing = [str(e) for e in required if not isinstance(e, str) or e not in _SUPPORTED_EXTENSIONS]
+    if missing:
+        raise reader.error(f"requires unsupported extension{'s' if len(missing) > 1 else ''} "
+                           f"{', '.join(_short(m) for m in missing)}")
+    asset = reader.doc.get("asset")
+    version = asset.get("version") if isinstance(asset, dict) else None
+    if isinstance(version, str) and not version.startswith("2"):
+        raise reader.error(f"glTF version {_short(version)} is not supported (only 2.x)")
+
+
+def _build_scene(reader: _Reader, name: str) -> Scene:
+    _check_extensions(reader)
+    surfaces: list[Surface] = []
+    surface_names: set[str] = set()
+    material_names: set[str] = set()
+    materials: dict = {}
+    camera: Camera | None = None
+    meshes_cache: dict = {}
+
+    stack = [(root, np.eye(4), ()) for root in reversed(_scene_roots(reader))]
+    while stack:
+        index, parent, path = stack.pop()
+        if index in path:
+            raise reader.error(f"nodes[{index}] is its own ancestor (a cycle in the hierarchy)")
+        node = reader.item("nodes", index, "a scene" if not path else f"nodes[{path[-1]}]")
+        label = f"nodes[{index}]"
+        world = parent @ _local_matrix(reader, node, label)
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise reader.error(f"{label}: 'children' is not an array")
+        stack.extend((c, world, path + (index,)) for c in reversed(children))
+        if "camera" in node and camera is None:
+            camera = reader.camera(node["camera"], world)
+        if "mesh" not in node:
+            continue
+        mesh = reader.item("meshes", node["mesh"], label)
+        prims = _mesh_primitives(reader, node["mesh"], mesh, meshes_cache)
+        node_name = node.get("name") if isinstance(node.get("name"), str) else None
+        mesh_name = mesh.get("name") if isinstance(mesh.get("name"), str) else None
+        base_name = node_name or mesh_name or f"node{index}"
+        # group this node's triangles by material, keeping first-use order
+        by_material: dict = {}
+        for mat_index, positions, tris in prims:
+            by_material.setdefault(mat_index, []).append((positions, tris))
+        mirrored = np.linalg.det(world[:3, :3]) < 0
+        for mat_index, parts in by_material.items():
+            mat = reader.material(mat_index, material_names, materials)
+            surf_name = f"{base_name}.{mat.name}" if len(by_material) > 1 else base_name
+            surf_name = _unique(surf_name, surface_names)
+            verts, tris, shift = [], [], 0
+            for positions, t in parts:
+                verts.append(positions @ world[:3, :3].T + world[:3, 3])
+                tris.append((t[:, ::-1] if mirrored else t) + shift)
+                shift += len(positions)
+            vertices = np.concatenate(verts)
+            if not np.all(np.isfinite(vertices)):
+                raise reader.error(f"{label}: vertex positions are NaN or infinite")
+            try:
+                surfaces.append(Surface.from_triangles(surf_name, mat.name, vertices,
+                                                       np.concatenate(tris)))
+            except SceneError as exc:
+                raise reader.error(str(exc)) from None
+    if not surfaces:
+        raise reader.error("empty scene: no triangles in the default scene")
+    used = {s.material for s in surfaces}
+    try:
+        return Scene(surfaces, {m.name: m for m in materials.values() if m.name in used},
+                     camera, name=name)
+    except SceneError as exc:
+        raise reader.error(str(exc)) from None
+
+
+def _mesh_primitives(reader: _Reader, mesh_index, mesh: dict, cache: dict) -> list:
+    """(material index, (V, 3) float64 positions, (T, 3) triangles) per primitive."""
+    if mesh_index in cache:
+        return cache[mesh_index]
+    prims = mesh.get("primitives")
+    if not isinstance(prims, list) or not prims:
+        raise reader.error(f"meshes[{mesh_index}] has no 'primitives'")
+    out = []
+    for k, prim in enumerate(prims):
+        label = f"meshes[{mesh_index}].primitives[{k}]"
+        if not isinstance(prim, dict):
+            raise reader.error(f"{label} is not an object")
+        attrs = prim.get("attributes")
+        if not isinstance(attrs, dict) or "POSITION" not in attrs:
+            raise reader.error(f"{label} has no POSITION attribute")
+        positions = reader.accessor(attrs["POSITION"], f"{label} POSITION",
+                                    types=("VEC3",)).astype(np.float64)
+        if not np.all(np.isfinite(positions)):
+            raise reader.error(f"{label}: POSITION contains NaN or infinity")
+        tris = _triangles(reader, prim, len(positions), label)
+        if tris is None:
+            continue
+        mat = prim.get("material")
+        if mat is not None and not _is_int(mat):
+            raise reader.error(f"{label}: 'material' must be an index, got {_short(mat)}")
+        out.append((mat, positions, tris))
+    cache[mesh_index] = out
+    return out
+
+
+def _read_json(data: bytes, source: str):
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise SceneError(f"{source}: the glTF JSON is not UTF-8 text") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SceneError(f"{source}:{exc.lineno}: broken glTF JSON: {exc.msg} "
+                         f"(column {exc.colno})") from None
+    except (ValueError, RecursionError) as exc:
+        raise SceneError(f"{source}: broken glTF JSON: {type(exc).__name__}") from None
+
+
+def _split_glb(data: bytes, source: str) -> tuple[bytes, bytes | None]:
+    """The JSON chunk and the optional BIN chunk of a GLB container."""
+    if len(data) < 12:
+        raise SceneError(f"{source}: not a GLB file: {len(data)} bytes is shorter than "
+                         "its 12-byte header")
+    magic, version, length = struct.unpack_from("<4sII", data)
+    if magic != GLB_MAGIC:
+        raise SceneError(f"{source}: not a GLB file: bad magic {magic!r} (expected b'glTF')")
+    if version != 2:
+        raise SceneError(f"{source}: GLB version {version} is not supported (only 2)")
+    if length != len(data):
+        raise SceneError(f"{source}: GLB header gives length {length} but the file has "
+                         f"{len(data)} bytes")
+    chunks, pos = [], 12
+    while pos < length:
+        if pos + 8 > length:
+            raise SceneError(f"{source}: GLB chunk header at byte {pos} is truncated")
+        size, kind = struct.unpack_from("<II", data, pos)
+        if pos + 8 + size > length:
+            raise SceneError(f"{source}: GLB chunk at byte {pos} ({size} bytes) runs past "
+                             "the end of the file")
+        chunks.append((kind, data[pos + 8:pos + 8 + size]))
+        pos += 8 + size
+    if not chunks or chunks[0][0] != _CHUNK_JSON:
+        raise SceneError(f"{source}: GLB file does not start with a JSON chunk")
+    binary = chunks[1][1] if len(chunks) > 1 and chunks[1][0] == _CHUNK_BIN else None
+    return chunks[0][1], binary
+
+
+def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
+               source: str | None = None, glb_bin: bytes | None = None) -> Scene:
+    """Build a Scene from a parsed glTF JSON document.
+
+    Parameters
+    ----------
+    doc : dict
+        The glTF JSON, as from :func:`json.loads`.
+    base_dir : str or Path, optional
+        Folder that external buffer URIs are relative to; without it only
+        ``data:`` URIs and the GLB chunk can be read.
+    name : str
+        Scene name.
+    source : str, optional
+        Name used in error messages; defaults to ``name``.
+    glb_bin : bytes, optional
+        The GLB binary chunk, which buffer 0 without a ``uri`` refers to.
+
+    Raises
+    ------
+    SceneError
+        One line naming ``source``.
+    """
+    source = source or name
+    reader = _Reader(doc, source, Path(base_dir) if base_dir is not None else None, glb_bin)
+    try:
+        # overflow to infinity is caught where it matters, as non-finite vertices
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _build_scene(reader, name)
+    except SceneError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError,
+            MemoryError) as exc:
+        # A last net for malformed structures the checks above do not foresee,
+        # so users still get one line and no traceback.
+        raise SceneError(f"{source}: malformed glTF ({type(exc).__name__}: "
+                         f"{_short(str(exc), 60)})") from None
+
+
+def parse_glb(data: bytes, base_dir: str | Path | None = None, name: str = "scene",
+              source: str | None = None) -> Scene:
+    """Build a Scene from the bytes of a GLB file (or of a glTF JSON file).
+
+    Parameters
+    ----------
+    data : bytes
+        The file contents; text not starting with the GLB magic is read as
+        glTF JSON.
+    base_dir, name, source
+        As for :func:`parse_gltf`.
+
+    Raises
+    ------
+    SceneError
+        One line naming ``source``.
+    """
+    source = source or name
+    if data[:4] == GLB_MAGIC:
+        json_chunk, binary = _split_glb(data, source)
+        doc = _read_json(json_chunk, source)
+    else:
+        doc, binary = _read_json(data, source), None
+    return parse_gltf(doc, base_dir, name, source, glb_bin=binary)
+
+
+def load_gltf(path: str | Path) -> Scene:
+    """Load a ``.gltf`` or ``.glb`` file as a Scene.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Scene
+        Named after the file stem, with the file's first perspective camera.
+
+    Raises
+    ------
+    SceneError
+        If the file cannot be read or is not a usable glTF scene; one line
+        naming the file.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if path.suffix.lower() == ".glb" and data[:4] != GLB_MAGIC:
+        # check the header even if someone saved JSON under .glb: say what is wrong
+        _split_glb(data, str(path))
+    return parse_glb(data, base_dir=path.parent, name=path.stem, source=str(path))

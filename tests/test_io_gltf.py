@@ -1,0 +1,548 @@
+"""The glTF / GLB loader."""
+
+from __future__ import annotations
+
+import base64
+import copy
+import json
+import math
+import struct
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from radiosity.errors import RadiosityError, SceneError
+from radiosity.io import load_scene
+from radiosity.io.builtin import cornell_box
+from radiosity.io.gltf import load_gltf, parse_glb, parse_gltf
+from radiosity.scene import Scene
+
+DATA = Path(__file__).parent / "data"
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+UNIT_SQUARE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float32)
+SQUARE_TRIS = np.array([0, 1, 2, 0, 2, 3])
+
+
+class Gltf:
+    """Builds small glTF documents with one embedded (data: URI) buffer."""
+
+    def __init__(self):
+        self.data = bytearray()
+        self.doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": []}],
+                    "nodes": [], "meshes": [], "materials": [], "accessors": [],
+                    "bufferViews": [], "buffers": []}
+
+    def view(self, raw: bytes, stride: int | None = None) -> int:
+        self.data += b"\0" * (-len(self.data) % 4)
+        view = {"buffer": 0, "byteOffset": len(self.data), "byteLength": len(raw)}
+        if stride:
+            view["byteStride"] = stride
+        self.data += raw
+        self.doc["bufferViews"].append(view)
+        return len(self.doc["bufferViews"]) - 1
+
+    def accessor(self, array, component_type: int, kind: str, **extra) -> int:
+        array = np.asarray(array)
+        view = self.view(array.tobytes())
+        count = len(array) if kind != "SCALAR" else array.size
+        self.doc["accessors"].append({"bufferView": view, "componentType": component_type,
+                                      "count": count, "type": kind, **extra})
+        return len(self.doc["accessors"]) - 1
+
+    def material(self, name="grey", base=(0.5, 0.5, 0.5), emissive=None, strength=None) -> int:
+        mat = {"name": name, "pbrMetallicRoughness": {"baseColorFactor": [*base, 1.0]}}
+        if emissive is not None:
+            mat["emissiveFactor"] = list(emissive)
+        if strength is not None:
+            mat["extensions"] = {"KHR_materials_emissive_strength":
+                                 {"emissiveStrength": strength}}
+        self.doc["materials"].append(mat)
+        return len(self.doc["materials"]) - 1
+
+    def primitive(self, positions=UNIT_SQUARE, indices=SQUARE_TRIS, material=0, mode=4,
+                  index_dtype="<u4") -> dict:
+        prim = {"attributes": {"POSITION": self.accessor(
+            np.asarray(positions, "<f4"), 5126, "VEC3")}, "mode": mode}
+        if indices is not None:
+            ctype = {"<u1": 5121, "<u2": 5123, "<u4": 5125}[index_dtype]
+            prim["indices"] = self.accessor(np.asarray(indices, index_dtype), ctype, "SCALAR")
+        if material is not None:
+            prim["material"] = material
+        return prim
+
+    def mesh(self, *primitives, name=None) -> int:
+        mesh = {"primitives": list(primitives)}
+        if name:
+            mesh["name"] = name
+        self.doc["meshes"].append(mesh)
+        return len(self.doc["meshes"]) - 1
+
+    def node(self, root=True, **fields) -> int:
+        self.doc["nodes"].append(fields)
+        index = len(self.doc["nodes"]) - 1
+        if root:
+            self.doc["scenes"][0]["nodes"].append(index)
+        return index
+
+    def square_node(self, name="square", **fields) -> int:
+        if not self.doc["materials"]:
+            self.material()
+        return self.node(name=name, mesh=self.mesh(self.primitive()), **fields)
+
+    def finish(self) -> dict:
+        doc = copy.deepcopy(self.doc)
+        uri = "data:application/octet-stream;base64," + base64.b64encode(self.data).decode()
+        doc["buffers"] = [{"byteLength": len(self.data), "uri": uri}]
+        return doc
+
+    def glb(self) -> bytes:
+        doc = copy.deepcopy(self.doc)
+        doc["buffers"] = [{"byteLength": len(self.data)}]
+        js = json.dumps(doc).encode()
+        js += b" " * (-len(js) % 4)
+        binary = bytes(self.data) + b"\0" * (-len(self.data) % 4)
+        body = (struct.pack("<II", len(js), 0x4E4F534A) + js
+                + struct.pack("<II", len(binary), 0x004E4942) + binary)
+        return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def one_square(**node_fields) -> dict:
+    g = Gltf()
+    g.square_node(**node_fields)
+    return g.finish()
+
+
+# --- the Cornell box round trip ------------------------------------------------
+
+@pytest.mark.parametrize("filename", ["cornell_box.gltf", "cornell_box.glb"])
+def test_cornell_gltf_matches_builtin(filename):
+    want = cornell_box()
+    got = load_gltf(DATA / filename)
+    assert got.name == "cornell_box"
+    assert [s.name for s in got.surfaces] == [s.name for s in want.surfaces]
+    for g, w in zip(got.surfaces, want.surfaces):
+        assert g.material == w.material
+        assert g.area == pytest.approx(w.area, rel=1e-9)
+        # fronts face the same way: the summed area vectors agree
+        np.testing.assert_allclose(g.area_vectors.sum(axis=0), w.area_vectors.sum(axis=0),
+                                   rtol=1e-9, atol=1e-6)
+    assert set(got.materials) == set(want.materials)
+    for name, m in want.materials.items():
+        np.testing.assert_allclose(got.materials[name].diffuse, m.diffuse, rtol=1e-15)
+        np.testing.assert_allclose(got.materials[name].emission, m.emission, rtol=1e-12)
+    cam, ref = got.camera, want.camera
+    np.testing.assert_allclose(cam.position, ref.position, atol=1e-9)
+    np.testing.assert_allclose(cam.look_at, ref.look_at, atol=1e-9)
+    np.testing.assert_allclose(cam.up, ref.up, atol=1e-12)
+    assert cam.fov == pytest.approx(ref.fov, rel=1e-12)
+    assert (cam.width, cam.height) == (ref.width, ref.height)
+
+
+def test_load_scene_dispatches_gltf_and_glb():
+    for name in ("cornell_box.gltf", "cornell_box.glb"):
+        assert len(load_scene(DATA / name).surfaces) == 8
+
+
+# --- geometry -----------------------------------------------------------------
+
+def test_translated_rotated_scaled_node():
+    # 90 degrees about +z, then scale (2, 3, 1) before it: the square becomes 2 x 3
+    half = math.sqrt(0.5)
+    doc = one_square(translation=[1, 2, 3], rotation=[0, 0, half, half], scale=[2, 3, 1])
+    (s,) = parse_gltf(doc).surfaces
+    assert s.area == pytest.approx(6.0, rel=1e-12)
+    # corner (1, 1, 0) -> scaled (2, 3, 0) -> rotated (-3, 2, 0) -> moved (-2, 4, 3)
+    np.testing.assert_allclose(s.vertices, [[1, 2, 3], [1, 4, 3], [-2, 4, 3], [-2, 2, 3]],
+                               atol=1e-12)
+    np.testing.assert_allclose(s.area_vectors.sum(axis=0), [0, 0, 6], atol=1e-12)
+
+
+def test_matrix_equals_trs_and_hierarchy_composes():
+    g = Gltf()
+    g.material()
+    mesh = g.mesh(g.primitive())
+    child = g.node(root=False, name="child", mesh=mesh, translation=[0, 0, 5])
+    g.node(name="parent", children=[child], scale=[2, 2, 2], translation=[10, 0, 0])
+    # the same world transform as one column-major matrix
+    g.node(name="flat", mesh=mesh, matrix=[2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 10, 0, 10, 1])
+    scene = parse_gltf(g.finish())
+    np.testing.assert_allclose(scene.surface("child").vertices, scene.surface("flat").vertices)
+    np.testing.assert_allclose(scene.surface("child").vertices[2], [12, 2, 10])
+    assert scene.surface("child").area == pytest.approx(4.0)
+
+
+def test_mirroring_transform_keeps_the_front():
+    (s,) = parse_gltf(one_square(scale=[-1, 1, 1])).surfaces
+    # the spec: under a negative determinant the clockwise side is the front,
+    # so the front still faces +z
+    np.testing.assert_allclose(s.area_vectors.sum(axis=0), [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(s.vertices[:, 0], [0, -1, -1, 0])
+
+
+@pytest.mark.parametrize("mode, indices", [
+    (4, [0, 1, 2, 0, 2, 3]),
+    (5, [1, 2, 0, 3]),       # strip: (1 2 0), (0 2 3) after the odd flip
+    (6, [0, 1, 2, 3]),       # fan around corner 0
+    (4, None),               # not indexed: one triangle
+])
+def test_primitive_modes(mode, indices):
+    g = Gltf()
+    g.material()
+    positions = UNIT_SQUARE[:3] if indices is None else UNIT_SQUARE
+    g.node(name="n", mesh=g.mesh(g.primitive(positions, indices=indices, mode=mode)))
+    (s,) = parse_gltf(g.finish()).surfaces
+    want = 0.5 if indices is None else 1.0
+    assert s.area == pytest.approx(want)
+    np.testing.assert_allclose(s.area_vectors, np.tile([0, 0, want / s.n_faces], (s.n_faces, 1)),
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("index_dtype", ["<u1", "<u2", "<u4"])
+def test_index_component_types(index_dtype):
+    g = Gltf()
+    g.material()
+    g.node(name="n", mesh=g.mesh(g.primitive(index_dtype=index_dtype)))
+    assert parse_gltf(g.finish()).surfaces[0].area == pytest.approx(1.0)
+
+
+def test_byte_stride_and_accessor_offset():
+    g = Gltf()
+    g.material()
+    # interleaved: position (12 bytes) + 8 bytes of other data per vertex,
+    # behind 20 unrelated bytes at the start of the view
+    rows = b"".join(p.astype("<f4").tobytes() + b"\xff" * 8 for p in UNIT_SQUARE)
+    view = g.view(b"\x07" * 20 + rows, stride=20)
+    g.doc["accessors"].append({"bufferView": view, "byteOffset": 20, "componentType": 5126,
+                               "count": 4, "type": "VEC3"})
+    idx = g.accessor(SQUARE_TRIS.astype("<u2"), 5123, "SCALAR")
+    g.node(name="n", mesh=g.mesh({"attributes": {"POSITION": 0}, "indices": idx,
+                                  "material": 0}))
+    (s,) = parse_gltf(g.finish()).surfaces
+    np.testing.assert_allclose(s.vertices, UNIT_SQUARE)
+
+
+def test_normalized_quantized_positions():
+    g = Gltf()
+    g.material()
+    pos = g.accessor((UNIT_SQUARE * 255).astype("<u1").repeat(1, axis=0), 5121, "VEC3",
+                     normalized=True)
+    g.node(name="n", mesh=g.mesh({"attributes": {"POSITION": pos}, "material": 0,
+                                  "indices": g.accessor(SQUARE_TRIS.astype("<u1"), 5121,
+                                                        "SCALAR")}))
+    assert parse_gltf(g.finish()).surfaces[0].area == pytest.approx(1.0)
+
+
+def test_sparse_accessor_substitution():
+    g = Gltf()
+    g.material()
+    prim = g.primitive()
+    acc = g.doc["accessors"][prim["attributes"]["POSITION"]]
+    acc["sparse"] = {"count": 1,
+                     "indices": {"bufferView": g.view(np.array([2], "<u2").tobytes()),
+                                 "componentType": 5123},
+                     "values": {"bufferView": g.view(np.array([2, 2, 0], "<f4").tobytes())}}
+    g.node(name="n", mesh=g.mesh(prim))
+    (s,) = parse_gltf(g.finish()).surfaces
+    np.testing.assert_allclose(s.vertices[2], [2, 2, 0])
+    assert s.area == pytest.approx(2.0)
+
+
+# --- names, materials, camera ---------------------------------------------------
+
+def test_surface_names():
+    g = Gltf()
+    a, b = g.material("a"), g.material("b")
+    two = g.mesh(g.primitive(material=a), g.primitive(material=b), name="two")
+    g.node(name="multi", mesh=two)                                    # multi.a, multi.b
+    g.node(mesh=g.mesh(g.primitive(material=a), name="meshname"))     # mesh name
+    g.node(mesh=g.mesh(g.primitive(material=a)))                      # node<i>
+    g.node(name="dup", mesh=g.mesh(g.primitive(material=a)))
+    g.node(name="dup", mesh=g.mesh(g.primitive(material=a)))
+    g.node(name="same", mesh=g.mesh(g.primitive(material=a), g.primitive(material=a)))
+    names = [s.name for s in parse_gltf(g.finish()).surfaces]
+    assert names == ["multi.a", "multi.b", "meshname", "node2", "dup", "dup_2", "same"]
+
+
+def test_instanced_mesh_gives_one_surface_per_node():
+    g = Gltf()
+    g.material()
+    mesh = g.mesh(g.primitive())
+    g.node(name="a", mesh=mesh)
+    g.node(name="b", mesh=mesh, translation=[0, 0, 1])
+    scene = parse_gltf(g.finish())
+    assert [s.name for s in scene.surfaces] == ["a", "b"]
+    assert scene.surface("b").vertices[:, 2].tolist() == [1, 1, 1, 1]
+
+
+def test_material_mapping():
+    g = Gltf()
+    g.material("lamp", base=(0.25, 0.5, 0.75), emissive=(1.0, 0.5, 0.0), strength=8.0)
+    g.square_node()
+    scene = parse_gltf(g.finish())
+    m = scene.materials["lamp"]
+    np.testing.assert_array_equal(m.diffuse, [0.25, 0.5, 0.75])
+    np.testing.assert_array_equal(m.emission, [8.0, 4.0, 0.0])
+    assert scene.emitters[0].name == "square"
+
+
+def test_primitive_without_material_is_grey():
+    g = Gltf()
+    g.node(name="n", mesh=g.mesh(g.primitive(material=None)))
+    with pytest.warns(UserWarning, match="without a material"):
+        scene = parse_gltf(g.finish())
+    np.testing.assert_array_equal(scene.materials[scene.surfaces[0].material].diffuse,
+                                  [0.5] * 3)
+
+
+def test_camera_from_node():
+    g = Gltf()
+    g.square_node()
+    g.doc["cameras"] = [{"type": "perspective",
+                         "perspective": {"yfov": 0.5, "aspectRatio": 1.5, "znear": 0.1}}]
+    # turned 90 degrees about +y: it looks down world -x
+    half = math.sqrt(0.5)
+    g.node(camera=0, translation=[5, 1, 0], rotation=[0, half, 0, half])
+    cam = parse_gltf(g.finish()).camera
+    np.testing.assert_allclose(cam.position, [5, 1, 0])
+    np.testing.assert_allclose(np.subtract(cam.look_at, cam.position), [-1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(cam.up, [0, 1, 0], atol=1e-12)
+    assert cam.fov == pytest.approx(math.degrees(0.5))
+    assert (cam.width, cam.height) == (384, 256)
+
+
+def test_points_and_lines_are_skipped_with_warning():
+    g = Gltf()
+    g.material()
+    g.node(name="n", mesh=g.mesh(g.primitive(), g.primitive(mode=1, indices=[0, 1])))
+    with pytest.warns(UserWarning, match="no area; skipped"):
+        scene = parse_gltf(g.finish())
+    assert scene.surfaces[0].area == pytest.approx(1.0)
+
+
+def test_external_buffer_and_glb(tmp_path):
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "my data.bin").write_bytes(bytes(g.data))
+    doc["buffers"][0]["uri"] = "my%20data.bin"
+    (tmp_path / "sub" / "s.gltf").write_text(json.dumps(doc))
+    (tmp_path / "s.glb").write_bytes(g.glb())
+    for path in (tmp_path / "sub" / "s.gltf", tmp_path / "s.glb"):
+        scene = load_gltf(path)
+        assert scene.name == "s" and scene.surfaces[0].area == pytest.approx(1.0)
+
+
+def test_no_scenes_uses_root_nodes():
+    doc = one_square(translation=[0, 0, 2])
+    del doc["scenes"], doc["scene"]
+    assert parse_gltf(doc).surfaces[0].vertices[0, 2] == 2
+
+
+# --- errors -------------------------------------------------------------------
+
+def _broken(edit) -> dict:
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    edit(doc)
+    return doc
+
+
+def _set(path, value):
+    def edit(doc):
+        obj = doc
+        for key in path[:-1]:
+            obj = obj[key]
+        obj[path[-1]] = value
+    return edit
+
+
+def _delete(path):
+    def edit(doc):
+        obj = doc
+        for key in path[:-1]:
+            obj = obj[key]
+        del obj[path[-1]]
+    return edit
+
+
+GLTF_ERRORS = [
+    (_set(["buffers", 0, "uri"], "missing.bin"), "missing buffer"),
+    (_delete(["buffers", 0, "uri"]), "missing buffer"),
+    (_set(["buffers", 0, "uri"], "data:application/octet-stream;base64,@@@"), "base64"),
+    (_set(["buffers", 0, "byteLength"], 10 ** 6), "declares 1000000 bytes"),
+    (_set(["accessors", 0, "count"], 1000), "out of bounds"),
+    (_set(["accessors", 0, "byteOffset"], 40), "out of bounds"),
+    (_set(["bufferViews", 0, "byteLength"], 10 ** 6), "outside its"),
+    (_set(["bufferViews", 0, "byteStride"], 4), "byteStride"),
+    (_set(["accessors", 0, "componentType"], 5130), "componentType"),
+    (_set(["accessors", 0, "type"], "VEC2"), "unsupported type"),
+    (_set(["accessors", 1, "componentType"], 5126), "componentType"),
+    (_set(["meshes", 0, "primitives", 0, "mode"], 7), "unsupported primitive mode 7"),
+    (_set(["meshes", 0, "primitives", 0, "attributes"], {"NORMAL": 0}), "no POSITION"),
+    (_set(["meshes", 0, "primitives", 0, "attributes", "POSITION"], 9), "does not exist"),
+    (_set(["meshes", 0, "primitives", 0, "material"], 3), "does not exist"),
+    (_set(["nodes", 0, "mesh"], "zero"), "does not exist"),
+    (_set(["nodes", 0, "translation"], [float("nan"), 0, 0]), "NaN"),
+    (_set(["nodes", 0, "translation"], [1e308, 0, 0]), None),
+    (_set(["nodes", 0, "matrix"], [1e308] * 16), "NaN or infinite"),
+    (_set(["nodes", 0, "rotation"], [0, 0, 0, 0]), "quaternion is zero"),
+    (_set(["nodes", 0, "children"], [0]), "cycle"),
+    (_set(["scene"], 4), "does not exist"),
+    (_set(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"], [1, 1, 1, 1]),
+     "reflectance must be < 1"),
+    (_delete(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"]),
+     "default when baseColorFactor is absent"),
+    (_set(["materials", 0, "emissiveFactor"], [-1, 0, 0]), "negative"),
+    (_set(["extensionsRequired"], ["KHR_draco_mesh_compression"]), "unsupported extension"),
+    (_set(["asset", "version"], "1.0"), "version"),
+    (_set(["nodes"], []), "does not exist"),
+    (_set(["scenes", 0, "nodes"], []), "empty scene"),
+    (_set(["meshes", 0, "primitives"], []), "no 'primitives'"),
+    (_set(["meshes", 0, "primitives", 0, "indices"], 0), "componentType"),
+    (_set(["accessors", 1, "count"], 5), "not a multiple of 3"),
+]
+
+
+@pytest.mark.parametrize("edit, message", GLTF_ERRORS)
+def test_bad_gltf_raises_one_line(edit, message):
+    doc = _broken(edit)
+    with pytest.raises(SceneError) as info:
+        parse_gltf(doc, source="f.gltf")
+    msg = str(info.value)
+    assert msg.startswith("f.gltf: ") and "\n" not in msg
+    if message:
+        assert message in msg
+
+
+def test_index_out_of_range():
+    g = Gltf()
+    g.material()
+    g.node(name="n", mesh=g.mesh(g.primitive(indices=[0, 1, 4])))
+    with pytest.raises(SceneError, match="vertex index 4 is out of range"):
+        parse_gltf(g.finish())
+
+
+def test_nan_positions():
+    g = Gltf()
+    g.material()
+    g.node(name="n", mesh=g.mesh(g.primitive(positions=[[0, 0, 0], [1, 0, 0], [0, np.nan, 0]],
+                                             indices=None)))
+    with pytest.raises(SceneError, match="NaN"):
+        parse_gltf(g.finish())
+
+
+@pytest.mark.parametrize("content, message", [
+    (b'{"asset": {"version": "2.0"}, ', "broken glTF JSON"),
+    (b'[1, 2]', "top level is not an object"),
+    (b'{"asset": 1, "nodes": {"a": 1}}', "not an array"),
+    (b"\xff\xfe{}", "not UTF-8"),
+    (b"[" * 100000, "broken glTF JSON"),
+])
+def test_bad_json_files(tmp_path, content, message):
+    path = tmp_path / "bad.gltf"
+    path.write_bytes(content)
+    with pytest.raises(SceneError, match=f"^{path}(:\\d+)?: .*{message}"):
+        load_gltf(path)
+
+
+def _glb_with(header=None, chunk=None, extra=b"") -> bytes:
+    g = Gltf()
+    g.square_node()
+    data = bytearray(g.glb())
+    if header:
+        data[:12] = struct.pack("<4sII", *header)
+    if chunk:
+        data[12:20] = struct.pack("<II", *chunk)
+    return bytes(data) + extra
+
+
+@pytest.mark.parametrize("data, message", [
+    (_glb_with(header=(b"glTF", 1, 0)), "version 1"),
+    (_glb_with(extra=b"\0\0\0\0"), "header gives length"),
+    (_glb_with(chunk=(10 ** 6, 0x4E4F534A)), "runs past the end"),
+    (b"glTF" + struct.pack("<IIII", 2, 24, 4, 0x004E4942) + b"\0" * 4,
+     "does not start with a JSON chunk"),
+    (b"glTF" + struct.pack("<II", 2, 16) + b"\0\0\0\0", "truncated"),
+])
+def test_bad_glb(data, message):
+    with pytest.raises(SceneError, match=message):
+        parse_glb(data, source="x.glb")
+
+
+@pytest.mark.parametrize("data, message", [
+    (b"GLTF" + bytes(20), r"bad magic b'GLTF'"),
+    (b"glT", "shorter than its 12-byte header"),
+    (b'{"asset": {"version": "2.0"}}', "bad magic"),   # JSON saved as .glb
+])
+def test_bad_glb_file(tmp_path, data, message):
+    path = tmp_path / "x.glb"
+    path.write_bytes(data)
+    with pytest.raises(SceneError, match=f"^{path}: .*{message}"):
+        load_gltf(path)
+
+
+# --- fuzzing ------------------------------------------------------------------
+
+FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+_GOOD_GLB = _glb_with()
+
+
+def _loads_or_explains(call) -> None:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = call()
+    except RadiosityError as exc:
+        assert str(exc) and "\n" not in str(exc)
+    else:
+        assert isinstance(scene, Scene)
+
+
+@FUZZ
+@given(st.binary(min_size=0, max_size=40), st.integers(0, 40))
+def test_fuzz_glb_header(garbage, cut):
+    # overwrite the start (header, first chunk header, start of the JSON) and
+    # cut the file short
+    data = garbage + _GOOD_GLB[len(garbage):]
+    _loads_or_explains(lambda: parse_glb(data[:len(data) - cut], source="fuzz.glb"))
+
+
+@FUZZ
+@given(st.binary(max_size=300))
+def test_fuzz_any_bytes(data):
+    _loads_or_explains(lambda: parse_glb(data, source="fuzz"))
+
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-3, 10) | st.floats() | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4)
+    | st.dictionaries(st.sampled_from(["nodes", "mesh", "meshes", "primitives", "attributes",
+                                       "POSITION", "indices", "accessors", "bufferView",
+                                       "count", "type", "componentType", "scenes", "scene",
+                                       "children", "matrix", "materials", "camera"]),
+                      inner, max_size=4),
+    max_leaves=20)
+
+
+@FUZZ
+@given(st.sampled_from(["nodes", "meshes", "accessors", "bufferViews", "materials",
+                        "scenes", "cameras", "buffers"]), st.integers(0, 3), _json)
+def test_fuzz_document_structure(key, index, value):
+    # replace one part of a good document with random JSON
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    items = doc.setdefault(key, [])
+    if index < len(items):
+        items[index] = value
+    else:
+        doc[key] = value
+    _loads_or_explains(lambda: parse_gltf(doc, source="fuzz.gltf"))
