@@ -292,7 +292,7 @@ MTL_ERRORS = [
     ("newmtl bright\nKd 1 0.5 0.5\n", "material 'bright'", "must lie in [0, 1)"),
     ("newmtl neg\nKd -0.1 0.5 0.5\n", "material 'neg'", "[0, 1)"),
     ("newmtl hot\nKd 0.5\nKe -1 0 0\n", "material 'hot'", "negative"),
-    ("newmtl shiny\nKd 0.6\nKs 0.5\n", "material 'shiny'", "below 1"),
+    ("newmtl shiny\nKd 0.6\nKs 1.5\n", "material 'shiny'", "must lie in [0, 1]"),
     ("newmtl two\nKd 0.5 0.5\n", ":2:", "one or three numbers"),
     ("newmtl bad\nKd 0.5 x 0.5\n", ":2:", "cannot parse"),
     ("newmtl bad\nKd spectral file.rfl\n", ":2:", "not supported"),
