@@ -255,6 +255,60 @@ def info(
                       f"up {list(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
 
 
+@app.command()
+def viewfactors(
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    output: Path = typer.Option(..., "-o", "--output", help="Matrix to write: .json or .csv."),
+    method: str = typer.Option("hemicube", "--method", help="hemicube | raycast | exact."),
+    resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (even)."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
+    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
+
+    F[i][j] is the fraction of the energy leaving surface i (diffusely, uniformly
+    over its area) that reaches surface j directly.
+    """
+    with _user_errors():
+        import csv
+        import io as _io
+
+        from .formfactors import form_factors, surface_view_factors
+        from .io import load_scene
+        from .io.atomic import atomic_write_text
+        from .meshing import mesh_scene
+
+        ext = output.suffix.lower()
+        if ext not in (".json", ".csv"):
+            raise RadiosityError(f"{output}: unsupported output type '{output.suffix}' (use .json or .csv)")
+        if max_edge is not None and patches is not None:
+            raise RadiosityError("give --max-edge or --patches, not both")
+        sc = load_scene(scene)
+        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        with _Progress(not quiet and sys.stderr.isatty()) as progress:
+            progress("form_factors", total=mesh.n_patches)
+            F = form_factors(mesh, method, resolution=resolution,
+                             progress=lambda k: progress("form_factors", advance=k))
+        agg = surface_view_factors(mesh, F)
+        names = list(mesh.surface_names)
+        areas = [float(a) for a in mesh.surface_area()]
+        if ext == ".json":
+            atomic_write_text(output, json.dumps(
+                {"surfaces": names, "areas": areas, "F": agg.tolist(),
+                 "method": method, "resolution": resolution, "patches": mesh.n_patches},
+                indent=1))
+        else:
+            buf = _io.StringIO()
+            w = csv.writer(buf)
+            w.writerow(["from \\ to", *names])
+            for name, row in zip(names, agg):
+                w.writerow([name, *[repr(float(x)) for x in row]])
+            atomic_write_text(output, buf.getvalue())
+        typer.echo(f"wrote {output} ({len(names)} surfaces, {mesh.n_patches} patches, "
+                   f"method {method})", err=True)
+
+
 def _fmt(v) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 

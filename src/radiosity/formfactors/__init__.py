@@ -6,10 +6,11 @@ Every method returns a scipy.sparse CSR float32 (P, P) matrix for a mesh;
 
 from __future__ import annotations
 
+from .aggregate import surface_view_factors
 from .hemicube import HemicubeRows, delta_form_factors, hemicube_form_factors
 
 __all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
-           "METHODS"]
+           "METHODS", "surface_view_factors"]
 
 METHODS = ("hemicube",)
 
