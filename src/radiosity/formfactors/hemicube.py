@@ -213,12 +213,21 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
                 empty = True
         if empty or xl > xr + 1.0:
             continue
-        i0 = max(0, int(math.floor(xl - 0.5)) - 1)
-        i1 = min(cols - 1, int(math.ceil(xr - 0.5)) + 1)
-        while i0 <= i1 and not _inside(px, py, m, sign, i0 + 0.5, y):
+        # centres clearly inside [xl, xr] need no test; within rounding of an
+        # edge, the exact test and the fill rule decide
+        tol = 1e-7
+        i0 = int(math.ceil(xl - 0.5))
+        i1 = int(math.floor(xr - 0.5))
+        if xl - (i0 - 0.5) < tol and _inside(px, py, m, sign, i0 - 0.5, y):
+            i0 -= 1
+        if (i0 + 0.5) - xl < tol and not _inside(px, py, m, sign, i0 + 0.5, y):
             i0 += 1
-        while i1 >= i0 and not _inside(px, py, m, sign, i1 + 0.5, y):
+        if (i1 + 1.5) - xr < tol and _inside(px, py, m, sign, i1 + 1.5, y):
+            i1 += 1
+        if xr - (i1 + 0.5) < tol and not _inside(px, py, m, sign, i1 + 0.5, y):
             i1 -= 1
+        i0 = max(i0, 0)
+        i1 = min(i1, cols - 1)
         if i0 > i1:
             continue
         v = v0 + y * dv
@@ -239,9 +248,7 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
                   item_id, zbuf):
     """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n)."""
     nrec = verts.shape[0]
-    lx = np.empty(4)
-    ly = np.empty(4)
-    lz = np.empty(4)
+    loc_v = np.empty((3, 4))     # receiver corners in the patch frame
     fw = np.empty(4)
     su = np.empty(4)
     sv = np.empty(4)
@@ -263,21 +270,21 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
             dx = verts[j, k, 0] - c[0]
             dy = verts[j, k, 1] - c[1]
             dz = verts[j, k, 2] - c[2]
-            lx[k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
-            ly[k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
-            lz[k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
-            if lz[k] > near:
+            loc_v[0, k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
+            loc_v[1, k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
+            loc_v[2, k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
+            if loc_v[2, k] > near:
                 above = True
         if not above:
             continue
-        scale = abs(lx[0]) + abs(ly[0]) + abs(lz[0]) + 1e-300
+        scale = abs(loc_v[0, 0]) + abs(loc_v[1, 0]) + abs(loc_v[2, 0]) + 1e-300
         if abs(side) <= 1e-9 * scale:
             continue                    # seen edge-on: covers no solid angle
         ident = j if side > 0 else -2    # back faces occlude but receive nothing
         # receiver plane in the patch frame: N . q = D
         for a in range(3):
             loc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
-        dpl = loc[0] * lx[0] + loc[1] * ly[0] + loc[2] * lz[0]
+        dpl = loc[0] * loc_v[0, 0] + loc[1] * loc_v[1, 0] + loc[2] * loc_v[2, 0]
         base = 0
         for f in range(5):
             rows = res if f == 0 else res // 2
@@ -294,12 +301,9 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
             out_b = True
             out_n = True
             for k in range(n):
-                q0 = lx[k]
-                q1 = ly[k]
-                q2 = lz[k]
-                fwv = fsg * (q0 if fa == 0 else (q1 if fa == 1 else q2))
-                suv = usg * (q0 if ua == 0 else (q1 if ua == 1 else q2))
-                svv = vsg * (q0 if va == 0 else (q1 if va == 1 else q2))
+                fwv = fsg * loc_v[fa, k]
+                suv = usg * loc_v[ua, k]
+                svv = vsg * loc_v[va, k]
                 fw[k] = fwv
                 su[k] = suv
                 sv[k] = svv
