@@ -130,7 +130,7 @@ def render(
     method: str = typer.Option("hemicube", "--method", help="Form factor method."),
     resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (pixels along a face edge, even)."),
     solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
-    tol: float = typer.Option(1e-4, "--tol", help="Stop when the residual is below this."),
+    tol: float = typer.Option(1e-6, "--tol", help="Stop when the residual (per solver, see docs) is below this."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
     interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud."),
     spp: int = typer.Option(4, "--spp", help="Samples per pixel (antialiasing)."),
@@ -150,7 +150,7 @@ def render(
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
         from .io import load_scene
-        from .io.images import IMAGE_EXTENSIONS, write_image
+        from .io.images import IMAGE_FORMATS as IMAGE_EXTENSIONS, write_image
         from .pipeline import Settings, default_camera, render_result, solve_scene
         from .scene import Camera
 

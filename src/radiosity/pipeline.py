@@ -28,7 +28,7 @@ class Settings:
     method: str = "hemicube"
     resolution: int = 256
     solver: str = "gauss-seidel"
-    tol: float = 1e-4
+    tol: float = 1e-6
     max_iterations: int | None = None
     interpolation: str = "gouraud"
     crease_angle: float = 30.0
