@@ -1,0 +1,126 @@
+"""The command line as a new user meets it: real processes, exit codes, stderr."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+FAST = ["--patches", "120", "--resolution", "32", "--width", "48", "--height", "48", "--spp", "1",
+        "--quiet"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "radiosity", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def _one_clean_error(p):
+    assert p.returncode == 1, p.stderr
+    assert "Traceback" not in p.stderr
+    lines = [ln for ln in p.stderr.strip().splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1, p.stderr
+    return lines[0]
+
+
+def test_version_and_help():
+    p = run("--version")
+    assert p.returncode == 0 and p.stdout.startswith("radiosity ")
+    for cmd in ("render", "info", "viewfactors"):
+        p = run(cmd, "--help")
+        assert p.returncode == 0 and "Usage" in p.stdout
+
+
+def test_usage_error_exits_2():
+    assert run("render").returncode == 2                       # no scene, no output
+    assert run("render", "cornell-box", "-o", "x.png", "--patches", "many").returncode == 2
+    assert run("render", "cornell-box", "-o", "x.png", "--look-at", "1,2").returncode == 2
+
+
+def test_render_cornell_png_and_stats(tmp_path):
+    out, stats = tmp_path / "box.png", tmp_path / "stats.json"
+    p = run("render", "cornell-box", "-o", out, "--stats", stats, *FAST)
+    assert p.returncode == 0, p.stderr
+    img = np.asarray(Image.open(out).convert("RGB"), dtype=float)
+    assert img.shape == (48, 48, 3)
+    # red wall on the left, green on the right
+    left, right = img[16:32, :6].mean(axis=(0, 1)), img[16:32, -6:].mean(axis=(0, 1))
+    assert left[0] > 2 * left[1] and right[1] > 1.3 * right[0] and right[1] > 1.3 * right[2]
+    s = json.loads(stats.read_text())
+    assert s["patches"] > 80 and s["elements"] >= s["patches"]
+    assert set(s["surfaces"]) >= {"floor", "light", "left_wall", "short_block"}
+    assert s["surfaces"]["light"]["radiance"][0] > 17.0        # emits 17 and reflects a little
+
+
+def test_info(tmp_path):
+    p = run("info", "cornell-box", "--patches", "200")
+    assert p.returncode == 0, p.stderr
+    assert "tall_block" in p.stdout and "emitters: light" in p.stdout
+
+
+def test_viewfactors_json_and_csv(tmp_path):
+    js, cs = tmp_path / "F.json", tmp_path / "F.csv"
+    p = run("viewfactors", "cornell-box", "-o", js, "--patches", "150", "--resolution", "32", "-q")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(js.read_text())
+    F = np.array(d["F"])
+    assert F.shape == (len(d["surfaces"]),) * 2
+    assert np.all(F.sum(axis=1) <= 1 + 1e-5)
+    A = np.array(d["areas"])
+    # reciprocity of the aggregate holds approximately even for the hemicube
+    i, j = d["surfaces"].index("floor"), d["surfaces"].index("ceiling")
+    assert A[i] * F[i, j] == pytest.approx(A[j] * F[j, i], rel=0.1)
+    p = run("viewfactors", "cornell-box", "-o", cs, "--patches", "150", "--resolution", "32", "-q")
+    rows = cs.read_text().strip().splitlines()
+    assert len(rows) == len(d["surfaces"]) + 1 and rows[0].startswith("from")
+
+
+BAD_OBJ = {
+    "garbage.obj": "v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n",
+    "range.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+    "nan.obj": "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+    "inf.obj": "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n",
+    "empty.obj": "# nothing here\n",
+    "bright.obj": "mtllib bright.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_OBJ))
+def test_bad_obj_one_clean_error(tmp_path, name):
+    (tmp_path / "bright.mtl").write_text("newmtl b\nKd 1.0 0.5 0.5\n")
+    path = tmp_path / name
+    path.write_text(BAD_OBJ[name])
+    out = tmp_path / "out.png"
+    out.write_bytes(b"earlier output")
+    line = _one_clean_error(run("render", path, "-o", out, *FAST))
+    assert len(line) < 300
+    assert out.read_bytes() == b"earlier output"          # a failed run keeps it
+
+
+def test_bad_paths_and_types(tmp_path):
+    _one_clean_error(run("render", tmp_path / "missing.obj", "-o", tmp_path / "a.png"))
+    (tmp_path / "scene.stl").write_text("solid x\nendsolid x\n")
+    line = _one_clean_error(run("render", tmp_path / "scene.stl", "-o", tmp_path / "a.png"))
+    assert "unsupported" in line
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "a.bmp"))
+    _one_clean_error(run("render", "no-such-builtin", "-o", tmp_path / "a.png"))
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "nodir" / "a.png", *FAST))
+
+
+def test_broken_gltf(tmp_path):
+    (tmp_path / "broken.gltf").write_text('{"asset": {"version": "2.0"}, "meshes": [')
+    _one_clean_error(run("render", tmp_path / "broken.gltf", "-o", tmp_path / "a.png"))
+    (tmp_path / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00\xff\xff")
+    _one_clean_error(run("render", tmp_path / "broken.glb", "-o", tmp_path / "a.png"))
+
+
+def test_zero_area_faces_dropped_with_a_count(tmp_path):
+    obj = tmp_path / "degenerate.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\n"
+                   "o floor\nf 1 2 3\no bad\nf 1 2 4\nf 1 4 2\n")
+    p = run("info", obj)
+    assert p.returncode == 0, p.stderr
+    assert "dropped 2 zero-area faces" in p.stderr
