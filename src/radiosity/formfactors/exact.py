@@ -1,23 +1,27 @@
-"""Reference form factors: Lambert's contour integral, quadrature over the sender, ray-cast visibility.
+"""Reference form factors: Lambert's contour integral, sender quadrature, ray-cast visibility.
 
 For a sending patch i and a receiving patch j::
 
-    F_ij = 1/A_i * integral over x in i of  F_{dx -> j}  dA_x  *  V_ij
+    F_ij = V_ij * 1/A_i * integral over x in (i in front of j) of F_{dx -> (j in front of i)} dA_x
 
 - ``F_{dx -> j}`` is the form factor from the differential area at ``x`` to the
-  polygon j, by Lambert's contour formula after clipping j to the half-space in
-  front of i (:mod:`.analytic`). It is exact, so for an unoccluded pair the only
-  error is the quadrature over the sender.
+  polygon j by Lambert's contour formula (:mod:`.analytic`), exact. A planar
+  sender has one tangent plane, so j is clipped to the half-space in front of
+  i once per pair; i is clipped to the half-space in front of j (points behind
+  j see its back, which receives nothing). With both clippings the double
+  integral is symmetric in i and j, so reciprocity holds to quadrature error,
+  and for an unoccluded pair the only error is the quadrature over the sender.
 - The sender integral uses a ``q x q`` Gauss-Legendre product rule through the
   bilinear map of the cell (a triangle is the quad ``abcc``, i.e. the Duffy
-  collapse, whose Jacobian the rule integrates exactly). Where the receiver is
-  close to the sender compared with the sender's size, or thin, the integrand
-  varies on the receiver's scale; the sender is then split into ``n_u x n_v``
-  sub-cells, each with the ``q x q`` rule, of edge at most
-  ``near * max(gap_ij, thickness_j)``, where ``gap_ij`` is the distance between
-  the patches' bounding spheres and ``thickness_j = A_j / longest edge of j``.
-  Sub-cells are also kept within a 2:1 aspect ratio, and at most
-  ``max_split`` per direction.
+  collapse, whose Jacobian the rule integrates exactly; a clipped sender is
+  fanned into such triangles). The sender starts as a grid of sub-cells of edge
+  at most ``near * max(gap_ij, thickness_j)``, where ``gap_ij`` is the distance
+  between the patches' bounding spheres and ``thickness_j = A_j / longest edge
+  of j``, within a 2:1 aspect ratio and at most ``max_split`` per direction.
+- Near pairs (bounding spheres closer than the larger radius) are then refined
+  adaptively to a relative error ``rtol``: touching patches whose edges do not
+  match have an integrand that is continuous but not smooth where the
+  receiver's edge ends, and a fixed grid converges slowly there.
 - ``V_ij`` is the visibility, estimated by rays between sample points of i and
   of j: ``visibility_samples`` point pairs from a 4-D low-discrepancy R-sequence
   (Roberts 2018) under a per-pair random shift, each weighted by the
@@ -26,7 +30,8 @@ For a sending patch i and a receiving patch j::
   ``integral(K vis) / integral(K)`` that is exact for a fully visible or fully
   hidden pair and converges for partial occlusion. It is computed once per
   unordered pair and shared by ``F_ij`` and ``F_ji``, so reciprocity
-  ``A_i F_ij = A_j F_ji`` is not disturbed by visibility noise.
+  ``A_i F_ij = A_j F_ji`` is not disturbed by visibility noise. A pair whose
+  samples all have zero kernel (they never face each other) keeps ``V = 1``.
 
 Which pairs are evaluated, and which need rays:
 
@@ -43,7 +48,8 @@ the mesher's planarity tolerance, so nearly coplanar neighbours count as
 coplanar.
 
 Rows are senders, columns receivers: ``F[i, j]`` is the fraction of the energy
-leaving patch i that reaches patch j.
+leaving patch i that reaches patch j. Memory is O(number of facing pairs): the
+pair list is built whole (about 20 bytes per pair), rays in chunks of 2^20.
 """
 
 from __future__ import annotations
@@ -200,7 +206,10 @@ def _pair_scales(i, j, centroid, radius, thick, len_u, len_v, near, max_split):
 
 @nb.njit(cache=True)
 def _rect_rule(cq, s, u0, v0, du, dv, gx, gw, nx, ny, nz, rec, m):
-    """q x q Gauss rule for the integral of F_{x -> rec} dA over [u0, u0+du] x [v0, v0+dv] of quad cq[s]."""
+    """q x q Gauss rule for the integral of F_{x -> rec} dA over a parameter rectangle.
+
+    The rectangle is [u0, u0 + du] x [v0, v0 + dv] of the bilinear map of quad cq[s].
+    """
     q = gx.shape[0]
     acc = 0.0
     for s1 in range(q):
@@ -341,7 +350,8 @@ def _pair_factor(i, j, corners, nvert, normal, area, nu, nv, adaptive, gx, gw, t
     ms = nvert[i]
     lo = np.inf
     for k in range(ms):
-        h = mx * (corners[i, k, 0] - px) + my * (corners[i, k, 1] - py) + mz * (corners[i, k, 2] - pz)
+        h = (mx * (corners[i, k, 0] - px) + my * (corners[i, k, 1] - py)
+             + mz * (corners[i, k, 2] - pz))
         lo = min(lo, h)
     if lo >= -tol:
         acc = _integrate(corners, i, nu, nv, gx, gw, nx, ny, nz, rec, m, adaptive, rtol, atol,

@@ -1,0 +1,274 @@
+"""Ray queries against a mesh of tri/quad cells, by Embree (through ``embreex``).
+
+This module is the one place the project talks to Embree. :class:`RayScene`
+triangulates the cells once (a quad ``abcd`` becomes ``abc`` and ``acd``),
+remembers which cell each triangle came from, and answers three queries:
+nearest hit (:meth:`RayScene.intersect`), any hit (:meth:`RayScene.occluded`)
+and point-to-point visibility (:meth:`RayScene.visible`).
+
+Conventions
+-----------
+- Cells are ``(N, 4)`` int rows into ``vertices``, counter-clockwise seen from
+  the front, ``-1`` in the last column for a triangle (as
+  :class:`radiosity.meshing.Mesh`). Surfaces are one-sided for light but opaque
+  from both sides for rays: a ray stops at the first cell it meets from either
+  side, and ``hit_front`` tells which side.
+- Ray parameters ``t`` are in units of the direction vector's length (unit
+  directions give distances), as in Embree.
+- Embree works in float32. A ray leaving a surface point can re-hit that surface
+  at ``t ~ 1e-7 * |coordinates|`` from rounding alone, and a segment aimed exactly
+  at a surface point may stop on it or just miss it. :meth:`visible` therefore
+  lifts both end points off their surfaces along the normals by ``eps`` and
+  shortens the segment by ``eps`` at its far end. The default ``eps`` is
+  ``1e-5`` of the scene extent (the larger of the bounding-box diagonal and the
+  largest absolute coordinate, since float32 resolution follows the coordinate
+  magnitude): about 100 float32 ulps, far above the rounding error and far below
+  any patch size. It opens gaps of that width at corners, which lets no
+  measurable light through.
+- Rays are traced in chunks of ``chunk_size`` so the float32 copies embreex
+  needs stay bounded; results are deterministic (no sampling here, and Embree's
+  single-ray queries do not depend on order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from embreex import rtcore_scene as rtcs
+from embreex.mesh_construction import TriangleMesh
+
+from .meshing.mesh import cell_geometry
+
+__all__ = ["RayScene", "triangulate_cells"]
+
+_EPS_REL = 1e-5
+
+
+def triangulate_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split tri/quad cells into triangles.
+
+    Parameters
+    ----------
+    cells : (N, 4) int array_like
+        Counter-clockwise corners; ``-1`` in the last column marks a triangle.
+
+    Returns
+    -------
+    triangles : (T, 3) int32
+        Same orientation as their cells (quad ``abcd`` -> ``abc``, ``acd``).
+    triangle_cell : (T,) int64
+        The cell each triangle came from.
+    """
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 4)
+    ids = np.arange(len(cells))
+    quad = cells[:, 3] >= 0
+    t1 = cells[:, [0, 1, 2]]
+    t2 = cells[quad][:, [0, 2, 3]]
+    tris = np.concatenate([t1, t2]).astype(np.int32)
+    owner = np.concatenate([ids, ids[quad]])
+    order = np.argsort(owner, kind="stable")   # keep a cell's triangles together
+    return tris[order], owner[order]
+
+
+class RayScene:
+    """An Embree scene over the cells of a mesh, built once and queried many times.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like
+        Corner positions (scene units).
+    cells : (N, 4) int array_like
+        Tri/quad cells, ``-1`` padding triangles.
+    chunk_size : int
+        Rays per call into Embree; bounds the temporary float32 arrays.
+    robust : bool
+        Build with Embree's robust flag: watertight triangle tests, so a ray
+        through a shared edge (a quad's diagonal included) cannot slip between
+        the two triangles. Slightly slower; on by default since occlusion
+        between patches is exactly the case where leaks matter.
+
+    Attributes
+    ----------
+    n_cells : int
+    cell_normal : (N, 3) float64
+        Unit front normals of the cells.
+    extent : float
+        Larger of the bounding-box diagonal and the largest absolute coordinate.
+    eps : float
+        Default surface offset of :meth:`visible`, ``1e-5 * extent``.
+    """
+
+    def __init__(self, vertices, cells, *, chunk_size: int = 1 << 20, robust: bool = True):
+        verts = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
+        cells = np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 4)
+        if len(cells) == 0:
+            raise ValueError("a ray scene needs at least one cell")
+        if cells.min() < -1 or cells[:, :3].min() < 0 or cells.max() >= len(verts):
+            raise ValueError("cell corner index out of range")
+        self.vertices = verts
+        self.cells = cells
+        self.n_cells = len(cells)
+        self.chunk_size = max(1, int(chunk_size))
+        _, self.cell_normal, _ = cell_geometry(verts, cells)
+        lo, hi = verts.min(axis=0), verts.max(axis=0)
+        self.extent = float(max(np.linalg.norm(hi - lo), np.abs(verts).max(), 1e-300))
+        self.eps = _EPS_REL * self.extent
+        tris, self.triangle_cell = triangulate_cells(cells)
+        self._scene = rtcs.EmbreeScene(robust=robust)
+        # the mesh object must outlive the scene's use of its buffers
+        self._mesh = TriangleMesh(self._scene, verts.astype(np.float32), tris)
+        # commit now, so the first query does not pay for the build
+        self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32),
+                        dists=np.zeros(1, np.float32), query="OCCLUDED")
+
+    # ------------------------------------------------------------------
+    @staticmethod
+    def _rays(origins, directions, tnear, tfar):
+        o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        o, d = np.broadcast_arrays(o, d)
+        n = len(o)
+        tnear = np.broadcast_to(np.asarray(tnear, dtype=np.float64), (n,))
+        tfar = np.broadcast_to(np.asarray(tfar, dtype=np.float64), (n,))
+        if np.any(tnear < 0):
+            raise ValueError("tnear must be >= 0")
+        return o, d, tnear, tfar
+
+    def _chunks(self, n):
+        for s in range(0, n, self.chunk_size):
+            yield slice(s, min(n, s + self.chunk_size))
+
+    def intersect(self, origins, directions, tnear=0.0, tfar=np.inf):
+        """Nearest cell hit by each ray within ``(tnear, tfar)``.
+
+        Parameters
+        ----------
+        origins : (N, 3) array_like
+        directions : (N, 3) array_like
+            Need not be unit; ``t`` is in units of their length.
+        tnear, tfar : float or (N,) array_like
+            The ray segment searched, ``0 <= tnear``. Embree's embreex binding
+            fixes tnear at 0, so tnear is applied by moving the origin forward.
+
+        Returns
+        -------
+        cell : (N,) int64
+            Index of the cell hit, ``-1`` for a miss.
+        t : (N,) float64
+            Ray parameter of the hit (float32 precision), ``inf`` for a miss.
+        hit_front : (N,) bool
+            True when the ray met the cell's front (counter-clockwise) side,
+            i.e. ``direction . normal < 0``; False for back hits and misses.
+        """
+        o, d, tnear, tfar = self._rays(origins, directions, tnear, tfar)
+        n = len(o)
+        cell = np.full(n, -1, dtype=np.int64)
+        t = np.full(n, np.inf)
+        for sl in self._chunks(n):
+            oo = np.ascontiguousarray(o[sl] + tnear[sl, None] * d[sl], dtype=np.float32)
+            dd = np.ascontiguousarray(d[sl], dtype=np.float32)
+            span = np.maximum(tfar[sl] - tnear[sl], 0.0)
+            # embreex writes the hit distance into the array it is given: pass a fresh one
+            far = np.ascontiguousarray(np.minimum(span, np.finfo(np.float32).max), dtype=np.float32)
+            res = self._scene.run(oo, dd, dists=far, query="INTERSECT", output=1)
+            prim = res["primID"].astype(np.int64)
+            hit = (prim >= 0) & (span > 0)
+            cs = np.full(len(prim), -1, dtype=np.int64)
+            cs[hit] = self.triangle_cell[prim[hit]]
+            cell[sl] = cs
+            t[sl] = np.where(hit, res["tfar"].astype(np.float64) + tnear[sl], np.inf)
+        front = np.zeros(n, dtype=bool)
+        hit = cell >= 0
+        front[hit] = np.einsum("ij,ij->i", d[hit], self.cell_normal[cell[hit]]) < 0
+        return cell, t, front
+
+    def occluded(self, origins, directions, tfar=np.inf, tnear=0.0) -> np.ndarray:
+        """Whether any cell lies on each ray within ``(tnear, tfar)``.
+
+        Parameters
+        ----------
+        origins, directions : (N, 3) array_like
+        tfar, tnear : float or (N,) array_like
+            In units of the direction length.
+
+        Returns
+        -------
+        (N,) bool
+            True when something is hit (either side counts: backs are opaque).
+        """
+        o, d, tnear, tfar = self._rays(origins, directions, tnear, tfar)
+        if np.any(tnear):
+            o = o + tnear[:, None] * d
+        span = np.minimum(np.maximum(tfar - tnear, 0.0), np.finfo(np.float32).max)
+        return self.occluded32(np.ascontiguousarray(o, dtype=np.float32),
+                               np.ascontiguousarray(d, dtype=np.float32),
+                               np.ascontiguousarray(span, dtype=np.float32))
+
+    def occluded32(self, origins, directions, tfar) -> np.ndarray:
+        """:meth:`occluded` for rays already in Embree's layout (no copies but per chunk).
+
+        Parameters
+        ----------
+        origins, directions : (N, 3) float32, C-contiguous
+        tfar : (N,) float32
+            Segment lengths from the origin (tnear is 0); rays with
+            ``tfar <= 0`` are reported free without being traced.
+
+        Returns
+        -------
+        (N,) bool
+        """
+        n = len(origins)
+        out = np.zeros(n, dtype=bool)
+        for sl in self._chunks(n):
+            # embreex may write into the distance array it is given: pass a copy
+            far = np.array(tfar[sl], dtype=np.float32)
+            res = self._scene.run(origins[sl], directions[sl], dists=far, query="OCCLUDED")
+            # embreex returns 0 for an occluded ray and -1 for a free one
+            out[sl] = (np.asarray(res) == 0) & (tfar[sl] > 0)
+        return out
+
+    def visible(self, points_a, points_b, normals_a=None, normals_b=None, eps=None) -> np.ndarray:
+        """Whether the segment between each pair of surface points is unobstructed.
+
+        Each end point is lifted by ``eps`` along its normal, off the surface it
+        lies on (see the module notes on float32); without normals the origin is
+        moved ``eps`` along the segment instead, which fails for grazing
+        segments. The segment then stops ``eps`` short of the (lifted) far end,
+        so the surface under ``points_b`` does not count as an occluder.
+
+        Parameters
+        ----------
+        points_a, points_b : (N, 3) array_like
+            Segment end points (scene units).
+        normals_a, normals_b : (N, 3) array_like, optional
+            Unit normals at the end points, pointing to the side the segment
+            leaves from / arrives at (the front of the surfaces they lie on).
+        eps : float, optional
+            Offset in scene units; default :attr:`eps`.
+
+        Returns
+        -------
+        (N,) bool
+            True when nothing lies between the lifted end points. Coincident
+            points are visible.
+        """
+        eps = self.eps if eps is None else float(eps)
+        a = np.asarray(points_a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(points_b, dtype=np.float64).reshape(-1, 3)
+        a, b = np.broadcast_arrays(a, b)
+        tnear = 0.0
+        if normals_a is not None:
+            a = a + eps * np.asarray(normals_a, dtype=np.float64).reshape(-1, 3)
+        else:
+            tnear = eps
+        if normals_b is not None:
+            b = b + eps * np.asarray(normals_b, dtype=np.float64).reshape(-1, 3)
+        d = b - a
+        length = np.linalg.norm(d, axis=1)
+        unit = d / np.maximum(length, 1e-300)[:, None]
+        tfar = length - eps
+        vis = np.ones(len(a), dtype=bool)
+        live = tfar > tnear
+        if np.any(live):
+            vis[live] = ~self.occluded(a[live], unit[live], tfar[live], tnear)
+        return vis
