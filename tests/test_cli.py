@@ -124,3 +124,33 @@ def test_zero_area_faces_dropped_with_a_count(tmp_path):
     p = run("info", obj)
     assert p.returncode == 0, p.stderr
     assert "dropped 2 zero-area faces" in p.stderr
+
+
+def _means(folder):
+    return [np.asarray(Image.open(f).convert("RGB"), dtype=float).mean()
+            for f in sorted(folder.glob("frame_*.png"))]
+
+
+@pytest.mark.parametrize("solver", ["progressive", "gauss-seidel"])
+def test_progress_frames_brighten_to_the_final_image(tmp_path, solver):
+    out, frames = tmp_path / "final.png", tmp_path / "frames"
+    p = run("render", "cornell-box", "-o", out, "--solver", solver,
+            "--progress-frames", frames, *FAST)
+    assert p.returncode == 0, p.stderr
+    means = _means(frames)
+    assert len(means) >= 4
+    assert means[0] < 0.8 * means[-1]                          # starts dark
+    assert all(b >= a - 0.5 for a, b in zip(means, means[1:]))  # and brightens
+    last = sorted(frames.glob("frame_*.png"))[-1]
+    np.testing.assert_array_equal(np.asarray(Image.open(last)), np.asarray(Image.open(out)))
+
+
+def test_ambient_frames_start_brighter(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for folder, extra in ((a, []), (b, ["--ambient"])):
+        p = run("render", "cornell-box", "-o", tmp_path / "x.png", "--solver", "progressive",
+                "--progress-frames", folder, *FAST, *extra)
+        assert p.returncode == 0, p.stderr
+    plain, amb = _means(a), _means(b)
+    assert amb[0] > plain[0] + 5
+    assert amb[-1] == pytest.approx(plain[-1], abs=0.01)

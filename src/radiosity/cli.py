@@ -143,6 +143,9 @@ def render(
     exposure: float = typer.Option(0.0, "--exposure", help="Exposure in stops (PNG only)."),
     tonemap: str = typer.Option("clamp", "--tonemap", help="clamp | reinhard | aces (PNG only)."),
     stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
+    progress_frames: Optional[Path] = typer.Option(
+        None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
+    ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -168,7 +171,8 @@ def render(
         settings = Settings(max_edge=max_edge, patches=patches, method=method,
                             resolution=resolution, solver=solver, tol=tol,
                             max_iterations=max_iterations, interpolation=interpolation,
-                            spp=spp, camera=camera)
+                            spp=spp, camera=camera, progress_frames=progress_frames,
+                            ambient=ambient, exposure=exposure, tonemap=tonemap)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)

@@ -34,6 +34,11 @@ class Settings:
     crease_angle: float = 30.0
     spp: int = 4
     camera: Camera | None = None
+    progress_frames: object = None       # a directory: one PNG per sweep or group of shots
+    frames_every: int | None = None      # shots between frame checks (progressive); default 1
+    ambient: bool = False                # add the ambient term to progressive frames
+    exposure: float = 0.0
+    tonemap: str = "clamp"
 
 
 @dataclass
@@ -89,41 +94,89 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
         notify("form_factors", total=mesh.n_patches)
         F = form_factors(mesh, settings.method, resolution=settings.resolution,
                          progress=lambda k: notify("form_factors", advance=k))
+    options = {}
+    callback = None
+    if settings.progress_frames is not None:
+        callback = _FrameWriter(scene, mesh, settings)
+        if settings.solver == "progressive":
+            options["callback_every"] = settings.frames_every or 1
     with _Stage(timings, "solve"):
         notify("solve", total=None)
         sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solver,
                     tol=settings.tol, max_iterations=settings.max_iterations,
-                    areas=mesh.patch_area)
+                    areas=mesh.patch_area, callback=callback, **options)
+    if callback is not None:
+        callback.final(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings)
 
 
-def render_result(result: Result, settings: Settings) -> np.ndarray:
-    """Shade the solution and render it from the settings' or the scene's camera."""
+def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
+                    settings: Settings) -> np.ndarray:
+    """Image (H, W, 3) of radiance for per-patch radiance values (P, 3)."""
     from .render import render_image
     from .shading import vertex_radiosity
 
-    camera = settings.camera or result.scene.camera
-    if camera is None:
-        camera = default_camera(result.scene)
-    mesh = result.mesh
+    camera = settings.camera or scene.camera or default_camera(scene)
+    element_radiance = patch_radiance[mesh.element_patch]
+    if settings.interpolation not in ("flat", "gouraud"):
+        raise RadiosityError(f"unknown interpolation '{settings.interpolation}' (flat or gouraud)")
+    verts, cells, values = vertex_radiosity(mesh, element_radiance,
+                                            crease_angle_deg=settings.crease_angle)
+    flat = element_radiance if settings.interpolation == "flat" else None
+    return render_image(camera, verts, cells, values, spp=settings.spp, flat_values=flat)
+
+
+def render_result(result: Result, settings: Settings) -> np.ndarray:
+    """Shade the solution and render it from the settings' or the scene's camera."""
     with _Stage(result.timings, "render"):
-        element_radiance = result.patch_radiance[mesh.element_patch]
-        if settings.interpolation == "flat":
-            verts, cells, values = vertex_radiosity(mesh, element_radiance,
-                                                    crease_angle_deg=settings.crease_angle)
-            image = render_image(camera, verts, cells, values, spp=settings.spp,
-                                 flat_values=element_radiance)
-        elif settings.interpolation == "gouraud":
-            verts, cells, values = vertex_radiosity(mesh, element_radiance,
-                                                    crease_angle_deg=settings.crease_angle)
-            image = render_image(camera, verts, cells, values, spp=settings.spp)
-        else:
-            raise RadiosityError(f"unknown interpolation '{settings.interpolation}'")
-    result.image = image
-    return image
+        result.image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings)
+    return result.image
+
+
+class _FrameWriter:
+    """Solver callback writing the partial solution as numbered PNG frames.
+
+    Without the ambient term the room starts dark and brightens frame by
+    frame, as the lecture describes; with it, unshot energy is shown as a
+    uniform ambient glow from the first frame.
+    """
+
+    def __init__(self, scene: Scene, mesh: Mesh, settings: Settings):
+        from pathlib import Path
+
+        self.scene, self.mesh, self.settings = scene, mesh, settings
+        self.dir = Path(settings.progress_frames)
+        if self.dir.exists() and not self.dir.is_dir():
+            raise RadiosityError(f"{self.dir}: not a directory")
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.count = 0
+        self.next = 0
+
+    def _write(self, radiosity) -> None:
+        from .io.images import write_image
+
+        radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
+        image = render_radiance(self.scene, self.mesh, radiance, self.settings)
+        write_image(self.dir / f"frame_{self.count:04d}.png", image,
+                    exposure=self.settings.exposure, tonemap=self.settings.tonemap)
+        self.count += 1
+
+    def __call__(self, state) -> bool:
+        # frames thin out geometrically: early shots change the image most
+        if state.iteration >= self.next:
+            progressive = state.unshot is not None
+            self._write(state.display_radiosity(self.settings.ambient) if progressive
+                        else state.radiosity)
+            self.next = max(state.iteration + 1, int(state.iteration * 1.25)) if progressive \
+                else state.iteration + 1
+        return True
+
+    def final(self, solution) -> None:
+        """The last frame is the final solution, as the final image shows it."""
+        self._write(solution.radiosity)
 
 
 def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
