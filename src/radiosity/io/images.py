@@ -166,7 +166,7 @@ def _write_png(tmp: str, rgb: np.ndarray, exposure: float, tonemap: str) -> None
     from PIL import Image
 
     from ..render.tonemap import to_srgb8
-    Image.fromarray(to_srgb8(rgb, exposure, tonemap), mode="RGB").save(tmp, format="PNG")
+    Image.fromarray(to_srgb8(rgb, exposure, tonemap)).save(tmp, format="PNG")
 
 
 # --------------------------------------------------------------------------- write
