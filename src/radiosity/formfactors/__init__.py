@@ -1,22 +1,55 @@
 """Form factors: F_ij, the fraction of energy leaving patch i that reaches patch j.
 
-Every method returns a scipy.sparse CSR float32 (P, P) matrix for a mesh;
-:func:`form_factors` picks one by name.
+Every method returns a scipy.sparse CSR float32 (P, P) matrix for a mesh, row i
+from sending patch i; :func:`form_factors` picks one by name:
+
+- ``hemicube``: the lecture's method, a numba z-buffer rasterizer (the default);
+- ``raycast``: the same hemicube, one Embree ray per pixel, rotated and jittered;
+- ``exact``: the analytic contour integral over the receiver, quadrature over the
+  sender, Embree rays for visibility: the reference the others are checked against.
 """
 
 from __future__ import annotations
 
+from ..errors import RadiosityError
 from .aggregate import surface_view_factors
 from .hemicube import HemicubeRows, delta_form_factors, hemicube_form_factors
 
 __all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
            "METHODS", "surface_view_factors"]
 
-METHODS = ("hemicube",)
+METHODS = ("hemicube", "raycast", "exact")
 
 
-def form_factors(mesh, method: str = "hemicube", *, resolution: int = 256, progress=None):
-    """Patch-to-patch form factor matrix of ``mesh`` by ``method``."""
+def form_factors(mesh, method: str = "hemicube", *, resolution: int = 256, progress=None,
+                 reciprocity: str | None = None):
+    """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    method : {"hemicube", "raycast", "exact"}
+    resolution : int
+        Hemicube resolution (hemicube and raycast).
+    progress : callable, optional
+        Called with the number of rows finished.
+    reciprocity : {None, "average", "upper"}
+        Make the result reciprocal afterwards (see :mod:`.reciprocity`).
+    """
+    if resolution < 2 or resolution % 2:
+        raise RadiosityError(f"hemicube resolution must be an even number >= 2, got {resolution}")
     if method == "hemicube":
-        return hemicube_form_factors(mesh, resolution, progress=progress)
-    raise ValueError(f"unknown form factor method '{method}' (choose from {', '.join(METHODS)})")
+        F = hemicube_form_factors(mesh, resolution, progress=progress)
+    elif method == "raycast":
+        from .raycast import raycast_form_factors
+        F = raycast_form_factors(mesh, resolution, progress=progress)
+    elif method == "exact":
+        from .exact import exact_form_factors
+        F = exact_form_factors(mesh, progress=progress)
+    else:
+        raise RadiosityError(f"unknown form factor method '{method}' "
+                             f"(choose from {', '.join(METHODS)})")
+    if reciprocity:
+        from .reciprocity import make_reciprocal
+        F = make_reciprocal(F, mesh.patch_area, reciprocity)
+    return F

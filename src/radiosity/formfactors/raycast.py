@@ -1,0 +1,124 @@
+"""Ray-cast hemicube form factors: "for each patch ray trace through the hemicube".
+
+The same hemicube as :mod:`.hemicube` (same pixels, same exact delta form
+factors), but instead of rasterizing every patch onto it, one ray per pixel is
+traced from the sending patch's centroid through the pixel with Embree; the
+patch it hits first, from the front, receives the pixel's delta form factor.
+A hit on a back face receives nothing (backs are opaque and black).
+
+Against aliasing, each sender's hemicube can be turned about its normal by a
+random angle (``rotate``) and each ray moved to a random point of its pixel
+(``jitter``); both are seeded per patch, so results are deterministic and do
+not depend on chunking. The delta form factor of a jittered pixel is kept: it
+is the pixel's exact integral, and the sample point is uniform in it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .hemicube import _FACE_AXES, _frames, delta_form_factors
+
+__all__ = ["raycast_form_factors", "hemicube_pixel_grid"]
+
+
+def hemicube_pixel_grid(res: int):
+    """Pixel centres and sizes of the hemicube in the patch frame.
+
+    Returns
+    -------
+    centres : (3 res^2, 3) float64
+        In the same order as :func:`~.hemicube.delta_form_factors`.
+    du, dv : (3 res^2, 3) float64
+        The pixel's edge vectors (for jittering within it).
+    """
+    cs, dus, dvs = [], [], []
+    for face in range(5):
+        rows = res if face == 0 else res // 2
+        v0 = -1.0 if face == 0 else 0.0
+        u = -1.0 + (np.arange(res) + 0.5) * (2.0 / res)
+        v = v0 + (np.arange(rows) + 0.5) * ((1.0 - v0) / rows)
+        uu, vv = np.meshgrid(u, v)
+        fa, fs, ua, us, va, vs = _FACE_AXES[face]
+        p = np.zeros(uu.shape + (3,))
+        p[..., fa] = fs
+        p[..., ua] = us * uu
+        p[..., va] = vs * vv
+        du = np.zeros(3)
+        du[ua] = us * 2.0 / res
+        dv = np.zeros(3)
+        dv[va] = vs * (1.0 - v0) / rows
+        cs.append(p.reshape(-1, 3))
+        dus.append(np.broadcast_to(du, (uu.size, 3)))
+        dvs.append(np.broadcast_to(dv, (uu.size, 3)))
+    return np.concatenate(cs), np.concatenate(dus), np.concatenate(dvs)
+
+
+def raycast_form_factors(mesh, resolution: int = 128, *, rotate: bool = True,
+                         jitter: bool = True, seed: int = 0, ray_scene=None,
+                         progress=None, chunk_rays: int = 1 << 20) -> sp.csr_matrix:
+    """Patch-to-patch form factors by tracing one ray per hemicube pixel.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    resolution : int
+        Hemicube pixels along a full face edge (even): 3 resolution^2 rays per patch.
+    rotate, jitter : bool
+        Random turn of each hemicube about its normal; random point within each pixel.
+    seed : int
+    ray_scene : RayScene, optional
+        Reuse an existing Embree scene of ``mesh.patches``.
+    progress : callable, optional
+        Called with the number of rows finished after each chunk.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, (P, P) float32
+    """
+    from ..rays import RayScene
+
+    rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
+    n = mesh.n_patches
+    dff = delta_form_factors(resolution)
+    centres, du, dv = hemicube_pixel_grid(resolution)
+    npix = len(dff)
+    first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
+    frames = _frames(mesh.patch_normal, first_edge)              # rows t1, t2, n
+    origins = mesh.patch_centroid + rs.eps * mesh.patch_normal
+    per_chunk = max(1, chunk_rays // npix)
+    indptr, indices, data = [np.zeros(1, np.int64)], [], []
+    nnz = 0
+    for start in range(0, n, per_chunk):
+        senders = np.arange(start, min(n, start + per_chunk))
+        local = np.broadcast_to(centres, (len(senders), npix, 3)).copy()
+        for k, i in enumerate(senders):
+            rng = np.random.default_rng([seed, int(i)])
+            if jitter:
+                a = rng.random((npix, 2)) - 0.5
+                local[k] += a[:, :1] * du + a[:, 1:] * dv
+            if rotate:
+                t = rng.random() * 2 * np.pi
+                c, s = np.cos(t), np.sin(t)
+                x, y = local[k, :, 0].copy(), local[k, :, 1].copy()
+                local[k, :, 0], local[k, :, 1] = c * x - s * y, s * x + c * y
+        # patch frame to world: d = x t1 + y t2 + z n
+        dirs = np.einsum("spa,sab->spb", local, frames[senders])
+        dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+        org = np.repeat(origins[senders], npix, axis=0)
+        cell, _, front = rs.intersect(org, dirs.reshape(-1, 3))
+        row = np.repeat(np.arange(len(senders)), npix)
+        w = np.tile(dff, len(senders))
+        ok = (cell >= 0) & front
+        dense = np.bincount(row[ok] * n + cell[ok], weights=w[ok],
+                            minlength=len(senders) * n).reshape(len(senders), n)
+        r, c = np.nonzero(dense)
+        indptr.append(nnz + np.cumsum(np.bincount(r, minlength=len(senders))))
+        nnz += len(c)
+        indices.append(c.astype(np.int32))
+        data.append(dense[r, c].astype(np.float32))
+        if progress is not None:
+            progress(len(senders))
+    return sp.csr_matrix((np.concatenate(data), np.concatenate(indices),
+                          np.concatenate(indptr)), shape=(n, n))
