@@ -8,6 +8,7 @@ which is reported as one ``error:`` line on stderr, never a traceback. Set
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import warnings
@@ -129,6 +130,7 @@ def render(
     patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
     method: str = typer.Option("hemicube", "--method", help="Form factor method."),
     resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (pixels along a face edge, even)."),
+    reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
     solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
     tol: float = typer.Option(1e-6, "--tol", help="Stop when the residual (per solver, see docs) is below this."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
@@ -162,14 +164,17 @@ def render(
                                  f"(use {', '.join(IMAGE_EXTENSIONS)})")
         if max_edge is not None and patches is not None:
             raise RadiosityError("give --max-edge or --patches, not both")
+        if not math.isfinite(exposure):
+            raise RadiosityError(f"exposure must be a finite number of stops, got {exposure}")
         sc = load_scene(scene)
         base = sc.camera or default_camera(sc)
         camera = Camera(
             position=cam_pos or base.position, look_at=cam_look or base.look_at,
             up=cam_up or base.up, fov=fov if fov is not None else base.fov,
-            width=width or base.width, height=height or base.height)
+            width=base.width if width is None else width,
+            height=base.height if height is None else height)
         settings = Settings(max_edge=max_edge, patches=patches, method=method,
-                            resolution=resolution, solver=solver, tol=tol,
+                            resolution=resolution, reciprocity=reciprocity, solver=solver, tol=tol,
                             max_iterations=max_iterations, interpolation=interpolation,
                             spp=spp, camera=camera, progress_frames=progress_frames,
                             ambient=ambient, exposure=exposure, tonemap=tonemap)
@@ -265,6 +270,7 @@ def viewfactors(
     output: Path = typer.Option(..., "-o", "--output", help="Matrix to write: .json or .csv."),
     method: str = typer.Option("hemicube", "--method", help="hemicube | raycast | exact."),
     resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (even)."),
+    reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
     patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
@@ -293,7 +299,8 @@ def viewfactors(
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             progress("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, method, resolution=resolution,
-                             progress=lambda k: progress("form_factors", advance=k))
+                             progress=lambda k: progress("form_factors", advance=k),
+                             reciprocity=reciprocity)
         agg = surface_view_factors(mesh, F)
         names = list(mesh.surface_names)
         areas = [float(a) for a in mesh.surface_area()]

@@ -27,6 +27,7 @@ class Settings:
     element_split: int = 1
     method: str = "hemicube"
     resolution: int = 256
+    reciprocity: str | None = None       # None, "average" or "upper"
     solver: str = "gauss-seidel"
     tol: float = 1e-6
     max_iterations: int | None = None
@@ -93,7 +94,8 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
     with _Stage(timings, "form_factors"):
         notify("form_factors", total=mesh.n_patches)
         F = form_factors(mesh, settings.method, resolution=settings.resolution,
-                         progress=lambda k: notify("form_factors", advance=k))
+                         progress=lambda k: notify("form_factors", advance=k),
+                         reciprocity=settings.reciprocity)
     options = {}
     callback = None
     if settings.progress_frames is not None:

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import RadiosityError
+
 __all__ = ["make_reciprocal", "reciprocity_error", "closure_error"]
 
 
@@ -39,7 +41,7 @@ def make_reciprocal(F, areas: np.ndarray, mode: str = "average") -> sp.csr_matri
         U = sp.triu(AF, k=1)
         S = U + U.T
     else:
-        raise ValueError(f"unknown reciprocity mode '{mode}' (average or upper)")
+        raise RadiosityError(f"unknown reciprocity mode '{mode}' (average or upper)")
     out = sp.diags(1.0 / a) @ S
     out = sp.csr_matrix(out, dtype=np.float32)
     out.eliminate_zeros()

@@ -29,6 +29,10 @@ def atomic_path(path: str | os.PathLike):
     except OSError as e:
         raise RadiosityError(f"{path}: cannot write here ({e.strerror})") from None
     os.close(fd)
+    # mkstemp makes the file 0600; the output should get the usual permissions
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         yield Path(tmp)
         os.replace(tmp, path)

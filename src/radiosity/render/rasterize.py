@@ -405,11 +405,12 @@ def _raster_parallel(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, 
 
 
 # Work below these sizes runs on one thread: waking the thread pool can cost
-# more than it saves, most on a busy machine. (On 2 shared cores the 3000-patch
-# Cornell box at 256 x 256, spp 4, took 9 to 40 ms parallel against 16 to 22 ms
-# serial, depending on the load.) NUMBA_NUM_THREADS caps the threads.
-PARALLEL_MIN_TRIANGLES = 1 << 15
-PARALLEL_MIN_SAMPLES = 1 << 18
+# more than it saves, most on a busy machine. (On 2 shared cores, the 3000-patch
+# Cornell box at 256 x 256, spp 4: 16 to 22 ms serial; parallel 9 ms when the
+# machine was idle, 40 to 96 ms when other jobs ran.) NUMBA_NUM_THREADS caps
+# the threads.
+PARALLEL_MIN_TRIANGLES = 1 << 16
+PARALLEL_MIN_SAMPLES = 1 << 20
 
 
 # --------------------------------------------------------------------------- public
