@@ -154,3 +154,20 @@ def test_ambient_frames_start_brighter(tmp_path):
     plain, amb = _means(a), _means(b)
     assert amb[0] > plain[0] + 5
     assert amb[-1] == pytest.approx(plain[-1], abs=0.01)
+
+
+def test_export_glb_and_refuse_bad_export_before_solving(tmp_path):
+    glb = tmp_path / "box.glb"
+    p = run("render", "cornell-box", "-o", tmp_path / "a.png", "--export", glb, *FAST)
+    assert p.returncode == 0, p.stderr
+    assert glb.read_bytes()[:4] == b"glTF"
+    p = run("info", glb)
+    assert p.returncode == 0 and "left_wall" in p.stdout
+    line = _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png",
+                                "--export", tmp_path / "box.fbx", *FAST))
+    assert "fbx" in line
+    assert not (tmp_path / "b.png").exists()
+
+
+def test_view_refuses_missing_model(tmp_path):
+    _one_clean_error(run("view", tmp_path / "none.glb", "--no-browser"))

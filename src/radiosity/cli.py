@@ -145,6 +145,8 @@ def render(
     exposure: float = typer.Option(0.0, "--exposure", help="Exposure in stops (PNG only)."),
     tonemap: str = typer.Option("clamp", "--tonemap", help="clamp | reinhard | aces (PNG only)."),
     stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
+    export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh: .glb or .gltf."),
+    export_exposure: float = typer.Option(0.0, "--export-exposure", help="Exposure (stops) of the exported vertex colours."),
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
@@ -164,6 +166,9 @@ def render(
                                  f"(use {', '.join(IMAGE_EXTENSIONS)})")
         if max_edge is not None and patches is not None:
             raise RadiosityError("give --max-edge or --patches, not both")
+        if export is not None:
+            from .io.gltf_export import check_export_path
+            check_export_path(export)           # refuse before a long solve
         if not math.isfinite(exposure):
             raise RadiosityError(f"exposure must be a finite number of stops, got {exposure}")
         sc = load_scene(scene)
@@ -182,6 +187,10 @@ def render(
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)
         write_image(output, image, exposure=exposure, tonemap=tonemap)
+        if export is not None:
+            from .io.gltf_export import write_result_gltf
+            write_result_gltf(export, result, interpolation=settings.interpolation,
+                              crease_angle_deg=settings.crease_angle, exposure=export_exposure)
         if stats is not None:
             _atomic_json(stats, _stats(result, settings))
         sol = result.solution
@@ -318,6 +327,30 @@ def viewfactors(
             atomic_write_text(output, buf.getvalue())
         typer.echo(f"wrote {output} ({len(names)} surfaces, {mesh.n_patches} patches, "
                    f"method {method})", err=True)
+
+
+@app.command()
+def view(
+    model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (loopback by default)."),
+    port: int = typer.Option(0, "--port", help="Port (0 picks a free one)."),
+    no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser."),
+):
+    """Serve a local page that shows MODEL; drag to orbit, wheel to zoom. Ctrl-C stops."""
+    with _user_errors():
+        from rich.console import Console
+
+        from .viewer import serve_forever
+
+        if not model.is_file():
+            raise RadiosityError(f"{model}: no such file")
+        if model.suffix.lower() != ".glb":
+            raise RadiosityError(f"{model}: the viewer reads .glb files")
+        try:
+            serve_forever(model, host=host, port=port, open_browser=not no_browser,
+                          echo=Console(stderr=True).print)
+        except KeyboardInterrupt:
+            pass
 
 
 def _fmt(v) -> str:

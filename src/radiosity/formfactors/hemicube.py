@@ -354,6 +354,23 @@ def _hemicube_rows(senders, centres, frames, verts, nvert, rnormal, roffset, res
                 out[k, j] += dff[p]
 
 
+@nb.njit(cache=True)
+def _hemicube_rows_serial(senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
+                   face_axes, dff, out):
+    """One thread: threads cost more than they give for a single row."""
+    npix = dff.shape[0]
+    for k in range(senders.shape[0]):
+        i = senders[k]
+        item_id = np.empty(npix, np.int64)
+        zbuf = np.empty(npix)
+        _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
+                      face_axes, item_id, zbuf)
+        for p in range(npix):
+            j = item_id[p]
+            if j >= 0:
+                out[k, j] += dff[p]
+
+
 class _Receivers:
     """Receiver polygons packed for the kernel."""
 
@@ -404,7 +421,8 @@ class HemicubeRows:
     def rows_dense(self, senders: np.ndarray) -> np.ndarray:
         senders = np.ascontiguousarray(senders, dtype=np.int64)
         out = np.zeros((len(senders), self.shape[1]), dtype=np.float32)
-        _hemicube_rows(senders, self.centres, self.frames, self.rec.verts, self.rec.nvert,
+        kernel = _hemicube_rows if len(senders) > 1 else _hemicube_rows_serial
+        kernel(senders, self.centres, self.frames, self.rec.verts, self.rec.nvert,
                        self.rec.normal, self.rec.offset, self.resolution, self.near,
                        _FACE_AXES, self.dff, out)
         return out

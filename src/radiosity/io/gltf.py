@@ -266,6 +266,12 @@ class _Reader:
         if not isinstance(pbr, dict):
             raise self.error(f"{label}: 'pbrMetallicRoughness' is not an object")
         base = self.number(pbr, "baseColorFactor", [1.0, 1.0, 1.0, 1.0], label, size=4)[:3]
+        exts = mat.get("extensions", {})
+        if isinstance(exts, dict) and "KHR_materials_unlit" in exts:
+            # an unlit material (a baked export, ours included) carries no reflectance
+            warnings.warn(f"{self.source}: {label} is unlit (KHR_materials_unlit); it gets "
+                          f"the grey reflectance {_DEFAULT_DIFFUSE}", stacklevel=4)
+            base = np.full(3, _DEFAULT_DIFFUSE)
         if np.any(base >= 1):
             absent = " (glTF's default when baseColorFactor is absent)" \
                 if "baseColorFactor" not in pbr else ""
