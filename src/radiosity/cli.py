@@ -134,7 +134,7 @@ def render(
     solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
     tol: float = typer.Option(1e-6, "--tol", help="Stop when the residual (per solver, see docs) is below this."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
-    interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud."),
+    interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud | cubic (C1 Clough-Tocher)."),
     spp: int = typer.Option(4, "--spp", help="Samples per pixel (antialiasing)."),
     width: Optional[int] = typer.Option(None, "--width", help="Image width in pixels."),
     height: Optional[int] = typer.Option(None, "--height", help="Image height in pixels."),

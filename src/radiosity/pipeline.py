@@ -123,8 +123,14 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
 
     camera = settings.camera or scene.camera or default_camera(scene)
     element_radiance = patch_radiance[mesh.element_patch]
+    if settings.interpolation == "cubic":
+        from .shading.cubic import cubic_shading
+        verts, cells, values, _ = cubic_shading(mesh, element_radiance,
+                                                crease_angle_deg=settings.crease_angle)
+        return render_image(camera, verts, cells, values, spp=settings.spp)
     if settings.interpolation not in ("flat", "gouraud"):
-        raise RadiosityError(f"unknown interpolation '{settings.interpolation}' (flat or gouraud)")
+        raise RadiosityError(f"unknown interpolation '{settings.interpolation}' "
+                             "(flat, gouraud or cubic)")
     verts, cells, values = vertex_radiosity(mesh, element_radiance,
                                             crease_angle_deg=settings.crease_angle)
     flat = element_radiance if settings.interpolation == "flat" else None

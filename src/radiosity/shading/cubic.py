@@ -123,8 +123,13 @@ def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: 
     corner_vals = vals[np.where(cells >= 0, cells, cells[:, :1])]       # (N, 4, C)
     out = np.einsum("mk,mkc->mc", weights, corner_vals[owner])
     group, normal = _groups(verts, cells, mesh.element_surface)
-    for g in np.unique(group):
-        members = np.flatnonzero(group == g)
+    cell_order = np.argsort(group, kind="stable")
+    cell_bounds = np.searchsorted(group[cell_order], np.arange(group.max() + 2))
+    point_group = group[owner]
+    point_order = np.argsort(point_group, kind="stable")
+    point_bounds = np.searchsorted(point_group[point_order], np.arange(group.max() + 2))
+    for g in range(group.max() + 1):
+        members = cell_order[cell_bounds[g]:cell_bounds[g + 1]]
         vid = np.unique(cells[members][cells[members] >= 0])
         if len(vid) < 4:
             continue
@@ -134,8 +139,8 @@ def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: 
         t2 = np.cross(n, t1)
         origin = verts[vid].mean(axis=0)
         uv = np.stack([(verts[vid] - origin) @ t1, (verts[vid] - origin) @ t2], axis=1)
-        sel = np.isin(owner, members)
-        q = points[sel] - origin
+        idx = point_order[point_bounds[g]:point_bounds[g + 1]]
+        q = points[idx] - origin
         quv = np.stack([q @ t1, q @ t2], axis=1)
         try:
             interp = CloughTocher2DInterpolator(uv, vals[vid])
@@ -143,7 +148,6 @@ def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: 
             continue
         fit = interp(quv)
         good = np.all(np.isfinite(fit), axis=1)
-        idx = np.flatnonzero(sel)
         out[idx[good]] = fit[good]
     np.maximum(out, 0.0, out=out)
     return points, sub, out, mesh_element_of(sub_cell)
