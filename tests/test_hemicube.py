@@ -169,3 +169,21 @@ def test_cornell_box_rows_sum_to_one_but_for_the_opening():
     above = ceiling & (c[:, 0] > 213) & (c[:, 0] < 343) & (c[:, 2] > 227) & (c[:, 2] < 332)
     assert above.any() and rows[above].max() < 0.05
     assert F.nnz < mesh.n_patches ** 2
+
+
+def test_element_senders_gather_from_patches():
+    """Hemicubes on elements: E x P rows; their area-weighted sum per patch is the patch row."""
+    mesh = mesh_scene(_closed_cube(), max_edge=0.5, element_split=2)
+    rows = HemicubeRows(mesh, 64, senders="elements").matrix()
+    assert rows.shape == (mesh.n_elements, mesh.n_patches)
+    np.testing.assert_allclose(np.asarray(rows.sum(axis=1)).ravel(), 1.0, atol=1e-5)
+    F = HemicubeRows(mesh, 64).matrix().toarray()
+    a = mesh.element_area
+    agg = np.zeros_like(F)
+    np.add.at(agg, mesh.element_patch, a[:, None] * rows.toarray())
+    agg /= mesh.patch_area[:, None]
+    # the mean over a patch's elements estimates the patch row better than its centre does
+    f_exact = analytic.parallel_rectangles(1, 1, 1)
+    S = mesh.patch_surface
+    opp = lambda M: (mesh.patch_area[S == 0][:, None] * M[np.ix_(S == 0, S == 1)]).sum() / 1.0  # noqa: E731
+    assert abs(opp(agg) - f_exact) <= abs(opp(F) - f_exact) + 1e-4

@@ -404,19 +404,31 @@ class HemicubeRows:
     resolution : int
         Hemicube pixels along a full face edge (even).
     delta : {"exact", "midpoint"}
+    senders : {"patches", "elements"}
+        Where the hemicubes sit: on patches (the P x P matrix), or on elements
+        (an E x P matrix F_ej from element e to patch j, for gathering element
+        radiosity from a patch solution, Cohen et al. 1986). Receivers are
+        always the patches.
     """
 
-    def __init__(self, mesh, resolution: int = 256, delta: str = "exact"):
+    def __init__(self, mesh, resolution: int = 256, delta: str = "exact",
+                 senders: str = "patches"):
         self.mesh = mesh
         self.resolution = int(resolution)
         self.dff = delta_form_factors(self.resolution, delta)
         self.rec = _Receivers(mesh.vertices, mesh.patches)
-        first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
-        self.frames = np.ascontiguousarray(_frames(mesh.patch_normal, first_edge))
-        self.centres = np.ascontiguousarray(mesh.patch_centroid)
+        if senders == "patches":
+            cells, normal, centre = mesh.patches, mesh.patch_normal, mesh.patch_centroid
+        elif senders == "elements":
+            cells, normal, centre = mesh.elements, mesh.element_normal, mesh.element_centroid
+        else:
+            raise ValueError(f"senders must be 'patches' or 'elements', not {senders!r}")
+        first_edge = mesh.vertices[cells[:, 1]] - mesh.vertices[cells[:, 0]]
+        self.frames = np.ascontiguousarray(_frames(normal, first_edge))
+        self.centres = np.ascontiguousarray(centre)
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
         self.near = 1e-7 * float(np.linalg.norm(hi - lo))
-        self.shape = (mesh.n_patches, mesh.n_patches)
+        self.shape = (len(cells), mesh.n_patches)
 
     def rows_dense(self, senders: np.ndarray) -> np.ndarray:
         senders = np.ascontiguousarray(senders, dtype=np.int64)
