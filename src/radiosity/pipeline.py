@@ -53,20 +53,30 @@ class Result:
     patch_radiosity: np.ndarray          # (P, 3) B
     timings: dict = field(default_factory=dict)
     image: np.ndarray | None = None      # (H, W, 3) radiance
+    element_radiosity: np.ndarray | None = None   # (E, 3) B; None: each element shows its patch
 
     @property
     def patch_radiance(self) -> np.ndarray:
         """(P, 3) outgoing radiance L = B / pi."""
         return self.patch_radiosity / np.pi
 
+    @property
+    def element_radiance(self) -> np.ndarray:
+        """(E, 3) outgoing radiance of each element."""
+        if self.element_radiosity is not None:
+            return self.element_radiosity / np.pi
+        return self.patch_radiance[self.mesh.element_patch]
+
     def surface_radiance(self) -> dict[str, np.ndarray]:
         """Area-weighted mean radiance of each surface, by name."""
         m = self.mesh
+        surf = m.element_surface
+        a = m.element_area
+        L = self.element_radiance
         out = {}
         for s, name in enumerate(m.surface_names):
-            sel = m.patch_surface == s
-            a = m.patch_area[sel]
-            out[name] = (self.patch_radiance[sel] * a[:, None]).sum(axis=0) / a.sum()
+            sel = surf == s
+            out[name] = (L[sel] * a[sel, None]).sum(axis=0) / a[sel].sum()
         return out
 
 
@@ -116,13 +126,14 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
-                    settings: Settings) -> np.ndarray:
-    """Image (H, W, 3) of radiance for per-patch radiance values (P, 3)."""
+                    settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
+    """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
     from .render import render_image
     from .shading import vertex_radiosity
 
     camera = settings.camera or scene.camera or default_camera(scene)
-    element_radiance = patch_radiance[mesh.element_patch]
+    if element_radiance is None:
+        element_radiance = patch_radiance[mesh.element_patch]
     if settings.interpolation == "cubic":
         from .shading.cubic import cubic_shading
         verts, cells, values, _ = cubic_shading(mesh, element_radiance,
@@ -140,7 +151,8 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
 def render_result(result: Result, settings: Settings) -> np.ndarray:
     """Shade the solution and render it from the settings' or the scene's camera."""
     with _Stage(result.timings, "render"):
-        result.image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings)
+        result.image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
+                                       result.element_radiance)
     return result.image
 
 

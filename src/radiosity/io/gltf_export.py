@@ -320,7 +320,7 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
     shows its own constant radiance.
     """
     mesh = result.mesh
-    element_radiance = np.asarray(result.patch_radiance)[mesh.element_patch]
+    element_radiance = np.asarray(result.element_radiance)
     if interpolation == "gouraud":
         from ..shading import vertex_radiosity
         verts, cells, values = vertex_radiosity(mesh, element_radiance,
