@@ -241,6 +241,43 @@ def test_half_blocker():
     assert abs(_aggregate(m, F64, 0, 1) / half - 1) < 2e-3
 
 
+def test_near_contact_occluder():
+    # A ceiling-like plate (z = 1, facing down), a second plate 0.5% of its size
+    # below it covering x > 0.53 (like the Cornell box light, 0.5 mm under the
+    # ceiling), and a wall at x = 0. A covered point sees the wall only through
+    # the 0.005 gap, at grazing angles; an uncovered point sees it unoccluded.
+    gap, edge, n = 0.005, 0.53, 8
+    top = _rect_z(0, 1, 0, 1, 1, up=False)
+    occ = _rect_z(edge, 1, 0, 1, 1 - gap, up=False)
+    wall = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1]], float)   # facing +x
+    m = _grid_mesh([(top, n, n), (occ, 2, 2), (wall, 4, 4)])
+    assert np.allclose(m.patch_normal[m.patch_surface == 2], [1, 0, 0])
+    F = exact_form_factors(m)
+    T = np.flatnonzero(m.patch_surface == 0)
+    f = np.asarray(F[T][:, m.patch_surface == 2].sum(axis=1)).ravel()
+    x = m.patch_centroid[T, 0]
+    unocc = np.array([unoccluded_form_factor(m.vertices[m.patches[p]], wall, rtol=1e-9)
+                      for p in T])
+    # fully covered patches at least 0.095 (19 gaps) from the occluder's edge:
+    # ~0 (measured <= 4.2e-4 over seeds 0-4, against 0.06-0.1 unoccluded)
+    covered = x > 0.625
+    assert covered.sum() == 3 * n
+    assert f[covered].max() < 1e-3
+    # uncovered patches: no ray is blocked, the unoccluded factor exactly
+    free = x < 0.5
+    np.testing.assert_allclose(f[free], unocc[free], rtol=1e-6)
+    a = m.patch_area[T]
+    agg = float((a[free] * f[free]).sum() / a[free].sum())
+    assert agg == pytest.approx(perpendicular_rectangles(1, 0.5, 1), rel=1e-6)
+    # patches straddling the edge (x in [0.5, 0.625]) are not ~0: their
+    # uncovered strip x < 0.53 sees the wall, plus a little through the gap
+    # next to the edge (measured 0.0497 against 0.0390 for the strip alone)
+    strip = np.array([[0.5, 0, 1], [0.5, 1, 1], [edge, 1, 1], [edge, 0, 1]], float)
+    share = unoccluded_form_factor(strip, wall, rtol=1e-9) * (edge - 0.5) * n
+    mid = ~free & ~covered
+    assert share < f[mid].mean() < share + 0.2 * (unocc[mid].mean() - share)
+
+
 def test_deterministic_and_seeded():
     m = mesh_scene(_box_with_block(), max_edge=0.25)
     F1 = exact_form_factors(m, seed=3)

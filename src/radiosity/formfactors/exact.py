@@ -32,6 +32,9 @@ For a sending patch i and a receiving patch j::
   unordered pair and shared by ``F_ij`` and ``F_ji``, so reciprocity
   ``A_i F_ij = A_j F_ji`` is not disturbed by visibility noise. A pair whose
   samples all have zero kernel (they never face each other) keeps ``V = 1``.
+  Ray ends are lifted ``RayScene.eps`` (``1e-5`` of the scene extent) off their
+  patches, so an occluder closer than that to a patch is not seen by its rays;
+  the Cornell box light, 0.5 mm under the ceiling, is 50 eps away.
 
 Which pairs are evaluated, and which need rays:
 
