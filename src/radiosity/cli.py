@@ -129,7 +129,7 @@ def render(
     max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
     patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
     method: str = typer.Option("hemicube", "--method", help="Form factor method."),
-    resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (pixels along a face edge, even)."),
+    resolution: Optional[int] = typer.Option(None, "--resolution", help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 6000 patches."),
     reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
     solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
     tol: float = typer.Option(1e-6, "--tol", help="Stop when the residual (per solver, see docs) is below this."),
@@ -202,6 +202,8 @@ def render(
 def _stats(result, settings) -> dict:
     import resource
 
+    from .pipeline import auto_resolution
+
     m = result.mesh
     sol = result.solution
     areas = m.surface_area()
@@ -211,7 +213,8 @@ def _stats(result, settings) -> dict:
         "scene": result.scene.name,
         "patches": m.n_patches,
         "elements": m.n_elements,
-        "form_factors": {"method": settings.method, "resolution": settings.resolution,
+        "form_factors": {"method": settings.method,
+                         "resolution": settings.resolution or auto_resolution(m.n_patches),
                          "nonzeros": int(result.form_factors.nnz),
                          "bytes": int(result.form_factors.data.nbytes
                                       + result.form_factors.indices.nbytes

@@ -26,7 +26,7 @@ class Settings:
     patches: int | None = None
     element_split: int = 1
     method: str = "hemicube"
-    resolution: int = 256
+    resolution: int | None = None        # None: auto_resolution(patch count)
     reciprocity: str | None = None       # None, "average" or "upper"
     solver: str = "gauss-seidel"
     tol: float = 1e-6
@@ -103,7 +103,8 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
                           element_split=settings.element_split)
     with _Stage(timings, "form_factors"):
         notify("form_factors", total=mesh.n_patches)
-        F = form_factors(mesh, settings.method, resolution=settings.resolution,
+        resolution = settings.resolution or auto_resolution(mesh.n_patches)
+        F = form_factors(mesh, settings.method, resolution=resolution,
                          progress=lambda k: notify("form_factors", advance=k),
                          reciprocity=settings.reciprocity)
     options = {}
@@ -123,6 +124,17 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings)
+
+
+def auto_resolution(n_patches: int) -> int:
+    """Default hemicube resolution: 256, or 128 above 6000 patches.
+
+    A finer mesh spreads the work over more hemicubes, each of which costs a
+    pass over every patch: halving the pixels keeps 20,000 patches within a
+    couple of minutes on two cores. Smaller patches at 128 cover fewer pixels
+    each, so per-row aliasing grows; it averages out over many rows.
+    """
+    return 256 if n_patches <= 6000 else 128
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,

@@ -446,24 +446,43 @@ class HemicubeRows:
         return idx, dense[idx]
 
     def matrix(self, chunk: int = 256, progress=None) -> sp.csr_matrix:
-        """All rows as a CSR float32 matrix, built chunk by chunk."""
-        n = self.shape[0]
-        indptr = [np.zeros(1, np.int64)]
-        indices, data = [], []
+        """All rows as a CSR float32 matrix, built chunk by chunk.
+
+        The index and value arrays are allocated once from the first chunk's
+        density (and grown by half when that was too little), so the peak
+        memory is the matrix plus one dense chunk, not twice the matrix.
+        """
+        n, m = self.shape
+        indptr = np.zeros(n + 1, np.int64)
+        indices = np.zeros(0, np.int32)
+        data = np.zeros(0, np.float32)
         nnz = 0
         for start in range(0, n, chunk):
-            rows = self.rows_dense(np.arange(start, min(n, start + chunk)))
+            stop = min(n, start + chunk)
+            rows = self.rows_dense(np.arange(start, stop))
             r, c = np.nonzero(rows)
-            counts = np.bincount(r, minlength=len(rows))
-            indptr.append(nnz + np.cumsum(counts))
-            nnz += len(c)
-            indices.append(c.astype(np.int32))
-            data.append(rows[r, c])
+            need = nnz + len(c)
+            if need > len(data):
+                estimate = int(need / stop * n * 1.05) + 16
+                grow = max(estimate, need, int(len(data) * 1.5))
+                indices = _grow(indices, grow)
+                data = _grow(data, grow)
+            indices[nnz:need] = c
+            data[nnz:need] = rows[r, c]
+            indptr[start + 1:stop + 1] = nnz + np.cumsum(np.bincount(r, minlength=len(rows)))
+            nnz = need
+            del rows, r, c
             if progress is not None:
-                progress(len(rows))
-        return sp.csr_matrix((np.concatenate(data) if data else np.zeros(0, np.float32),
-                              np.concatenate(indices) if indices else np.zeros(0, np.int32),
-                              np.concatenate(indptr)), shape=self.shape)
+                progress(stop - start)
+        return sp.csr_matrix((data[:nnz].copy() if nnz < 0.9 * len(data) else data[:nnz],
+                              indices[:nnz].copy() if nnz < 0.9 * len(indices) else indices[:nnz],
+                              indptr), shape=self.shape)
+
+
+def _grow(a: np.ndarray, size: int) -> np.ndarray:
+    out = np.empty(size, dtype=a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 def hemicube_form_factors(mesh, resolution: int = 256, delta: str = "exact",
