@@ -245,9 +245,17 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
 
 @nb.njit(cache=True)
 def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
-                  item_id, zbuf):
-    """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n)."""
+                  item_id, zbuf, ccentre, cradius, csize):
+    """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n).
+
+    Receivers come in clusters of ``csize`` consecutive patches (neighbours on
+    a surface) with bounding spheres: a cluster wholly below the hemicube's
+    base is skipped, and only the faces whose frustum its sphere meets are
+    tried for its patches.
+    """
     nrec = verts.shape[0]
+    inv_sqrt2 = 1.0 / math.sqrt(2.0)
+    lc = np.empty(3)
     loc_v = np.empty((3, 4))     # receiver corners in the patch frame
     fw = np.empty(4)
     su = np.empty(4)
@@ -261,85 +269,127 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
     for p in range(item_id.shape[0]):
         item_id[p] = -1
         zbuf[p] = 0.0
-    for j in range(nrec):
-        # signed distance of the hemicube centre from receiver j's plane
-        side = rnormal[j, 0] * c[0] + rnormal[j, 1] * c[1] + rnormal[j, 2] * c[2] - roffset[j]
-        n = nvert[j]
-        above = False
-        for k in range(n):
-            dx = verts[j, k, 0] - c[0]
-            dy = verts[j, k, 1] - c[1]
-            dz = verts[j, k, 2] - c[2]
-            loc_v[0, k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
-            loc_v[1, k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
-            loc_v[2, k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
-            if loc_v[2, k] > near:
-                above = True
-        if not above:
-            continue
-        scale = abs(loc_v[0, 0]) + abs(loc_v[1, 0]) + abs(loc_v[2, 0]) + 1e-300
-        if abs(side) <= 1e-9 * scale:
-            continue                    # seen edge-on: covers no solid angle
-        ident = j if side > 0 else -2    # back faces occlude but receive nothing
-        # receiver plane in the patch frame: N . q = D
+    for cl in range(ccentre.shape[0]):
+        dx = ccentre[cl, 0] - c[0]
+        dy = ccentre[cl, 1] - c[1]
+        dz = ccentre[cl, 2] - c[2]
         for a in range(3):
-            loc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
-        dpl = loc[0] * loc_v[0, 0] + loc[1] * loc_v[1, 0] + loc[2] * loc_v[2, 0]
-        base = 0
+            lc[a] = frame[a, 0] * dx + frame[a, 1] * dy + frame[a, 2] * dz
+        r = cradius[cl]
+        if lc[2] + r < near:
+            continue
+        mask = 0
         for f in range(5):
-            rows = res if f == 0 else res // 2
-            fa = face_axes[f, 0]
-            fsg = face_axes[f, 1]
-            ua = face_axes[f, 2]
-            usg = face_axes[f, 3]
-            va = face_axes[f, 4]
-            vsg = face_axes[f, 5]
-            vmin = -1.0 if f == 0 else 0.0
-            out_r = True
-            out_l = True
-            out_t = True
-            out_b = True
-            out_n = True
-            for k in range(n):
-                fwv = fsg * loc_v[fa, k]
-                suv = usg * loc_v[ua, k]
-                svv = vsg * loc_v[va, k]
-                fw[k] = fwv
-                su[k] = suv
-                sv[k] = svv
-                if suv <= fwv:
-                    out_r = False
-                if suv >= -fwv:
-                    out_l = False
-                if svv <= fwv:
-                    out_t = False
-                if svv >= vmin * fwv:
-                    out_b = False
-                if fwv >= near:
-                    out_n = False
-            if out_r or out_l or out_t or out_b or out_n:
-                base += rows * res
+            fwc = face_axes[f, 1] * lc[face_axes[f, 0]]
+            suc = face_axes[f, 3] * lc[face_axes[f, 2]]
+            svc = face_axes[f, 5] * lc[face_axes[f, 4]]
+            vmin_c = -1.0 if f == 0 else 0.0
+            # sphere against the face frustum's planes (normals scaled to unit)
+            if fwc + r < near:
                 continue
-            m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
-            if m < 3:
-                base += rows * res
+            if (suc - fwc) * inv_sqrt2 > r or (-suc - fwc) * inv_sqrt2 > r:
                 continue
-            scale_u = res / 2.0
-            scale_v = rows / (1.0 - vmin)
-            for k in range(m):
-                px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
-                py[k] = (csv[k] / cfw[k] - vmin) * scale_v
-            nfw = fsg * loc[fa]
-            nsu = usg * loc[ua]
-            nsv = vsg * loc[va]
-            _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
-                         -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v, item_id, zbuf, ident)
+            if (svc - fwc) * inv_sqrt2 > r:
+                continue
+            if f == 0:
+                if (-svc - fwc) * inv_sqrt2 > r:
+                    continue
+            elif -svc > r:
+                continue
+            mask |= 1 << f
+        if mask == 0:
+            continue
+        j_end = min(nrec, (cl + 1) * csize)
+        for j in range(cl * csize, j_end):
+            _receiver(j, c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
+                      item_id, zbuf, mask, loc_v, fw, su, sv, cfw, csu, csv, px, py, loc)
+
+
+@nb.njit(cache=True)
+def _receiver(j, c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
+              item_id, zbuf, mask, loc_v, fw, su, sv, cfw, csu, csv, px, py, loc):
+    """Project, clip and rasterize receiver j into the faces in ``mask``."""
+    # signed distance of the hemicube centre from receiver j's plane
+    side = rnormal[j, 0] * c[0] + rnormal[j, 1] * c[1] + rnormal[j, 2] * c[2] - roffset[j]
+    n = nvert[j]
+    above = False
+    for k in range(n):
+        dx = verts[j, k, 0] - c[0]
+        dy = verts[j, k, 1] - c[1]
+        dz = verts[j, k, 2] - c[2]
+        loc_v[0, k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
+        loc_v[1, k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
+        loc_v[2, k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
+        if loc_v[2, k] > near:
+            above = True
+    if not above:
+        return
+    scale = abs(loc_v[0, 0]) + abs(loc_v[1, 0]) + abs(loc_v[2, 0]) + 1e-300
+    if abs(side) <= 1e-9 * scale:
+        return                      # seen edge-on: covers no solid angle
+    ident = j if side > 0 else -2    # back faces occlude but receive nothing
+    # receiver plane in the patch frame: N . q = D
+    for a in range(3):
+        loc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
+    dpl = loc[0] * loc_v[0, 0] + loc[1] * loc_v[1, 0] + loc[2] * loc_v[2, 0]
+    base = 0
+    for f in range(5):
+        rows = res if f == 0 else res // 2
+        if not (mask >> f) & 1:
             base += rows * res
+            continue
+        fa = face_axes[f, 0]
+        fsg = face_axes[f, 1]
+        ua = face_axes[f, 2]
+        usg = face_axes[f, 3]
+        va = face_axes[f, 4]
+        vsg = face_axes[f, 5]
+        vmin = -1.0 if f == 0 else 0.0
+        out_r = True
+        out_l = True
+        out_t = True
+        out_b = True
+        out_n = True
+        for k in range(n):
+            fwv = fsg * loc_v[fa, k]
+            suv = usg * loc_v[ua, k]
+            svv = vsg * loc_v[va, k]
+            fw[k] = fwv
+            su[k] = suv
+            sv[k] = svv
+            if suv <= fwv:
+                out_r = False
+            if suv >= -fwv:
+                out_l = False
+            if svv <= fwv:
+                out_t = False
+            if svv >= vmin * fwv:
+                out_b = False
+            if fwv >= near:
+                out_n = False
+        if out_r or out_l or out_t or out_b or out_n:
+            base += rows * res
+            continue
+        m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
+        if m < 3:
+            base += rows * res
+            continue
+        scale_u = res / 2.0
+        scale_v = rows / (1.0 - vmin)
+        for k in range(m):
+            px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
+            py[k] = (csv[k] / cfw[k] - vmin) * scale_v
+        nfw = fsg * loc[fa]
+        nsu = usg * loc[ua]
+        nsv = vsg * loc[va]
+        _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
+                     -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v, item_id, zbuf, ident)
+        base += rows * res
 
 
 @nb.njit(cache=True, parallel=True)
 def _hemicube_rows(senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
-                   face_axes, dff, out):
+                   face_axes, dff, out, ccentre, cradius, csize):
     """Dense rows ``out[k, :] = F[senders[k], :]`` (float32)."""
     npix = dff.shape[0]
     for k in nb.prange(senders.shape[0]):
@@ -347,7 +397,7 @@ def _hemicube_rows(senders, centres, frames, verts, nvert, rnormal, roffset, res
         item_id = np.empty(npix, np.int64)
         zbuf = np.empty(npix)
         _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
-                      face_axes, item_id, zbuf)
+                      face_axes, item_id, zbuf, ccentre, cradius, csize)
         for p in range(npix):
             j = item_id[p]
             if j >= 0:
@@ -356,7 +406,7 @@ def _hemicube_rows(senders, centres, frames, verts, nvert, rnormal, roffset, res
 
 @nb.njit(cache=True)
 def _hemicube_rows_serial(senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
-                   face_axes, dff, out):
+                   face_axes, dff, out, ccentre, cradius, csize):
     """One thread: threads cost more than they give for a single row."""
     npix = dff.shape[0]
     for k in range(senders.shape[0]):
@@ -364,11 +414,14 @@ def _hemicube_rows_serial(senders, centres, frames, verts, nvert, rnormal, roffs
         item_id = np.empty(npix, np.int64)
         zbuf = np.empty(npix)
         _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
-                      face_axes, item_id, zbuf)
+                      face_axes, item_id, zbuf, ccentre, cradius, csize)
         for p in range(npix):
             j = item_id[p]
             if j >= 0:
                 out[k, j] += dff[p]
+
+
+_CLUSTER = 32
 
 
 class _Receivers:
@@ -390,6 +443,15 @@ class _Receivers:
         tri = self.nvert == 3
         cen[tri] = v[tri, :3].mean(axis=1)
         self.offset = (nrm * cen).sum(axis=1)
+        # bounding spheres of runs of consecutive patches (neighbours on a surface)
+        self.csize = _CLUSTER
+        k = (len(cells) + _CLUSTER - 1) // _CLUSTER
+        pad = k * _CLUSTER - len(cells)
+        pts = np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]).reshape(k, _CLUSTER * 4, 3)
+        lo, hi = pts.min(axis=1), pts.max(axis=1)
+        self.ccentre = np.ascontiguousarray(0.5 * (lo + hi))
+        self.cradius = np.ascontiguousarray(
+            np.linalg.norm(pts - self.ccentre[:, None, :], axis=2).max(axis=1) * (1 + 1e-9))
 
 
 class HemicubeRows:
@@ -436,7 +498,8 @@ class HemicubeRows:
         kernel = _hemicube_rows if len(senders) > 1 else _hemicube_rows_serial
         kernel(senders, self.centres, self.frames, self.rec.verts, self.rec.nvert,
                        self.rec.normal, self.rec.offset, self.resolution, self.near,
-                       _FACE_AXES, self.dff, out)
+                       _FACE_AXES, self.dff, out, self.rec.ccentre, self.rec.cradius,
+                       self.rec.csize)
         return out
 
     def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -448,14 +511,18 @@ class HemicubeRows:
     def matrix(self, chunk: int = 256, progress=None) -> sp.csr_matrix:
         """All rows as a CSR float32 matrix, built chunk by chunk.
 
-        The index and value arrays are allocated once from the first chunk's
-        density (and grown by half when that was too little), so the peak
-        memory is the matrix plus one dense chunk, not twice the matrix.
+        The index and value arrays are allocated once from a sample of rows
+        (grown by a quarter when that was too little) and shrunk in place at the
+        end, so the peak memory is about the matrix plus one dense chunk.
         """
         n, m = self.shape
         indptr = np.zeros(n + 1, np.int64)
-        indices = np.zeros(0, np.int32)
-        data = np.zeros(0, np.float32)
+        # size the arrays from a sample of rows spread over the mesh
+        sample = np.unique(np.linspace(0, n - 1, min(n, 48)).astype(np.int64))
+        density = np.count_nonzero(self.rows_dense(sample)) / max(len(sample), 1)
+        capacity = int(density * n * 1.1) + 1024
+        indices = np.empty(capacity, np.int32)
+        data = np.empty(capacity, np.float32)
         nnz = 0
         for start in range(0, n, chunk):
             stop = min(n, start + chunk)
@@ -463,8 +530,7 @@ class HemicubeRows:
             r, c = np.nonzero(rows)
             need = nnz + len(c)
             if need > len(data):
-                estimate = int(need / stop * n * 1.05) + 16
-                grow = max(estimate, need, int(len(data) * 1.5))
+                grow = max(need, int(len(data) * 1.25))
                 indices = _grow(indices, grow)
                 data = _grow(data, grow)
             indices[nnz:need] = c
@@ -474,9 +540,14 @@ class HemicubeRows:
             del rows, r, c
             if progress is not None:
                 progress(stop - start)
-        return sp.csr_matrix((data[:nnz].copy() if nnz < 0.9 * len(data) else data[:nnz],
-                              indices[:nnz].copy() if nnz < 0.9 * len(indices) else indices[:nnz],
-                              indptr), shape=self.shape)
+        # shrink in place: a copy would double the peak for a moment
+        data.resize(nnz, refcheck=False)
+        indices.resize(nnz, refcheck=False)
+        if nnz < 2 ** 31 - 1:
+            indptr = indptr.astype(np.int32)   # else scipy upcasts the indices to match
+        F = sp.csr_matrix((data, indices, indptr), shape=self.shape)
+        F.has_sorted_indices = True        # np.nonzero walks each row in order
+        return F
 
 
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
