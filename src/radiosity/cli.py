@@ -150,6 +150,8 @@ def render(
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
+    no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the sampled parts (glossy reflection)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -182,7 +184,8 @@ def render(
                             resolution=resolution, reciprocity=reciprocity, solver=solver, tol=tol,
                             max_iterations=max_iterations, interpolation=interpolation,
                             spp=spp, camera=camera, progress_frames=progress_frames,
-                            ambient=ambient, exposure=exposure, tonemap=tonemap)
+                            ambient=ambient, exposure=exposure, tonemap=tonemap,
+                            specular=not no_specular, seed=seed)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)

@@ -40,6 +40,8 @@ class Settings:
     ambient: bool = False                # add the ambient term to progressive frames
     exposure: float = 0.0
     tonemap: str = "clamp"
+    specular: bool = True                # add the ray-traced specular pass where Ks > 0
+    seed: int = 0
 
 
 @dataclass
@@ -163,9 +165,20 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
 def render_result(result: Result, settings: Settings) -> np.ndarray:
     """Shade the solution and render it from the settings' or the scene's camera."""
     with _Stage(result.timings, "render"):
-        result.image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
-                                       result.element_radiance)
-    return result.image
+        image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
+                                result.element_radiance)
+    from .shading.specular import has_specular, specular_image
+
+    if settings.specular and has_specular(result.scene):
+        with _Stage(result.timings, "specular"):
+            camera = settings.camera or result.scene.camera or default_camera(result.scene)
+            interp = "flat" if settings.interpolation == "flat" else "gouraud"
+            image = image + specular_image(result.scene, result.mesh, result.element_radiance,
+                                           camera, spp=settings.spp, seed=settings.seed,
+                                           interpolation=interp,
+                                           crease_angle_deg=settings.crease_angle)
+    result.image = image
+    return image
 
 
 class _FrameWriter:
