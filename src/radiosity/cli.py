@@ -299,6 +299,8 @@ def viewfactors(
         import csv
         import io as _io
 
+        import numpy as np
+
         from .formfactors import form_factors, surface_view_factors
         from .io import load_scene
         from .io.atomic import atomic_write_text
@@ -316,13 +318,19 @@ def viewfactors(
             F = form_factors(mesh, method, resolution=resolution,
                              progress=lambda k: progress("form_factors", advance=k),
                              reciprocity=reciprocity)
+        from .formfactors.reciprocity import closure_error, reciprocity_error
+
         agg = surface_view_factors(mesh, F)
+        checks = {"reciprocity_error": reciprocity_error(F, mesh.patch_area),
+                  "max_row_sum": float(np.asarray(F.sum(axis=1)).max()),
+                  "closure_error": closure_error(F)}
         names = list(mesh.surface_names)
         areas = [float(a) for a in mesh.surface_area()]
         if ext == ".json":
             atomic_write_text(output, json.dumps(
                 {"surfaces": names, "areas": areas, "F": agg.tolist(),
-                 "method": method, "resolution": resolution, "patches": mesh.n_patches},
+                 "method": method, "resolution": resolution, "patches": mesh.n_patches,
+                 "patch_level": checks},
                 indent=1))
         else:
             buf = _io.StringIO()
