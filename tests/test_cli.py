@@ -171,3 +171,14 @@ def test_export_glb_and_refuse_bad_export_before_solving(tmp_path):
 
 def test_view_refuses_missing_model(tmp_path):
     _one_clean_error(run("view", tmp_path / "none.glb", "--no-browser"))
+
+
+def test_lightmap_export(tmp_path):
+    glb = tmp_path / "box.glb"
+    p = run("render", "cornell-box", "-o", tmp_path / "a.png", "--export", glb, "--lightmap",
+            "--lightmap-resolution", "128", *FAST)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "box_lightmap.exr").stat().st_size > 0
+    atlas = np.asarray(Image.open(tmp_path / "box_lightmap.png").convert("RGB"))
+    assert atlas.shape == (128, 128, 3) and atlas.max() > 50
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png", "--lightmap", *FAST))

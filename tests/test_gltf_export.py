@@ -264,8 +264,8 @@ def test_uppercase_extension_is_fine(tmp_path):
     assert (tmp_path / "OUT.GLB").read_bytes()[:4] == b"glTF"
 
 
-def test_lightmap_is_reserved(tmp_path):
-    with pytest.raises(RadiosityError, match="lightmap"):
+def test_lightmap_must_be_a_lightmap(tmp_path):
+    with pytest.raises(RadiosityError, match="lightmap must be a Lightmap"):
         write_gltf(tmp_path / "out.glb", *TRI, lightmap=np.zeros((4, 4, 3)))
     assert list(tmp_path.iterdir()) == []
 
@@ -361,3 +361,139 @@ def test_khronos_validator_finds_no_errors(cornell, tmp_path):
         assert issues["numWarnings"] == 0, (path, messages[:5])
         assert report["info"]["generator"] == "radiosity"
         assert report["info"]["drawCallCount"] == len(mesh.surface_names)
+
+
+# --- lightmaps ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def baked(cornell):
+    """A 256 x 256 lightmap of the Cornell box, radiance = 0.8 x reflectance + emission."""
+    pytest.importorskip("xatlas")
+    from radiosity.shading.lightmap import bake_lightmap
+    mesh, _ = cornell
+    radiance = 0.8 * mesh.reflectance[mesh.element_surface] + mesh.emission[mesh.element_surface]
+    return mesh, bake_lightmap(mesh, radiance, resolution=256)
+
+
+def export_lightmap(mesh, lm, path, **kw):
+    return write_gltf(path, lm.vertices, lm.cells, lm.vertex_radiance, lm.cell_surface,
+                      mesh.surface_names, lightmap=lm, **kw)
+
+
+def embedded_png(doc: dict, binary: bytes) -> np.ndarray:
+    from io import BytesIO
+
+    from PIL import Image
+    (image,) = doc["images"]
+    assert image["mimeType"] == "image/png"
+    view = doc["bufferViews"][image["bufferView"]]
+    assert "target" not in view and "byteStride" not in view
+    data = binary[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return np.asarray(Image.open(BytesIO(data)).convert("RGB"))
+
+
+@pytest.mark.parametrize("ext", EXTS)
+def test_lightmap_document_structure(baked, tmp_path, ext):
+    from radiosity.io.gltf_export import LIGHTMAP_MATERIAL
+    mesh, lm = baked
+    doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / f"lm{ext}", exposure=-1.0))
+    (material,) = doc["materials"]
+    assert material["name"] == LIGHTMAP_MATERIAL
+    assert material["extensions"] == {"KHR_materials_unlit": {}}
+    pbr = material["pbrMetallicRoughness"]
+    assert pbr["baseColorTexture"] == {"index": 0} and pbr["baseColorFactor"] == [1, 1, 1, 1]
+    assert doc["textures"] == [{"name": "lightmap", "sampler": 0, "source": 0}]
+    (sampler,) = doc["samplers"]
+    assert sampler == {"magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071}
+    extras = doc["asset"]["extras"]["radiosity"]
+    assert extras["exposure"] == -1.0
+    assert extras["lightmap"]["width"] == extras["lightmap"]["height"] == 256
+    assert extras["lightmap"]["texels_per_unit"] == pytest.approx(lm.texels_per_unit)
+    n_tris = 0
+    for s, mesh_doc in enumerate(doc["meshes"]):
+        (prim,) = mesh_doc["primitives"]
+        attrs = prim["attributes"]
+        assert set(attrs) == {"POSITION", "TEXCOORD_0", RADIANCE_ATTRIBUTE}   # no COLOR_0
+        uv_acc = doc["accessors"][attrs["TEXCOORD_0"]]
+        assert (uv_acc["type"], uv_acc["componentType"]) == ("VEC2", 5126)
+        positions = accessor(doc, binary, attrs["POSITION"])
+        uv = accessor(doc, binary, attrs["TEXCOORD_0"])
+        hdr = accessor(doc, binary, attrs[RADIANCE_ATTRIBUTE])
+        tris = accessor(doc, binary, prim["indices"]).reshape(-1, 3)
+        n_tris += len(tris)
+        # each exported vertex is a lightmap vertex: position, UV and radiance together
+        sel = lm.cell_surface == mesh.surface_names.index(mesh_doc["name"])
+        used = np.unique(lm.triangles[sel])
+        np.testing.assert_array_equal(positions, lm.vertices[used].astype(np.float32))
+        np.testing.assert_array_equal(uv, lm.uv[used].astype(np.float32))
+        np.testing.assert_array_equal(hdr, lm.vertex_radiance[used].astype(np.float32))
+        np.testing.assert_array_equal(used[tris], lm.triangles[sel])
+    assert n_tris == len(lm.triangles)
+    for view in doc["bufferViews"]:
+        assert view["byteOffset"] % 4 == 0
+
+
+@pytest.mark.parametrize("exposure", [0.0, -1.5])
+def test_lightmap_texture_is_the_tone_mapped_atlas(baked, tmp_path, exposure):
+    """The PNG holds min(L * 2**exposure, 1), sRGB encoded, as write_lightmap_images writes."""
+    from radiosity.render.tonemap import srgb_encode, to_srgb8
+    from radiosity.shading.lightmap import write_lightmap_images
+    mesh, lm = baked
+    doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / "lm.glb", exposure=exposure))
+    pixels = embedded_png(doc, binary)
+    assert pixels.shape == lm.image.shape
+    np.testing.assert_array_equal(pixels, to_srgb8(lm.image, exposure, "clamp"))
+    expected = 255 * srgb_encode(np.minimum(lm.image * 2.0 ** exposure, 1.0))
+    assert np.abs(pixels - expected).max() <= 1.0
+    (png,) = write_lightmap_images(tmp_path / "atlas.png", lm, exposure=exposure)
+    from PIL import Image
+    np.testing.assert_array_equal(np.asarray(Image.open(png).convert("RGB")), pixels)
+
+
+@pytest.mark.parametrize("ext", EXTS)
+def test_lightmap_round_trip_geometry(baked, tmp_path, ext):
+    mesh, lm = baked
+    scene = load_geometry(export_lightmap(mesh, lm, tmp_path / f"lm{ext}"))
+    assert [s.name for s in scene.surfaces] == mesh.surface_names
+    np.testing.assert_allclose([s.area for s in scene.surfaces], mesh.surface_area(), rtol=1e-6)
+    assert sum(s.n_faces for s in scene.surfaces) == len(lm.triangles)
+
+
+def test_write_result_with_lightmap(baked, tmp_path):
+    mesh, lm = baked
+    radiosity = np.pi * (0.8 * mesh.patch_reflectance + mesh.emission[mesh.patch_surface])
+    result = Result(load_scene("cornell-box"), mesh, None, None, radiosity)
+    path = write_result_gltf(tmp_path / "r.glb", result, exposure=-2.0, lightmap=lm)
+    doc, binary = read_file(path)
+    assert doc["asset"]["extras"]["radiosity"]["exposure"] == -2.0
+    assert sum(doc["accessors"][m["primitives"][0]["indices"]]["count"]
+               for m in doc["meshes"]) == 3 * len(lm.triangles)
+    assert embedded_png(doc, binary).shape == lm.image.shape
+    with pytest.raises(RadiosityError, match="Lightmap"):
+        write_result_gltf(tmp_path / "bad.glb", result, lightmap=np.zeros((4, 4, 3)))
+
+
+def test_lightmap_needs_its_own_vertices(baked, tmp_path):
+    mesh, lm = baked
+    with pytest.raises(RadiosityError, match="lightmap's own vertices"):
+        write_gltf(tmp_path / "x.glb", mesh.vertices, mesh.patches,
+                   np.zeros((len(mesh.vertices), 3)), mesh.patch_surface, mesh.surface_names,
+                   lightmap=lm)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_khronos_validator_accepts_lightmaps(baked, tmp_path):
+    mesh, lm = baked
+    paths = [export_lightmap(mesh, lm, tmp_path / "lm.glb"),
+             export_lightmap(mesh, lm, tmp_path / "lm.gltf", exposure=-2.5)]
+    reports = validate(paths)
+    assert len(reports) == len(paths)
+    for path, report in reports.items():
+        issues = report["issues"]
+        messages = [(m["code"], m.get("pointer"), m["message"]) for m in issues["messages"]]
+        assert issues["numErrors"] == 0, (path, messages[:5])
+        assert issues["numWarnings"] == 0, (path, messages[:5])
+        assert report["info"]["drawCallCount"] == len(mesh.surface_names)
+        (image,) = [r for r in report["info"]["resources"] if r["pointer"] == "/images/0"]
+        assert image["image"]["width"] == image["image"]["height"] == 256

@@ -147,6 +147,8 @@ def render(
     stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
     export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh: .glb or .gltf."),
     export_exposure: float = typer.Option(0.0, "--export-exposure", help="Exposure (stops) of the exported vertex colours."),
+    lightmap: bool = typer.Option(False, "--lightmap", help="Bake the solution into a texture atlas (with --export)."),
+    lightmap_resolution: int = typer.Option(1024, "--lightmap-resolution", help="Lightmap atlas size in texels."),
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
@@ -171,6 +173,11 @@ def render(
         if export is not None:
             from .io.gltf_export import check_export_path
             check_export_path(export)           # refuse before a long solve
+        if lightmap:
+            if export is None:
+                raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
+            from .shading.lightmap import check_lightmap_setup
+            check_lightmap_setup(lightmap_resolution)
         if not math.isfinite(exposure):
             raise RadiosityError(f"exposure must be a finite number of stops, got {exposure}")
         sc = load_scene(scene)
@@ -192,8 +199,17 @@ def render(
         write_image(output, image, exposure=exposure, tonemap=tonemap)
         if export is not None:
             from .io.gltf_export import write_result_gltf
-            write_result_gltf(export, result, interpolation=settings.interpolation,
-                              crease_angle_deg=settings.crease_angle, exposure=export_exposure)
+            if lightmap:
+                from .shading.lightmap import (bake_lightmap, lightmap_image_paths,
+                                               write_lightmap_images)
+                lm = bake_lightmap(result.mesh, result.element_radiance,
+                                   resolution=lightmap_resolution,
+                                   crease_angle_deg=settings.crease_angle)
+                write_result_gltf(export, result, exposure=export_exposure, lightmap=lm)
+                write_lightmap_images(lightmap_image_paths(export), lm, exposure=export_exposure)
+            else:
+                write_result_gltf(export, result, interpolation=settings.interpolation,
+                                  crease_angle_deg=settings.crease_angle, exposure=export_exposure)
         if stats is not None:
             _atomic_json(stats, _stats(result, settings))
         sol = result.solution

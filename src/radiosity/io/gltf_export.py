@@ -43,14 +43,31 @@ display mesh and carries no reflectances. With the material swapped for a
 valid one, :func:`radiosity.io.gltf.parse_gltf` gives back the same surface
 names and geometry, to float32 rounding (``tests/test_gltf_export.py``).
 
-Extension point: lightmaps
---------------------------
-``lightmap`` is reserved for baked radiance textures (a later stage). The
-intended layout: per surface a ``TEXCOORD_0`` VEC2 float accessor and a
-``baseColorTexture`` (8-bit PNG, sRGB, exposure baked in) on a per-surface
-unlit material, with ``COLOR_0`` then white or absent. The built-in viewer has
-the matching hook (``viewer.js``: ``loadLightmap`` and the shader's
-``uLightmap``). Only ``None`` is accepted for now.
+Lightmaps
+---------
+With ``lightmap`` (a :class:`radiosity.shading.lightmap.Lightmap`, from
+:func:`~radiosity.shading.lightmap.bake_lightmap`) the geometry passed in must
+be the lightmap's own (``lightmap.vertices``, ``lightmap.cells``,
+``lightmap.vertex_radiance``, ``lightmap.cell_surface``; xatlas splits
+vertices at chart seams, so it differs from the display mesh), and then:
+
+- each primitive has ``TEXCOORD_0`` (VEC2 float32, ``lightmap.uv``) and no
+  ``COLOR_0``, so that a standard viewer shows the texture alone;
+  ``_RADIANCE`` stays (the Gouraud radiance at the vertices);
+- the one material is ``radiosity-lightmap``: ``KHR_materials_unlit``,
+  ``baseColorFactor`` [1, 1, 1, 1] and ``baseColorTexture`` 0;
+- the texture is the atlas as an 8-bit sRGB PNG holding the display value
+  ``min(L * 2 ** exposure, 1)`` (clamp, then the sRGB curve, ordered dither:
+  the same pixels as :func:`~radiosity.shading.lightmap.write_lightmap_images`
+  writes at that exposure), stored in a bufferView of the binary buffer (in a
+  ``.glb`` the BIN chunk, in a ``.gltf`` the embedded ``data:`` buffer), with
+  a sampler ``LINEAR`` / ``LINEAR`` (no mipmaps: a mip level would average
+  texels of neighbouring charts) and ``CLAMP_TO_EDGE``;
+- ``asset.extras.radiosity.lightmap`` records the atlas size, the texels per
+  scene unit and the encoding.
+
+The built-in viewer draws such a primitive from the texture (``viewer.js``:
+``loadLightmap``), and its exposure control then scales the clamped texture.
 """
 
 from __future__ import annotations
@@ -68,14 +85,16 @@ from .atomic import atomic_write_bytes
 
 __all__ = ["write_gltf", "write_result_gltf", "gltf_document", "check_export_path",
            "EXPORT_FORMATS",
-           "UNLIT_MATERIAL", "RADIANCE_ATTRIBUTE"]
+           "UNLIT_MATERIAL", "LIGHTMAP_MATERIAL", "RADIANCE_ATTRIBUTE"]
 
 EXPORT_FORMATS = (".glb", ".gltf")
 UNLIT_MATERIAL = "radiosity-unlit"
+LIGHTMAP_MATERIAL = "radiosity-lightmap"
 RADIANCE_ATTRIBUTE = "_RADIANCE"
 
 _FLOAT, _USHORT, _UINT = 5126, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_LINEAR, _CLAMP_TO_EDGE = 9729, 33071
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
 _CHUNK_BIN = 0x004E4942
@@ -162,6 +181,51 @@ class _Buffer:
         self.accessors.append(accessor)
         return len(self.accessors) - 1
 
+    def add_bytes(self, raw: bytes) -> int:
+        """A bufferView of raw bytes (an image): no target, no accessor."""
+        self.data += b"\0" * (-len(self.data) % 4)
+        self.views.append({"buffer": 0, "byteOffset": len(self.data), "byteLength": len(raw)})
+        self.data += raw
+        return len(self.views) - 1
+
+
+def _check_lightmap(lightmap, n_vertices: int):
+    """(uv float32 (W, 2), image float32 (H, W, 3)) of a Lightmap, or a one-line error."""
+    uv = getattr(lightmap, "uv", None)
+    image = getattr(lightmap, "image", None)
+    if uv is None or image is None:
+        raise RadiosityError("glTF export: lightmap must be a Lightmap from "
+                             "radiosity.shading.lightmap.bake_lightmap (or None), got "
+                             f"{type(lightmap).__name__}")
+    uv = np.asarray(uv, dtype=np.float64)
+    image = np.asarray(image, dtype=np.float32)
+    if uv.shape != (n_vertices, 2):
+        raise RadiosityError(f"glTF export: lightmap.uv has shape {uv.shape} but there are "
+                             f"{n_vertices} vertices: pass the lightmap's own vertices, cells, "
+                             "vertex_radiance and cell_surface")
+    if not np.all(np.isfinite(uv)) or uv.min(initial=0.0) < -1e-6 or uv.max(initial=0.0) > 1 + 1e-6:
+        raise RadiosityError("glTF export: lightmap UVs must lie in [0, 1]")
+    if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 1:
+        raise RadiosityError(f"glTF export: lightmap.image must have shape (H, W, 3), "
+                             f"got {image.shape}")
+    if not np.all(np.isfinite(image)):
+        raise RadiosityError("glTF export: lightmap image is NaN or infinite")
+    if np.any(image < 0):
+        raise RadiosityError("glTF export: lightmap image is negative")
+    return np.clip(uv, 0.0, 1.0).astype(np.float32), image
+
+
+def _png_bytes(image: np.ndarray, exposure: float) -> bytes:
+    """The atlas as an 8-bit sRGB PNG of ``min(L * 2**exposure, 1)`` (as write_image)."""
+    import io
+
+    from PIL import Image
+
+    from ..render.tonemap import to_srgb8
+    out = io.BytesIO()
+    Image.fromarray(to_srgb8(image, exposure, "clamp")).save(out, format="PNG")
+    return out.getvalue()
+
 
 def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names, *,
                   exposure: float = 0.0, lightmap=None) -> tuple[dict, bytes]:
@@ -170,9 +234,6 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
     Same parameters as :func:`write_gltf`; this is the part that touches no
     file, for callers that want to embed or stream the result.
     """
-    if lightmap is not None:
-        raise RadiosityError("glTF export: lightmaps are not supported yet "
-                             "(pass lightmap=None to export vertex colours)")
     try:
         exposure = float(exposure)
     except (TypeError, ValueError):
@@ -184,6 +245,9 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
         vertices, cells, vertex_radiance, cell_surface, surface_names)
     if np.abs(radiance).max() > np.finfo(np.float32).max:
         raise RadiosityError("glTF export: vertex radiance overflows 32-bit floats")
+    uv = image = None
+    if lightmap is not None:
+        uv, image = _check_lightmap(lightmap, len(vertices))
     # glTF requires float COLOR_0 in [0, 1]: the display value at this exposure,
     # clipped as a screen clips it; _RADIANCE keeps the unclipped radiance.
     with np.errstate(over="ignore"):
@@ -201,8 +265,13 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
         local = local.reshape(tris.shape)
         positions = vertices[used].astype(np.float32)
         pos = buf.add(positions, _FLOAT, "VEC3", _ARRAY_BUFFER, minmax=True)
-        col = buf.add(colours[used], _FLOAT, "VEC3", _ARRAY_BUFFER)
-        lin = buf.add(hdr[used], _FLOAT, "VEC3", _ARRAY_BUFFER)
+        if uv is None:
+            attributes = {"POSITION": pos,
+                          "COLOR_0": buf.add(colours[used], _FLOAT, "VEC3", _ARRAY_BUFFER)}
+        else:
+            attributes = {"POSITION": pos,
+                          "TEXCOORD_0": buf.add(uv[used], _FLOAT, "VEC2", _ARRAY_BUFFER)}
+        attributes[RADIANCE_ATTRIBUTE] = buf.add(hdr[used], _FLOAT, "VEC3", _ARRAY_BUFFER)
         if len(used) <= _UINT16_MAX_VERTICES:
             idx = buf.add(local.reshape(-1).astype("<u2"), _USHORT, "SCALAR",
                           _ELEMENT_ARRAY_BUFFER)
@@ -210,11 +279,20 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
             idx = buf.add(local.reshape(-1).astype("<u4"), _UINT, "SCALAR",
                           _ELEMENT_ARRAY_BUFFER)
         meshes.append({"name": name, "primitives": [{
-            "attributes": {"POSITION": pos, "COLOR_0": col, RADIANCE_ATTRIBUTE: lin}, "indices": idx,
-            "material": 0, "mode": 4}]})
+            "attributes": attributes, "indices": idx, "material": 0, "mode": 4}]})
         nodes.append({"name": name, "mesh": len(meshes) - 1})
+    image_view = buf.add_bytes(_png_bytes(image, exposure)) if image is not None else None
     buf.data += b"\0" * (-len(buf.data) % 4)
 
+    material = {
+        "name": UNLIT_MATERIAL,
+        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0],
+                                 "metallicFactor": 0.0, "roughnessFactor": 1.0},
+        "extensions": {"KHR_materials_unlit": {}},
+    }
+    if image_view is not None:
+        material["name"] = LIGHTMAP_MATERIAL
+        material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": 0}
     doc = {
         "asset": {"version": "2.0", "generator": "radiosity"},
         "extensionsUsed": ["KHR_materials_unlit"],
@@ -222,18 +300,24 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
         "scenes": [{"name": "radiosity", "nodes": list(range(len(nodes)))}],
         "nodes": nodes,
         "meshes": meshes,
-        "materials": [{
-            "name": UNLIT_MATERIAL,
-            "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0],
-                                     "metallicFactor": 0.0, "roughnessFactor": 1.0},
-            "extensions": {"KHR_materials_unlit": {}},
-        }],
+        "materials": [material],
         "accessors": buf.accessors,
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(buf.data)}],
     }
-    doc["asset"]["extras"] = {"radiosity": {"exposure": exposure,
-                                            "radiance_attribute": RADIANCE_ATTRIBUTE}}
+    if image_view is not None:
+        doc["samplers"] = [{"magFilter": _LINEAR, "minFilter": _LINEAR,
+                            "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}]
+        doc["images"] = [{"name": "lightmap", "bufferView": image_view, "mimeType": "image/png"}]
+        doc["textures"] = [{"name": "lightmap", "sampler": 0, "source": 0}]
+    extras = {"exposure": exposure, "radiance_attribute": RADIANCE_ATTRIBUTE}
+    if image_view is not None:
+        tpu = getattr(lightmap, "texels_per_unit", None)
+        extras["lightmap"] = {
+            "texture": 0, "width": int(image.shape[1]), "height": int(image.shape[0]),
+            "texels_per_unit": float(tpu) if tpu is not None else None,
+            "encoding": "sRGB 8-bit of min(radiance * 2**exposure, 1)"}
+    doc["asset"]["extras"] = {"radiosity": extras}
     return doc, bytes(buf.data)
 
 
@@ -280,10 +364,14 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
     surface_names : list of str
         Unique; each surface with cells becomes a node and a mesh of this name.
     exposure : float, default 0
-        Stops: ``COLOR_0`` is ``min(vertex_radiance * 2 ** exposure, 1)``;
-        ``_RADIANCE`` is ``vertex_radiance`` whatever the exposure.
-    lightmap : None
-        Reserved for baked lightmap textures; only ``None`` is accepted now.
+        Stops: ``COLOR_0`` (or the lightmap texture) is
+        ``min(radiance * 2 ** exposure, 1)``; ``_RADIANCE`` is
+        ``vertex_radiance`` whatever the exposure.
+    lightmap : Lightmap, optional
+        A baked lightmap (:func:`radiosity.shading.lightmap.bake_lightmap`):
+        write ``TEXCOORD_0`` and the atlas as the base colour texture instead
+        of ``COLOR_0``. The other arrays must then be the lightmap's own
+        (``vertices``, ``cells``, ``vertex_radiance``, ``cell_surface``).
 
     Returns
     -------
@@ -294,7 +382,8 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
     ------
     RadiosityError
         One line: an unsupported extension, inconsistent arrays, NaN, negative
-        radiance, a lightmap, or a file that cannot be written.
+        radiance, a lightmap that does not fit the vertices, or a file that
+        cannot be written.
     """
     path = check_export_path(path)
     ext = path.suffix.lower()
@@ -311,15 +400,29 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
 
 
 def write_result_gltf(path, result, *, interpolation: str = "gouraud",
-                      crease_angle_deg: float = 30.0, exposure: float = 0.0) -> Path:
+                      crease_angle_deg: float = 30.0, exposure: float = 0.0,
+                      lightmap=None) -> Path:
     """Export a solved :class:`radiosity.pipeline.Result` (radiance L = B / pi).
 
     ``gouraud`` (default) averages element radiance to the vertices, split at
     creases (:func:`radiosity.shading.vertex_radiosity`), as the renderer
     interpolates it; ``flat`` gives every element its own corners, so each
     shows its own constant radiance.
+
+    With ``lightmap`` (baked from this result by
+    :func:`radiosity.shading.lightmap.bake_lightmap`) the file carries the
+    lightmap's geometry, UVs and texture; ``interpolation`` and
+    ``crease_angle_deg`` are then not used (the bake has its own).
     """
     mesh = result.mesh
+    if lightmap is not None:
+        for name in ("vertices", "cells", "vertex_radiance", "cell_surface"):
+            if not hasattr(lightmap, name):
+                raise RadiosityError("glTF export: lightmap must be a Lightmap from "
+                                     "radiosity.shading.lightmap.bake_lightmap (or None)")
+        return write_gltf(path, lightmap.vertices, lightmap.cells, lightmap.vertex_radiance,
+                          lightmap.cell_surface, mesh.surface_names, exposure=exposure,
+                          lightmap=lightmap)
     element_radiance = np.asarray(result.element_radiance)
     if interpolation == "gouraud":
         from ..shading import vertex_radiosity

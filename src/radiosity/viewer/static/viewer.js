@@ -4,8 +4,9 @@
 // It fetches /model.glb (a GLB container, or glTF JSON with embedded data:
 // buffers), reads its node hierarchy and triangle primitives itself, and
 // draws each vertex's linear colour through exposure and sRGB encoding.
-// Colour source per primitive, first found: the _RADIANCE attribute that
-// `radiosity` exports (unclipped linear radiance), else COLOR_0 (times the
+// Colour source per primitive, first found: a lightmap (TEXCOORD_0 and the
+// material's baseColorTexture, see loadLightmap), else the _RADIANCE attribute
+// that `radiosity` exports (unclipped linear radiance), else COLOR_0 (times the
 // material's baseColorFactor), else the baseColorFactor alone.
 //
 // Test hooks: after the first frame, window.viewerReady = true and
@@ -13,7 +14,9 @@
 // elevationDeg, distanceFactor) places the camera (see setView); on failure
 // window.viewerError holds the message and the title ends in "error".
 //
-// Lightmap hook: see loadLightmap() and the shader's uLightmap.
+// Lightmaps (`radiosity render --lightmap`): the textures are decoded before
+// the primitives are uploaded (loadTextures), and a primitive with TEXCOORD_0
+// and a baseColorTexture is drawn from it (loadLightmap, the shader's uLightmap).
 "use strict";
 
 (() => {
@@ -297,14 +300,89 @@
     return { program, u };
   }
 
-  // Lightmap hook. A later exporter bakes radiance into textures: a primitive
-  // with TEXCOORD_0 and material.pbrMetallicRoughness.baseColorTexture. Return
-  // { texture: WebGLTexture } (an SRGB8_ALPHA8 texture made from the image's
-  // bytes, e.g. via createImageBitmap(new Blob([bytes], { type: mimeType }))) to
-  // have the fragment shader multiply the vertex colour by it; the caller
-  // already uploads TEXCOORD_0 to attribute 2 (ATTR_TEXCOORD). null: no lightmap.
-  function loadLightmap(model, prim, material) {   // eslint-disable-line no-unused-vars
-    return null;
+  // ------------------------------------------------------------ textures ---
+
+  // The bytes and MIME type of images[index]: a bufferView or a data: URI.
+  function imageBytes(model, index) {
+    const image = (model.json.images || [])[index];
+    if (!image) throw new Error(`images[${index}] does not exist`);
+    if (image.bufferView !== undefined) {
+      const view = (model.json.bufferViews || [])[image.bufferView];
+      if (!view) throw new Error(`bufferViews[${image.bufferView}] does not exist`);
+      const buf = model.buffers[view.buffer];
+      if (!buf) throw new Error(`buffers[${view.buffer}] does not exist`);
+      const start = view.byteOffset || 0;
+      if (start + view.byteLength > buf.length) throw new Error(`images[${index}] runs past its buffer`);
+      return { bytes: buf.subarray(start, start + view.byteLength), mimeType: image.mimeType || "image/png" };
+    }
+    if (image.uri !== undefined && image.uri.startsWith("data:")) {
+      const mimeType = image.uri.slice(5, image.uri.indexOf(";")) || image.mimeType || "image/png";
+      return { bytes: decodeDataUri(image.uri, `images[${index}]`), mimeType };
+    }
+    throw new Error(`images[${index}] is an external file: the viewer reads only embedded images`);
+  }
+
+  const MIPMAP_FILTERS = new Set([9984, 9985, 9986, 9987]);
+
+  // textures[index] -> WebGLTexture (SRGB8_ALPHA8: sampling decodes sRGB to linear).
+  async function loadTexture(model, index) {
+    const tex = (model.json.textures || [])[index];
+    if (!tex || tex.source === undefined) throw new Error(`textures[${index}] has no image`);
+    const { bytes, mimeType } = imageBytes(model, tex.source);
+    const bitmap = await createImageBitmap(new Blob([bytes], { type: mimeType }), {
+      imageOrientation: "none", premultiplyAlpha: "none", colorSpaceConversion: "none",
+    });
+    const sampler = tex.sampler !== undefined ? (model.json.samplers || [])[tex.sampler] || {} : {};
+    const minFilter = sampler.minFilter || gl.LINEAR;      // no mipmaps unless asked for
+    const texture = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, texture);
+    gl.pixelStorei(gl.UNPACK_FLIP_Y_WEBGL, false);        // glTF: UV (0, 0) is the first row
+    gl.pixelStorei(gl.UNPACK_PREMULTIPLY_ALPHA_WEBGL, false);
+    gl.pixelStorei(gl.UNPACK_COLORSPACE_CONVERSION_WEBGL, gl.NONE);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.SRGB8_ALPHA8, gl.RGBA, gl.UNSIGNED_BYTE, bitmap);
+    if (bitmap.close) bitmap.close();
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, sampler.magFilter || gl.LINEAR);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, minFilter);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, sampler.wrapS || gl.REPEAT);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, sampler.wrapT || gl.REPEAT);
+    if (MIPMAP_FILTERS.has(minFilter)) gl.generateMipmap(gl.TEXTURE_2D);
+    gl.bindTexture(gl.TEXTURE_2D, null);
+    return texture;
+  }
+
+  // Decode every texture a material uses as baseColorTexture into
+  // model.textures[index]; one that fails is null (the primitive then falls
+  // back to its vertex colours) and its message lands in model.textureErrors.
+  async function loadTextures(model) {
+    model.textures = [];
+    model.textureErrors = [];
+    const wanted = new Set();
+    for (const m of model.json.materials || []) {
+      const t = ((m || {}).pbrMetallicRoughness || {}).baseColorTexture;
+      if (t && t.index !== undefined) wanted.add(t.index);
+    }
+    for (const index of wanted) {
+      try {
+        model.textures[index] = await loadTexture(model, index);
+      } catch (err) {
+        model.textures[index] = null;
+        const message = `textures[${index}]: ${err && err.message ? err.message : err}`;
+        model.textureErrors.push(message);
+        console.warn(message);
+      }
+    }
+  }
+
+  // Lightmap of a primitive with TEXCOORD_0 whose material has a
+  // baseColorTexture on texCoord 0: { texture } to have the fragment shader
+  // multiply the vertex colour (white, or COLOR_0, times baseColorFactor) by
+  // the texture; the caller uploads TEXCOORD_0 to attribute 2 (ATTR_TEXCOORD).
+  // null: no lightmap (none, another texCoord, or the image did not decode).
+  function loadLightmap(model, prim, material) {
+    const info = (material.pbrMetallicRoughness || {}).baseColorTexture;
+    if (!info || info.index === undefined || (info.texCoord || 0) !== 0) return null;
+    const texture = (model.textures || [])[info.index];
+    return texture ? { texture } : null;
   }
 
   function uploadPrimitive(model, prim, fileExposure) {
@@ -319,9 +397,26 @@
     const material = prim.material !== undefined ? (model.json.materials || [])[prim.material] || {} : {};
     const pbr = material.pbrMetallicRoughness || {};
     const base = pbr.baseColorFactor || [1, 1, 1, 1];
-    // colour: _RADIANCE (HDR) > COLOR_0 x baseColorFactor > baseColorFactor
+    let lightmap = null, texcoords = null;
+    if (attrs.TEXCOORD_0 !== undefined) {
+      lightmap = loadLightmap(model, prim, material);
+      if (lightmap) {
+        const t = readAccessor(model, attrs.TEXCOORD_0);
+        if (t.size !== 2 || t.count !== pos.count) throw new Error("TEXCOORD_0 must be VEC2, one per vertex");
+        texcoords = t.data;
+      }
+    }
+    // colour: lightmap (x COLOR_0) x baseColorFactor > _RADIANCE (HDR)
+    //         > COLOR_0 x baseColorFactor > baseColorFactor
     let colors, source, exposureOffset = 0;
-    if (attrs._RADIANCE !== undefined) {
+    if (lightmap) {
+      colors = new Float32Array(pos.count * 3);
+      if (attrs.COLOR_0 !== undefined) colors.set(toVec3(readAccessor(model, attrs.COLOR_0)));
+      else colors.fill(1);
+      for (let i = 0; i < colors.length; i++) colors[i] *= base[i % 3];
+      source = "lightmap";
+      exposureOffset = fileExposure;      // the texture already carries the file's exposure
+    } else if (attrs._RADIANCE !== undefined) {
       const a = readAccessor(model, attrs._RADIANCE);
       colors = toVec3(a);
       source = "_RADIANCE";
@@ -348,11 +443,7 @@
     };
     attribute(ATTR_POSITION, pos.data, 3);
     attribute(ATTR_COLOR, colors, 3);
-    let lightmap = null;
-    if (attrs.TEXCOORD_0 !== undefined) {
-      lightmap = loadLightmap(model, prim, material);
-      if (lightmap) attribute(ATTR_TEXCOORD, readAccessor(model, attrs.TEXCOORD_0).data, 2);
-    }
+    if (lightmap) attribute(ATTR_TEXCOORD, texcoords, 2);
     const ebo = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ebo);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, indices, gl.STATIC_DRAW);
@@ -598,6 +689,7 @@
     const response = await fetch(MODEL_URL, { cache: "no-store" });
     if (!response.ok) throw new Error(`cannot load the model: HTTP ${response.status}`);
     const model = parseModel(await response.arrayBuffer());
+    await loadTextures(model);
     const { draws, fileExposure } = buildDraws(model);
     if (!draws.length) throw new Error("the model has no triangles to draw");
     state.draws = draws;
@@ -609,7 +701,9 @@
     const triangles = draws.reduce((n, d) => n + d.prim.count / 3, 0);
     const sources = [...new Set(draws.map((d) => d.prim.source))];
     window.viewerInfo = { draws: draws.length, triangles, colourSource: sources,
-                          bounds: { min: state.box.lo, max: state.box.hi }, fileExposure };
+                          bounds: { min: state.box.lo, max: state.box.hi }, fileExposure,
+                          textures: model.textures.filter((t) => t).length,
+                          textureErrors: model.textureErrors };
     setStatus(`${draws.length} meshes, ${triangles} triangles; colour from ${sources.join(", ")}`);
   }
 
