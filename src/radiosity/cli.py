@@ -213,6 +213,9 @@ def render(
         if stats is not None:
             _atomic_json(stats, _stats(result, settings))
         sol = result.solution
+        if getattr(sol, "stopped", False):
+            typer.echo("warning: the solve was stopped early (Ctrl-C or callback); "
+                       "the image shows the partial solution", err=True)
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
                    f"{sol.iterations} iterations, residual {sol.residual:.2e}, "
                    f"{sum(result.timings.values()):.1f} s)", err=True)
