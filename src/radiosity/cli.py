@@ -131,8 +131,9 @@ def render(
     method: str = typer.Option("hemicube", "--method", help="Form factor method."),
     resolution: Optional[int] = typer.Option(None, "--resolution", help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 6000 patches."),
     reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
+    matrix_free: bool = typer.Option(False, "--matrix-free", help="Progressive only: hemicube rows on demand, no stored matrix."),
     solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
-    tol: float = typer.Option(1e-6, "--tol", help="Stop when the residual (per solver, see docs) is below this."),
+    tol: Optional[float] = typer.Option(None, "--tol", help="Stop when the solver's measure is below this (default: 1e-6 sweep change; 1e-4 unshot energy for progressive)."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
     interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud | cubic (C1 Clough-Tocher)."),
     spp: int = typer.Option(4, "--spp", help="Samples per pixel (antialiasing)."),
@@ -188,7 +189,8 @@ def render(
             width=base.width if width is None else width,
             height=base.height if height is None else height)
         settings = Settings(max_edge=max_edge, patches=patches, method=method,
-                            resolution=resolution, reciprocity=reciprocity, solver=solver, tol=tol,
+                            resolution=resolution, reciprocity=reciprocity,
+                            matrix_free=matrix_free, solver=solver, tol=tol,
                             max_iterations=max_iterations, interpolation=interpolation,
                             spp=spp, camera=camera, progress_frames=progress_frames,
                             ambient=ambient, exposure=exposure, tonemap=tonemap,
@@ -221,10 +223,20 @@ def render(
                    f"{sum(result.timings.values()):.1f} s)", err=True)
 
 
+def _ff_stats(F, settings, mesh) -> dict:
+    from .pipeline import auto_resolution
+
+    out = {"method": settings.method,
+           "resolution": settings.resolution or auto_resolution(mesh.n_patches),
+           "matrix_free": bool(settings.matrix_free)}
+    if hasattr(F, "nnz"):
+        out["nonzeros"] = int(F.nnz)
+        out["bytes"] = int(F.data.nbytes + F.indices.nbytes + F.indptr.nbytes)
+    return out
+
+
 def _stats(result, settings) -> dict:
     import resource
-
-    from .pipeline import auto_resolution
 
     m = result.mesh
     sol = result.solution
@@ -235,12 +247,7 @@ def _stats(result, settings) -> dict:
         "scene": result.scene.name,
         "patches": m.n_patches,
         "elements": m.n_elements,
-        "form_factors": {"method": settings.method,
-                         "resolution": settings.resolution or auto_resolution(m.n_patches),
-                         "nonzeros": int(result.form_factors.nnz),
-                         "bytes": int(result.form_factors.data.nbytes
-                                      + result.form_factors.indices.nbytes
-                                      + result.form_factors.indptr.nbytes)},
+        "form_factors": _ff_stats(result.form_factors, settings, m),
         "solver": settings.solver,
         "iterations": int(sol.iterations),
         "residual": float(sol.residual),

@@ -28,8 +28,9 @@ class Settings:
     method: str = "hemicube"
     resolution: int | None = None        # None: auto_resolution(patch count)
     reciprocity: str | None = None       # None, "average" or "upper"
+    matrix_free: bool = False            # progressive only: rows by hemicube on demand, O(n) memory
     solver: str = "gauss-seidel"
-    tol: float = 1e-6
+    tol: float | None = None             # None: the solver's own default for its measure
     max_iterations: int | None = None
     interpolation: str = "gouraud"
     crease_angle: float = 30.0
@@ -103,12 +104,21 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
     with _Stage(timings, "mesh"):
         mesh = mesh_scene(scene, max_edge=settings.max_edge, patches=settings.patches,
                           element_split=settings.element_split)
-    with _Stage(timings, "form_factors"):
-        notify("form_factors", total=mesh.n_patches)
-        resolution = settings.resolution or auto_resolution(mesh.n_patches)
-        F = form_factors(mesh, settings.method, resolution=resolution,
-                         progress=lambda k: notify("form_factors", advance=k),
-                         reciprocity=settings.reciprocity)
+    resolution = settings.resolution or auto_resolution(mesh.n_patches)
+    if settings.matrix_free:
+        if settings.solver != "progressive" or settings.method != "hemicube":
+            raise RadiosityError("--matrix-free needs --solver progressive and the hemicube")
+        from .formfactors import HemicubeRows
+        # "re-calculate the form factors every time we need them": one hemicube
+        # per shot gives the shooter's row, reciprocity the rest
+        F = HemicubeRows(mesh, resolution)
+        timings["form_factors"] = 0.0
+    else:
+        with _Stage(timings, "form_factors"):
+            notify("form_factors", total=mesh.n_patches)
+            F = form_factors(mesh, settings.method, resolution=resolution,
+                             progress=lambda k: notify("form_factors", advance=k),
+                             reciprocity=settings.reciprocity)
     options = {}
     callback = None
     if settings.progress_frames is not None:

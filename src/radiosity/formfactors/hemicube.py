@@ -387,26 +387,33 @@ def _receiver(j, c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
         base += rows * res
 
 
-def _rows_impl(senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
-               face_axes, dff, out, ccentre, cradius, csize):
-    """Dense rows ``out[k, :] = F[senders[k], :]`` (float32)."""
+@nb.njit(cache=True)
+def _one_row(k, senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
+             face_axes, dff, out, ccentre, cradius, csize):
+    """``out[k, :] = F[senders[k], :]`` (float32)."""
     npix = dff.shape[0]
+    i = senders[k]
+    item_id = np.empty(npix, np.int64)
+    zbuf = np.empty(npix)
+    _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
+                  face_axes, item_id, zbuf, ccentre, cradius, csize)
+    for p in range(npix):
+        j = item_id[p]
+        if j >= 0:
+            out[k, j] += dff[p]
+
+
+@nb.njit(cache=True, parallel=True)
+def _hemicube_rows(senders, *args):
     for k in nb.prange(senders.shape[0]):
-        i = senders[k]
-        item_id = np.empty(npix, np.int64)
-        zbuf = np.empty(npix)
-        _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
-                      face_axes, item_id, zbuf, ccentre, cradius, csize)
-        for p in range(npix):
-            j = item_id[p]
-            if j >= 0:
-                out[k, j] += dff[p]
+        _one_row(k, senders, *args)
 
 
-# one body, two builds: threads pay for many rows; for a single row (the
-# matrix-free oracle) they cost more than they give, and prange runs as range
-_hemicube_rows = nb.njit(cache=True, parallel=True)(_rows_impl)
-_hemicube_rows_serial = nb.njit(cache=True)(_rows_impl)
+@nb.njit(cache=True)
+def _hemicube_rows_serial(senders, *args):
+    """One thread: for a single row (the matrix-free oracle) threads cost more than they give."""
+    for k in range(senders.shape[0]):
+        _one_row(k, senders, *args)
 
 
 _CLUSTER = 32
