@@ -182,3 +182,14 @@ def test_lightmap_export(tmp_path):
     atlas = np.asarray(Image.open(tmp_path / "box_lightmap.png").convert("RGB"))
     assert atlas.shape == (128, 128, 3) and atlas.max() > 50
     _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png", "--lightmap", *FAST))
+
+
+def test_matrix_free_progressive_runs(tmp_path):
+    stats = tmp_path / "s.json"
+    p = run("render", "cornell-box", "-o", tmp_path / "x.png", "--solver", "progressive",
+            "--matrix-free", "--stats", stats, *FAST)
+    assert p.returncode == 0, p.stderr
+    s = json.loads(stats.read_text())
+    assert s["form_factors"]["matrix_free"] and "nonzeros" not in s["form_factors"]
+    assert s["surfaces"]["floor"]["radiance"][0] > 0.05
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "y.png", "--matrix-free", *FAST))

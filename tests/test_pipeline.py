@@ -1,0 +1,48 @@
+"""The wiring: stages composed by radiosity.pipeline give consistent results."""
+
+import numpy as np
+import pytest
+
+from radiosity.formfactors import HemicubeRows
+from radiosity.io import load_scene
+from radiosity.meshing import mesh_scene
+from radiosity.pipeline import Settings, run, solve_scene
+from radiosity.solve import solve
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return load_scene("cornell-box")
+
+
+def test_matrix_free_equals_stored_rows_shooting(cornell):
+    """One hemicube per shot gives the same answer as the stored rows shot by reciprocity."""
+    mesh = mesh_scene(cornell, patches=200)
+    oracle = HemicubeRows(mesh, 32)
+    F = oracle.matrix()
+    args = (mesh.patch_reflectance, mesh.patch_emission)
+    free = solve(oracle, *args, method="progressive", areas=mesh.patch_area, tol=1e-7)
+    stored = solve(F, *args, method="progressive", areas=mesh.patch_area, tol=1e-7,
+                   reciprocity=True)
+    np.testing.assert_allclose(free.radiosity, stored.radiosity, rtol=1e-5, atol=1e-9)
+
+
+def test_solvers_agree_through_the_pipeline(cornell):
+    base = dict(patches=150, resolution=32, spp=1)
+    gs = solve_scene(cornell, Settings(solver="gauss-seidel", **base))
+    direct = solve_scene(cornell, Settings(solver="direct", **base))
+    np.testing.assert_allclose(gs.patch_radiosity, direct.patch_radiosity, rtol=1e-4, atol=1e-7)
+
+
+def test_light_surface_radiance_is_emission_plus_reflection(cornell):
+    res = solve_scene(cornell, Settings(patches=150, resolution=32))
+    light = res.surface_radiance()["light"]
+    np.testing.assert_array_less([17.0, 12.0, 4.0], light)          # emits, and reflects a bit
+    np.testing.assert_array_less(light, [17.0 + 0.78 * 0.5, 12.0 + 0.78 * 0.5, 4.0 + 0.78 * 0.5])
+
+
+def test_deterministic(cornell):
+    s = Settings(patches=150, resolution=32, spp=2)
+    a, b = run(cornell, s), run(cornell, s)
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.patch_radiosity, b.patch_radiosity)
