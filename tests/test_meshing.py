@@ -144,3 +144,9 @@ def test_bad_sizes(cornell):
         mesh_scene(cornell, patches=0)
     with pytest.raises(RadiosityError):
         mesh_scene(cornell, max_edge=10.0, patches=10)
+
+
+def test_patch_target_below_the_polygon_count_gives_the_coarsest_mesh(cornell):
+    n_polys = sum(s.n_faces for s in cornell.surfaces)
+    mesh = mesh_scene(cornell, patches=3)
+    assert n_polys <= mesh.n_patches <= 2 * n_polys

@@ -503,8 +503,9 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     lo = hi = length
     while count(lo) < target and lo > 1e-12 * length:
         lo *= 0.5
-    while count(hi) > target:
-        hi *= 2.0
+    diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
+    while count(hi) > target and hi < 4 * diameter:
+        hi *= 2.0            # every polygon is at least one patch: the count has a floor
     best = min((abs(count(x) - target), x) for x in (lo, hi))
     for _ in range(60):
         mid = math.sqrt(lo * hi)
