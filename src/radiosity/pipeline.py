@@ -34,7 +34,7 @@ class Settings:
     max_iterations: int | None = None
     interpolation: str = "gouraud"
     crease_angle: float = 30.0
-    spp: int = 4
+    spp: int = 64
     camera: Camera | None = None
     progress_frames: object = None       # a directory: one PNG per sweep or group of shots
     frames_every: int | None = None      # shots between frame checks (progressive); default 1
@@ -139,14 +139,15 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
 
 
 def auto_resolution(n_patches: int) -> int:
-    """Default hemicube resolution: 256, or 128 above 6000 patches.
+    """Default hemicube resolution: 256 up to 1500 patches, 128 above.
 
-    A finer mesh spreads the work over more hemicubes, each of which costs a
-    pass over every patch: halving the pixels keeps 20,000 patches within a
-    couple of minutes on two cores. Smaller patches at 128 cover fewer pixels
-    each, so per-row aliasing grows; it averages out over many rows.
+    Measured on the Cornell box against the path-traced reference: at 3000
+    patches, 128 and 256 give the same image error (3.49% and 3.52% relative
+    L1) and per-surface means, while 128 costs half the time. Every hemicube
+    costs a pass over every patch plus its pixels, so finer meshes want fewer
+    pixels each; small meshes can afford 256 against aliasing of small patches.
     """
-    return 256 if n_patches <= 6000 else 128
+    return 256 if n_patches <= 1500 else 128
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
