@@ -2,7 +2,7 @@
 
     pip install -r benchmarks/reference/requirements.txt     # mitsuba + drjit
     apt-get install -y libllvm19                             # LLVM >= 16 for llvm_ad_rgb
-    python benchmarks/reference/make_cornell_reference.py    # ~15-30 min on 2 cores
+    python benchmarks/reference/make_cornell_reference.py    # ~12-25 min on 2 cores
     python benchmarks/reference/make_cornell_reference.py --quick --out-dir /tmp/ref
 
 Mitsuba is a benchmark-only dependency: the ``radiosity`` package never imports it,
