@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, runtime_checkable
 
+import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
@@ -475,11 +476,37 @@ def prepare(F, reflectance, emission, areas=None, *, keep_csc: bool = False) -> 
     return Problem(n, c, out_shape, R, E, A, matrix, oracle, scale)
 
 
+@nb.njit(cache=True)
+def _csr_matmul(indptr, indices, data, B, out):
+    """out = M @ B for CSR M of any float dtype, accumulated in float64."""
+    for i in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            out[i, c] = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            w = np.float64(data[p])
+            for c in range(out.shape[1]):
+                out[i, c] += w * B[j, c]
+
+
+def matmul(M, B: np.ndarray) -> np.ndarray:
+    """M @ B without scipy's upcast copy of a float32 matrix to float64.
+
+    (A float32 matrix times a float64 array makes scipy copy the matrix's
+    values to float64 first: 8 bytes per entry, a gigabyte at 20,000 patches.)
+    """
+    if sp.issparse(M) and M.format == "csr":
+        out = np.empty((M.shape[0], B.shape[1]))
+        _csr_matmul(M.indptr, M.indices, M.data, np.ascontiguousarray(B, dtype=np.float64), out)
+        return out
+    return M @ B
+
+
 def true_residual(problem: Problem, M, B: np.ndarray) -> float:
     """max|E + R F B - B| / max|E| for a stored matrix ``M`` (CSR or CSC)."""
     if problem.scale == 0:
         return 0.0 if not np.any(B) else float("inf")
-    r = problem.E + problem.R * (M @ B) - B
+    r = problem.E + problem.R * matmul(M, B) - B
     return float(np.abs(r).max() / problem.scale)
 
 
