@@ -153,6 +153,10 @@ def render(
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
+    discontinuities: bool = typer.Option(False, "--discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving."),
+    adaptive: Optional[str] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
+    threshold: float = typer.Option(0.05, "--threshold", help="h-refinement: relative radiosity span that splits an element."),
+    max_elements: Optional[int] = typer.Option(None, "--max-elements", help="h-refinement element budget."),
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
     seed: int = typer.Option(0, "--seed", help="Seed of the sampled parts (glossy reflection)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
@@ -194,7 +198,9 @@ def render(
                             max_iterations=max_iterations, interpolation=interpolation,
                             spp=spp, camera=camera, progress_frames=progress_frames,
                             ambient=ambient, exposure=exposure, tonemap=tonemap,
-                            specular=not no_specular, seed=seed)
+                            specular=not no_specular, seed=seed,
+                            discontinuities=discontinuities, adaptive=adaptive,
+                            threshold=threshold, max_elements=max_elements)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)

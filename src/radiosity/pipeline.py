@@ -43,6 +43,10 @@ class Settings:
     tonemap: str = "clamp"
     specular: bool = True                # add the ray-traced specular pass where Ks > 0
     seed: int = 0
+    discontinuities: bool = False        # a priori mesh lines at contacts and shadow boundaries
+    adaptive: str | None = None          # None, "h" (refine elements by gathering) or "r" (move lines, re-solve)
+    threshold: float = 0.05              # h-refinement: relative radiosity span that splits an element
+    max_elements: int | None = None      # h-refinement element budget
 
 
 @dataclass
@@ -95,16 +99,50 @@ class _Stage:
 
 
 def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
-    """Mesh, form factors and solve; no image."""
+    """Mesh, form factors and solve (then refine, if asked); no image."""
+    notify = progress or (lambda *a, **k: None)
+    timings: dict = {}
+    if settings.adaptive not in (None, "h", "r"):
+        raise RadiosityError(f"unknown adaptive meshing '{settings.adaptive}' (h or r)")
+    with _Stage(timings, "mesh"):
+        if settings.discontinuities:
+            from .meshing.discontinuity import discontinuity_mesh
+            mesh = discontinuity_mesh(scene, max_edge=settings.max_edge, patches=settings.patches,
+                                      element_split=settings.element_split)
+        else:
+            mesh = mesh_scene(scene, max_edge=settings.max_edge, patches=settings.patches,
+                              element_split=settings.element_split)
+    result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
+    if settings.adaptive == "h":
+        from .meshing.adaptive import refine_h
+        with _Stage(timings, "refine"):
+            fine, element_b = refine_h(scene, result.mesh, result.form_factors,
+                                       result.patch_radiosity, threshold=settings.threshold,
+                                       max_elements=settings.max_elements,
+                                       resolution=_resolution(settings, result.mesh),
+                                       crease_angle=settings.crease_angle)
+        result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
+    elif settings.adaptive == "r":
+        from .meshing.adaptive import refine_r
+        with _Stage(timings, "refine"):
+            moved = refine_r(scene, result.mesh, result.patch_radiosity,
+                             max_edge=settings.max_edge, patches=settings.patches)
+        first = dict(timings)
+        result = _form_factors_and_solve(scene, moved, settings, notify, timings)
+        for k in ("form_factors", "solve"):
+            result.timings[k] = result.timings.get(k, 0.0) + first.get(k, 0.0)
+    return result
+
+
+def _resolution(settings: Settings, mesh: Mesh) -> int:
+    return settings.resolution or auto_resolution(mesh.n_patches)
+
+
+def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
     from .formfactors import form_factors
     from .solve import solve
 
-    notify = progress or (lambda *a, **k: None)
-    timings: dict = {}
-    with _Stage(timings, "mesh"):
-        mesh = mesh_scene(scene, max_edge=settings.max_edge, patches=settings.patches,
-                          element_split=settings.element_split)
-    resolution = settings.resolution or auto_resolution(mesh.n_patches)
+    resolution = _resolution(settings, mesh)
     if settings.matrix_free:
         if settings.solver != "progressive" or settings.method != "hemicube":
             raise RadiosityError("--matrix-free needs --solver progressive and the hemicube")
