@@ -447,13 +447,22 @@ DEFAULT_PATCHES = 3000
 
 
 def _mesh(scene: Scene, max_edge: float, element_split: int) -> Mesh:
+    return assemble_mesh(scene, (_mesh_surface(s, max_edge, element_split)
+                                 for s in scene.surfaces))
+
+
+def assemble_mesh(scene: Scene, parts) -> Mesh:
+    """One Mesh from per-surface pieces, in the order of ``scene.surfaces``.
+
+    ``parts`` yields, per surface, ``(vertices (V,3), patches (P,4), elements (E,4),
+    element_parent (E,))`` with indices local to that surface (-1 pads triangles).
+    """
     verts, pats, elems, epatch, psurf = [], [], [], [], []
     nv = npch = 0
-    for si, s in enumerate(scene.surfaces):
-        v, p, e, parent = _mesh_surface(s, max_edge, element_split)
+    for si, (v, p, e, parent) in enumerate(parts):
         pats.append(np.where(p >= 0, p + nv, -1))
         elems.append(np.where(e >= 0, e + nv, -1))
-        epatch.append(parent + npch)
+        epatch.append(np.asarray(parent) + npch)
         psurf.append(np.full(len(p), si))
         verts.append(v)
         nv += len(v)
