@@ -275,3 +275,21 @@ def test_r_refinement_moves_lines_toward_the_step(plate):
     assert np.allclose(zs.max(axis=1) - zs.min(axis=1), 0.1, rtol=0.1)
     # and the re-solved moved mesh is no worse a mesh: same total area
     assert np.isclose(m2.patch_area.sum(), mesh.patch_area.sum(), rtol=1e-12)
+
+
+def test_exact_direct_gather_agrees_with_the_hemicube_and_sees_the_shadow(plate):
+    from radiosity.meshing.gather import emitter_form_factors
+
+    sc, mesh, _, B = plate
+    floor = np.nonzero(mesh.patch_surface == 0)[0]
+    em, Fd = emitter_form_factors(mesh, floor, samples=6)
+    assert np.all(mesh.patch_surface[em] == 1) and len(em) > 0
+    rows = element_rows(mesh, floor, resolution=256).toarray()[:, em]
+    x = mesh.element_centroid[floor, 0]
+    lit, umbra = x > 0.6, x < 0.4
+    assert np.allclose(Fd[lit].sum(axis=1), rows[lit].sum(axis=1), rtol=0.03)
+    assert np.all(Fd[umbra] == 0)
+    Bh = gather_elements(mesh, B, floor, resolution=256)
+    Bx = gather_elements(mesh, B, floor, resolution=RES, direct="exact")
+    assert np.allclose(Bx[lit], Bh[lit], rtol=0.04)
+    assert np.all(Bx[umbra] == 0)

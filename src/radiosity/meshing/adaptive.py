@@ -7,10 +7,11 @@ h-refinement (a posteriori, Cohen et al. 1986)
     relative (``threshold`` times the local level) and absolute (``absolute``).
     The new elements' radiosity is *gathered* from the patch solution,
     ``B_e = E_e + rho_e sum_j F_ej B_j``, with ``F_ej`` from a hemicube at the
-    element centroid over the patches (:mod:`radiosity.meshing.gather`); the
-    patches and their solution stay as they are. This repeats up to
-    ``max_level`` splits deep or until ``max_elements``; with a budget the
-    elements with the largest variation times area go first.
+    element centroid over the patches (:mod:`radiosity.meshing.gather`; the
+    emitting patches by Lambert's formula and traced rays instead, by default);
+    the patches and their solution stay as they are. This repeats up to
+    ``max_level`` splits deep or until the element budget ``max_elements``;
+    the elements with the largest variation times area go first.
 
 r-refinement
     Keeps the count and the quad-grid topology of a uniform mesh and moves the
@@ -42,7 +43,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import RadiosityError
-from .mesh import Mesh, cell_geometry
+from .mesh import Mesh
 
 __all__ = ["refine_h", "refine_r", "conforming", "hanging_vertices", "element_groups",
            "luminance", "mesh_from_cells"]
@@ -634,7 +635,8 @@ def refine_h(scene, mesh: Mesh, F=None, patch_radiosity=None, *, threshold: floa
         Hemicube resolution of the element hemicubes.
     element_radiosity : (E, C) array_like, optional
         Radiosity of the input elements when already known (else gathered;
-        when the elements are the patches, the patch solution is used).
+        with ``direct="hemicube"`` and elements equal to the patches, the patch
+        solution is used as is).
     criterion : {"span", "interpolation", "both"}
         The measure compared with the thresholds (see ``_refinement_measure``).
     boundary_weight : float
@@ -803,8 +805,8 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
         The solved mesh (any: the solution is sampled by nearest patch).
     patch_radiosity : (P, C) array_like
     max_edge, patches : optional
-        Size of the uniform grid (as for :func:`mesh_scene`); default the
-        same patch count as ``mesh``'s.
+        Size of the uniform grid, as given to :func:`mesh_scene` for ``mesh``
+        (neither: its default patch count).
     strength, min_size, max_size, samples : float, float, float, int
 
     Returns
@@ -812,11 +814,13 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
     Mesh
     """
     from ..scene import Surface
-    from .uniform import (_bilinear, _grid_counts, _is_planar_convex_quad, _surface_cells,
-                          _VertexPool, max_edge_for_patches)
+    from .uniform import (DEFAULT_PATCHES, _bilinear, _grid_counts, _is_planar_convex_quad,
+                          _surface_cells, _VertexPool, max_edge_for_patches)
 
+    if max_edge is not None and patches is not None:
+        raise RadiosityError("give either a maximum edge length or a patch count, not both")
     if max_edge is None:
-        max_edge = max_edge_for_patches(scene, patches if patches is not None else mesh.n_patches)
+        max_edge = max_edge_for_patches(scene, patches if patches is not None else DEFAULT_PATCHES)
     B = np.asarray(patch_radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     Yp = luminance(B)
     verts, pats, psurf = [], [], []
