@@ -233,3 +233,16 @@ def test_bad_sizes_are_refused():
     ln = DiscontinuityLine(0, 0, (0.5, 0, 0), (0.5, 0, 1), "shadow")
     mesh = discontinuity_mesh(sc, max_edge=0.3, lines=[ln])
     assert _covered(mesh, ln, 1e-9) == pytest.approx(1.0)
+
+
+def test_large_scenes_fall_back_to_uniform(monkeypatch):
+    import radiosity.meshing.discontinuity as D
+
+    sc = _plate_scene()
+    monkeypatch.setattr(D, "_MAX_FACES", 2)
+    with pytest.warns(UserWarning, match="discontinuity meshing skipped"):
+        assert D.discontinuity_lines(sc) == []
+    monkeypatch.setattr(D, "_MAX_FACES", 2000)
+    monkeypatch.setattr(D, "_MAX_EVENTS", 10)
+    with pytest.warns(UserWarning, match="shadow lines skipped"):
+        assert D.shadow_lines(sc) == []

@@ -104,6 +104,9 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
     timings: dict = {}
     if settings.adaptive not in (None, "h", "r"):
         raise RadiosityError(f"unknown adaptive meshing '{settings.adaptive}' (h or r)")
+    if settings.adaptive == "r" and settings.discontinuities:
+        # r-refinement re-grids the surfaces uniformly and would drop the lines
+        raise RadiosityError("--adaptive r re-grids the surfaces: use --adaptive h with --discontinuities")
     with _Stage(timings, "mesh"):
         if settings.discontinuities:
             from .meshing.discontinuity import discontinuity_mesh

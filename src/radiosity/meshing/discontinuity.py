@@ -46,6 +46,7 @@ Meshing
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -421,6 +422,13 @@ def shadow_lines(scene: Scene, *, samples: int = 48, trace: bool = True,
     faces = _faces(scene)
     ext = _extent(scene)
     min_length = 1e-3 * ext if min_length is None else float(min_length)
+    n_light = sum(len(f.pts) for f in faces if f.emitter)
+    n_edges = sum(len(f.pts) for f in faces if not f.emitter)
+    n_recv = sum(1 for f in faces if not f.emitter)
+    if 2 * n_light * n_edges * n_recv > _MAX_EVENTS:
+        warnings.warn("shadow lines skipped: too many emitter vertices, occluder edges and "
+                      "receivers for the pairwise event search", stacklevel=2)
+        return []
     cands = _candidates(scene, faces, ext)
     if not cands:
         return []
@@ -525,9 +533,23 @@ def _dedupe(lines, tol):
     return out
 
 
+_MAX_FACES = 2000               # the line search is pairwise over polygons
+_MAX_EVENTS = 5_000_000         # light vertices x occluder edges x receivers
+
+
 def discontinuity_lines(scene: Scene, *, contacts: bool = True, shadows: bool = True,
                         trace: bool = True) -> list[DiscontinuityLine]:
-    """Contact lines, then shadow lines, of every non-emitting face."""
+    """Contact lines, then shadow lines, of every non-emitting face.
+
+    The search is pairwise over polygons, meant for scenes of modelled polygons
+    (the Cornell box has 16); above 2000 polygons no lines are computed (with a
+    warning) and the mesh is the uniform one.
+    """
+    n_faces = sum(s.n_faces for s in scene.surfaces)
+    if n_faces > _MAX_FACES:
+        warnings.warn(f"discontinuity meshing skipped: {n_faces} polygons (at most "
+                      f"{_MAX_FACES}); the mesh is uniform", stacklevel=2)
+        return []
     out = []
     if contacts:
         out += contact_lines(scene)
