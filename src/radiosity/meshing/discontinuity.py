@@ -59,7 +59,7 @@ from ..scene import Scene
 from .adaptive import split_convex
 from .mesh import Mesh, cell_geometry
 from .uniform import (DEFAULT_PATCHES, _split_cells, _surface_cells, _VertexPool,
-                      max_edge_for_patches)
+                      assemble_mesh, max_edge_for_patches)
 
 _CUT_SNAP = 0.01      # corners this close (times the edge length) to a line count as on it
 
@@ -925,8 +925,7 @@ def discontinuity_mesh(scene: Scene, max_edge: float | None = None, patches: int
     by_surface: dict[int, list] = {}
     for ln in lines:
         by_surface.setdefault(ln.surface, []).append(ln)
-    verts, pats, elems, epatch, psurf = [], [], [], [], []
-    nv = npch = 0
+    parts = []
     for si, s in enumerate(scene.surfaces):
         pool, cells = _surface_cells(s, max_edge)
         P, remap = pool.finish()
@@ -989,25 +988,8 @@ def discontinuity_mesh(scene: Scene, max_edge: float | None = None, patches: int
                               _CUT_SNAP * max_edge * 1.01 + 1e-7 * scale)
             if region.max() > 0:
                 P, patches_s, elements_s = _split_regions(P, patches_s, elements_s, parent, region)
-        pats.append(np.where(patches_s >= 0, patches_s + nv, -1))
-        elems.append(np.where(elements_s >= 0, elements_s + nv, -1))
-        epatch.append(parent + npch)
-        psurf.append(np.full(len(patches_s), si))
-        verts.append(P)
-        nv += len(P)
-        npch += len(patches_s)
-    mats = [scene.materials[s.material] for s in scene.surfaces]
-    return Mesh(
-        vertices=np.concatenate(verts),
-        patches=np.concatenate(pats).astype(np.int64),
-        patch_surface=np.concatenate(psurf).astype(np.int64),
-        elements=np.concatenate(elems).astype(np.int64),
-        element_patch=np.concatenate(epatch).astype(np.int64),
-        surface_names=[s.name for s in scene.surfaces],
-        surface_materials=[s.material for s in scene.surfaces],
-        reflectance=np.array([m.diffuse for m in mats]),
-        emission=np.array([m.emission for m in mats]),
-    )
+        parts.append((P, patches_s, elements_s, parent))
+    return assemble_mesh(scene, parts)
 
 
 def edges_on_line(mesh: Mesh, line: DiscontinuityLine, tol: float) -> np.ndarray:
