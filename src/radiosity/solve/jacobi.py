@@ -29,8 +29,13 @@ PARALLEL_MIN_WORK = 200_000
 
 
 @njit(cache=True)
-def _jacobi_rows(lo, hi, indptr, indices, data, diag, R, E, B, out):
-    """Rows lo..hi-1 of a Jacobi sweep into ``out``; returns max|out - B|."""
+def update_rows(lo, hi, indptr, indices, data, diag, R, E, B, out):
+    """Rows lo..hi-1 of a sweep into ``out``; returns max|new - old|.
+
+    With ``out`` a separate array this is Jacobi. With ``out is B`` each row
+    reads the rows already updated in this sweep, which is Gauss-Seidel: row
+    i's own old value is read before it is overwritten, so both share this body.
+    """
     c = B.shape[1]
     m = 0.0
     if c == 3:
@@ -91,7 +96,7 @@ def _jacobi_sweep_parallel(indptr, indices, data, diag, R, E, B, out, stats, fst
     nb = min(n, _BLOCKS)
     changes = np.zeros(max(nb, 1))
     for t in prange(nb):
-        changes[t] = _jacobi_rows((t * n) // nb, ((t + 1) * n) // nb,
+        changes[t] = update_rows((t * n) // nb, ((t + 1) * n) // nb,
                                   indptr, indices, data, diag, R, E, B, out)
     for i in prange(n):
         for k in range(c):
@@ -105,7 +110,7 @@ def _jacobi_sweep_parallel(indptr, indices, data, diag, R, E, B, out, stats, fst
 def _jacobi_sweep_serial(indptr, indices, data, diag, R, E, B, out, stats, fstate):
     """The same sweep on one thread (small problems: no thread start-up)."""
     n = B.shape[0]
-    m = _jacobi_rows(0, n, indptr, indices, data, diag, R, E, B, out)
+    m = update_rows(0, n, indptr, indices, data, diag, R, E, B, out)
     B[:, :] = out
     fstate[0] = m
     stats[0] += 1
