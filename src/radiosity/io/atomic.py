@@ -18,11 +18,19 @@ __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
 
 @contextmanager
 def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; rename it over ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success.
+
+    The data is flushed to disk before the rename, so a crash leaves either the
+    old file or the new one. On any failure the temporary file is removed and an
+    OS error (or any other exception of the writer) becomes one RadiosityError
+    line; KeyboardInterrupt passes through, after the clean-up.
+    """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise RadiosityError(f"{path}: directory '{directory}' does not exist")
+    if path.is_dir():
+        raise RadiosityError(f"{path}: is a directory")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix,
                                    dir=directory)
@@ -35,12 +43,25 @@ def atomic_path(path: str | os.PathLike):
     os.chmod(tmp, 0o666 & ~umask)
     try:
         yield Path(tmp)
+        _fsync(tmp)
         os.replace(tmp, path)
+    except RadiosityError:
+        raise
     except OSError as e:
-        raise RadiosityError(f"{path}: write failed ({e.strerror})") from None
+        raise RadiosityError(f"{path}: write failed ({e.strerror or e})") from None
+    except Exception as e:  # noqa: BLE001 - a writer's failure is the user's one line
+        raise RadiosityError(f"{path}: write failed ({e})") from e
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _fsync(p) -> None:
+    fd = os.open(p, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path, data: bytes) -> None:

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import os
 import re
-import secrets
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import RadiosityError
+from .atomic import atomic_path
 
 __all__ = ["write_image", "read_hdr", "read_exr", "encode_rgbe", "decode_rgbe",
            "IMAGE_FORMATS"]
@@ -223,51 +223,11 @@ def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "
             raise RadiosityError(f"unknown tone mapping '{tonemap}' (use {', '.join(TONEMAPS)})")
     elif fmt == "exr":
         _openexr()                                # fail before touching the disk
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise RadiosityError(f"{path}: directory '{directory}' does not exist")
-    if path.is_dir():
-        raise RadiosityError(f"{path}: is a directory")
-
-    tmp = directory / f".{path.name}.{secrets.token_hex(4)}.tmp{ext}"
-    try:
-        # os.open with 0o666 lets the umask set the final permissions, as a
-        # plain open() of the target would (tempfile would force 0o600).
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        try:
-            if fmt == "hdr":
-                _write_all(fd, _hdr_bytes(rgb))
-        finally:
-            os.close(fd)
-        if fmt == "png":
+    with atomic_path(path) as tmp:
+        if fmt == "hdr":
+            tmp.write_bytes(_hdr_bytes(rgb))
+        elif fmt == "png":
             _write_png(str(tmp), rgb, exposure, tonemap)
-        elif fmt == "exr":
+        else:
             _write_exr(str(tmp), rgb)
-        _fsync(tmp)                               # data on disk before the name moves
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        if isinstance(exc, OSError):
-            raise RadiosityError(f"{path}: cannot write image: {exc.strerror or exc}") from None
-        if isinstance(exc, RadiosityError) or not isinstance(exc, Exception):
-            raise
-        raise RadiosityError(f"{path}: cannot write image: {exc}") from exc
     return path
-
-
-def _fsync(p: Path) -> None:
-    fd = os.open(p, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        n = os.write(fd, view)
-        view = view[n:]
