@@ -11,7 +11,6 @@ W sr^-1 m^-2 per channel: exposure and tone mapping apply to ``.png`` only.
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
