@@ -21,7 +21,7 @@ from radiosity.pipeline import Settings, render_result, solve_scene
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--patches", type=int, nargs="+", default=[1000, 3000])
-    ap.add_argument("--resolution", type=int, default=256)
+    ap.add_argument("--resolution", type=int, default=None, help="default: the pipeline's automatic choice")
     ap.add_argument("--solver", default="gauss-seidel")
     args = ap.parse_args()
 
