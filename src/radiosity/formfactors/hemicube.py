@@ -243,20 +243,102 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
             p += 1
 
 
+# Outcodes: bit 5 f + k is set when a vertex lies strictly outside plane k of
+# face f's frustum (k: right, left, top, bottom, near); bit 25 when it is not
+# above the hemicube's base. A receiver whose vertices share a bit misses that
+# face (or the whole hemicube); one whose vertices set no bit of a face lies
+# wholly inside it and needs no clipping.
+_BELOW = 1 << 25
+
+
 @nb.njit(cache=True)
-def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
+def _outcode(x, y, z, near):
+    code = 0
+    # top: forward z, u = x, v = y in [-1, 1]
+    if x > z:
+        code |= 1
+    if -x > z:
+        code |= 2
+    if y > z:
+        code |= 4
+    if -y > z:
+        code |= 8
+    if z < near:
+        code |= 16
+    below = 1 if z < 0.0 else 0
+    # +x: forward x, u = y, v = z in [0, 1]
+    if y > x:
+        code |= 1 << 5
+    if -y > x:
+        code |= 2 << 5
+    if z > x:
+        code |= 4 << 5
+    code |= below << 8
+    if x < near:
+        code |= 16 << 5
+    # -x: forward -x, u = -y
+    if -y > -x:
+        code |= 1 << 10
+    if y > -x:
+        code |= 2 << 10
+    if z > -x:
+        code |= 4 << 10
+    code |= below << 13
+    if -x < near:
+        code |= 16 << 10
+    # +y: forward y, u = -x
+    if -x > y:
+        code |= 1 << 15
+    if x > y:
+        code |= 2 << 15
+    if z > y:
+        code |= 4 << 15
+    code |= below << 18
+    if y < near:
+        code |= 16 << 15
+    # -y: forward -y, u = x
+    if x > -y:
+        code |= 1 << 20
+    if -x > -y:
+        code |= 2 << 20
+    if z > -y:
+        code |= 4 << 20
+    code |= below << 23
+    if -y < near:
+        code |= 16 << 20
+    if z <= near:
+        code |= _BELOW
+    return code
+
+
+_SMALL = 48   # box pixels below which testing every centre beats row spans
+
+
+@nb.njit(cache=True)
+def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near, face_axes,
                   item_id, zbuf, ccentre, cradius, csize):
     """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n).
 
-    Receivers come in clusters of ``csize`` consecutive patches (neighbours on
-    a surface) with bounding spheres: a cluster wholly below the hemicube's
-    base is skipped, and only the faces whose frustum its sphere meets are
-    tried for its patches.
+    The scene's vertices are moved into the patch frame once and given
+    outcodes; each receiver then combines its corners' codes to find the faces
+    it can touch. Receivers come in clusters of ``csize`` consecutive patches
+    with bounding spheres, and a cluster wholly below the base is skipped.
     """
-    nrec = verts.shape[0]
-    inv_sqrt2 = 1.0 / math.sqrt(2.0)
-    lc = np.empty(3)
-    loc_v = np.empty((3, 4))     # receiver corners in the patch frame
+    nrec = cells.shape[0]
+    nv = vertices.shape[0]
+    loc = np.empty((nv, 3))
+    code = np.empty(nv, np.int64)
+    for v in range(nv):
+        dx = vertices[v, 0] - c[0]
+        dy = vertices[v, 1] - c[1]
+        dz = vertices[v, 2] - c[2]
+        x = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
+        y = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
+        z = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
+        loc[v, 0] = x
+        loc[v, 1] = y
+        loc[v, 2] = z
+        code[v] = _outcode(x, y, z, near)
     fw = np.empty(4)
     su = np.empty(4)
     sv = np.empty(4)
@@ -265,7 +347,14 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
     csv = np.empty(6)
     px = np.empty(6)
     py = np.empty(6)
-    loc = np.empty(3)
+    nloc = np.empty(3)
+    # edges of the polygon being filled, from their canonical endpoints
+    ax = np.empty(6)
+    ay = np.empty(6)
+    ex = np.empty(6)
+    ey = np.empty(6)
+    fl = np.empty(6)
+    tie = np.empty(6, np.bool_)
     for p in range(item_id.shape[0]):
         item_id[p] = -1
         zbuf[p] = 0.0
@@ -273,129 +362,142 @@ def _hemicube_one(c, frame, verts, nvert, rnormal, roffset, res, near, face_axes
         dx = ccentre[cl, 0] - c[0]
         dy = ccentre[cl, 1] - c[1]
         dz = ccentre[cl, 2] - c[2]
-        for a in range(3):
-            lc[a] = frame[a, 0] * dx + frame[a, 1] * dy + frame[a, 2] * dz
-        r = cradius[cl]
-        if lc[2] + r < near:
+        if frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz + cradius[cl] < near:
             continue
-        mask = 0
-        for f in range(5):
-            fwc = face_axes[f, 1] * lc[face_axes[f, 0]]
-            suc = face_axes[f, 3] * lc[face_axes[f, 2]]
-            svc = face_axes[f, 5] * lc[face_axes[f, 4]]
-            vmin_c = -1.0 if f == 0 else 0.0
-            # sphere against the face frustum's planes (normals scaled to unit)
-            if fwc + r < near:
+        for j in range(cl * csize, min(nrec, (cl + 1) * csize)):
+            n = nvert[j]
+            c_and = code[cells[j, 0]]
+            c_or = c_and
+            for k in range(1, n):
+                cv = code[cells[j, k]]
+                c_and &= cv
+                c_or |= cv
+            if c_and & _BELOW:
                 continue
-            if (suc - fwc) * inv_sqrt2 > r or (-suc - fwc) * inv_sqrt2 > r:
-                continue
-            if (svc - fwc) * inv_sqrt2 > r:
-                continue
-            if f == 0:
-                if (-svc - fwc) * inv_sqrt2 > r:
+            # signed distance of the hemicube centre from receiver j's plane
+            side = rnormal[j, 0] * c[0] + rnormal[j, 1] * c[1] + rnormal[j, 2] * c[2] - roffset[j]
+            v0 = cells[j, 0]
+            scale = abs(loc[v0, 0]) + abs(loc[v0, 1]) + abs(loc[v0, 2]) + 1e-300
+            if abs(side) <= 1e-9 * scale:
+                continue                      # seen edge-on: covers no solid angle
+            ident = j if side > 0 else -2    # back faces occlude but receive nothing
+            for a in range(3):
+                nloc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
+            dpl = nloc[0] * loc[v0, 0] + nloc[1] * loc[v0, 1] + nloc[2] * loc[v0, 2]
+            base = 0
+            for f in range(5):
+                rows = res if f == 0 else res // 2
+                if (c_and >> (5 * f)) & 31:
+                    base += rows * res
                     continue
-            elif -svc > r:
-                continue
-            mask |= 1 << f
-        if mask == 0:
-            continue
-        j_end = min(nrec, (cl + 1) * csize)
-        for j in range(cl * csize, j_end):
-            _receiver(j, c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
-                      item_id, zbuf, mask, loc_v, fw, su, sv, cfw, csu, csv, px, py, loc)
+                fa = face_axes[f, 0]
+                fsg = face_axes[f, 1]
+                ua = face_axes[f, 2]
+                usg = face_axes[f, 3]
+                va = face_axes[f, 4]
+                vsg = face_axes[f, 5]
+                vmin = -1.0 if f == 0 else 0.0
+                scale_u = res / 2.0
+                scale_v = rows / (1.0 - vmin)
+                if (c_or >> (5 * f)) & 16:
+                    for k in range(n):
+                        vk = cells[j, k]
+                        fw[k] = fsg * loc[vk, fa]
+                        su[k] = usg * loc[vk, ua]
+                        sv[k] = vsg * loc[vk, va]
+                    m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
+                    if m < 3:
+                        base += rows * res
+                        continue
+                    for k in range(m):
+                        px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
+                        py[k] = (csv[k] / cfw[k] - vmin) * scale_v
+                else:
+                    m = n
+                    for k in range(n):
+                        vk = cells[j, k]
+                        w = fsg * loc[vk, fa]
+                        px[k] = (usg * loc[vk, ua] / w + 1.0) * scale_u
+                        py[k] = (vsg * loc[vk, va] / w - vmin) * scale_v
+                xmin = px[0]
+                xmax = px[0]
+                ymin = py[0]
+                ymax = py[0]
+                for k in range(1, m):
+                    xmin = min(xmin, px[k])
+                    xmax = max(xmax, px[k])
+                    ymin = min(ymin, py[k])
+                    ymax = max(ymax, py[k])
+                i0 = max(0, int(math.ceil(xmin - 0.5)))
+                i1 = min(res - 1, int(math.floor(xmax - 0.5)))
+                j0 = max(0, int(math.ceil(ymin - 0.5)))
+                j1 = min(rows - 1, int(math.floor(ymax - 0.5)))
+                if i0 <= i1 and j0 <= j1:
+                    nfw = fsg * nloc[fa]
+                    nsu = usg * nloc[ua]
+                    nsv = vsg * nloc[va]
+                    if (i1 - i0 + 1) * (j1 - j0 + 1) <= _SMALL:
+                        # every pixel centre of the box, each edge evaluated from
+                        # its lexicographically first endpoint: two patches sharing
+                        # an edge get exactly opposite values on it, and the
+                        # top-left rule gives its ties to one of them
+                        area = 0.0
+                        for k in range(m):
+                            k2 = (k + 1) % m
+                            area += px[k] * py[k2] - px[k2] * py[k]
+                        if area != 0.0:
+                            sign = 1.0 if area > 0 else -1.0
+                            for k in range(m):
+                                k2 = (k + 1) % m
+                                a = k
+                                b = k2
+                                flip = sign
+                                if px[k2] < px[k] or (px[k2] == px[k] and py[k2] < py[k]):
+                                    a = k2
+                                    b = k
+                                    flip = -sign
+                                ax[k] = px[a]
+                                ay[k] = py[a]
+                                ex[k] = px[b] - px[a]
+                                ey[k] = py[b] - py[a]
+                                fl[k] = flip
+                                oy = ey[k] * flip
+                                tie[k] = oy < 0.0 or (oy == 0.0 and ex[k] * flip > 0.0)
+                            du = 1.0 / scale_u
+                            step = nsu * du / dpl
+                            for jj in range(j0, j1 + 1):
+                                y = jj + 0.5
+                                row_inv = (nsv * (vmin + y / scale_v) + nfw - nsu) / dpl
+                                p = base + jj * res
+                                for ii in range(i0, i1 + 1):
+                                    x = ii + 0.5
+                                    ok = True
+                                    for k in range(m):
+                                        e = (ex[k] * (y - ay[k]) - ey[k] * (x - ax[k])) * fl[k]
+                                        if e < 0.0 or (e == 0.0 and not tie[k]):
+                                            ok = False
+                                            break
+                                    if ok:
+                                        inv = row_inv + x * step
+                                        if inv > zbuf[p + ii]:
+                                            zbuf[p + ii] = inv
+                                            item_id[p + ii] = ident
+                    else:
+                        _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
+                                     -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v,
+                                     item_id, zbuf, ident)
+                base += rows * res
 
 
 @nb.njit(cache=True)
-def _receiver(j, c, frame, verts, nvert, rnormal, roffset, res, near, face_axes,
-              item_id, zbuf, mask, loc_v, fw, su, sv, cfw, csu, csv, px, py, loc):
-    """Project, clip and rasterize receiver j into the faces in ``mask``."""
-    # signed distance of the hemicube centre from receiver j's plane
-    side = rnormal[j, 0] * c[0] + rnormal[j, 1] * c[1] + rnormal[j, 2] * c[2] - roffset[j]
-    n = nvert[j]
-    above = False
-    for k in range(n):
-        dx = verts[j, k, 0] - c[0]
-        dy = verts[j, k, 1] - c[1]
-        dz = verts[j, k, 2] - c[2]
-        loc_v[0, k] = frame[0, 0] * dx + frame[0, 1] * dy + frame[0, 2] * dz
-        loc_v[1, k] = frame[1, 0] * dx + frame[1, 1] * dy + frame[1, 2] * dz
-        loc_v[2, k] = frame[2, 0] * dx + frame[2, 1] * dy + frame[2, 2] * dz
-        if loc_v[2, k] > near:
-            above = True
-    if not above:
-        return
-    scale = abs(loc_v[0, 0]) + abs(loc_v[1, 0]) + abs(loc_v[2, 0]) + 1e-300
-    if abs(side) <= 1e-9 * scale:
-        return                      # seen edge-on: covers no solid angle
-    ident = j if side > 0 else -2    # back faces occlude but receive nothing
-    # receiver plane in the patch frame: N . q = D
-    for a in range(3):
-        loc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
-    dpl = loc[0] * loc_v[0, 0] + loc[1] * loc_v[1, 0] + loc[2] * loc_v[2, 0]
-    base = 0
-    for f in range(5):
-        rows = res if f == 0 else res // 2
-        if not (mask >> f) & 1:
-            base += rows * res
-            continue
-        fa = face_axes[f, 0]
-        fsg = face_axes[f, 1]
-        ua = face_axes[f, 2]
-        usg = face_axes[f, 3]
-        va = face_axes[f, 4]
-        vsg = face_axes[f, 5]
-        vmin = -1.0 if f == 0 else 0.0
-        out_r = True
-        out_l = True
-        out_t = True
-        out_b = True
-        out_n = True
-        for k in range(n):
-            fwv = fsg * loc_v[fa, k]
-            suv = usg * loc_v[ua, k]
-            svv = vsg * loc_v[va, k]
-            fw[k] = fwv
-            su[k] = suv
-            sv[k] = svv
-            if suv <= fwv:
-                out_r = False
-            if suv >= -fwv:
-                out_l = False
-            if svv <= fwv:
-                out_t = False
-            if svv >= vmin * fwv:
-                out_b = False
-            if fwv >= near:
-                out_n = False
-        if out_r or out_l or out_t or out_b or out_n:
-            base += rows * res
-            continue
-        m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
-        if m < 3:
-            base += rows * res
-            continue
-        scale_u = res / 2.0
-        scale_v = rows / (1.0 - vmin)
-        for k in range(m):
-            px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
-            py[k] = (csv[k] / cfw[k] - vmin) * scale_v
-        nfw = fsg * loc[fa]
-        nsu = usg * loc[ua]
-        nsv = vsg * loc[va]
-        _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
-                     -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v, item_id, zbuf, ident)
-        base += rows * res
-
-
-@nb.njit(cache=True)
-def _one_row(k, senders, centres, frames, verts, nvert, rnormal, roffset, res, near,
+def _one_row(k, senders, centres, frames, vertices, cells, nvert, rnormal, roffset, res, near,
              face_axes, dff, out, ccentre, cradius, csize):
     """``out[k, :] = F[senders[k], :]`` (float32)."""
     npix = dff.shape[0]
     i = senders[k]
-    item_id = np.empty(npix, np.int64)
+    item_id = np.empty(npix, np.int32)
     zbuf = np.empty(npix)
-    _hemicube_one(centres[i], frames[i], verts, nvert, rnormal, roffset, res, near,
+    _hemicube_one(centres[i], frames[i], vertices, cells, nvert, rnormal, roffset, res, near,
                   face_axes, item_id, zbuf, ccentre, cradius, csize)
     for p in range(npix):
         j = item_id[p]
@@ -426,9 +528,13 @@ class _Receivers:
         cells = np.asarray(cells)
         self.nvert = np.where(cells[:, 3] >= 0, 4, 3).astype(np.int64)
         idx = np.where(cells >= 0, cells, cells[:, [0]])
-        self.verts = np.ascontiguousarray(vertices[idx])
+        # only the patches' own corners: the kernel moves every one into each
+        # hemicube's frame, and element vertices would be dead weight
+        used, local = np.unique(idx, return_inverse=True)
+        self.vertices = np.ascontiguousarray(vertices[used], dtype=np.float64)
+        self.cells = np.ascontiguousarray(local.reshape(idx.shape), dtype=np.int64)
         # plane through the centroid with the Newell normal (robust for quads)
-        v = self.verts
+        v = vertices[idx]
         nrm = np.zeros((len(cells), 3))
         for k in range(4):
             nrm += np.cross(v[:, k], v[:, (k + 1) % 4])
@@ -491,7 +597,7 @@ class HemicubeRows:
         senders = np.ascontiguousarray(senders, dtype=np.int64)
         out = np.zeros((len(senders), self.shape[1]), dtype=np.float32)
         kernel = _hemicube_rows if len(senders) > 1 else _hemicube_rows_serial
-        kernel(senders, self.centres, self.frames, self.rec.verts, self.rec.nvert,
+        kernel(senders, self.centres, self.frames, self.rec.vertices, self.rec.cells, self.rec.nvert,
                        self.rec.normal, self.rec.offset, self.resolution, self.near,
                        _FACE_AXES, self.dff, out, self.rec.ccentre, self.rec.cradius,
                        self.rec.csize)
