@@ -125,7 +125,7 @@ def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
     """Sutherland-Hodgman clip of a polygon to fw >= near; returns vertex count."""
     m = 0
     for k in range(n):
-        k2 = (k + 1) % n
+        k2 = k + 1 if k + 1 < n else 0
         a_in = fw[k] >= near
         b_in = fw[k2] >= near
         if a_in:
@@ -146,7 +146,7 @@ def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
 def _inside(px, py, m, sign, x, y):
     """Exact point-in-convex-polygon test with the top-left rule on edges."""
     for k in range(m):
-        k2 = (k + 1) % m
+        k2 = k + 1 if k + 1 < m else 0
         # evaluate from the lexicographically first endpoint, so the two patches
         # sharing an edge get exactly opposite values on it
         a = k
@@ -181,7 +181,7 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
     """
     area = 0.0
     for k in range(m):
-        k2 = (k + 1) % m
+        k2 = k + 1 if k + 1 < m else 0
         area += px[k] * py[k2] - px[k2] * py[k]
     if area == 0.0:
         return
@@ -200,7 +200,7 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
         xr = 1e300
         empty = False
         for k in range(m):
-            k2 = (k + 1) % m
+            k2 = k + 1 if k + 1 < m else 0
             ex = (px[k2] - px[k]) * sign
             ey = (py[k2] - py[k]) * sign
             # inside: ex (y - py) - ey (x - px) >= 0
@@ -443,12 +443,12 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
                         # top-left rule gives its ties to one of them
                         area = 0.0
                         for k in range(m):
-                            k2 = (k + 1) % m
+                            k2 = k + 1 if k + 1 < m else 0
                             area += px[k] * py[k2] - px[k2] * py[k]
                         if area != 0.0:
                             sign = 1.0 if area > 0 else -1.0
                             for k in range(m):
-                                k2 = (k + 1) % m
+                                k2 = k + 1 if k + 1 < m else 0
                                 a = k
                                 b = k2
                                 flip = sign
@@ -628,17 +628,17 @@ class HemicubeRows:
         for start in range(0, n, chunk):
             stop = min(n, start + chunk)
             rows = self.rows_dense(np.arange(start, stop))
-            r, c = np.nonzero(rows)
-            need = nnz + len(c)
+            counts = _row_counts(rows)
+            ends = nnz + np.cumsum(counts)
+            need = int(ends[-1])
             if need > len(data):
                 grow = max(need, int(len(data) * 1.25))
                 indices = _grow(indices, grow)
                 data = _grow(data, grow)
-            indices[nnz:need] = c
-            data[nnz:need] = rows[r, c]
-            indptr[start + 1:stop + 1] = nnz + np.cumsum(np.bincount(r, minlength=len(rows)))
+            _scatter_rows(rows, ends - counts, indices, data)
+            indptr[start + 1:stop + 1] = ends
             nnz = need
-            del rows, r, c
+            del rows
             if progress is not None:
                 progress(stop - start)
         # shrink in place: a copy would double the peak for a moment
@@ -647,8 +647,32 @@ class HemicubeRows:
         if nnz < 2 ** 31 - 1:
             indptr = indptr.astype(np.int32)   # else scipy upcasts the indices to match
         F = sp.csr_matrix((data, indices, indptr), shape=self.shape)
-        F.has_sorted_indices = True        # np.nonzero walks each row in order
+        F.has_sorted_indices = True        # each row is written in column order
         return F
+
+
+@nb.njit(cache=True, parallel=True)
+def _row_counts(rows):
+    counts = np.zeros(rows.shape[0], np.int64)
+    for r in nb.prange(rows.shape[0]):
+        c = 0
+        for j in range(rows.shape[1]):
+            if rows[r, j] != 0.0:
+                c += 1
+        counts[r] = c
+    return counts
+
+
+@nb.njit(cache=True, parallel=True)
+def _scatter_rows(rows, starts, indices, data):
+    """Row r's nonzeros, in column order, into the CSR arrays from starts[r] on."""
+    for r in nb.prange(rows.shape[0]):
+        q = starts[r]
+        for j in range(rows.shape[1]):
+            if rows[r, j] != 0.0:
+                indices[q] = j
+                data[q] = rows[r, j]
+                q += 1
 
 
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
