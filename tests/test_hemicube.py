@@ -121,6 +121,25 @@ def test_closure_and_reciprocity_in_a_closed_cube():
     assert f_sum[0, 2] == pytest.approx(analytic.perpendicular_rectangles(1, 1, 1), rel=2e-2)
 
 
+def test_small_patches_on_pixel_centres_leave_no_cracks():
+    """Patches of a few pixels each, with their edges through rows of pixel centres.
+
+    The sender sits at a patch centroid of a 20 x 20 grid and the top face has 40
+    pixels across, so on the opposite wall the patch edges project onto pixel
+    centres: each such centre must go to exactly one of the two patches sharing
+    the edge, or the row sums fall short of one.
+    """
+    mesh = mesh_scene(_closed_cube(), max_edge=0.05)
+    c = mesh.patch_centroid
+    bottom = np.flatnonzero(mesh.patch_surface == 0)
+    senders = bottom[np.argsort(np.abs(c[bottom, 0] - 0.475) + np.abs(c[bottom, 1] - 0.475))[:3]]
+    senders = np.concatenate([senders, np.flatnonzero(mesh.patch_surface == 2)[[0, 57]]])
+    rows = HemicubeRows(mesh, 40).rows_dense(senders).astype(np.float64)
+    np.testing.assert_allclose(rows.sum(axis=1), 1.0, atol=1e-5)
+    # and the pixels are spread over many receivers, a few each
+    assert (rows > 0).sum(axis=1).min() > 500
+
+
 def test_occluder_blocks_and_back_faces_are_opaque():
     top = [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]]
     # a larger plate halfway, facing up toward the top plate's back... seen from below
