@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import signal
 
 import numpy as np
 import pytest
@@ -390,7 +391,19 @@ def test_ctrl_c_in_callback_returns_partial_solution(method):
     assert sol.history[-1].iteration == 2
 
 
-def test_ctrl_c_while_an_oracle_computes_a_row():
+@pytest.fixture
+def python_handles_sigint():
+    """Python's own SIGINT handler, as an interactive run has it.
+
+    A process started in the background by a non-interactive shell inherits
+    SIGINT ignored, and Python then leaves it so: interrupt_main would do nothing.
+    """
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_ctrl_c_while_an_oracle_computes_a_row(python_handles_sigint):
     class SlowRows(MatrixRows):
         def row(self, i):
             if self.calls == 5:
