@@ -143,12 +143,25 @@ def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
 
 
 @nb.njit(cache=True, inline="always")
-def _inside(px, py, m, sign, x, y):
-    """Exact point-in-convex-polygon test with the top-left rule on edges."""
+def _canonical_edges(px, py, m, edge):
+    """Edges of a convex polygon set up for the exact coverage test.
+
+    Each edge is written from its lexicographically first endpoint, so the two
+    patches sharing an edge evaluate it with the same operands and get exactly
+    opposite values on it; ``edge[k]`` holds (x, y of that endpoint, its
+    difference vector, the sign that makes inside positive, 1 if the edge owns
+    centres lying exactly on it by the top-left rule). Returns the orientation
+    of the polygon (+1 or -1), or 0 for a degenerate one.
+    """
+    area = 0.0
     for k in range(m):
         k2 = k + 1 if k + 1 < m else 0
-        # evaluate from the lexicographically first endpoint, so the two patches
-        # sharing an edge get exactly opposite values on it
+        area += px[k] * py[k2] - px[k2] * py[k]
+    if area == 0.0:
+        return 0.0
+    sign = 1.0 if area > 0 else -1.0
+    for k in range(m):
+        k2 = k + 1 if k + 1 < m else 0
         a = k
         b = k2
         flip = sign
@@ -156,36 +169,41 @@ def _inside(px, py, m, sign, x, y):
             a = k2
             b = k
             flip = -sign
-        e = ((px[b] - px[a]) * (y - py[a]) - (py[b] - py[a]) * (x - px[a])) * flip
-        if e < 0.0:
+        ex = px[b] - px[a]
+        ey = py[b] - py[a]
+        edge[k, 0] = px[a]
+        edge[k, 1] = py[a]
+        edge[k, 2] = ex
+        edge[k, 3] = ey
+        edge[k, 4] = flip
+        # top-left rule: a shared edge is owned by exactly one of its patches
+        oy = ey * flip
+        edge[k, 5] = 1.0 if oy < 0.0 or (oy == 0.0 and ex * flip > 0.0) else 0.0
+    return sign
+
+
+@nb.njit(cache=True, inline="always")
+def _covers(edge, m, x, y):
+    """Exact test of the point (x, y) against edges from :func:`_canonical_edges`."""
+    for k in range(m):
+        e = (edge[k, 2] * (y - edge[k, 1]) - edge[k, 3] * (x - edge[k, 0])) * edge[k, 4]
+        if e < 0.0 or (e == 0.0 and edge[k, 5] == 0.0):
             return False
-        if e == 0.0:
-            # top-left rule: a shared edge is owned by exactly one of its patches
-            ex = (px[b] - px[a]) * flip
-            ey = (py[b] - py[a]) * flip
-            if not (ey < 0.0 or (ey == 0.0 and ex > 0.0)):
-                return False
     return True
 
 
 @nb.njit(cache=True)
-def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0, dv,
-                 item_id, zbuf, ident):
+def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane, u0, du,
+                 v0, dv, item_id, zbuf, ident):
     """Rasterize a convex projected polygon into one face's buffers.
 
-    px, py are pixel coordinates of the m vertices; pixel centres lie at
-    (i + 0.5, j + 0.5). Each row's span is found from the edges, then its two
-    ends are settled by the exact test, so the fill rule holds while the
-    interior costs one depth compare per pixel. Depth is stored as 1 / fw,
-    which is affine in screen space; larger is nearer.
+    px, py are pixel coordinates of the m vertices, ``sign`` and ``edge`` what
+    :func:`_canonical_edges` made of them; pixel centres lie at (i + 0.5,
+    j + 0.5). Each row's span is found from the edges, then its two ends are
+    settled by the exact test, so the fill rule holds while the interior costs
+    one depth compare per pixel. Depth is stored as 1 / fw, which is affine in
+    screen space; larger is nearer.
     """
-    area = 0.0
-    for k in range(m):
-        k2 = k + 1 if k + 1 < m else 0
-        area += px[k] * py[k2] - px[k2] * py[k]
-    if area == 0.0:
-        return
-    sign = 1.0 if area > 0 else -1.0
     ymin = py[0]
     ymax = py[0]
     for k in range(1, m):
@@ -218,13 +236,13 @@ def _raster_face(px, py, m, cols, rows, base, nsu, nsv, nfw, dplane, u0, du, v0,
         tol = 1e-7
         i0 = int(math.ceil(xl - 0.5))
         i1 = int(math.floor(xr - 0.5))
-        if xl - (i0 - 0.5) < tol and _inside(px, py, m, sign, i0 - 0.5, y):
+        if xl - (i0 - 0.5) < tol and _covers(edge, m, i0 - 0.5, y):
             i0 -= 1
-        if (i0 + 0.5) - xl < tol and not _inside(px, py, m, sign, i0 + 0.5, y):
+        if (i0 + 0.5) - xl < tol and not _covers(edge, m, i0 + 0.5, y):
             i0 += 1
-        if (i1 + 1.5) - xr < tol and _inside(px, py, m, sign, i1 + 1.5, y):
+        if (i1 + 1.5) - xr < tol and _covers(edge, m, i1 + 1.5, y):
             i1 += 1
-        if xr - (i1 + 0.5) < tol and not _inside(px, py, m, sign, i1 + 0.5, y):
+        if xr - (i1 + 0.5) < tol and not _covers(edge, m, i1 + 0.5, y):
             i1 -= 1
         i0 = max(i0, 0)
         i1 = min(i1, cols - 1)
@@ -348,13 +366,7 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
     px = np.empty(6)
     py = np.empty(6)
     nloc = np.empty(3)
-    # edges of the polygon being filled, from their canonical endpoints
-    ax = np.empty(6)
-    ay = np.empty(6)
-    ex = np.empty(6)
-    ey = np.empty(6)
-    fl = np.empty(6)
-    tie = np.empty(6, np.bool_)
+    edge = np.empty((6, 6))       # of the polygon being filled
     for p in range(item_id.shape[0]):
         item_id[p] = -1
         zbuf[p] = 0.0
@@ -432,58 +444,30 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
                 i1 = min(res - 1, int(math.floor(xmax - 0.5)))
                 j0 = max(0, int(math.ceil(ymin - 0.5)))
                 j1 = min(rows - 1, int(math.floor(ymax - 0.5)))
+                sign = 0.0
                 if i0 <= i1 and j0 <= j1:
+                    sign = _canonical_edges(px, py, m, edge)
+                if sign != 0.0:
                     nfw = fsg * nloc[fa]
                     nsu = usg * nloc[ua]
                     nsv = vsg * nloc[va]
                     if (i1 - i0 + 1) * (j1 - j0 + 1) <= _SMALL:
-                        # every pixel centre of the box, each edge evaluated from
-                        # its lexicographically first endpoint: two patches sharing
-                        # an edge get exactly opposite values on it, and the
-                        # top-left rule gives its ties to one of them
-                        area = 0.0
-                        for k in range(m):
-                            k2 = k + 1 if k + 1 < m else 0
-                            area += px[k] * py[k2] - px[k2] * py[k]
-                        if area != 0.0:
-                            sign = 1.0 if area > 0 else -1.0
-                            for k in range(m):
-                                k2 = k + 1 if k + 1 < m else 0
-                                a = k
-                                b = k2
-                                flip = sign
-                                if px[k2] < px[k] or (px[k2] == px[k] and py[k2] < py[k]):
-                                    a = k2
-                                    b = k
-                                    flip = -sign
-                                ax[k] = px[a]
-                                ay[k] = py[a]
-                                ex[k] = px[b] - px[a]
-                                ey[k] = py[b] - py[a]
-                                fl[k] = flip
-                                oy = ey[k] * flip
-                                tie[k] = oy < 0.0 or (oy == 0.0 and ex[k] * flip > 0.0)
-                            du = 1.0 / scale_u
-                            step = nsu * du / dpl
-                            for jj in range(j0, j1 + 1):
-                                y = jj + 0.5
-                                row_inv = (nsv * (vmin + y / scale_v) + nfw - nsu) / dpl
-                                p = base + jj * res
-                                for ii in range(i0, i1 + 1):
-                                    x = ii + 0.5
-                                    ok = True
-                                    for k in range(m):
-                                        e = (ex[k] * (y - ay[k]) - ey[k] * (x - ax[k])) * fl[k]
-                                        if e < 0.0 or (e == 0.0 and not tie[k]):
-                                            ok = False
-                                            break
-                                    if ok:
-                                        inv = row_inv + x * step
-                                        if inv > zbuf[p + ii]:
-                                            zbuf[p + ii] = inv
-                                            item_id[p + ii] = ident
+                        # every pixel centre of the box, tested exactly; inline,
+                        # because a call per receiver costs more than the test
+                        step = nsu / (scale_u * dpl)
+                        for jj in range(j0, j1 + 1):
+                            y = jj + 0.5
+                            row_inv = (nsv * (vmin + y / scale_v) + nfw - nsu) / dpl
+                            p = base + jj * res
+                            for ii in range(i0, i1 + 1):
+                                x = ii + 0.5
+                                if _covers(edge, m, x, y):
+                                    inv = row_inv + x * step
+                                    if inv > zbuf[p + ii]:
+                                        zbuf[p + ii] = inv
+                                        item_id[p + ii] = ident
                     else:
-                        _raster_face(px, py, m, res, rows, base, nsu, nsv, nfw, dpl,
+                        _raster_face(px, py, m, sign, edge, res, rows, base, nsu, nsv, nfw, dpl,
                                      -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v,
                                      item_id, zbuf, ident)
                 base += rows * res
