@@ -269,6 +269,23 @@ def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane,
 _BELOW = 1 << 25
 
 
+@nb.njit(cache=True, inline="always")
+def _side_code(fw, u, z, near):
+    """Outcode bits of a point against one side face (forward fw, across u, up z)."""
+    code = 0
+    if u > fw:
+        code |= 1
+    if -u > fw:
+        code |= 2
+    if z > fw:
+        code |= 4
+    if z < 0.0:
+        code |= 8
+    if fw < near:
+        code |= 16
+    return code
+
+
 @nb.njit(cache=True)
 def _outcode(x, y, z, near):
     code = 0
@@ -283,47 +300,11 @@ def _outcode(x, y, z, near):
         code |= 8
     if z < near:
         code |= 16
-    below = 1 if z < 0.0 else 0
-    # +x: forward x, u = y, v = z in [0, 1]
-    if y > x:
-        code |= 1 << 5
-    if -y > x:
-        code |= 2 << 5
-    if z > x:
-        code |= 4 << 5
-    code |= below << 8
-    if x < near:
-        code |= 16 << 5
-    # -x: forward -x, u = -y
-    if -y > -x:
-        code |= 1 << 10
-    if y > -x:
-        code |= 2 << 10
-    if z > -x:
-        code |= 4 << 10
-    code |= below << 13
-    if -x < near:
-        code |= 16 << 10
-    # +y: forward y, u = -x
-    if -x > y:
-        code |= 1 << 15
-    if x > y:
-        code |= 2 << 15
-    if z > y:
-        code |= 4 << 15
-    code |= below << 18
-    if y < near:
-        code |= 16 << 15
-    # -y: forward -y, u = x
-    if x > -y:
-        code |= 1 << 20
-    if -x > -y:
-        code |= 2 << 20
-    if z > -y:
-        code |= 4 << 20
-    code |= below << 23
-    if -y < near:
-        code |= 16 << 20
+    # sides, as _FACE_AXES orders them: +x, -x, +y, -y, each with v = z in [0, 1]
+    code |= _side_code(x, y, z, near) << 5
+    code |= _side_code(-x, -y, z, near) << 10
+    code |= _side_code(y, -x, z, near) << 15
+    code |= _side_code(-y, x, z, near) << 20
     if z <= near:
         code |= _BELOW
     return code
