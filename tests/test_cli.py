@@ -74,8 +74,28 @@ def test_viewfactors_json_and_csv(tmp_path):
     i, j = d["surfaces"].index("floor"), d["surfaces"].index("ceiling")
     assert A[i] * F[i, j] == pytest.approx(A[j] * F[j, i], rel=0.1)
     p = run("viewfactors", "cornell-box", "-o", cs, "--patches", "150", "--resolution", "32", "-q")
-    rows = cs.read_text().strip().splitlines()
-    assert len(rows) == len(d["surfaces"]) + 1 and rows[0].startswith("from")
+    assert p.returncode == 0, p.stderr
+    _same_as_csv(d, cs)
+
+
+def _same_as_csv(d, path):
+    """The CSV holds what the JSON holds: names, areas and F, exactly."""
+    import csv
+    rows = list(csv.reader(path.read_text().splitlines()))
+    assert rows[0][:2] == ["from \\ to", "area"] and rows[0][2:] == d["surfaces"]
+    assert [r[0] for r in rows[1:]] == d["surfaces"]
+    assert [float(r[1]) for r in rows[1:]] == d["areas"]
+    assert [[float(x) for x in r[2:]] for r in rows[1:]] == d["F"]
+
+
+def test_viewfactors_without_suffix_writes_both(tmp_path):
+    stem = tmp_path / "F"
+    p = run("viewfactors", "cornell-box", "-o", stem, "--patches", "150", "--resolution", "32", "-q")
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["F.csv", "F.json"]
+    _same_as_csv(json.loads((tmp_path / "F.json").read_text()), tmp_path / "F.csv")
+    line = _one_clean_error(run("viewfactors", "cornell-box", "-o", tmp_path / "F.txt", "-q"))
+    assert "unsupported" in line
 
 
 BAD_OBJ = {

@@ -314,7 +314,8 @@ def info(
 @app.command()
 def viewfactors(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
-    output: Path = typer.Option(..., "-o", "--output", help="Matrix to write: .json or .csv."),
+    output: Path = typer.Option(..., "-o", "--output",
+                                help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
     method: str = typer.Option("hemicube", "--method", help="hemicube | raycast | exact."),
     resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (even)."),
     reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
@@ -339,8 +340,13 @@ def viewfactors(
         from .meshing import mesh_scene
 
         ext = output.suffix.lower()
-        if ext not in (".json", ".csv"):
-            raise RadiosityError(f"{output}: unsupported output type '{output.suffix}' (use .json or .csv)")
+        if ext == "":
+            outputs = [output.with_suffix(".json"), output.with_suffix(".csv")]
+        elif ext in (".json", ".csv"):
+            outputs = [output]
+        else:
+            raise RadiosityError(f"{output}: unsupported output type '{output.suffix}' "
+                                 "(use .json, .csv, or no suffix for both)")
         if max_edge is not None and patches is not None:
             raise RadiosityError("give --max-edge or --patches, not both")
         sc = load_scene(scene)
@@ -358,21 +364,23 @@ def viewfactors(
                   "closure_error": closure_error(F)}
         names = list(mesh.surface_names)
         areas = [float(a) for a in mesh.surface_area()]
-        if ext == ".json":
-            atomic_write_text(output, json.dumps(
-                {"surfaces": names, "areas": areas, "F": agg.tolist(),
-                 "method": method, "resolution": resolution, "patches": mesh.n_patches,
-                 "patch_level": checks},
-                indent=1))
-        else:
-            buf = _io.StringIO()
-            w = csv.writer(buf)
-            w.writerow(["from \\ to", *names])
-            for name, row in zip(names, agg):
-                w.writerow([name, *[repr(float(x)) for x in row]])
-            atomic_write_text(output, buf.getvalue())
-        typer.echo(f"wrote {output} ({len(names)} surfaces, {mesh.n_patches} patches, "
-                   f"method {method})", err=True)
+        for out in outputs:
+            if out.suffix.lower() == ".json":
+                atomic_write_text(out, json.dumps(
+                    {"surfaces": names, "areas": areas, "F": agg.tolist(),
+                     "method": method, "resolution": resolution, "patches": mesh.n_patches,
+                     "patch_level": checks},
+                    indent=1))
+            else:
+                # the areas ride along, as in the JSON: A_i F_ij = A_j F_ji needs them
+                buf = _io.StringIO()
+                w = csv.writer(buf)
+                w.writerow(["from \\ to", "area", *names])
+                for name, area, row in zip(names, areas, agg):
+                    w.writerow([name, repr(area), *[repr(float(x)) for x in row]])
+                atomic_write_text(out, buf.getvalue())
+        typer.echo(f"wrote {', '.join(map(str, outputs))} ({len(names)} surfaces, "
+                   f"{mesh.n_patches} patches, method {method})", err=True)
 
 
 @app.command()
