@@ -19,7 +19,7 @@ from PIL import Image
 
 from radiosity.io import load_scene
 from radiosity.pipeline import Settings, run
-from radiosity.render.tonemap import to_srgb8
+from radiosity.raster.tonemap import to_srgb8
 
 REF = Path(__file__).resolve().parent / "reference"
 

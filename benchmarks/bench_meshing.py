@@ -44,11 +44,11 @@ import numpy as np
 from radiosity.formfactors import form_factors
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
-from radiosity.meshing.adaptive import refine_h, refine_r
+from radiosity.refine.adaptive import refine_h, refine_r
 from radiosity.meshing.discontinuity import discontinuity_lines, discontinuity_mesh
-from radiosity.meshing.gather import gather_elements
+from radiosity.refine.gather import gather_elements
 from radiosity.pipeline import Settings, auto_resolution, render_radiance
-from radiosity.solve import solve
+from radiosity.solvers import solve
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent

@@ -55,7 +55,7 @@ import scipy.sparse as sp
 from radiosity.formfactors.hemicube import HemicubeRows
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
-from radiosity.solve import relative_residual, solve
+from radiosity.solvers import relative_residual, solve
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
 

@@ -7,13 +7,14 @@ import pytest
 
 from radiosity.formfactors import form_factors
 from radiosity.meshing import mesh_scene
-from radiosity.meshing.adaptive import (conforming, element_groups, hanging_vertices,
-                                        mesh_from_cells, refine_h, refine_r, split_convex)
-from radiosity.meshing.gather import gather_elements, patch_matrix_from_elements, element_rows
+from radiosity.refine.adaptive import (conforming, element_groups, hanging_vertices,
+                                        mesh_from_cells, refine_h, refine_r, )
+from radiosity.geometry import split_convex
+from radiosity.refine.gather import gather_elements, patch_matrix_from_elements, element_rows
 from radiosity.meshing.mesh import Mesh
 from radiosity.scene import Material, Scene, Surface
 from radiosity.shading import vertex_radiosity
-from radiosity.solve import solve
+from radiosity.solvers import solve
 
 RES = 128
 
@@ -278,7 +279,7 @@ def test_r_refinement_moves_lines_toward_the_step(plate):
 
 
 def test_exact_direct_gather_agrees_with_the_hemicube_and_sees_the_shadow(plate):
-    from radiosity.meshing.gather import emitter_form_factors
+    from radiosity.refine.gather import emitter_form_factors
 
     sc, mesh, _, B = plate
     floor = np.nonzero(mesh.patch_surface == 0)[0]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from radiosity.io.builtin import cornell_box
-from radiosity.meshing.adaptive import element_groups, hanging_vertices, refine_h
+from radiosity.refine.adaptive import element_groups, hanging_vertices, refine_h
 from radiosity.meshing.discontinuity import (DiscontinuityLine, contact_lines,
                                              discontinuity_lines, discontinuity_mesh,
                                              edges_on_line, shadow_lines)
@@ -203,7 +203,7 @@ def test_untraced_candidates_are_a_superset():
 
 def test_h_refinement_on_a_discontinuity_mesh(cornell):
     from radiosity.formfactors import form_factors
-    from radiosity.solve import solve
+    from radiosity.solvers import solve
 
     sc, lines, h, _ = cornell
     mesh = discontinuity_mesh(sc, max_edge=2 * h, lines=lines)

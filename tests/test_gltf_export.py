@@ -437,7 +437,7 @@ def test_lightmap_document_structure(baked, tmp_path, ext):
 @pytest.mark.parametrize("exposure", [0.0, -1.5])
 def test_lightmap_texture_is_the_tone_mapped_atlas(baked, tmp_path, exposure):
     """The PNG holds min(L * 2**exposure, 1), sRGB encoded, as write_lightmap_images writes."""
-    from radiosity.render.tonemap import srgb_encode, to_srgb8
+    from radiosity.raster.tonemap import srgb_encode, to_srgb8
     from radiosity.shading.lightmap import write_lightmap_images
     mesh, lm = baked
     doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / "lm.glb", exposure=exposure))

@@ -325,7 +325,7 @@ def test_write_lightmap_images(baked, tmp_path):
     from PIL import Image
 
     from radiosity.io.images import read_exr
-    from radiosity.render.tonemap import to_srgb8
+    from radiosity.raster.tonemap import to_srgb8
     pytest.importorskip("OpenEXR")
     exr, png = lightmap_image_paths(tmp_path / "box.glb")
     written = write_lightmap_images(tmp_path / "box_lightmap", baked, exposure=-0.5)

@@ -7,7 +7,7 @@ from radiosity.formfactors import HemicubeRows
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
 from radiosity.pipeline import Settings, run, solve_scene
-from radiosity.solve import solve
+from radiosity.solvers import solve
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
-from radiosity.render import Projection, project, render_image, sample_offsets
+from radiosity.raster import Projection, project, render_image, sample_offsets
 from radiosity.scene import Camera
 
 # Eye at the origin looking down +z. Right-handed look-at: right = forward x up
@@ -246,7 +246,7 @@ def test_rejects_bad_input():
 
 
 def test_parallel_path_matches_serial(monkeypatch):
-    import radiosity.render.rasterize as R
+    import radiosity.raster.rasterize as R
     from radiosity.io import load_scene
     from radiosity.meshing import mesh_scene
     from radiosity.shading import shade

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
-from radiosity.render.tonemap import (bayer_matrix, quantize, srgb_decode, srgb_encode,
+from radiosity.raster.tonemap import (bayer_matrix, quantize, srgb_decode, srgb_encode,
                                       to_srgb8, tonemap)
 
 

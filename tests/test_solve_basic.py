@@ -1,4 +1,4 @@
-"""Solver tests on small matrices with known answers (radiosity.solve)."""
+"""Solver tests on small matrices with known answers (radiosity.solvers)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import scipy.sparse as sp
 from hypothesis import given, settings, strategies as st
 
 from radiosity.errors import RadiosityError
-from radiosity.solve import MatrixRows, Progress, RowOracle, Solution, relative_residual, solve
-from radiosity.solve import jacobi as jacobi_module
+from radiosity.solvers import MatrixRows, Progress, RowOracle, Solution, relative_residual, solve
+from radiosity.solvers import jacobi as jacobi_module
 
 # The lecture's three-patch example.
 F3 = np.array([[0.0, 0.2, 0.1], [0.2, 0.0, 0.3], [0.1, 0.3, 0.0]])

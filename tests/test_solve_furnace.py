@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from radiosity.solve import MatrixRows, solve
+from radiosity.solvers import MatrixRows, solve
 
 SIGNS = np.array([(-1) ** (i + j + k + l) for i in (0, 1) for j in (0, 1) for k in (0, 1) for l in (0, 1)])
 CORNERS = np.array([(i, j, k, l) for i in (0, 1) for j in (0, 1) for k in (0, 1) for l in (0, 1)])

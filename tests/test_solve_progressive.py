@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from radiosity.solve import MatrixRows, ambient_term, solve
+from radiosity.solvers import MatrixRows, ambient_term, solve
 
 
 def reference_shooting(F, R, E, A, shots, selection="energy", omega=1.0):

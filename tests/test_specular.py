@@ -7,10 +7,10 @@ from radiosity.errors import RadiosityError
 from radiosity.meshing import mesh_scene
 from radiosity.pipeline import Settings, render_radiance
 from radiosity.rays import RayScene
-from radiosity.render import project, render_image
+from radiosity.raster import project, render_image
 from radiosity.scene import Camera, Material, Scene, Surface
 from radiosity.shading import vertex_radiosity
-from radiosity.shading.specular import has_specular, specular_image, specular_kind
+from radiosity.raster.specular import has_specular, specular_image, specular_kind
 
 SIZE = 32
 

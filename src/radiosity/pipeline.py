@@ -117,7 +117,7 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
                               element_split=settings.element_split)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if settings.adaptive == "h":
-        from .meshing.adaptive import refine_h
+        from .refine import refine_h
         with _Stage(timings, "refine"):
             fine, element_b = refine_h(scene, result.mesh, result.form_factors,
                                        result.patch_radiosity, threshold=settings.threshold,
@@ -126,7 +126,7 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
                                        crease_angle=settings.crease_angle)
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
     elif settings.adaptive == "r":
-        from .meshing.adaptive import refine_r
+        from .refine import refine_r
         with _Stage(timings, "refine"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
                              max_edge=settings.max_edge, patches=settings.patches)
@@ -143,7 +143,7 @@ def _resolution(settings: Settings, mesh: Mesh) -> int:
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
     from .formfactors import form_factors
-    from .solve import solve
+    from .solvers import solve
 
     resolution = _resolution(settings, mesh)
     if settings.matrix_free:
@@ -194,7 +194,7 @@ def auto_resolution(n_patches: int) -> int:
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                     settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
     """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
-    from .render import render_image
+    from .raster import render_image
     from .shading import vertex_radiosity
 
     camera = settings.camera or scene.camera or default_camera(scene)
@@ -219,7 +219,7 @@ def render_result(result: Result, settings: Settings) -> np.ndarray:
     with _Stage(result.timings, "render"):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
-    from .shading.specular import has_specular, specular_image
+    from .raster.specular import has_specular, specular_image
 
     if settings.specular and has_specular(result.scene):
         with _Stage(result.timings, "specular"):

@@ -36,7 +36,7 @@ import numpy as np
 from embreex import rtcore_scene as rtcs
 from embreex.mesh_construction import TriangleMesh
 
-from .meshing.mesh import cell_geometry
+from .geometry import cell_geometry
 
 __all__ = ["RayScene", "triangulate_cells"]
 

@@ -63,7 +63,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..meshing.mesh import cell_geometry
+from ..geometry import cell_geometry
 from ..rays import RayScene
 from .analytic import _clip, _contour
 

@@ -221,7 +221,7 @@ def _png_bytes(image: np.ndarray, exposure: float) -> bytes:
 
     from PIL import Image
 
-    from ..render.tonemap import to_srgb8
+    from ..raster.tonemap import to_srgb8
     out = io.BytesIO()
     Image.fromarray(to_srgb8(image, exposure, "clamp")).save(out, format="PNG")
     return out.getvalue()

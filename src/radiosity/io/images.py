@@ -164,7 +164,7 @@ def read_exr(path) -> np.ndarray:
 def _write_png(tmp: str, rgb: np.ndarray, exposure: float, tonemap: str) -> None:
     from PIL import Image
 
-    from ..render.tonemap import to_srgb8
+    from ..raster.tonemap import to_srgb8
     Image.fromarray(to_srgb8(rgb, exposure, tonemap)).save(tmp, format="PNG")
 
 
@@ -196,7 +196,7 @@ def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "
     exposure : float
         PNG only: stops, the image is scaled by ``2 ** exposure``.
     tonemap : {"clamp", "reinhard", "aces"}
-        PNG only: the tone curve, see :func:`radiosity.render.tonemap`.
+        PNG only: the tone curve, see :func:`radiosity.raster.tonemap`.
 
     Returns
     -------
@@ -217,7 +217,7 @@ def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "
                              "(use .png, .exr or .hdr)")
     rgb = _as_rgb(radiance_image)
     if fmt == "png":
-        from ..render.tonemap import TONEMAPS
+        from ..raster.tonemap import TONEMAPS
         if tonemap not in TONEMAPS:
             raise RadiosityError(f"unknown tone mapping '{tonemap}' (use {', '.join(TONEMAPS)})")
     elif fmt == "exr":

@@ -38,7 +38,7 @@ Meshing
     interior cell corners within ``snap`` times the edge length of a line are
     first moved onto it instead of leaving slivers, and the convex pieces, together with any
     vertex of a neighbour lying on their edges, are cut into triangles and
-    quads (:func:`radiosity.meshing.adaptive.split_convex`). Patches are these
+    quads (:func:`radiosity.geometry.split_convex`). Patches are these
     cells, so patches follow the lines and the form factors see the shadows;
     elements nest in patches. The mesh is conforming (no T-vertices).
 """
@@ -56,8 +56,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import SceneError
 from ..scene import Scene
-from .adaptive import split_convex
-from .mesh import Mesh, cell_geometry
+from ..geometry import cell_geometry, split_convex
+from .mesh import Mesh
 from .uniform import (DEFAULT_PATCHES, _split_cells, _surface_cells, _VertexPool,
                       assemble_mesh, max_edge_for_patches)
 

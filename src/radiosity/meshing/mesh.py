@@ -16,33 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Mesh", "cell_geometry"]
+from ..geometry import cell_geometry
 
-
-def cell_geometry(vertices: np.ndarray, cells: np.ndarray):
-    """Areas (N,), unit normals (N, 3) and centroids (N, 3) of tri/quad cells.
-
-    The centroid is the area centroid (exact for planar quads), not the mean of
-    the corners: a hemicube placed there sees the patch's true centre.
-    """
-    cells = np.asarray(cells)
-    a = vertices[cells[:, 0]]
-    b = vertices[cells[:, 1]]
-    c = vertices[cells[:, 2]]
-    is_quad = cells[:, 3] >= 0
-    d = vertices[np.where(is_quad, cells[:, 3], cells[:, 2])]
-    v1 = 0.5 * np.cross(b - a, c - a)          # triangle abc
-    v2 = 0.5 * np.cross(c - a, d - a)          # triangle acd (zero for triangles)
-    vec = v1 + v2
-    area = np.linalg.norm(vec, axis=1)
-    a1 = np.linalg.norm(v1, axis=1)
-    a2 = np.linalg.norm(v2, axis=1)
-    c1 = (a + b + c) / 3.0
-    c2 = (a + c + d) / 3.0
-    w = np.maximum(a1 + a2, 1e-300)
-    centroid = (c1 * a1[:, None] + c2 * a2[:, None]) / w[:, None]
-    normal = vec / np.maximum(area, 1e-300)[:, None]
-    return area, normal, centroid
+__all__ = ["Mesh"]
 
 
 @dataclass

@@ -27,10 +27,9 @@ from typing import Callable
 import numpy as np
 
 from ..errors import RadiosityError
-from .vertex import corner_smooth_groups, flat_values, vertex_radiosity
+from .vertex import flat_values, vertex_radiosity
 
-__all__ = ["Shading", "shade", "INTERPOLATIONS", "vertex_radiosity", "flat_values",
-           "corner_smooth_groups"]
+__all__ = ["Shading", "shade", "INTERPOLATIONS", "vertex_radiosity", "flat_values"]
 
 
 @dataclass(frozen=True)

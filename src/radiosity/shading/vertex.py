@@ -24,7 +24,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["vertex_radiosity", "flat_values", "corner_smooth_groups"]
+from ..geometry import corner_smooth_groups
+
+__all__ = ["vertex_radiosity", "flat_values"]
 
 
 def _as_values(mesh, element_values):
@@ -33,115 +35,6 @@ def _as_values(mesh, element_values):
         raise ValueError(f"element values must have shape (E,) or (E, C) with E = "
                          f"{mesh.n_elements}, got {vals.shape}")
     return vals
-
-
-def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int,
-                         crease_angle_deg: float = 30.0):
-    """Split each vertex's corners into smooth groups; number the groups.
-
-    Two cells sharing an edge are *smoothly joined* at that edge when their unit
-    normals differ by at most the crease angle. The corners of one vertex form a
-    group when they are connected through smooth joins at edges through that
-    vertex. Every vertex's first group keeps the vertex's own index, so a mesh
-    without creases maps onto itself; extra groups are numbered from
-    ``n_vertices`` up, in order of first appearance.
-
-    Parameters
-    ----------
-    cells : (N, 4) int64
-        Quads, or triangles with -1 in the last column, indexing vertices.
-    normals : (N, 3) float64
-        Unit normal of each cell (a zero normal joins nothing).
-    n_vertices : int
-        Number of mesh vertices V.
-    crease_angle_deg : float
-        Largest angle between normals, in degrees, still shaded as smooth.
-
-    Returns
-    -------
-    shading_cells : (N, 4) int64
-        ``cells`` with each corner renumbered to its shading vertex, -1 kept.
-    source_vertex : (W,) int64
-        The mesh vertex under each shading vertex, W >= V; ``source_vertex[v] = v``
-        for v < V (including vertices no cell uses).
-    """
-    cells = np.asarray(cells, dtype=np.int64)
-    normals = np.asarray(normals, dtype=np.float64)
-    n_cells = len(cells)
-    valid = cells >= 0
-    cell_of, col = np.nonzero(valid)                 # corners, row-major
-    n_corners = len(cell_of)
-    corner_vertex = cells[cell_of, col]
-    corner_id = np.full(cells.shape, -1, dtype=np.int64)
-    corner_id[cell_of, col] = np.arange(n_corners)
-
-    # Edges k -> k+1 of every cell; a triangle's third edge wraps 2 -> 0.
-    nxt_col = np.array([1, 2, 3, 0])
-    nxt = cells[:, nxt_col]
-    nxt_id = corner_id[:, nxt_col]
-    tri = ~valid[:, 3]
-    nxt[tri, 2] = cells[tri, 0]
-    nxt_id[tri, 2] = corner_id[tri, 0]
-    e_cell, e_col = np.nonzero(valid)
-    a, b = cells[e_cell, e_col], nxt[e_cell, e_col]
-    ca, cb = corner_id[e_cell, e_col], nxt_id[e_cell, e_col]
-    keep = a != b
-    a, b, ca, cb, e_cell = a[keep], b[keep], ca[keep], cb[keep], e_cell[keep]
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    c_lo = np.where(a < b, ca, cb)                   # corner at the lower-numbered end
-    c_hi = np.where(a < b, cb, ca)
-    # One int64 key per undirected edge; a stable sort keeps cell order within it.
-    key = lo * np.int64(max(n_vertices, 1)) + hi
-    order = np.argsort(key, kind="stable")
-    key, c_lo, c_hi, e_cell = key[order], c_lo[order], c_hi[order], e_cell[order]
-
-    cos_t = np.cos(np.radians(float(crease_angle_deg)))
-    rows, cols = [], []
-    # Pair every edge record with every later one on the same edge, so that a
-    # non-manifold edge (three or more cells) still joins each smooth pair.
-    d = 1
-    while d < len(key):
-        same = key[d:] == key[:-d]
-        if not same.any():
-            break
-        i = np.nonzero(same)[0]
-        j = i + d
-        ni, nj = normals[e_cell[i]], normals[e_cell[j]]
-        smooth = (np.einsum("ij,ij->i", ni, nj) >= cos_t - 1e-12) & (e_cell[i] != e_cell[j])
-        i, j = i[smooth], j[smooth]
-        rows += [c_lo[i], c_hi[i]]
-        cols += [c_lo[j], c_hi[j]]
-        d += 1
-
-    if rows:
-        r = np.concatenate(rows)
-        c = np.concatenate(cols)
-        graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)),
-                           shape=(n_corners, n_corners))
-        _, label = connected_components(graph, directed=False)
-    else:
-        label = np.arange(n_corners)
-
-    # Renumber groups: a vertex's group containing its first corner keeps the
-    # vertex index; the others are appended in order of their first corner.
-    n_groups = int(label.max()) + 1 if n_corners else 0
-    first_corner = np.full(n_groups, n_corners, dtype=np.int64)
-    np.minimum.at(first_corner, label, np.arange(n_corners))
-    group_vertex = corner_vertex[first_corner] if n_groups else np.zeros(0, np.int64)
-    vertex_first = np.full(n_vertices, n_corners, dtype=np.int64)
-    np.minimum.at(vertex_first, corner_vertex, np.arange(n_corners))
-    is_primary = vertex_first[group_vertex] == first_corner
-    extra = np.nonzero(~is_primary)[0]
-    extra = extra[np.argsort(first_corner[extra], kind="stable")]
-    group_id = np.empty(n_groups, dtype=np.int64)
-    group_id[is_primary] = group_vertex[is_primary]
-    group_id[extra] = n_vertices + np.arange(len(extra))
-
-    shading_cells = np.full((n_cells, cells.shape[1]), -1, dtype=np.int64)
-    shading_cells[cell_of, col] = group_id[label]
-    source_vertex = np.concatenate([np.arange(n_vertices, dtype=np.int64),
-                                    group_vertex[extra]])
-    return shading_cells, source_vertex
 
 
 def vertex_radiosity(mesh, element_values, crease_angle_deg: float = 30.0):

@@ -118,7 +118,7 @@ def _jacobi_sweep_serial(indptr, indices, data, diag, R, E, B, out, stats, fstat
 
 
 def solve_jacobi(problem, *, tol, max_iterations, callback):
-    """Jacobi sweeps from ``B = 0``; see :func:`radiosity.solve.solve`."""
+    """Jacobi sweeps from ``B = 0``; see :func:`radiosity.solvers.solve`."""
     return run_sweeps(problem, _make_sweep, "jacobi", tol, max_iterations, callback)
 
 

@@ -236,7 +236,7 @@ def ambient_term(dB: np.ndarray, R: np.ndarray, areas: np.ndarray) -> np.ndarray
 def solve_progressive(problem: Problem, *, tol, max_iterations, callback,
                       selection="energy", overshoot=1.0, callback_every=None,
                       reciprocity=False) -> Solution:
-    """Progressive refinement; see :func:`radiosity.solve.solve` for the options."""
+    """Progressive refinement; see :func:`radiosity.solvers.solve` for the options."""
     clock = Clock()
     if selection not in SELECTIONS:
         raise RadiosityError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")

@@ -49,7 +49,7 @@ def _groups(R: np.ndarray) -> list[list[int]]:
 
 
 def solve_direct(problem: Problem, *, tol, max_iterations, callback, solver="auto") -> Solution:
-    """Direct or Krylov solve; see :func:`radiosity.solve.solve`."""
+    """Direct or Krylov solve; see :func:`radiosity.solvers.solve`."""
     clock = Clock()
     if solver not in INNER_SOLVERS:
         raise RadiosityError(f"solver must be one of {', '.join(INNER_SOLVERS)}, got {solver!r}")

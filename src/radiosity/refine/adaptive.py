@@ -7,7 +7,7 @@ h-refinement (a posteriori, Cohen et al. 1986)
     relative (``threshold`` times the local level) and absolute (``absolute``).
     The new elements' radiosity is *gathered* from the patch solution,
     ``B_e = E_e + rho_e sum_j F_ej B_j``, with ``F_ej`` from a hemicube at the
-    element centroid over the patches (:mod:`radiosity.meshing.gather`; the
+    element centroid over the patches (:mod:`radiosity.refine.gather`; the
     emitting patches by Lambert's formula and traced rays instead, by default);
     the patches and their solution stay as they are. This repeats up to
     ``max_level`` splits deep or until the element budget ``max_elements``;
@@ -43,7 +43,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import RadiosityError
-from .mesh import Mesh
+from ..geometry import corner_smooth_groups, split_convex
+from ..meshing.mesh import Mesh
 
 __all__ = ["refine_h", "refine_r", "conforming", "hanging_vertices", "element_groups",
            "luminance", "mesh_from_cells"]
@@ -181,105 +182,6 @@ def hanging_vertices(mesh: Mesh, cells: np.ndarray | None = None, tol: float = _
                      & (np.abs(te[1:] - te[:-1]) * 1.0 < 1e-9))
         ce, ke, ve, te = ce[same], ke[same], ve[same], te[same]
     return ce, ke, ve, te
-
-
-# --------------------------------------------------------------------------- convex splitting
-
-def _plane_coords(pts: np.ndarray, normal: np.ndarray) -> list[tuple[float, float]]:
-    """2D coordinates of points in the plane with the given normal (counter-clockwise kept)."""
-    n = np.asarray(normal, dtype=np.float64)
-    t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = t - (t @ n) * n
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    d = pts - pts.mean(axis=0)
-    return list(zip((d @ e1).tolist(), (d @ e2).tolist()))
-
-
-def split_convex(pts: np.ndarray, normal: np.ndarray, min_sin: float = 1e-7) -> list[list[int]]:
-    """Cut a convex polygon with points on its edges into triangles and quads.
-
-    Every point is kept as a corner of the pieces it touches (those are the
-    hanging vertices to be absorbed), and no piece has a corner where its own
-    boundary runs straight, so the pieces form a conforming mesh with their
-    neighbours. Greedy: cut off the best-shaped valid quad or triangle (quads
-    preferred) until the rest is one. Local indices into ``pts``; the index
-    ``len(pts)`` stands for the centroid, used only by the fan fallback.
-    """
-    pts = np.asarray(pts, dtype=np.float64)
-    n0 = len(pts)
-    if n0 < 3:
-        return []
-    xy = _plane_coords(pts, normal)
-    size = max(max(abs(x), abs(y)) for x, y in xy) or 1.0
-    tiny = 1e-12 * size * size
-
-    def area2(idx):
-        a = 0.0
-        m = len(idx)
-        for k in range(m):
-            x0, y0 = xy[idx[k]]
-            x1, y1 = xy[idx[(k + 1) % m]]
-            a += x0 * y1 - x1 * y0
-        return a
-
-    def corner(i0, i1, i2):
-        """(sine of the turn, cosine of the interior angle) at i1."""
-        ax, ay = xy[i1][0] - xy[i0][0], xy[i1][1] - xy[i0][1]
-        bx, by = xy[i2][0] - xy[i1][0], xy[i2][1] - xy[i1][1]
-        la = math.hypot(ax, ay)
-        lb = math.hypot(bx, by)
-        if la == 0 or lb == 0:
-            return -1.0, 1.0
-        return (ax * by - ay * bx) / (la * lb), -(ax * bx + ay * by) / (la * lb)
-
-    def shape(idx):
-        """Smallest interior angle (degrees) if all corners turn left, else None."""
-        m = len(idx)
-        worst = 180.0
-        for k in range(m):
-            sn, cs = corner(idx[k - 1], idx[k], idx[(k + 1) % m])
-            if sn <= min_sin:
-                return None
-            worst = min(worst, math.degrees(math.acos(max(-1.0, min(1.0, cs)))))
-        return worst
-
-    def solve(poly, depth=0):
-        if len(poly) < 3 or area2(poly) <= tiny:
-            return []
-        n = len(poly)
-        strict = [corner(poly[k - 1], poly[k], poly[(k + 1) % n])[0] > min_sin for k in range(n)]
-        if sum(strict) < 3:
-            return []
-        if n <= 4 and all(strict):
-            return [list(poly)]
-        if depth > 4 * n0:
-            raise RuntimeError
-        best = None
-        for m in (4, 3):
-            if m > n:
-                continue
-            for i in range(n):
-                piece = [poly[(i + k) % n] for k in range(m)]
-                rest = [poly[(i + m - 1 + k) % n] for k in range(n - m + 2)]
-                if len(rest) < 3:
-                    continue
-                sh = shape(piece)
-                if sh is None or area2(rest) <= tiny:
-                    continue
-                score = sh + (12.0 if m == 4 else 0.0)
-                if best is None or score > best[0]:
-                    best = (score, piece, rest)
-        if best is None:
-            raise RuntimeError
-        return [best[1]] + solve(best[2], depth + 1)
-
-    try:
-        return solve(list(range(n0)))
-    except RuntimeError:
-        c = pts.mean(axis=0)
-        return [[n0, k, (k + 1) % n0] for k in range(n0)
-                if np.linalg.norm(np.cross(pts[k] - c, pts[(k + 1) % n0] - c)) > tiny]
 
 
 def _vertex_group(n_vertices: int, cells: np.ndarray, groups: np.ndarray) -> np.ndarray:
@@ -555,7 +457,6 @@ def _refinement_measure(mesh: Mesh, y: np.ndarray, crease_angle: float, criterio
     quarter of the span. Spans of elements touching their surface's boundary
     (or a crease) are multiplied by ``boundary_weight``.
     """
-    from ..shading.vertex import corner_smooth_groups
 
     cells, source = corner_smooth_groups(mesh.elements, mesh.element_normal, len(mesh.vertices),
                                          crease_angle)
@@ -814,7 +715,7 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
     Mesh
     """
     from ..scene import Surface
-    from .uniform import (DEFAULT_PATCHES, _bilinear, _grid_counts, _is_planar_convex_quad,
+    from ..meshing.uniform import (DEFAULT_PATCHES, _bilinear, _grid_counts, _is_planar_convex_quad,
                           _surface_cells, _VertexPool, max_edge_for_patches)
 
     if max_edge is not None and patches is not None:

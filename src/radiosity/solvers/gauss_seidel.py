@@ -41,5 +41,5 @@ def _make_sweep(M, diag, B):
 
 
 def solve_gauss_seidel(problem, *, tol, max_iterations, callback):
-    """Gauss-Seidel sweeps from ``B = 0``; see :func:`radiosity.solve.solve`."""
+    """Gauss-Seidel sweeps from ``B = 0``; see :func:`radiosity.solvers.solve`."""
     return run_sweeps(problem, _make_sweep, "gauss-seidel", tol, max_iterations, callback)

@@ -5,7 +5,7 @@ This stage knows nothing about geometry: it works on any form-factor matrix
 on demand. See ``docs/solvers.md`` for the methods and their stopping rules.
 
 >>> import numpy as np
->>> from radiosity.solve import solve
+>>> from radiosity.solvers import solve
 >>> F = np.array([[0, .2, .1], [.2, 0, .3], [.1, .3, 0]])
 >>> sol = solve(F, [.5, .5, .2], [0, 5, 0], method="jacobi", max_iterations=2)
 >>> sol.radiosity.round(6).tolist()

@@ -38,9 +38,9 @@ import numpy as np
 from numba import njit
 
 from ..errors import RadiosityError
-from ..render.camera import Projection
-from ..render.rasterize import SUBPIXEL_BITS, sample_offsets
-from .vertex import vertex_radiosity
+from ..raster.camera import Projection
+from ..raster.rasterize import SUBPIXEL_BITS, sample_offsets
+from ..shading.vertex import vertex_radiosity
 
 __all__ = ["specular_image", "has_specular", "specular_kind", "MIRROR_SHININESS",
            "MIRROR_ILLUM", "NO_SPECULAR_ILLUM"]
@@ -282,7 +282,7 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
         The camera of the diffuse image.
     spp : int, default 4
         Samples per pixel, at the rasterizer's sample positions
-        (:func:`radiosity.render.sample_offsets`), box filtered.
+        (:func:`radiosity.raster.sample_offsets`), box filtered.
     max_depth : int, default 4
         Most specular reflections along a path; 0 gives a zero image, 1 shows
         the diffuse solution in mirrors and highlights, 2 and more add

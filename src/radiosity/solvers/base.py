@@ -211,7 +211,7 @@ class Progress:
 
 @dataclass
 class Solution:
-    """Result of :func:`radiosity.solve.solve`.
+    """Result of :func:`radiosity.solvers.solve`.
 
     Attributes
     ----------

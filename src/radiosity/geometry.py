@@ -1,0 +1,251 @@
+"""Geometric primitives shared by every stage: cell areas and normals, plane
+frames, convex splitting, smooth corner groups.
+
+Cells are rows of a (N, 4) index array into a (V, 3) vertex array, counter-
+clockwise seen from the front, ``-1`` in the last column for a triangle. This
+module is a leaf: it imports nothing from the package, so any stage may use it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+__all__ = ["cell_geometry", "plane_coords", "split_convex", "corner_smooth_groups"]
+
+
+def cell_geometry(vertices: np.ndarray, cells: np.ndarray):
+    """Areas (N,), unit normals (N, 3) and centroids (N, 3) of tri/quad cells.
+
+    The centroid is the area centroid (exact for planar quads), not the mean of
+    the corners: a hemicube placed there sees the patch's true centre.
+    """
+    cells = np.asarray(cells)
+    a = vertices[cells[:, 0]]
+    b = vertices[cells[:, 1]]
+    c = vertices[cells[:, 2]]
+    is_quad = cells[:, 3] >= 0
+    d = vertices[np.where(is_quad, cells[:, 3], cells[:, 2])]
+    v1 = 0.5 * np.cross(b - a, c - a)          # triangle abc
+    v2 = 0.5 * np.cross(c - a, d - a)          # triangle acd (zero for triangles)
+    vec = v1 + v2
+    area = np.linalg.norm(vec, axis=1)
+    a1 = np.linalg.norm(v1, axis=1)
+    a2 = np.linalg.norm(v2, axis=1)
+    c1 = (a + b + c) / 3.0
+    c2 = (a + c + d) / 3.0
+    w = np.maximum(a1 + a2, 1e-300)
+    centroid = (c1 * a1[:, None] + c2 * a2[:, None]) / w[:, None]
+    normal = vec / np.maximum(area, 1e-300)[:, None]
+    return area, normal, centroid
+
+
+
+def plane_coords(pts: np.ndarray, normal: np.ndarray) -> list[tuple[float, float]]:
+    """2D coordinates of points in the plane with the given normal (counter-clockwise kept)."""
+    n = np.asarray(normal, dtype=np.float64)
+    t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = t - (t @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    d = pts - pts.mean(axis=0)
+    return list(zip((d @ e1).tolist(), (d @ e2).tolist()))
+
+
+def split_convex(pts: np.ndarray, normal: np.ndarray, min_sin: float = 1e-7) -> list[list[int]]:
+    """Cut a convex polygon with points on its edges into triangles and quads.
+
+    Every point is kept as a corner of the pieces it touches (those are the
+    hanging vertices to be absorbed), and no piece has a corner where its own
+    boundary runs straight, so the pieces form a conforming mesh with their
+    neighbours. Greedy: cut off the best-shaped valid quad or triangle (quads
+    preferred) until the rest is one. Local indices into ``pts``; the index
+    ``len(pts)`` stands for the centroid, used only by the fan fallback.
+    """
+    pts = np.asarray(pts, dtype=np.float64)
+    n0 = len(pts)
+    if n0 < 3:
+        return []
+    xy = plane_coords(pts, normal)
+    size = max(max(abs(x), abs(y)) for x, y in xy) or 1.0
+    tiny = 1e-12 * size * size
+
+    def area2(idx):
+        a = 0.0
+        m = len(idx)
+        for k in range(m):
+            x0, y0 = xy[idx[k]]
+            x1, y1 = xy[idx[(k + 1) % m]]
+            a += x0 * y1 - x1 * y0
+        return a
+
+    def corner(i0, i1, i2):
+        """(sine of the turn, cosine of the interior angle) at i1."""
+        ax, ay = xy[i1][0] - xy[i0][0], xy[i1][1] - xy[i0][1]
+        bx, by = xy[i2][0] - xy[i1][0], xy[i2][1] - xy[i1][1]
+        la = math.hypot(ax, ay)
+        lb = math.hypot(bx, by)
+        if la == 0 or lb == 0:
+            return -1.0, 1.0
+        return (ax * by - ay * bx) / (la * lb), -(ax * bx + ay * by) / (la * lb)
+
+    def shape(idx):
+        """Smallest interior angle (degrees) if all corners turn left, else None."""
+        m = len(idx)
+        worst = 180.0
+        for k in range(m):
+            sn, cs = corner(idx[k - 1], idx[k], idx[(k + 1) % m])
+            if sn <= min_sin:
+                return None
+            worst = min(worst, math.degrees(math.acos(max(-1.0, min(1.0, cs)))))
+        return worst
+
+    def solve(poly, depth=0):
+        if len(poly) < 3 or area2(poly) <= tiny:
+            return []
+        n = len(poly)
+        strict = [corner(poly[k - 1], poly[k], poly[(k + 1) % n])[0] > min_sin for k in range(n)]
+        if sum(strict) < 3:
+            return []
+        if n <= 4 and all(strict):
+            return [list(poly)]
+        if depth > 4 * n0:
+            raise RuntimeError
+        best = None
+        for m in (4, 3):
+            if m > n:
+                continue
+            for i in range(n):
+                piece = [poly[(i + k) % n] for k in range(m)]
+                rest = [poly[(i + m - 1 + k) % n] for k in range(n - m + 2)]
+                if len(rest) < 3:
+                    continue
+                sh = shape(piece)
+                if sh is None or area2(rest) <= tiny:
+                    continue
+                score = sh + (12.0 if m == 4 else 0.0)
+                if best is None or score > best[0]:
+                    best = (score, piece, rest)
+        if best is None:
+            raise RuntimeError
+        return [best[1]] + solve(best[2], depth + 1)
+
+    try:
+        return solve(list(range(n0)))
+    except RuntimeError:
+        c = pts.mean(axis=0)
+        return [[n0, k, (k + 1) % n0] for k in range(n0)
+                if np.linalg.norm(np.cross(pts[k] - c, pts[(k + 1) % n0] - c)) > tiny]
+
+
+
+def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int,
+                         crease_angle_deg: float = 30.0):
+    """Split each vertex's corners into smooth groups; number the groups.
+
+    Two cells sharing an edge are *smoothly joined* at that edge when their unit
+    normals differ by at most the crease angle. The corners of one vertex form a
+    group when they are connected through smooth joins at edges through that
+    vertex. Every vertex's first group keeps the vertex's own index, so a mesh
+    without creases maps onto itself; extra groups are numbered from
+    ``n_vertices`` up, in order of first appearance.
+
+    Parameters
+    ----------
+    cells : (N, 4) int64
+        Quads, or triangles with -1 in the last column, indexing vertices.
+    normals : (N, 3) float64
+        Unit normal of each cell (a zero normal joins nothing).
+    n_vertices : int
+        Number of mesh vertices V.
+    crease_angle_deg : float
+        Largest angle between normals, in degrees, still shaded as smooth.
+
+    Returns
+    -------
+    shading_cells : (N, 4) int64
+        ``cells`` with each corner renumbered to its shading vertex, -1 kept.
+    source_vertex : (W,) int64
+        The mesh vertex under each shading vertex, W >= V; ``source_vertex[v] = v``
+        for v < V (including vertices no cell uses).
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    normals = np.asarray(normals, dtype=np.float64)
+    n_cells = len(cells)
+    valid = cells >= 0
+    cell_of, col = np.nonzero(valid)                 # corners, row-major
+    n_corners = len(cell_of)
+    corner_vertex = cells[cell_of, col]
+    corner_id = np.full(cells.shape, -1, dtype=np.int64)
+    corner_id[cell_of, col] = np.arange(n_corners)
+
+    # Edges k -> k+1 of every cell; a triangle's third edge wraps 2 -> 0.
+    nxt_col = np.array([1, 2, 3, 0])
+    nxt = cells[:, nxt_col]
+    nxt_id = corner_id[:, nxt_col]
+    tri = ~valid[:, 3]
+    nxt[tri, 2] = cells[tri, 0]
+    nxt_id[tri, 2] = corner_id[tri, 0]
+    e_cell, e_col = np.nonzero(valid)
+    a, b = cells[e_cell, e_col], nxt[e_cell, e_col]
+    ca, cb = corner_id[e_cell, e_col], nxt_id[e_cell, e_col]
+    keep = a != b
+    a, b, ca, cb, e_cell = a[keep], b[keep], ca[keep], cb[keep], e_cell[keep]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    c_lo = np.where(a < b, ca, cb)                   # corner at the lower-numbered end
+    c_hi = np.where(a < b, cb, ca)
+    # One int64 key per undirected edge; a stable sort keeps cell order within it.
+    key = lo * np.int64(max(n_vertices, 1)) + hi
+    order = np.argsort(key, kind="stable")
+    key, c_lo, c_hi, e_cell = key[order], c_lo[order], c_hi[order], e_cell[order]
+
+    cos_t = np.cos(np.radians(float(crease_angle_deg)))
+    rows, cols = [], []
+    # Pair every edge record with every later one on the same edge, so that a
+    # non-manifold edge (three or more cells) still joins each smooth pair.
+    d = 1
+    while d < len(key):
+        same = key[d:] == key[:-d]
+        if not same.any():
+            break
+        i = np.nonzero(same)[0]
+        j = i + d
+        ni, nj = normals[e_cell[i]], normals[e_cell[j]]
+        smooth = (np.einsum("ij,ij->i", ni, nj) >= cos_t - 1e-12) & (e_cell[i] != e_cell[j])
+        i, j = i[smooth], j[smooth]
+        rows += [c_lo[i], c_hi[i]]
+        cols += [c_lo[j], c_hi[j]]
+        d += 1
+
+    if rows:
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)),
+                           shape=(n_corners, n_corners))
+        _, label = connected_components(graph, directed=False)
+    else:
+        label = np.arange(n_corners)
+
+    # Renumber groups: a vertex's group containing its first corner keeps the
+    # vertex index; the others are appended in order of their first corner.
+    n_groups = int(label.max()) + 1 if n_corners else 0
+    first_corner = np.full(n_groups, n_corners, dtype=np.int64)
+    np.minimum.at(first_corner, label, np.arange(n_corners))
+    group_vertex = corner_vertex[first_corner] if n_groups else np.zeros(0, np.int64)
+    vertex_first = np.full(n_vertices, n_corners, dtype=np.int64)
+    np.minimum.at(vertex_first, corner_vertex, np.arange(n_corners))
+    is_primary = vertex_first[group_vertex] == first_corner
+    extra = np.nonzero(~is_primary)[0]
+    extra = extra[np.argsort(first_corner[extra], kind="stable")]
+    group_id = np.empty(n_groups, dtype=np.int64)
+    group_id[is_primary] = group_vertex[is_primary]
+    group_id[extra] = n_vertices + np.arange(len(extra))
+
+    shading_cells = np.full((n_cells, cells.shape[1]), -1, dtype=np.int64)
+    shading_cells[cell_of, col] = group_id[label]
+    source_vertex = np.concatenate([np.arange(n_vertices, dtype=np.int64),
+                                    group_vertex[extra]])
+    return shading_cells, source_vertex
