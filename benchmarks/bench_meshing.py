@@ -47,7 +47,8 @@ from radiosity.meshing import mesh_scene
 from radiosity.refine.adaptive import refine_h, refine_r
 from radiosity.meshing.discontinuity import discontinuity_lines, discontinuity_mesh
 from radiosity.refine.gather import gather_elements
-from radiosity.pipeline import Settings, auto_resolution, render_radiance
+from radiosity.formfactors import hemicube_resolution
+from radiosity.pipeline import Settings, render_radiance
 from radiosity.solvers import solve
 
 HERE = Path(__file__).resolve().parent
@@ -66,7 +67,7 @@ def image_error(image: np.ndarray, reference: np.ndarray) -> float:
 
 def resolution_for(mesh, settings: Settings) -> int:
     """The hemicube resolution the pipeline uses for this mesh."""
-    return settings.resolution or auto_resolution(mesh.n_patches)
+    return hemicube_resolution(settings.resolution, mesh.n_patches)
 
 
 def solve_mesh(mesh, settings: Settings):

@@ -230,10 +230,10 @@ def render(
 
 
 def _ff_stats(F, settings, mesh) -> dict:
-    from .pipeline import auto_resolution
+    from .formfactors import hemicube_resolution
 
     out = {"method": settings.method,
-           "resolution": settings.resolution or auto_resolution(mesh.n_patches),
+           "resolution": hemicube_resolution(settings.resolution, mesh.n_patches),
            "matrix_free": bool(settings.matrix_free)}
     if hasattr(F, "nnz"):
         out["nonzeros"] = int(F.nnz)
@@ -317,7 +317,7 @@ def viewfactors(
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
     method: str = typer.Option("hemicube", "--method", help="hemicube | raycast | exact."),
-    resolution: int = typer.Option(256, "--resolution", help="Hemicube resolution (even)."),
+    resolution: Optional[int] = typer.Option(None, "--resolution", help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
     patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
@@ -334,7 +334,7 @@ def viewfactors(
 
         import numpy as np
 
-        from .formfactors import form_factors, surface_view_factors
+        from .formfactors import form_factors, hemicube_resolution, surface_view_factors
         from .io import load_scene
         from .io.atomic import atomic_write_text
         from .meshing import mesh_scene
@@ -351,6 +351,8 @@ def viewfactors(
             raise RadiosityError("give --max-edge or --patches, not both")
         sc = load_scene(scene)
         mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        if method != "exact":
+            resolution = hemicube_resolution(resolution, mesh.n_patches)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             progress("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, method, resolution=resolution,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import RadiosityError
+from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .scene import Camera, Scene
 
@@ -26,7 +27,7 @@ class Settings:
     patches: int | None = None
     element_split: int = 1
     method: str = "hemicube"
-    resolution: int | None = None        # None: auto_resolution(patch count)
+    resolution: int | None = None        # None: formfactors.auto_resolution(patch count)
     reciprocity: str | None = None       # None, "average" or "upper"
     matrix_free: bool = False            # progressive only: rows by hemicube on demand, O(n) memory
     solver: str = "gauss-seidel"
@@ -138,7 +139,7 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
 
 
 def _resolution(settings: Settings, mesh: Mesh) -> int:
-    return settings.resolution or auto_resolution(mesh.n_patches)
+    return hemicube_resolution(settings.resolution, mesh.n_patches)
 
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
@@ -177,18 +178,6 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings)
-
-
-def auto_resolution(n_patches: int) -> int:
-    """Default hemicube resolution: 256 up to 1500 patches, 128 above.
-
-    Measured on the Cornell box against the path-traced reference: at 3000
-    patches, 128 and 256 give the same image error (3.49% and 3.52% relative
-    L1) and per-surface means, while 128 costs half the time. Every hemicube
-    costs a pass over every patch plus its pixels, so finer meshes want fewer
-    pixels each; small meshes can afford 256 against aliasing of small patches.
-    """
-    return 256 if n_patches <= 1500 else 128
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,

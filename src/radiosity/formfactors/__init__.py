@@ -13,15 +13,17 @@ from __future__ import annotations
 
 from ..errors import RadiosityError
 from .aggregate import surface_view_factors
-from .hemicube import HemicubeRows, delta_form_factors, hemicube_form_factors
+from .hemicube import (HemicubeRows, auto_resolution, delta_form_factors, hemicube_form_factors,
+                       hemicube_resolution)
 
 __all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
+           "auto_resolution", "hemicube_resolution",
            "METHODS", "surface_view_factors"]
 
 METHODS = ("hemicube", "raycast", "exact")
 
 
-def form_factors(mesh, method: str = "hemicube", *, resolution: int = 256, progress=None,
+def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
                  reciprocity: str | None = None):
     """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
 
@@ -29,15 +31,15 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int = 256, progr
     ----------
     mesh : Mesh
     method : {"hemicube", "raycast", "exact"}
-    resolution : int
-        Hemicube resolution (hemicube and raycast).
+    resolution : int, optional
+        Hemicube resolution (hemicube and raycast); default :func:`auto_resolution`
+        of the patch count.
     progress : callable, optional
         Called with the number of rows finished.
     reciprocity : {None, "average", "upper"}
         Make the result reciprocal afterwards (see :mod:`.reciprocity`).
     """
-    if resolution < 2 or resolution % 2:
-        raise RadiosityError(f"hemicube resolution must be an even number >= 2, got {resolution}")
+    resolution = hemicube_resolution(resolution, mesh.n_patches)
     if method == "hemicube":
         F = hemicube_form_factors(mesh, resolution, progress=progress)
     elif method == "raycast":

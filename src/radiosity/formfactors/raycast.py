@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .hemicube import _FACE_AXES, _frames, delta_form_factors
+from .hemicube import _FACE_AXES, _frames, delta_form_factors, hemicube_resolution
 
 __all__ = ["raycast_form_factors", "hemicube_pixel_grid"]
 
@@ -55,7 +55,7 @@ def hemicube_pixel_grid(res: int):
     return np.concatenate(cs), np.concatenate(dus), np.concatenate(dvs)
 
 
-def raycast_form_factors(mesh, resolution: int = 128, *, rotate: bool = True,
+def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = True,
                          jitter: bool = True, seed: int = 0, ray_scene=None,
                          progress=None, chunk_rays: int = 1 << 20) -> sp.csr_matrix:
     """Patch-to-patch form factors by tracing one ray per hemicube pixel.
@@ -63,8 +63,9 @@ def raycast_form_factors(mesh, resolution: int = 128, *, rotate: bool = True,
     Parameters
     ----------
     mesh : Mesh
-    resolution : int
+    resolution : int, optional
         Hemicube pixels along a full face edge (even): 3 resolution^2 rays per patch.
+        Default: :func:`~radiosity.formfactors.hemicube.auto_resolution` of the patch count.
     rotate, jitter : bool
         Random turn of each hemicube about its normal; random point within each pixel.
     seed : int
@@ -81,6 +82,7 @@ def raycast_form_factors(mesh, resolution: int = 128, *, rotate: bool = True,
 
     rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
     n = mesh.n_patches
+    resolution = hemicube_resolution(resolution, mesh.n_patches)
     dff = delta_form_factors(resolution)
     centres, du, dv = hemicube_pixel_grid(resolution)
     npix = len(dff)

@@ -58,8 +58,8 @@ from ..errors import SceneError
 from ..scene import Scene
 from ..geometry import cell_geometry, split_convex
 from .mesh import Mesh
-from .uniform import (DEFAULT_PATCHES, _split_cells, _surface_cells, _VertexPool,
-                      assemble_mesh, max_edge_for_patches)
+from .uniform import (_split_cells, _surface_cells, _VertexPool, assemble_mesh,
+                      check_element_split, resolve_max_edge)
 
 _CUT_SNAP = 0.01      # corners this close (times the edge length) to a line count as on it
 
@@ -910,14 +910,8 @@ def discontinuity_mesh(scene: Scene, max_edge: float | None = None, patches: int
         Conforming patches and elements; vertices are not shared across
         contact lines (both sides keep their own copies, at the same positions).
     """
-    if max_edge is not None and patches is not None:
-        raise SceneError("give either a maximum edge length or a patch count, not both")
-    if element_split < 1:
-        raise SceneError("element split must be at least 1")
-    if max_edge is None:
-        max_edge = max_edge_for_patches(scene, patches if patches is not None else DEFAULT_PATCHES)
-    if not (max_edge > 0 and math.isfinite(max_edge)):
-        raise SceneError(f"maximum edge length must be positive, got {max_edge}")
+    max_edge = resolve_max_edge(scene, max_edge, patches)
+    check_element_split(element_split)
     if lines is None:
         lines = discontinuity_lines(scene, contacts=contacts, shadows=shadows)
     ext = _extent(scene)

@@ -428,22 +428,48 @@ def mesh_scene(scene: Scene, max_edge: float | None = None, patches: int | None 
     element_split : int
         Each patch is cut into ``element_split**2`` elements.
     """
-    if max_edge is not None and patches is not None:
-        raise SceneError("give either a maximum edge length or a patch count, not both")
-    if element_split < 1:
-        raise SceneError("element split must be at least 1")
-    if patches is not None:
-        if patches < 1:
-            raise SceneError("the patch count must be positive")
-        max_edge = max_edge_for_patches(scene, patches)
-    if max_edge is None:
-        max_edge = max_edge_for_patches(scene, DEFAULT_PATCHES)
-    if not (max_edge > 0 and math.isfinite(max_edge)):
-        raise SceneError(f"maximum edge length must be positive, got {max_edge}")
+    max_edge = resolve_max_edge(scene, max_edge, patches)
+    check_element_split(element_split)
     return _mesh(scene, max_edge, element_split)
 
 
 DEFAULT_PATCHES = 3000
+
+
+def check_mesh_size(max_edge: float | None = None, patches: int | None = None) -> None:
+    """Raise the one-line error for a bad mesh size, before any scene is read.
+
+    At most one of ``max_edge`` (a positive, finite length in scene units) and
+    ``patches`` (a positive whole number) may be given; neither means
+    :data:`DEFAULT_PATCHES` patches.
+    """
+    if max_edge is not None and patches is not None:
+        raise SceneError("give either a maximum edge length or a patch count, not both")
+    if patches is not None and (isinstance(patches, bool) or int(patches) != patches
+                                or patches < 1):
+        raise SceneError(f"the patch count must be a positive whole number, got {patches}")
+    if max_edge is not None and not (max_edge > 0 and math.isfinite(max_edge)):
+        raise SceneError(f"maximum edge length must be positive, got {max_edge}")
+
+
+def check_element_split(element_split: int) -> None:
+    """Raise the one-line error unless ``element_split`` is a whole number >= 1."""
+    if isinstance(element_split, bool) or int(element_split) != element_split or element_split < 1:
+        raise SceneError(f"element split must be a whole number >= 1, got {element_split}")
+
+
+def resolve_max_edge(scene: Scene, max_edge: float | None = None,
+                     patches: int | None = None) -> float:
+    """The patch edge length, scene units, that one mesh-size request asks for.
+
+    The one place a ``max_edge`` / ``patches`` pair is checked
+    (:func:`check_mesh_size`) and turned into a length: ``patches`` through
+    :func:`max_edge_for_patches`, neither through :data:`DEFAULT_PATCHES`.
+    """
+    check_mesh_size(max_edge, patches)
+    if max_edge is None:
+        max_edge = max_edge_for_patches(scene, DEFAULT_PATCHES if patches is None else int(patches))
+    return float(max_edge)
 
 
 def _mesh(scene: Scene, max_edge: float, element_split: int) -> Mesh:

@@ -502,7 +502,7 @@ def _vertex_values(vertices_n: int, cells: np.ndarray, area: np.ndarray, y: np.n
 
 def refine_h(scene, mesh: Mesh, F=None, patch_radiosity=None, *, threshold: float = 0.05,
              absolute: float | None = None, max_elements: int | None = None,
-             max_level: int = 3, resolution: int = 256, element_radiosity=None,
+             max_level: int = 3, resolution: int | None = None, element_radiosity=None,
              criterion: str = "span", boundary_weight: float = 2.0, crease_angle: float = 30.0,
              direct: str = "exact", progress=None):
     """h-refinement of the elements by gathering from a patch solution.
@@ -532,8 +532,8 @@ def refine_h(scene, mesh: Mesh, F=None, patch_radiosity=None, *, threshold: floa
         elements. Pass a large number to refine by the thresholds alone.
     max_level : int
         Most splits of one initial element (each halves the edge).
-    resolution : int
-        Hemicube resolution of the element hemicubes.
+    resolution : int, optional
+        Hemicube resolution (default: :func:`radiosity.formfactors.auto_resolution`) of the element hemicubes.
     element_radiosity : (E, C) array_like, optional
         Radiosity of the input elements when already known (else gathered;
         with ``direct="hemicube"`` and elements equal to the patches, the patch
@@ -715,13 +715,10 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
     Mesh
     """
     from ..scene import Surface
-    from ..meshing.uniform import (DEFAULT_PATCHES, _bilinear, _grid_counts, _is_planar_convex_quad,
-                          _surface_cells, _VertexPool, max_edge_for_patches)
+    from ..meshing.uniform import (_bilinear, _grid_counts, _is_planar_convex_quad,
+                                   _surface_cells, _VertexPool, resolve_max_edge)
 
-    if max_edge is not None and patches is not None:
-        raise RadiosityError("give either a maximum edge length or a patch count, not both")
-    if max_edge is None:
-        max_edge = max_edge_for_patches(scene, patches if patches is not None else DEFAULT_PATCHES)
+    max_edge = resolve_max_edge(scene, max_edge, patches)
     B = np.asarray(patch_radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     Yp = luminance(B)
     verts, pats, psurf = [], [], []

@@ -33,7 +33,7 @@ _CHUNK = 256
 _MAX_EMITTER_SAMPLES = 1024       # visibility samples per element over all emitting patches
 
 
-def element_rows(mesh, elements=None, *, resolution: int = 256, progress=None) -> sp.csr_matrix:
+def element_rows(mesh, elements=None, *, resolution: int | None = None, progress=None) -> sp.csr_matrix:
     """Form factors ``F_ej`` from elements to patches, as CSR float32 (n, P).
 
     Parameters
@@ -41,8 +41,8 @@ def element_rows(mesh, elements=None, *, resolution: int = 256, progress=None) -
     mesh : Mesh
     elements : (n,) int array_like, optional
         Which elements (default all), in the order of the rows returned.
-    resolution : int
-        Hemicube resolution (even).
+    resolution : int, optional
+        Hemicube resolution (default: :func:`radiosity.formfactors.auto_resolution`) (even).
     progress : callable, optional
         Called with the number of rows finished after each chunk.
     """
@@ -142,7 +142,7 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
     return em, F * V
 
 
-def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int = 256,
+def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | None = None,
                     rows=None, return_rows: bool = False, direct: str = "hemicube",
                     direct_samples: int = 4):
     """Element radiosity ``B_e = E_e + rho_e sum_j F_ej B_j`` from a patch solution.
@@ -154,8 +154,8 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int = 2
         The solved patch radiosity B (W m^-2).
     elements : (n,) int array_like, optional
         Elements to gather (default all).
-    resolution : int
-        Hemicube resolution of the element hemicubes.
+    resolution : int, optional
+        Hemicube resolution (default: :func:`radiosity.formfactors.auto_resolution`) of the element hemicubes.
     rows : scipy.sparse matrix, optional
         Precomputed ``element_rows(mesh, elements)``.
     return_rows : bool
