@@ -1,4 +1,4 @@
-"""glTF / GLB export of a lit mesh (radiosity.io.gltf_export)."""
+"""glTF / GLB export of a lit mesh (radiosity.io.gltf writer, radiosity.export)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,9 @@ import pytest
 from radiosity.errors import RadiosityError, SceneError
 from radiosity.io import load_scene
 from radiosity.io.gltf import load_gltf, parse_gltf
-from radiosity.io.gltf_export import (RADIANCE_ATTRIBUTE, UNLIT_MATERIAL, check_export_path,
-                                      gltf_document, write_gltf, write_result_gltf)
+from radiosity.export import lightmap_texture, write_result_gltf
+from radiosity.io.gltf import (RADIANCE_ATTRIBUTE, UNLIT_MATERIAL, check_export_path,
+                               gltf_document, write_gltf)
 from radiosity.meshing import mesh_scene
 from radiosity.pipeline import Result
 
@@ -264,9 +265,11 @@ def test_uppercase_extension_is_fine(tmp_path):
     assert (tmp_path / "OUT.GLB").read_bytes()[:4] == b"glTF"
 
 
-def test_lightmap_must_be_a_lightmap(tmp_path):
+def test_texture_must_be_a_texture_and_lightmap_a_lightmap(tmp_path):
+    with pytest.raises(RadiosityError, match="texture must be a GltfTexture"):
+        write_gltf(tmp_path / "out.glb", *TRI, texture=np.zeros((4, 4, 3)))
     with pytest.raises(RadiosityError, match="lightmap must be a Lightmap"):
-        write_gltf(tmp_path / "out.glb", *TRI, lightmap=np.zeros((4, 4, 3)))
+        lightmap_texture(np.zeros((4, 4, 3)))
     assert list(tmp_path.iterdir()) == []
 
 
@@ -375,9 +378,10 @@ def baked(cornell):
     return mesh, bake_lightmap(mesh, radiance, resolution=256)
 
 
-def export_lightmap(mesh, lm, path, **kw):
+def export_lightmap(mesh, lm, path, exposure=0.0):
     return write_gltf(path, lm.vertices, lm.cells, lm.vertex_radiance, lm.cell_surface,
-                      mesh.surface_names, lightmap=lm, **kw)
+                      mesh.surface_names, exposure=exposure,
+                      texture=lightmap_texture(lm, exposure))
 
 
 def embedded_png(doc: dict, binary: bytes) -> np.ndarray:
@@ -395,7 +399,7 @@ def embedded_png(doc: dict, binary: bytes) -> np.ndarray:
 
 @pytest.mark.parametrize("ext", EXTS)
 def test_lightmap_document_structure(baked, tmp_path, ext):
-    from radiosity.io.gltf_export import LIGHTMAP_MATERIAL
+    from radiosity.io.gltf import LIGHTMAP_MATERIAL
     mesh, lm = baked
     doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / f"lm{ext}", exposure=-1.0))
     (material,) = doc["materials"]
@@ -438,7 +442,7 @@ def test_lightmap_document_structure(baked, tmp_path, ext):
 def test_lightmap_texture_is_the_tone_mapped_atlas(baked, tmp_path, exposure):
     """The PNG holds min(L * 2**exposure, 1), sRGB encoded, as write_lightmap_images writes."""
     from radiosity.raster.tonemap import srgb_encode, to_srgb8
-    from radiosity.shading.lightmap import write_lightmap_images
+    from radiosity.export import write_lightmap_images
     mesh, lm = baked
     doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / "lm.glb", exposure=exposure))
     pixels = embedded_png(doc, binary)
@@ -479,7 +483,7 @@ def test_lightmap_needs_its_own_vertices(baked, tmp_path):
     with pytest.raises(RadiosityError, match="lightmap's own vertices"):
         write_gltf(tmp_path / "x.glb", mesh.vertices, mesh.patches,
                    np.zeros((len(mesh.vertices), 3)), mesh.patch_surface, mesh.surface_names,
-                   lightmap=lm)
+                   texture=lightmap_texture(lm))
     assert list(tmp_path.iterdir()) == []
 
 

@@ -9,7 +9,8 @@ from PIL import Image
 
 import radiosity.io.images as images
 from radiosity.errors import RadiosityError
-from radiosity.io.images import decode_rgbe, encode_rgbe, read_hdr, write_image
+from radiosity.io.images import decode_rgbe, encode_rgbe, read_hdr
+from radiosity.raster.image import write_image
 
 
 def radiance(h=7, w=11, seed=0):

@@ -18,9 +18,9 @@ from radiosity.errors import RadiosityError  # noqa: E402
 from radiosity.io import load_scene  # noqa: E402
 from radiosity.meshing import mesh_scene  # noqa: E402
 from radiosity.shading import vertex_radiosity  # noqa: E402
+from radiosity.export import lightmap_image_paths, write_lightmap_images  # noqa: E402
 from radiosity.shading.lightmap import (Lightmap, bake_lightmap,  # noqa: E402
-                                        check_lightmap_setup, lightmap_image_paths,
-                                        triangulate_cells, write_lightmap_images)
+                                        check_lightmap_setup, triangulate_cells)
 
 JS = Path(__file__).parent / "js"
 SETUP = "run .ci/setup-web to install it"
@@ -299,7 +299,7 @@ def test_bad_options(cornell, kw, message):
 
 
 def test_setup_check():
-    check_lightmap_setup(512, exr=False)
+    check_lightmap_setup(512)
     with pytest.raises(RadiosityError, match="resolution"):
         check_lightmap_setup(4)
 
@@ -378,13 +378,14 @@ def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path):
     """The same Gouraud radiance, as a texture and as vertex radiance, looks the same."""
     from PIL import Image
 
-    from radiosity.io.gltf_export import write_gltf
+    from radiosity.export import lightmap_texture
+    from radiosity.io.gltf import write_gltf
     node, chromium = _browser_tools()
     mesh, radiance = cornell
     lm = bake_lightmap(mesh, radiance, resolution=512)
     textured, plain = tmp_path / "textured.glb", tmp_path / "plain.glb"
     write_gltf(textured, lm.vertices, lm.cells, lm.vertex_radiance, lm.cell_surface,
-               mesh.surface_names, lightmap=lm)
+               mesh.surface_names, texture=lightmap_texture(lm))
     write_gltf(plain, lm.vertices, lm.cells, lm.vertex_radiance, lm.cell_surface,
                mesh.surface_names)
     a = _screenshot(node, chromium, textured, tmp_path / "textured.png")

@@ -15,7 +15,7 @@ import pytest
 
 from radiosity.errors import RadiosityError
 from radiosity.io import load_scene
-from radiosity.io.gltf_export import write_gltf
+from radiosity.io.gltf import write_gltf
 from radiosity.meshing import mesh_scene
 from radiosity.viewer import serve
 

@@ -166,7 +166,8 @@ def render(
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
         from .io import load_scene
-        from .io.images import IMAGE_FORMATS as IMAGE_EXTENSIONS, write_image
+        from .io.images import IMAGE_FORMATS as IMAGE_EXTENSIONS
+        from .raster.image import write_image
         from .pipeline import Settings, default_camera, render_result, solve_scene
         from .scene import Camera
 
@@ -175,14 +176,12 @@ def render(
                                  f"(use {', '.join(IMAGE_EXTENSIONS)})")
         if max_edge is not None and patches is not None:
             raise RadiosityError("give --max-edge or --patches, not both")
+        if lightmap and export is None:
+            raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
         if export is not None:
-            from .io.gltf_export import check_export_path
-            check_export_path(export)           # refuse before a long solve
-        if lightmap:
-            if export is None:
-                raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
-            from .shading.lightmap import check_lightmap_setup
-            check_lightmap_setup(lightmap_resolution)
+            from .export import check_export
+            check_export(export, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
+                         exposure=export_exposure)       # refuse before a long solve
         if not math.isfinite(exposure):
             raise RadiosityError(f"exposure must be a finite number of stops, got {exposure}")
         sc = load_scene(scene)
@@ -206,18 +205,10 @@ def render(
             image = render_result(result, settings)
         write_image(output, image, exposure=exposure, tonemap=tonemap)
         if export is not None:
-            from .io.gltf_export import write_result_gltf
-            if lightmap:
-                from .shading.lightmap import (bake_lightmap, lightmap_image_paths,
-                                               write_lightmap_images)
-                lm = bake_lightmap(result.mesh, result.element_radiance,
-                                   resolution=lightmap_resolution,
-                                   crease_angle_deg=settings.crease_angle)
-                write_result_gltf(export, result, exposure=export_exposure, lightmap=lm)
-                write_lightmap_images(lightmap_image_paths(export), lm, exposure=export_exposure)
-            else:
-                write_result_gltf(export, result, interpolation=settings.interpolation,
-                                  crease_angle_deg=settings.crease_angle, exposure=export_exposure)
+            from .export import export as export_result
+            export_result(result, export, interpolation=settings.interpolation,
+                          crease_angle_deg=settings.crease_angle, exposure=export_exposure,
+                          lightmap=lightmap, lightmap_resolution=lightmap_resolution)
         if stats is not None:
             _atomic_json(stats, _stats(result, settings))
         sol = result.solution

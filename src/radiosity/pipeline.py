@@ -242,7 +242,7 @@ class _FrameWriter:
         self.next = 0
 
     def _write(self, radiosity) -> None:
-        from .io.images import write_image
+        from .raster.image import write_image
 
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)

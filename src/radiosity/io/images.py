@@ -1,12 +1,16 @@
-"""Image files: PNG (tone mapped, 8-bit sRGB), OpenEXR and Radiance HDR (linear).
+"""Image files: PNG (8-bit sRGB), OpenEXR and Radiance HDR (linear float).
 
-:func:`write_image` picks the format from the extension. Every write is atomic:
+This module only encodes and decodes pixels; turning radiance into display
+values (exposure, tone curve, sRGB, dither) is the renderer's business
+(:func:`radiosity.raster.image.write_image` writes a radiance image through
+here). :func:`write_pixels` picks the format from the extension. Every write is atomic:
 the file is written under a temporary name in the target directory and moved
 into place with :func:`os.replace`, so a reader never sees half a file and a
 failed write leaves any existing file as it was.
 
-HDR formats (``.exr``, ``.hdr``) store the radiance as computed, in
-W sr^-1 m^-2 per channel: exposure and tone mapping apply to ``.png`` only.
+HDR formats (``.exr``, ``.hdr``) store float values as given (radiance, in
+W sr^-1 m^-2 per channel, as the program writes them); ``.png`` stores 8-bit
+sRGB-encoded values as given.
 """
 
 from __future__ import annotations
@@ -19,8 +23,8 @@ import numpy as np
 from ..errors import RadiosityError
 from .atomic import atomic_path
 
-__all__ = ["write_image", "read_hdr", "read_exr", "encode_rgbe", "decode_rgbe",
-           "IMAGE_FORMATS"]
+__all__ = ["write_pixels", "png_bytes", "require_openexr", "read_hdr", "read_exr",
+           "encode_rgbe", "decode_rgbe", "check_image_path", "IMAGE_FORMATS"]
 
 IMAGE_FORMATS = {".png": "png", ".exr": "exr", ".hdr": "hdr"}
 
@@ -128,7 +132,8 @@ def read_hdr(path) -> np.ndarray:
 
 # --------------------------------------------------------------------------- EXR
 
-def _openexr():
+def require_openexr():
+    """The OpenEXR module, or the one-line error saying how to install it."""
     try:
         import OpenEXR
     except ImportError:
@@ -140,7 +145,7 @@ def _openexr():
 
 
 def _write_exr(tmp: str, rgb: np.ndarray) -> None:
-    exr = _openexr()
+    exr = require_openexr()
     header = {"compression": exr.ZIP_COMPRESSION, "type": exr.scanlineimage}
     channels = {"RGB": np.ascontiguousarray(rgb, dtype=np.float32)}
     with exr.File(header, channels) as f:
@@ -149,7 +154,7 @@ def _write_exr(tmp: str, rgb: np.ndarray) -> None:
 
 def read_exr(path) -> np.ndarray:
     """Read the RGB channels of an OpenEXR file to float32 (H, W, 3)."""
-    exr = _openexr()
+    exr = require_openexr()
     with exr.File(str(path)) as f:
         ch = f.channels()
         if "RGB" in ch:
@@ -161,14 +166,33 @@ def read_exr(path) -> np.ndarray:
 
 # --------------------------------------------------------------------------- PNG
 
-def _write_png(tmp: str, rgb: np.ndarray, exposure: float, tonemap: str) -> None:
+def png_bytes(srgb8) -> bytes:
+    """PNG file bytes of an 8-bit image (H, W, 3) uint8, values stored as given."""
+    import io
+
     from PIL import Image
 
-    from ..raster.tonemap import to_srgb8
-    Image.fromarray(to_srgb8(rgb, exposure, tonemap)).save(tmp, format="PNG")
+    out = io.BytesIO()
+    Image.fromarray(_as_srgb8(srgb8)).save(out, format="PNG")
+    return out.getvalue()
+
+
+def _write_png(tmp: str, srgb8: np.ndarray) -> None:
+    from PIL import Image
+
+    Image.fromarray(srgb8).save(tmp, format="PNG")
 
 
 # --------------------------------------------------------------------------- write
+
+def _as_srgb8(pixels) -> np.ndarray:
+    img = np.asarray(pixels)
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3 or min(img.shape[:2]) < 1:
+        raise RadiosityError(f"PNG pixels must be (H, W, 3) uint8 (display values; "
+                             f"radiosity.write_image tone maps radiance), got "
+                             f"{img.shape} {img.dtype}")
+    return img
+
 
 def _as_rgb(image) -> np.ndarray:
     img = np.asarray(image, dtype=np.float32)
@@ -183,20 +207,34 @@ def _as_rgb(image) -> np.ndarray:
     return img
 
 
-def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "clamp") -> Path:
-    """Write a radiance image, format by extension, atomically.
+def check_image_path(path) -> tuple[Path, str]:
+    """``(path, format)`` for a supported image extension, else the one-line error.
+
+    Also checks, for ``.exr``, that OpenEXR is installed: a caller can refuse
+    an output before any work.
+    """
+    path = Path(path)
+    fmt = IMAGE_FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise RadiosityError(f"{path}: unsupported image type '{path.suffix or '(none)'}' "
+                             "(use .png, .exr or .hdr)")
+    if fmt == "exr":
+        require_openexr()
+    return path, fmt
+
+
+def write_pixels(path, pixels) -> Path:
+    """Write pixels to an image file, format by extension, atomically.
 
     Parameters
     ----------
     path : str or Path
-        ``.png`` (tone mapped, sRGB, 8-bit, ordered dither), ``.exr`` (linear
-        float32 RGB, ZIP compressed) or ``.hdr`` (Radiance RGBE, linear).
-    radiance_image : (H, W, 3) or (H, W) array_like
-        Radiance L in W sr^-1 m^-2 per channel, row 0 at the top.
-    exposure : float
-        PNG only: stops, the image is scaled by ``2 ** exposure``.
-    tonemap : {"clamp", "reinhard", "aces"}
-        PNG only: the tone curve, see :func:`radiosity.raster.tonemap`.
+        ``.png`` (8-bit, ``pixels`` uint8), ``.exr`` (float32 RGB, ZIP
+        compressed) or ``.hdr`` (Radiance RGBE).
+    pixels : (H, W, 3) array_like
+        For ``.png``: uint8 display values (already sRGB encoded). For ``.exr``
+        and ``.hdr``: finite floats, linear (the program writes radiance L in
+        W sr^-1 m^-2); an (H, W) array is written grey.
 
     Returns
     -------
@@ -206,27 +244,16 @@ def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "
     Raises
     ------
     RadiosityError
-        Unsupported extension, missing directory, bad image, missing OpenEXR,
+        Unsupported extension, missing directory, bad pixels, missing OpenEXR,
         or an OS error while writing; the existing file is then left untouched.
     """
-    path = Path(path)
-    ext = path.suffix.lower()
-    fmt = IMAGE_FORMATS.get(ext)
-    if fmt is None:
-        raise RadiosityError(f"{path}: unsupported image type '{path.suffix or '(none)'}' "
-                             "(use .png, .exr or .hdr)")
-    rgb = _as_rgb(radiance_image)
-    if fmt == "png":
-        from ..raster.tonemap import TONEMAPS
-        if tonemap not in TONEMAPS:
-            raise RadiosityError(f"unknown tone mapping '{tonemap}' (use {', '.join(TONEMAPS)})")
-    elif fmt == "exr":
-        _openexr()                                # fail before touching the disk
+    path, fmt = check_image_path(path)
+    data = _as_srgb8(pixels) if fmt == "png" else _as_rgb(pixels)
     with atomic_path(path) as tmp:
         if fmt == "hdr":
-            tmp.write_bytes(_hdr_bytes(rgb))
+            tmp.write_bytes(_hdr_bytes(data))
         elif fmt == "png":
-            _write_png(str(tmp), rgb, exposure, tonemap)
+            _write_png(str(tmp), data)
         else:
-            _write_exr(str(tmp), rgb)
+            _write_exr(str(tmp), data)
     return path

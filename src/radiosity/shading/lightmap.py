@@ -43,16 +43,16 @@ convention (``TEXCOORD_0`` (0, 0) is the first pixel of the image), so the UVs
 are written as they are.
 
 The atlas holds linear radiance ``L = B / pi`` in W sr^-1 m^-2 per channel,
-the same units as ``Result.element_radiance``. :func:`write_lightmap_images`
-writes it as OpenEXR (linear float, as is) and PNG (exposure, clamp, sRGB);
-:func:`radiosity.io.gltf_export.write_gltf` embeds the PNG form as the base
+the same units as ``Result.element_radiance``. This module bakes and writes no
+file: :func:`radiosity.export.write_lightmap_images` writes the atlas as
+OpenEXR (linear float, as is) and PNG (exposure, clamp, sRGB), and
+:func:`radiosity.export.write_result_gltf` embeds the PNG form as the base
 colour texture of an unlit material.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -61,10 +61,8 @@ from scipy.sparse.csgraph import connected_components
 
 from ..errors import RadiosityError
 
-__all__ = ["Lightmap", "bake_lightmap", "write_lightmap_images", "lightmap_image_paths",
-           "check_lightmap_setup", "triangulate_cells", "LIGHTMAP_FORMATS"]
+__all__ = ["Lightmap", "bake_lightmap", "check_lightmap_setup", "triangulate_cells"]
 
-LIGHTMAP_FORMATS = (".exr", ".png")
 
 _MAX_RESOLUTION = 16384
 _FIT_TRIES = 16          # shrink texels_per_unit this many times before giving up
@@ -422,17 +420,13 @@ def _int_option(name: str, value, lo: int, hi: int) -> int:
     return int(value)
 
 
-def check_lightmap_setup(resolution: int = 1024, *, exr: bool = True) -> None:
-    """Raise the one-line error a bake or its files would, before a long solve.
+def check_lightmap_setup(resolution: int = 1024) -> None:
+    """Raise the one-line error a bake would, before a long solve.
 
-    Checks the resolution, that xatlas imports and, with ``exr``, that OpenEXR
-    is there to write the ``.exr`` atlas.
+    Checks the resolution and that xatlas imports.
     """
     _int_option("resolution", resolution, 16, _MAX_RESOLUTION)
     _xatlas()
-    if exr:
-        from ..io.images import _openexr
-        _openexr()
 
 
 def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
@@ -563,54 +557,3 @@ def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
         dilate=dilate,
         overlap_texels=int(overlap),
     )
-
-
-# --------------------------------------------------------------------------- files
-
-def lightmap_image_paths(export_path) -> tuple[Path, Path]:
-    """The atlas files that go with an export: ``OUT.glb`` -> ``OUT_lightmap.exr``, ``.png``."""
-    p = Path(export_path)
-    return (p.with_name(f"{p.stem}_lightmap.exr"), p.with_name(f"{p.stem}_lightmap.png"))
-
-
-def write_lightmap_images(target, lightmap: Lightmap, *, exposure: float = 0.0) -> list[Path]:
-    """Write the atlas as OpenEXR (linear radiance) and/or PNG (display).
-
-    Parameters
-    ----------
-    target : str, Path, or a sequence of them
-        A path ending in ``.exr``, ``.png`` or ``.hdr`` writes that file; a
-        sequence writes each; a path without an image extension is a prefix:
-        ``PREFIX.exr`` and ``PREFIX.png`` are written.
-    lightmap : Lightmap
-    exposure : float, default 0
-        PNG only: stops. The PNG holds ``min(L * 2**exposure, 1)`` sRGB encoded,
-        8-bit (ordered dither), the same pixels as the texture
-        :func:`radiosity.io.gltf_export.write_gltf` embeds at that exposure.
-        The EXR holds ``L`` as is.
-
-    Returns
-    -------
-    list of Path
-        The files written, EXR first.
-    """
-    from ..io.images import IMAGE_FORMATS, write_image
-
-    if isinstance(target, (str, Path)):
-        p = Path(target)
-        if p.suffix.lower() in IMAGE_FORMATS:
-            paths = [p]
-        else:
-            paths = [Path(f"{p}{ext}") for ext in LIGHTMAP_FORMATS]
-    else:
-        paths = [Path(t) for t in target]
-    for p in paths:
-        if p.suffix.lower() not in IMAGE_FORMATS:
-            raise RadiosityError(f"{p}: unsupported lightmap image type "
-                                 f"'{p.suffix or '(none)'}' (use .exr, .png or .hdr)")
-    # HDR files first, so that a missing OpenEXR fails before anything is written
-    paths.sort(key=lambda q: q.suffix.lower() == ".png")
-    if any(q.suffix.lower() == ".exr" for q in paths):
-        from ..io.images import _openexr
-        _openexr()
-    return [write_image(p, lightmap.image, exposure=exposure, tonemap="clamp") for p in paths]

@@ -23,6 +23,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import RadiosityError
+from ..io.gltf import GLB_MAGIC
 
 __all__ = ["serve", "serve_forever", "PAGES", "MODEL_PATH"]
 
@@ -33,7 +34,6 @@ PAGES = {
     "/index.html": ("index.html", "text/html; charset=utf-8"),
     "/viewer.js": ("viewer.js", "text/javascript; charset=utf-8"),
 }
-_GLB_MAGIC = b"glTF"
 _LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 
 
@@ -52,7 +52,7 @@ def _check_model(path: Path) -> None:
             head = f.read(4)
     except OSError as exc:
         raise RadiosityError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if path.suffix.lower() == ".glb" and head != _GLB_MAGIC:
+    if path.suffix.lower() == ".glb" and head != GLB_MAGIC:
         raise RadiosityError(f"{path}: not a GLB file (bad magic {head!r})")
 
 

@@ -1,0 +1,225 @@
+"""A solved result to files: lit glTF meshes, lightmap atlases.
+
+The one place a :class:`radiosity.pipeline.Result` becomes files other than
+the rendered image; the command line (``--export``, ``--lightmap``) and the
+library (:func:`radiosity.export`) both call :func:`export`. It shades (the
+interpolation registry of :mod:`radiosity.shading`), bakes
+(:mod:`radiosity.shading.lightmap`), encodes display values
+(:mod:`radiosity.raster.image`) and hands finished arrays and bytes to the
+format writers of :mod:`radiosity.io`, which only serialise.
+
+Every output is checked before anything is written (:func:`check_export`), and
+each file is written atomically, so a failure leaves earlier files intact.
+Radiance is L = B / pi, W sr^-1 m^-2 per channel, throughout.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RadiosityError
+from .io.gltf import GltfTexture, check_export_path, write_gltf
+from .io.images import IMAGE_FORMATS, check_image_path
+from .raster.image import check_exposure, display_png, write_image
+
+__all__ = ["export", "check_export", "write_result_gltf", "write_lightmap_images",
+           "lightmap_image_paths", "lightmap_texture", "LIGHTMAP_FORMATS"]
+
+LIGHTMAP_FORMATS = (".exr", ".png")
+_TEXTURE_ENCODING = "sRGB 8-bit of min(radiance * 2**exposure, 1)"
+
+
+def _check_writable_dir(path: Path) -> None:
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise RadiosityError(f"{path}: cannot write: directory {parent} does not exist")
+
+
+def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 1024,
+                 exposure: float = 0.0) -> Path:
+    """Refuse, with one line, an export that :func:`export` could not write.
+
+    Checks the extension, that the target directory exists, the exposure and,
+    with ``lightmap``, the bake options and that OpenEXR is there for the
+    ``.exr`` atlas. Touches no file; call it before a long solve.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+    """
+    path = check_export_path(path)
+    _check_writable_dir(path)
+    check_exposure(exposure)
+    if lightmap:
+        from .shading.lightmap import check_lightmap_setup
+        check_lightmap_setup(lightmap_resolution)
+        for p in lightmap_image_paths(path):
+            check_image_path(p)
+    return path
+
+
+def export(result, path, *, interpolation: str = "gouraud", crease_angle_deg: float = 30.0,
+           exposure: float = 0.0, lightmap: bool = False,
+           lightmap_resolution: int = 1024) -> list[Path]:
+    """Write a solved result as a lit glTF mesh, with a baked lightmap if asked.
+
+    Parameters
+    ----------
+    result : radiosity.pipeline.Result
+        A solved run (:func:`radiosity.run`).
+    path : str or Path
+        ``.glb`` (binary) or ``.gltf`` (self-contained JSON).
+    interpolation : {"gouraud", "flat", "cubic"}
+        How element radiance becomes vertex colours (the shading registry);
+        not used with ``lightmap``, which bakes the Gouraud data.
+    crease_angle_deg : float
+        Normals further apart than this (degrees) are not averaged.
+    exposure : float
+        Stops applied to the display colours and texture (``_RADIANCE`` keeps
+        the unscaled radiance).
+    lightmap : bool
+        Bake a lightmap atlas (:func:`radiosity.shading.lightmap.bake_lightmap`),
+        embed it as the base colour texture and write it beside ``path`` as
+        ``STEM_lightmap.exr`` (linear) and ``STEM_lightmap.png`` (display).
+    lightmap_resolution : int
+        Atlas size in texels, 16 to 16384.
+
+    Returns
+    -------
+    list of Path
+        The files written: the glTF first, then any lightmap images.
+
+    Raises
+    ------
+    RadiosityError
+        One line, before anything is written where the request itself is bad.
+    """
+    path = check_export(path, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
+                        exposure=exposure)
+    if not lightmap:
+        return [write_result_gltf(path, result, interpolation=interpolation,
+                                  crease_angle_deg=crease_angle_deg, exposure=exposure)]
+    from .shading.lightmap import bake_lightmap
+
+    lm = bake_lightmap(result.mesh, result.element_radiance, resolution=lightmap_resolution,
+                       crease_angle_deg=crease_angle_deg)
+    written = [write_result_gltf(path, result, exposure=exposure, lightmap=lm)]
+    return written + write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+
+
+def lightmap_texture(lightmap, exposure: float = 0.0) -> GltfTexture:
+    """The glTF base colour texture of a baked lightmap at ``exposure`` stops.
+
+    The texels are ``min(L * 2**exposure, 1)``, sRGB encoded, 8-bit with
+    ordered dither: the same pixels as the PNG :func:`write_lightmap_images`
+    writes at that exposure.
+    """
+    image = getattr(lightmap, "image", None)
+    if image is None or getattr(lightmap, "uv", None) is None:
+        raise RadiosityError("glTF export: lightmap must be a Lightmap from "
+                             "radiosity.shading.lightmap.bake_lightmap (or None), got "
+                             f"{type(lightmap).__name__}")
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 1:
+        raise RadiosityError(f"glTF export: lightmap.image must have shape (H, W, 3), "
+                             f"got {image.shape}")
+    if not np.all(np.isfinite(image)):
+        raise RadiosityError("glTF export: lightmap image is NaN or infinite")
+    if np.any(image < 0):
+        raise RadiosityError("glTF export: lightmap image is negative")
+    tpu = getattr(lightmap, "texels_per_unit", None)
+    return GltfTexture(uv=lightmap.uv, png=display_png(image, exposure),
+                       width=int(image.shape[1]), height=int(image.shape[0]),
+                       extras={"texels_per_unit": float(tpu) if tpu is not None else None,
+                               "encoding": _TEXTURE_ENCODING})
+
+
+def write_result_gltf(path, result, *, interpolation: str = "gouraud",
+                      crease_angle_deg: float = 30.0, exposure: float = 0.0,
+                      lightmap=None) -> Path:
+    """Export a solved :class:`radiosity.pipeline.Result` (radiance L = B / pi).
+
+    ``gouraud`` (default) averages element radiance to the vertices, split at
+    creases, as the renderer interpolates it; ``flat`` gives every element its
+    own corners, so each shows its own constant radiance; any other mode of
+    the shading registry exports its display mesh.
+
+    With ``lightmap`` (baked from this result by
+    :func:`radiosity.shading.lightmap.bake_lightmap`) the file carries the
+    lightmap's geometry, UVs and texture; ``interpolation`` and
+    ``crease_angle_deg`` are then not used (the bake has its own).
+    """
+    mesh = result.mesh
+    if lightmap is not None:
+        for name in ("vertices", "cells", "vertex_radiance", "cell_surface"):
+            if not hasattr(lightmap, name):
+                raise RadiosityError("glTF export: lightmap must be a Lightmap from "
+                                     "radiosity.shading.lightmap.bake_lightmap (or None)")
+        return write_gltf(path, lightmap.vertices, lightmap.cells, lightmap.vertex_radiance,
+                          lightmap.cell_surface, mesh.surface_names, exposure=exposure,
+                          texture=lightmap_texture(lightmap, exposure))
+    from .shading import shade
+
+    element_radiance = np.asarray(result.element_radiance)
+    sh = shade(mesh, element_radiance, interpolation, crease_angle_deg=crease_angle_deg)
+    cell_surface = mesh.element_surface[sh.cell_element]
+    if sh.vertex_values is not None:
+        verts, cells, values = sh.vertices, sh.cells, sh.vertex_values
+    else:
+        # one constant per cell: every cell gets corners of its own
+        cells = np.asarray(sh.cells)
+        corner = cells >= 0
+        verts = np.asarray(sh.vertices)[cells[corner]]
+        values = np.repeat(np.asarray(sh.cell_values), corner.sum(axis=1), axis=0)
+        cells = np.full(cells.shape, -1, dtype=np.int64)
+        cells[corner] = np.arange(int(corner.sum()))
+    return write_gltf(path, verts, cells, values, cell_surface, mesh.surface_names,
+                      exposure=exposure)
+
+
+def lightmap_image_paths(export_path) -> tuple[Path, Path]:
+    """The atlas files that go with an export: ``OUT.glb`` -> ``OUT_lightmap.exr``, ``.png``."""
+    p = Path(export_path)
+    return (p.with_name(f"{p.stem}_lightmap.exr"), p.with_name(f"{p.stem}_lightmap.png"))
+
+
+def write_lightmap_images(target, lightmap, *, exposure: float = 0.0) -> list[Path]:
+    """Write the atlas as OpenEXR (linear radiance) and/or PNG (display).
+
+    Parameters
+    ----------
+    target : str, Path, or a sequence of them
+        A path ending in ``.exr``, ``.png`` or ``.hdr`` writes that file; a
+        sequence writes each; a path without an image extension is a prefix:
+        ``PREFIX.exr`` and ``PREFIX.png`` are written.
+    lightmap : radiosity.shading.lightmap.Lightmap
+    exposure : float, default 0
+        PNG only: stops. The PNG holds ``min(L * 2**exposure, 1)`` sRGB encoded,
+        8-bit (ordered dither), the same pixels as the texture
+        :func:`write_result_gltf` embeds at that exposure. The EXR holds ``L``
+        as is.
+
+    Returns
+    -------
+    list of Path
+        The files written, EXR first.
+    """
+    if isinstance(target, (str, Path)):
+        p = Path(target)
+        if p.suffix.lower() in IMAGE_FORMATS:
+            paths = [p]
+        else:
+            paths = [Path(f"{p}{ext}") for ext in LIGHTMAP_FORMATS]
+    else:
+        paths = [Path(t) for t in target]
+    for p in paths:
+        if p.suffix.lower() not in IMAGE_FORMATS:
+            raise RadiosityError(f"{p}: unsupported lightmap image type "
+                                 f"'{p.suffix or '(none)'}' (use .exr, .png or .hdr)")
+        check_image_path(p)                       # a missing OpenEXR fails before any write
+    # HDR files first, as documented
+    paths.sort(key=lambda q: q.suffix.lower() == ".png")
+    return [write_image(p, lightmap.image, exposure=exposure, tonemap="clamp") for p in paths]
