@@ -18,7 +18,7 @@ from radiosity.errors import RadiosityError  # noqa: E402
 from radiosity.io import load_scene  # noqa: E402
 from radiosity.meshing import mesh_scene  # noqa: E402
 from radiosity.shading import vertex_radiosity  # noqa: E402
-from radiosity.export import lightmap_image_paths, write_lightmap_images  # noqa: E402
+from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
 from radiosity.shading.lightmap import (Lightmap, bake_lightmap,  # noqa: E402
                                         check_lightmap_setup, triangulate_cells)
 
@@ -378,7 +378,7 @@ def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path):
     """The same Gouraud radiance, as a texture and as vertex radiance, looks the same."""
     from PIL import Image
 
-    from radiosity.export import lightmap_texture
+    from radiosity.outputs import lightmap_texture
     from radiosity.io.gltf import write_gltf
     node, chromium = _browser_tools()
     mesh, radiance = cornell

@@ -1,7 +1,80 @@
 """radiosity: global illumination by the radiosity method.
 
-The data flow is one way: scene -> mesh -> form factors -> solution -> shading
--> outputs. Each stage is a subpackage taking and returning plain data.
+The data flow is one way, one subpackage per stage::
+
+    scene (io) -> mesh (meshing) -> form factors (formfactors) -> solution (solvers)
+          -> refinement (refine) -> shading (shading) -> image (raster) -> files (outputs)
+
+and :mod:`radiosity.pipeline` wires them. The names below are the stable public
+surface; everything is imported on first use, so ``import radiosity`` is fast.
+
+>>> import radiosity                                        # doctest: +SKIP
+>>> result = radiosity.run("cornell-box", radiosity.Settings(patches=3000))
+>>> radiosity.write_image("box.png", result.image)
+>>> radiosity.export(result, "box.glb", lightmap=True)
+
+Verbs
+-----
+load(path_or_builtin) -> Scene
+    Read an OBJ/MTL, glTF or GLB file, or a built-in scene (``"cornell-box"``).
+mesh(scene, ...) -> Mesh
+    Patches and elements (uniform, or cut along discontinuity lines).
+form_factors(mesh, method=...) -> (P, P) scipy.sparse.csr_matrix
+    Hemicube, ray-cast or exact patch-to-patch form factors.
+solve(F, reflectance, emission, *, method=..., tol=..., max_iterations=..., callback=...) -> Solution
+    The matrix-level solver of ``B = E + R F B``.
+run(scene, settings) -> Result
+    The whole pipeline: mesh, form factors, solve, refine, render.
+render(result, camera=..., ...) -> (H, W, 3) float32 radiance image
+export(result, path, ...) -> list of Path
+    Lit glTF/GLB, lightmap atlases.
+write_image(path, image, ...) -> Path
+    PNG (tone mapped), EXR or HDR (linear radiance).
+
+Types
+-----
+Scene, Material, Camera, Mesh, Settings, Result, Solution, RadiosityError, SceneError.
 """
 
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+# public name -> (module, attribute); the module is imported on first access
+_LAZY = {
+    "load": ("radiosity.io", "load_scene"),
+    "mesh": ("radiosity.meshing", "mesh"),
+    "form_factors": ("radiosity.formfactors", "form_factors"),
+    "solve": ("radiosity.solvers", "solve"),
+    "run": ("radiosity.pipeline", "run"),
+    "render": ("radiosity.pipeline", "render"),
+    "export": ("radiosity.outputs", "export"),
+    "write_image": ("radiosity.raster.image", "write_image"),
+    "Scene": ("radiosity.scene", "Scene"),
+    "Material": ("radiosity.scene", "Material"),
+    "Camera": ("radiosity.scene", "Camera"),
+    "Mesh": ("radiosity.meshing", "Mesh"),
+    "Settings": ("radiosity.pipeline", "Settings"),
+    "Result": ("radiosity.pipeline", "Result"),
+    "Solution": ("radiosity.solvers", "Solution"),
+    "RadiosityError": ("radiosity.errors", "RadiosityError"),
+    "SceneError": ("radiosity.errors", "SceneError"),
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'radiosity' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value          # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -179,7 +179,7 @@ def render(
         if lightmap and export is None:
             raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
         if export is not None:
-            from .export import check_export
+            from .outputs import check_export
             check_export(export, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                          exposure=export_exposure)       # refuse before a long solve
         if not math.isfinite(exposure):
@@ -205,7 +205,7 @@ def render(
             image = render_result(result, settings)
         write_image(output, image, exposure=exposure, tonemap=tonemap)
         if export is not None:
-            from .export import export as export_result
+            from .outputs import export as export_result
             export_result(result, export, interpolation=settings.interpolation,
                           crease_angle_deg=settings.crease_angle, exposure=export_exposure,
                           lightmap=lightmap, lightmap_resolution=lightmap_resolution)

@@ -86,7 +86,7 @@ names and geometry, to float32 rounding (``tests/test_gltf_export.py``).
 
 Lightmaps (textures)
 ~~~~~~~~~~~~~~~~~~~~
-With ``texture`` (a :class:`GltfTexture`; :func:`radiosity.export.lightmap_texture`
+With ``texture`` (a :class:`GltfTexture`; :func:`radiosity.outputs.lightmap_texture`
 makes one from a baked :class:`radiosity.shading.lightmap.Lightmap`) the geometry
 passed in must be the lightmap's own (``lightmap.vertices``, ``lightmap.cells``,
 ``lightmap.vertex_radiance``, ``lightmap.cell_surface``; xatlas splits
@@ -99,7 +99,7 @@ vertices at chart seams, so it differs from the display mesh), and then:
   ``baseColorFactor`` [1, 1, 1, 1] and ``baseColorTexture`` 0;
 - the texture is the atlas as an 8-bit sRGB PNG holding the display value
   ``min(L * 2 ** exposure, 1)`` (clamp, then the sRGB curve, ordered dither:
-  the same pixels as :func:`~radiosity.export.write_lightmap_images`
+  the same pixels as :func:`~radiosity.outputs.write_lightmap_images`
   writes at that exposure), stored in a bufferView of the binary buffer (in a
   ``.glb`` the BIN chunk, in a ``.gltf`` the embedded ``data:`` buffer), with
   a sampler ``LINEAR`` / ``LINEAR`` (no mipmaps: a mip level would average
@@ -1025,7 +1025,7 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         ``min(radiance * 2 ** exposure, 1)``; ``_RADIANCE`` is
         ``vertex_radiance`` whatever the exposure.
     texture : GltfTexture, optional
-        A base-colour texture (a baked lightmap, from :func:`radiosity.export.
+        A base-colour texture (a baked lightmap, from :func:`radiosity.outputs.
         lightmap_texture`): write ``TEXCOORD_0`` and the texture instead of
         ``COLOR_0``. The other arrays must then be the lightmap's own
         (``vertices``, ``cells``, ``vertex_radiance``, ``cell_surface``).

@@ -1,4 +1,4 @@
-"""A solved result to files: lit glTF meshes, lightmap atlases.
+"""A solved result to files: lit glTF meshes, lightmap atlases (the ``export`` verb).
 
 The one place a :class:`radiosity.pipeline.Result` becomes files other than
 the rendered image; the command line (``--export``, ``--lightmap``) and the
