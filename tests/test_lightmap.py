@@ -278,10 +278,14 @@ def test_explicit_texels_per_unit(cornell, baked):
         bake_lightmap(mesh, radiance, resolution=64, texels_per_unit=baked.texels_per_unit * 4)
 
 
-def test_padding_zero_reports_any_overlap(cornell):
+def test_overlap_is_counted_at_padding_zero_and_gone_at_padding_one(cornell):
+    """xatlas packs charts edge to edge at padding 0, so two charts' bilinear
+    footprints meet; one texel of padding separates them."""
     mesh, radiance = cornell
-    lm = bake_lightmap(mesh, radiance, resolution=128, padding=0, dilate=0)
-    assert lm.overlap_texels >= 0 and lm.filled.any()
+    touching = bake_lightmap(mesh, radiance, resolution=128, padding=0, dilate=0)
+    apart = bake_lightmap(mesh, radiance, resolution=128, padding=1, dilate=0)
+    assert touching.overlap_texels > 0 and touching.filled.any()
+    assert apart.overlap_texels == 0
 
 
 @pytest.mark.parametrize("kw, message", [

@@ -21,9 +21,10 @@ def atomic_path(path: str | os.PathLike):
     """Yield a temporary path beside ``path``; rename it over ``path`` on success.
 
     The data is flushed to disk before the rename, so a crash leaves either the
-    old file or the new one. On any failure the temporary file is removed and an
-    OS error (or any other exception of the writer) becomes one RadiosityError
-    line; KeyboardInterrupt passes through, after the clean-up.
+    old file or the new one. On any failure the temporary file is removed; an
+    OS error (disk full, permissions) becomes one RadiosityError line, and any
+    other exception (a bug in the writer, KeyboardInterrupt) passes through
+    unchanged after the clean-up.
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
@@ -49,8 +50,6 @@ def atomic_path(path: str | os.PathLike):
         raise
     except OSError as e:
         raise RadiosityError(f"{path}: write failed ({e.strerror or e})") from None
-    except Exception as e:  # noqa: BLE001 - a writer's failure is the user's one line
-        raise RadiosityError(f"{path}: write failed ({e})") from e
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
