@@ -1,0 +1,605 @@
+"""What a run can be told, one frozen group per stage, checked when it is built.
+
+A :class:`Settings` is made of five groups, in the order the stages run:
+
+- ``settings.mesh`` (:class:`MeshOptions`): max_edge, patches, element_split,
+  discontinuities;
+- ``settings.form_factors`` (:class:`FormFactorOptions`): method, resolution,
+  reciprocity, matrix_free;
+- ``settings.solve`` (:class:`SolveOptions`): solver, tol, max_iterations;
+- ``settings.refine`` (:class:`RefineOptions`): adaptive, threshold,
+  max_elements;
+- ``settings.render`` (:class:`RenderOptions`): interpolation,
+  crease_angle_deg, spp, camera, specular, seed, exposure, tonemap,
+  progress_frames, frames_every, ambient.
+
+Every field is checked when its group is built, every group when the Settings
+is built, so a bad value is refused before any scene is read or meshed, with
+one line that names the option and what it may be (:class:`OptionsError`, a
+:class:`~radiosity.errors.RadiosityError`); all the problems of one Settings
+are reported together. Aliases are made canonical (``solver="shooting"`` is
+stored as ``"progressive"``), so later stages compare canonical names only.
+An unknown keyword is refused with its name, as pbrt's ``ReportUnused`` does.
+
+The names each stage accepts come from that stage's own registry
+(:data:`radiosity.formfactors.METHODS`, :data:`radiosity.solvers.METHODS`,
+:data:`radiosity.shading.INTERPOLATIONS`, :data:`radiosity.raster.TONEMAPS`);
+the ``Literal`` types below spell the same names for type checkers and the
+command line, and a test keeps the two equal. The registries are imported
+when the first group is checked, so importing this module stays cheap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal, get_args
+
+from .errors import RadiosityError
+
+if TYPE_CHECKING:
+    from .scene import Camera
+
+__all__ = ["Settings", "MeshOptions", "FormFactorOptions", "SolveOptions", "RefineOptions",
+           "RenderOptions", "OptionsError", "UnknownOptionError", "camera_problems",
+           "FormFactorMethod", "Reciprocity", "SolverName", "SolverAlias", "Adaptive",
+           "Interpolation", "Tonemap", "MAX_EXPOSURE"]
+
+FormFactorMethod = Literal["hemicube", "raycast", "exact"]
+Reciprocity = Literal["average", "upper"]
+SolverName = Literal["progressive", "gauss-seidel", "jacobi", "direct"]
+#: Other spellings :func:`radiosity.solvers.solve` takes, made canonical here.
+SolverAlias = Literal["shooting", "gs", "gauss_seidel", "gaussseidel"]
+Adaptive = Literal["h", "r"]
+Interpolation = Literal["flat", "gouraud", "cubic"]
+Tonemap = Literal["clamp", "reinhard", "aces"]
+
+#: Largest |exposure| in stops: 2**64 already maps any finite radiance to white
+#: or black, and beyond about 1000 stops the scale factor overflows a double.
+MAX_EXPOSURE = 64.0
+
+
+class OptionsError(RadiosityError, ValueError):
+    """One or more option values that cannot work; ``problems`` lists each one.
+
+    The message is the problems joined by ``"; "``, one line. The command line
+    reports it as a usage error (exit status 2).
+    """
+
+    def __init__(self, problems):
+        self.problems = tuple([problems] if isinstance(problems, str) else problems)
+        super().__init__("; ".join(self.problems))
+
+
+class UnknownOptionError(OptionsError, TypeError):
+    """A keyword no stage knows (a TypeError too, as for any unexpected keyword)."""
+
+
+# --------------------------------------------------------------------------- registries
+# The stages' own lists, imported when first needed (they load numba).
+
+def form_factor_methods() -> tuple[str, ...]:
+    """Form factor methods, from :data:`radiosity.formfactors.METHODS`."""
+    from .formfactors import METHODS
+    return tuple(METHODS)
+
+
+def reciprocity_modes() -> tuple[str, ...]:
+    """Modes of :func:`radiosity.formfactors.reciprocity.make_reciprocal`.
+
+    That module has no registry of its own; the names are the Literal's.
+    """
+    return get_args(Reciprocity)
+
+
+def solver_methods() -> tuple[str, ...]:
+    """Solver methods, from :data:`radiosity.solvers.METHODS`."""
+    from .solvers import METHODS
+    return tuple(METHODS)
+
+
+def solver_aliases() -> dict[str, str]:
+    """Alias -> canonical solver name, as :func:`radiosity.solvers.solve` resolves them."""
+    from . import solvers
+    # the solvers package keeps its alias table private (``_ALIASES``) for now;
+    # a public ``ALIASES`` is taken as soon as it exists
+    return dict(getattr(solvers, "ALIASES", None) or solvers._ALIASES)
+
+
+def interpolations() -> tuple[str, ...]:
+    """Interpolation modes, the keys of :data:`radiosity.shading.INTERPOLATIONS`.
+
+    ``cubic`` is drawn by the pipeline itself until it is registered there;
+    it is added here only while it is missing from the registry.
+    """
+    from .shading import INTERPOLATIONS
+    names = tuple(INTERPOLATIONS)
+    return names if "cubic" in names else names + ("cubic",)
+
+
+def tonemaps() -> tuple[str, ...]:
+    """Tone curves, the keys of :data:`radiosity.raster.tonemap.TONEMAPS`."""
+    from .raster.tonemap import TONEMAPS
+    return tuple(TONEMAPS)
+
+
+def max_spp() -> int:
+    """Most samples per pixel the rasterizer takes."""
+    from .raster.rasterize import MAX_SPP
+    return int(MAX_SPP)
+
+
+# --------------------------------------------------------------------------- checks
+
+def _not_one_of(option, value, allowed, aliases=()) -> str:
+    also = f" (or an alias: {', '.join(aliases)})" if aliases else ""
+    return f"{option} must be one of {', '.join(allowed)}{also}, got {value!r}"
+
+
+def _is_int(value) -> bool:
+    if isinstance(value, bool):
+        return False
+    try:
+        return int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+def _is_number(value) -> bool:
+    if isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+class _Checker:
+    """Collects the problems of one group and writes back normalised values."""
+
+    def __init__(self, obj):
+        self.obj, self.problems = obj, []
+
+    def set(self, name, value):
+        object.__setattr__(self.obj, name, value)
+
+    def choice(self, name, allowed, *, optional=False, aliases=None):
+        value = getattr(self.obj, name)
+        if value is None and optional:
+            return
+        key = value.lower().strip() if isinstance(value, str) else value
+        key = (aliases or {}).get(key, key)
+        if key in allowed:
+            self.set(name, key)
+        else:
+            allowed = (*allowed, "None") if optional else allowed
+            self.problems.append(_not_one_of(name, value, allowed, tuple(aliases or ())))
+
+    def integer(self, name, low, high=None, *, optional=False):
+        value = getattr(self.obj, name)
+        if value is None and optional:
+            return
+        if _is_int(value) and value >= low and (high is None or value <= high):
+            self.set(name, int(value))
+            return
+        bound = f"in {low}..{high}" if high is not None else f">= {low}"
+        none = " or None" if optional else ""
+        self.problems.append(f"{name} must be a whole number {bound}{none}, got {value!r}")
+
+    def number(self, name, low=None, high=None, *, optional=False, open_low=False,
+               open_high=False, what=""):
+        value = getattr(self.obj, name)
+        if value is None and optional:
+            return
+        ok = False
+        if not isinstance(value, bool):
+            try:
+                x = float(value)
+            except (TypeError, ValueError):
+                x = math.nan
+            ok = (math.isfinite(x)
+                  and (low is None or (x > low if open_low else x >= low))
+                  and (high is None or (x < high if open_high else x <= high)))
+        if ok:
+            self.set(name, x)
+            return
+        if low is not None and high is not None:
+            bound = f" in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+        elif low is not None:
+            bound = f" {'>' if open_low else '>='} {low:g}"
+        else:
+            bound = ""
+        none = " or None" if optional else ""
+        self.problems.append(f"{name} must be a finite number{what}{bound}{none}, got {value!r}")
+
+    def flag(self, name):
+        value = getattr(self.obj, name)
+        if isinstance(value, bool) or type(value).__name__ == "bool_":
+            self.set(name, bool(value))
+        else:
+            self.problems.append(f"{name} must be True or False, got {value!r}")
+
+    def call(self, check, *args, label):
+        """Run a stage's own ``check_*`` function, keeping its message."""
+        try:
+            check(*args)
+        except RadiosityError as e:
+            self.problems.append(str(e))
+        except (TypeError, ValueError, OverflowError):
+            shown = ", ".join(repr(a) for a in args)
+            self.problems.append(f"{label} must be a number, got {shown}")
+
+
+class _Options:
+    """Base of the option groups: validate and normalise every field when built."""
+
+    def __post_init__(self):
+        c = _Checker(self)
+        self._check(c)
+        if c.problems:
+            raise OptionsError(c.problems)
+
+    def _check(self, c: _Checker) -> None:  # pragma: no cover - every group overrides it
+        raise NotImplementedError
+
+    def replace(self, **changes):
+        """A copy with ``changes``, checked again."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class MeshOptions(_Options):
+    """How the surfaces are cut into patches and elements (:mod:`radiosity.meshing`).
+
+    Parameters
+    ----------
+    max_edge : float, optional
+        Longest patch edge, scene units, > 0. At most one of ``max_edge`` and
+        ``patches``; neither gives :data:`radiosity.meshing.DEFAULT_PATCHES`.
+    patches : int, optional
+        About this many patches over the whole scene, >= 1.
+    element_split : int, default 1
+        Each patch is cut into ``element_split**2`` elements (>= 1) for shading.
+    discontinuities : bool, default False
+        A-priori mesh lines at contacts and shadow boundaries.
+    """
+
+    max_edge: float | None = None
+    patches: int | None = None
+    element_split: int = 1
+    discontinuities: bool = False
+
+    def _check(self, c):
+        from .meshing import check_element_split, check_mesh_size
+
+        kinds_ok = True
+        if self.patches is not None and not _is_int(self.patches):
+            c.problems.append(f"patches must be a whole number >= 1 or None, got {self.patches!r}")
+            kinds_ok = False
+        if self.max_edge is not None and not _is_number(self.max_edge):
+            c.problems.append(f"max_edge must be a positive number or None, got {self.max_edge!r}")
+            kinds_ok = False
+        if kinds_ok:
+            c.call(check_mesh_size, self.max_edge, self.patches, label="max_edge, patches")
+            if self.patches is not None:
+                c.set("patches", int(self.patches))
+            if self.max_edge is not None:
+                c.set("max_edge", float(self.max_edge))
+        c.call(check_element_split, self.element_split, label="element_split")
+        if _is_int(self.element_split):
+            c.set("element_split", int(self.element_split))
+        c.flag("discontinuities")
+
+
+@dataclass(frozen=True)
+class FormFactorOptions(_Options):
+    """How the form factors are computed (:mod:`radiosity.formfactors`).
+
+    Parameters
+    ----------
+    method : {"hemicube", "raycast", "exact"}, default "hemicube"
+    resolution : int, optional
+        Hemicube pixels along a full face edge, even, >= 2 (hemicube and
+        raycast; ``exact`` ignores it). None: :func:`radiosity.formfactors.auto_resolution`
+        of the patch count, decided once the mesh is known.
+    reciprocity : {None, "average", "upper"}, default None
+        Make the matrix reciprocal after computing it.
+    matrix_free : bool, default False
+        Compute hemicube rows on demand instead of storing the matrix, O(n)
+        memory: needs ``method="hemicube"`` and the progressive solver.
+    """
+
+    method: FormFactorMethod = "hemicube"
+    resolution: int | None = None
+    reciprocity: Reciprocity | None = None
+    matrix_free: bool = False
+
+    def _check(self, c):
+        from .formfactors import hemicube_resolution
+
+        c.choice("method", form_factor_methods())
+        if self.resolution is not None:
+            c.call(hemicube_resolution, self.resolution, 1, label="resolution")
+            if _is_int(self.resolution):
+                c.set("resolution", int(self.resolution))
+        c.choice("reciprocity", reciprocity_modes(), optional=True)
+        c.flag("matrix_free")
+        if self.matrix_free is True and self.method != "hemicube":
+            c.problems.append(f"matrix_free needs method 'hemicube', got {self.method!r}")
+
+
+@dataclass(frozen=True)
+class SolveOptions(_Options):
+    """How the radiosity equation is solved (:func:`radiosity.solvers.solve`).
+
+    Parameters
+    ----------
+    solver : {"gauss-seidel", "progressive", "jacobi", "direct"}, default "gauss-seidel"
+        Aliases (``"shooting"`` for progressive, ``"gs"`` ...) are stored as
+        the canonical name.
+    tol : float, optional
+        Stopping tolerance, finite and >= 0, for the solver's own measure;
+        None: :data:`radiosity.solvers.DEFAULT_TOL` of the solver.
+    max_iterations : int, optional
+        Sweeps or shots at most, >= 0; None: the solver's default.
+    """
+
+    solver: SolverName = "gauss-seidel"
+    tol: float | None = None
+    max_iterations: int | None = None
+
+    def _check(self, c):
+        c.choice("solver", solver_methods(), aliases=solver_aliases())
+        c.number("tol", 0.0, optional=True)
+        c.integer("max_iterations", 0, optional=True)
+
+
+@dataclass(frozen=True)
+class RefineOptions(_Options):
+    """A-posteriori refinement after the solve (:mod:`radiosity.refine`).
+
+    Parameters
+    ----------
+    adaptive : {None, "h", "r"}, default None
+        ``"h"``: split elements where the radiosity varies and gather their
+        values; ``"r"``: move the mesh lines and solve again.
+    threshold : float, default 0.05
+        h-refinement: relative radiosity span that splits an element, >= 0.
+    max_elements : int, optional
+        h-refinement element budget, >= 1 (and at least the mesh's element
+        count, checked once the mesh is known); None: 6 times the elements.
+    """
+
+    adaptive: Adaptive | None = None
+    threshold: float = 0.05
+    max_elements: int | None = None
+
+    def _check(self, c):
+        c.choice("adaptive", get_args(Adaptive), optional=True)
+        c.number("threshold", 0.0)
+        c.integer("max_elements", 1, optional=True)
+
+
+@dataclass(frozen=True)
+class RenderOptions(_Options):
+    """How the solution is shaded and drawn, and what the solve shows as it goes.
+
+    Parameters
+    ----------
+    interpolation : {"gouraud", "flat", "cubic"}, default "gouraud"
+        Radiance across an element: constant, linear from vertex averages,
+        or C1 cubic (Clough-Tocher).
+    crease_angle_deg : float, default 30
+        Degrees, in [0, 180]: elements whose normals differ by more do not
+        share vertex values.
+    spp : int, default 64
+        Samples per pixel, 1..:data:`radiosity.raster.rasterize.MAX_SPP`.
+    camera : Camera, optional
+        None: the scene's camera, else :func:`radiosity.pipeline.default_camera`.
+    specular : bool, default True
+        Add the ray-traced specular pass where a material has Ks > 0.
+    seed : int, default 0
+        Seed of the sampled parts (glossy reflection), >= 0.
+    exposure : float, default 0
+        Stops, |exposure| <= :data:`MAX_EXPOSURE`; display images only.
+    tonemap : {"clamp", "reinhard", "aces"}, default "clamp"
+        Display images only.
+    progress_frames : path, optional
+        A directory: one PNG per sweep or group of shots while solving.
+    frames_every : int, optional
+        Progressive: shots between frame checks, >= 1; None: 1.
+    ambient : bool, default False
+        Show unshot energy as an ambient term in progressive frames.
+    """
+
+    interpolation: Interpolation = "gouraud"
+    crease_angle_deg: float = 30.0
+    spp: int = 64
+    camera: Camera | None = None
+    specular: bool = True
+    seed: int = 0
+    exposure: float = 0.0
+    tonemap: Tonemap = "clamp"
+    progress_frames: Path | None = None
+    frames_every: int | None = None
+    ambient: bool = False
+
+    def _check(self, c):
+        c.choice("interpolation", interpolations())
+        c.number("crease_angle_deg", 0.0, 180.0, what=" of degrees")
+        c.integer("spp", 1, max_spp())
+        if self.camera is not None:
+            from .scene import Camera
+            if not isinstance(self.camera, Camera):
+                c.problems.append(f"camera must be a radiosity.Camera or None, "
+                                  f"got {type(self.camera).__name__}")
+            else:
+                c.problems.extend(camera_problems(self.camera.position, self.camera.look_at,
+                                                  self.camera.up, self.camera.fov,
+                                                  self.camera.width, self.camera.height))
+        c.flag("specular")
+        c.integer("seed", 0)
+        c.number("exposure", -MAX_EXPOSURE, MAX_EXPOSURE, what=" of stops")
+        c.choice("tonemap", tonemaps())
+        if self.progress_frames is not None:
+            if isinstance(self.progress_frames, (str, os.PathLike)) and str(self.progress_frames):
+                c.set("progress_frames", Path(self.progress_frames))
+            else:
+                c.problems.append(f"progress_frames must be a directory path or None, "
+                                  f"got {self.progress_frames!r}")
+        c.integer("frames_every", 1, optional=True)
+        c.flag("ambient")
+
+
+def camera_problems(position=None, look_at=None, up=None, fov=None, width=None,
+                    height=None) -> list[str]:
+    """What is wrong with a camera, or with the parts of one that are given.
+
+    Checks each given part (three finite numbers; an up vector that is not
+    zero; ``fov`` in (0, 180) degrees; width and height >= 1) and, where
+    they are given together, that position and look-at differ and that up
+    is not parallel to the view direction. Returns one line per problem.
+    """
+    out, vec = [], {}
+    for name, v in (("position", position), ("look_at", look_at), ("up", up)):
+        if v is None:
+            continue
+        try:
+            t = tuple(float(x) for x in v)
+        except (TypeError, ValueError):
+            t = ()
+        if len(t) != 3 or not all(math.isfinite(x) for x in t):
+            out.append(f"camera {name} must be three finite numbers, got {v!r}")
+        else:
+            vec[name] = t
+    if "up" in vec and not any(vec["up"]):
+        out.append("camera up vector must not be zero")
+    if fov is not None and not (_is_number(fov) and 0 < float(fov) < 180):
+        out.append(f"camera field of view must lie in (0, 180) degrees, got {fov!r}")
+    for name, v in (("width", width), ("height", height)):
+        if v is not None and not (_is_int(v) and v >= 1):
+            out.append(f"image {name} must be a whole number >= 1, got {v!r}")
+    if "position" in vec and "look_at" in vec:
+        f = tuple(b - a for a, b in zip(vec["position"], vec["look_at"]))
+        if not any(f):
+            out.append("camera position and look-at point coincide")
+        elif "up" in vec and any(vec["up"]):
+            u = vec["up"]
+            cross = (f[1] * u[2] - f[2] * u[1], f[2] * u[0] - f[0] * u[2],
+                     f[0] * u[1] - f[1] * u[0])
+            if math.hypot(*cross) <= 1e-12 * math.hypot(*f) * math.hypot(*u):
+                out.append("camera up vector is parallel to the view direction")
+    return out
+
+
+# --------------------------------------------------------------------------- Settings
+
+_GROUPS = {"mesh": MeshOptions, "form_factors": FormFactorOptions, "solve": SolveOptions,
+           "refine": RefineOptions, "render": RenderOptions}
+_FIELD_GROUP = {f.name: g for g, cls in _GROUPS.items() for f in fields(cls)}
+assert len(_FIELD_GROUP) == sum(len(fields(c)) for c in _GROUPS.values()), "field names clash"
+
+
+@dataclass(frozen=True, init=False)
+class Settings:
+    """Everything a run can be told; the defaults give an accurate Cornell box.
+
+    Built from flat keywords, the names of the groups' fields, or from whole
+    groups (or both: a keyword overrides its group's field)::
+
+        Settings(patches=3000, solver="progressive")
+        Settings(mesh=MeshOptions(patches=3000), tol=1e-5)
+
+    and read by group: ``settings.mesh.patches``, ``settings.solve.solver``.
+    Frozen: :meth:`replace` gives a changed, re-checked copy.
+
+    Parameters
+    ----------
+    mesh : MeshOptions, optional
+        ``max_edge``, ``patches``, ``element_split``, ``discontinuities``.
+    form_factors : FormFactorOptions, optional
+        ``method``, ``resolution``, ``reciprocity``, ``matrix_free``.
+    solve : SolveOptions, optional
+        ``solver``, ``tol``, ``max_iterations``.
+    refine : RefineOptions, optional
+        ``adaptive``, ``threshold``, ``max_elements``.
+    render : RenderOptions, optional
+        ``interpolation``, ``crease_angle_deg``, ``spp``, ``camera``,
+        ``specular``, ``seed``, ``exposure``, ``tonemap``,
+        ``progress_frames``, ``frames_every``, ``ambient``.
+    **options
+        Any of the fields above by name; see each group for its meaning,
+        unit and allowed values.
+
+    Raises
+    ------
+    UnknownOptionError
+        A keyword that names no field (also a TypeError).
+    OptionsError
+        Every value that is out of its set or range, and every combination
+        that cannot run (``matrix_free`` without the progressive solver,
+        ``adaptive="r"`` with ``discontinuities``), all in one message.
+    """
+
+    mesh: MeshOptions
+    form_factors: FormFactorOptions
+    solve: SolveOptions
+    refine: RefineOptions
+    render: RenderOptions
+
+    def __init__(self, *, mesh: MeshOptions | None = None,
+                 form_factors: FormFactorOptions | None = None,
+                 solve: SolveOptions | None = None, refine: RefineOptions | None = None,
+                 render: RenderOptions | None = None, **options):
+        unknown = [k for k in options if k not in _FIELD_GROUP]
+        if unknown:
+            raise UnknownOptionError([_unknown(k) for k in unknown])
+        given = {"mesh": mesh, "form_factors": form_factors, "solve": solve,
+                 "refine": refine, "render": render}
+        problems, built = [], {}
+        for group, cls in _GROUPS.items():
+            flat = {k: v for k, v in options.items() if _FIELD_GROUP[k] == group}
+            base = given[group]
+            if base is not None and not isinstance(base, cls):
+                problems.append(f"{group} must be a {cls.__name__}, got {type(base).__name__}")
+                continue
+            try:
+                built[group] = dataclasses.replace(base, **flat) if base is not None \
+                    else cls(**flat)
+            except OptionsError as e:
+                problems.extend(e.problems)
+        problems.extend(_combination_problems(built))
+        if problems:
+            raise OptionsError(problems)
+        for group, value in built.items():
+            object.__setattr__(self, group, value)
+
+    def replace(self, **changes) -> Settings:
+        """A copy with ``changes`` (flat fields or whole groups), checked again."""
+        kw = {g: getattr(self, g) for g in _GROUPS}
+        kw.update(changes)
+        return Settings(**kw)
+
+
+def _unknown(name: str) -> str:
+    close = difflib.get_close_matches(name, list(_FIELD_GROUP) + list(_GROUPS), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown option {name!r}{hint}; the options are the fields of " \
+           f"{', '.join(c.__name__ for c in _GROUPS.values())}"
+
+
+def _combination_problems(g: dict) -> list[str]:
+    out = []
+    ff, sv, mesh, refine = (g.get(k) for k in ("form_factors", "solve", "mesh", "refine"))
+    if ff is not None and sv is not None and ff.matrix_free and sv.solver != "progressive":
+        out.append(f"matrix_free needs solver 'progressive' (or 'shooting'), got {sv.solver!r}")
+    if refine is not None and mesh is not None and refine.adaptive == "r" and mesh.discontinuities:
+        # r-refinement re-grids the surfaces uniformly and would drop the lines
+        out.append("adaptive 'r' re-grids the surfaces and would drop the discontinuity "
+                   "lines: use adaptive 'h' with discontinuities")
+    return out
+
