@@ -59,7 +59,7 @@ def main():
             if k > abs(worst[1]):
                 worst = (name, float(rel[np.argmax(np.abs(rel))]))
         err = relative_l1(res.image, ref)
-        print(f"| {res.mesh.n_patches} | {s.resolution or 'auto'} | {dt:.1f} | {err:.4f} | "
+        print(f"| {res.mesh.n_patches} | {s.form_factors.resolution or 'auto'} | {dt:.1f} | {err:.4f} | "
               f"{worst[0]} | {worst[1]:+.2%} |")
         last = (res, rows)
     res, rows = last

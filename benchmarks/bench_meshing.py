@@ -67,13 +67,13 @@ def image_error(image: np.ndarray, reference: np.ndarray) -> float:
 
 def resolution_for(mesh, settings: Settings) -> int:
     """The hemicube resolution the pipeline uses for this mesh."""
-    return hemicube_resolution(settings.resolution, mesh.n_patches)
+    return hemicube_resolution(settings.form_factors.resolution, mesh.n_patches)
 
 
 def solve_mesh(mesh, settings: Settings):
-    F = form_factors(mesh, settings.method, resolution=resolution_for(mesh, settings))
-    sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solver,
-                tol=settings.tol, areas=mesh.patch_area)
+    F = form_factors(mesh, settings.form_factors.method, resolution=resolution_for(mesh, settings))
+    sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solve.solver,
+                tol=settings.solve.tol, areas=mesh.patch_area)
     return F, np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
 
 

@@ -18,8 +18,9 @@ def run(*args, cwd=None):
                           capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
-def _one_clean_error(p):
-    assert p.returncode == 1, p.stderr
+def _one_clean_error(p, code=1):
+    """One ``error:`` line, no traceback; exit 1 (a failure) or 2 (a usage error)."""
+    assert p.returncode == code, p.stderr
     assert "Traceback" not in p.stderr
     lines = [ln for ln in p.stderr.strip().splitlines() if ln.startswith("error:")]
     assert len(lines) == 1, p.stderr
@@ -127,7 +128,8 @@ def test_bad_paths_and_types(tmp_path):
     assert "unsupported" in line
     _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "a.bmp"))
     _one_clean_error(run("render", "no-such-builtin", "-o", tmp_path / "a.png"))
-    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "nodir" / "a.png", *FAST))
+    # an output in a missing directory is a usage error, refused before the scene is read
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "nodir" / "a.png", *FAST), 2)
 
 
 def test_broken_gltf(tmp_path):
@@ -212,4 +214,7 @@ def test_matrix_free_progressive_runs(tmp_path):
     s = json.loads(stats.read_text())
     assert s["form_factors"]["matrix_free"] and "nonzeros" not in s["form_factors"]
     assert s["surfaces"]["floor"]["radiance"][0] > 0.05
-    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "y.png", "--matrix-free", *FAST))
+    # matrix-free needs the progressive solver: Settings refuses it, a usage error
+    line = _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "y.png", "--matrix-free",
+                                *FAST), 2)
+    assert "matrix_free" in line and "progressive" in line

@@ -258,7 +258,7 @@ def test_no_specular_gives_exactly_the_diffuse_image():
             L = np.random.default_rng(0).random((mesh.n_elements, 3))
             settings = Settings(camera=MIRROR_CAM, spp=4)
             diffuse = render_radiance(sc, mesh, L[mesh.element_patch], settings, L)
-            spec = specular_image(sc, mesh, L, MIRROR_CAM, spp=settings.spp)
+            spec = specular_image(sc, mesh, L, MIRROR_CAM, spp=settings.render.spp)
             assert spec.shape == diffuse.shape and spec.dtype == np.float32
             assert np.all(spec == 0)
             assert np.array_equal(diffuse + spec, diffuse)

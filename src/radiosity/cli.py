@@ -1,7 +1,12 @@
 """The ``radiosity`` command.
 
-Exit status: 0 on success, 2 on a usage error (typer/click), 1 on a failure,
-which is reported as one ``error:`` line on stderr, never a traceback. Set
+Exit status: 0 on success; 2 on a usage error, found before any scene is read
+or meshed: a value outside its choices or range (refused by the parser), an
+option the :class:`~radiosity.options.Settings` refuses (the same one line as
+the Python API gives), or an output in a directory that is missing; 1 on a
+failure (a scene that cannot be read or solved, an unsupported file type, a
+write that fails), reported as one ``error:`` line on stderr, never a
+traceback. When any requested output cannot be written, none is. Set
 ``RADIOSITY_DEBUG=1`` to see the traceback of an unexpected error.
 """
 
@@ -13,13 +18,16 @@ import os
 import sys
 import warnings
 from contextlib import contextmanager
+from enum import Enum
 from pathlib import Path
-from typing import Optional
+from typing import Optional, get_args
 
 import typer
 
 from . import __version__
 from .errors import RadiosityError
+from .options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
+                      Reciprocity, SolverAlias, SolverName, Tonemap)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Light scenes by the radiosity method.")
@@ -41,6 +49,26 @@ def _err(msg: str) -> None:
     typer.echo(f"error: {msg}", err=True)
 
 
+def _choice(name: str, *literals) -> type[Enum]:
+    """A parser choice of the names a Literal type (or several) allows."""
+    names = [v for lit in literals for v in get_args(lit)]
+    return Enum(name, {v: v for v in names}, type=str)
+
+
+# the names options.py allows (kept equal to the stages' registries by a test);
+# the parser refuses anything else as a usage error
+MethodChoice = _choice("MethodChoice", FormFactorMethod)
+ReciprocityChoice = _choice("ReciprocityChoice", Reciprocity)
+SolverChoice = _choice("SolverChoice", SolverName, SolverAlias)
+InterpolationChoice = _choice("InterpolationChoice", Interpolation)
+TonemapChoice = _choice("TonemapChoice", Tonemap)
+AdaptiveChoice = _choice("AdaptiveChoice", Adaptive)
+
+
+def _value(choice):
+    return None if choice is None else choice.value
+
+
 @contextmanager
 def _user_errors():
     """Turn known failures into one line and exit 1; show warnings as one line each."""
@@ -51,6 +79,9 @@ def _user_errors():
     warnings.showwarning = show
     try:
         yield
+    except OptionsError as e:                 # a usage error the parser could not see
+        _err(str(e))
+        raise typer.Exit(2)
     except RadiosityError as e:
         _err(str(e))
         raise typer.Exit(1)
@@ -122,89 +153,157 @@ def _atomic_json(path: Path, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2))
 
 
+def _check_file(label: str, path: Path) -> Path:
+    """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
+    path = Path(path)
+    parent = path.parent
+    if not parent.is_dir():
+        what = "is not a directory" if parent.exists() else "does not exist"
+        raise OptionsError(f"{label} {path}: the directory {parent} {what}")
+    if path.is_dir():
+        raise OptionsError(f"{label} {path}: is a directory")
+    if not os.access(parent, os.W_OK):
+        raise OptionsError(f"{label} {path}: the directory {parent} is not writable")
+    return path
+
+
+def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None,
+                  stats: Optional[Path] = None, lightmap: bool = False,
+                  lightmap_resolution: int = 1024, interpolation: str = "gouraud",
+                  progress_frames: Optional[Path] = None) -> list[Path]:
+    """Check every output ``render`` is asked for, before the scene is read.
+
+    When any output cannot be written, none is: each file's type must be one
+    its writer supports and the lightmap's tools must be installed (else
+    RadiosityError, exit 1, as for any unsupported request), and each file's
+    directory must exist and be writable, no two outputs may be the same
+    file, and the export must be able to show the interpolation (else
+    OptionsError, a usage error, exit 2). Returns the files that will be
+    written, in order.
+    """
+    from .io.images import IMAGE_FORMATS
+
+    files: list[tuple[str, Path]] = []
+    if image is not None:
+        if Path(image).suffix.lower() not in IMAGE_FORMATS:
+            raise RadiosityError(f"{image}: unsupported image type '{Path(image).suffix}' "
+                                 f"(use {', '.join(IMAGE_FORMATS)})")
+        files.append(("-o/--output", Path(image)))
+    if lightmap and export is None:
+        raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
+    if export is not None:
+        from .io.gltf_export import check_export_path
+        check_export_path(export)
+        if interpolation == "cubic" and not lightmap:
+            raise OptionsError("--export writes flat or gouraud vertex colours, not cubic: "
+                               "use --interpolation gouraud (or flat) with --export, or add "
+                               "--lightmap (it bakes the gouraud radiance)")
+        files.append(("--export", Path(export)))
+        if lightmap:
+            from .shading.lightmap import check_lightmap_setup, lightmap_image_paths
+            check_lightmap_setup(lightmap_resolution)
+            files += [("--lightmap", p) for p in lightmap_image_paths(export)]
+    if stats is not None:
+        files.append(("--stats", Path(stats)))
+    for label, path in files:
+        _check_file(label, path)
+    seen: dict[Path, str] = {}
+    for label, path in files:
+        key = path.resolve()
+        if key in seen:
+            raise OptionsError(f"{label} {path}: the same file as {seen[key]}")
+        seen[key] = label
+    if progress_frames is not None:
+        frames = Path(progress_frames)
+        if frames.exists() and not frames.is_dir():
+            raise OptionsError(f"--progress-frames {frames}: exists and is not a directory")
+    return [p for _, p in files]
+
+
 @app.command()
 def render(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
     output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
-    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
-    method: str = typer.Option("hemicube", "--method", help="Form factor method."),
-    resolution: Optional[int] = typer.Option(None, "--resolution", help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
-    reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    method: MethodChoice = typer.Option("hemicube", "--method", help="Form factor method."),
+    resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
+    reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     matrix_free: bool = typer.Option(False, "--matrix-free", help="Progressive only: hemicube rows on demand, no stored matrix."),
-    solver: str = typer.Option("gauss-seidel", "--solver", help="progressive | gauss-seidel | jacobi | direct."),
-    tol: Optional[float] = typer.Option(None, "--tol", help="Stop when the solver's measure is below this (default: 1e-6 sweep change; 1e-4 unshot energy for progressive)."),
-    max_iterations: Optional[int] = typer.Option(None, "--max-iterations", help="Sweeps (or shots) at most."),
-    interpolation: str = typer.Option("gouraud", "--interpolation", help="flat | gouraud | cubic (C1 Clough-Tocher)."),
-    spp: int = typer.Option(64, "--spp", help="Samples per pixel (antialiasing, box filter)."),
-    width: Optional[int] = typer.Option(None, "--width", help="Image width in pixels."),
-    height: Optional[int] = typer.Option(None, "--height", help="Image height in pixels."),
+    solver: SolverChoice = typer.Option("gauss-seidel", "--solver", case_sensitive=False, help="Solver (shooting is progressive; gs is gauss-seidel)."),
+    tol: Optional[float] = typer.Option(None, "--tol", min=0.0, help="Stop when the solver's measure is below this (default: 1e-6 sweep change; 1e-4 unshot energy for progressive)."),
+    max_iterations: Optional[int] = typer.Option(None, "--max-iterations", min=0, help="Sweeps (or shots) at most."),
+    interpolation: InterpolationChoice = typer.Option("gouraud", "--interpolation", help="Shading across elements (cubic: C1 Clough-Tocher)."),
+    spp: int = typer.Option(64, "--spp", min=1, help="Samples per pixel (antialiasing, box filter)."),
+    width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width in pixels."),
+    height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height in pixels."),
     camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z"),
     look_at: Optional[str] = typer.Option(None, "--look-at", help="x,y,z"),
     up: Optional[str] = typer.Option(None, "--up", help="x,y,z"),
-    fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees."),
-    exposure: float = typer.Option(0.0, "--exposure", help="Exposure in stops (PNG only)."),
-    tonemap: str = typer.Option("clamp", "--tonemap", help="clamp | reinhard | aces (PNG only)."),
+    fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees, in (0, 180)."),
+    exposure: float = typer.Option(0.0, "--exposure", min=-MAX_EXPOSURE, max=MAX_EXPOSURE, help="Exposure in stops (PNG only)."),
+    tonemap: TonemapChoice = typer.Option("clamp", "--tonemap", help="Tone curve (PNG only)."),
     stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
     export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh: .glb or .gltf."),
-    export_exposure: float = typer.Option(0.0, "--export-exposure", help="Exposure (stops) of the exported vertex colours."),
+    export_exposure: float = typer.Option(0.0, "--export-exposure", min=-MAX_EXPOSURE, max=MAX_EXPOSURE, help="Exposure (stops) of the exported vertex colours."),
     lightmap: bool = typer.Option(False, "--lightmap", help="Bake the solution into a texture atlas (with --export)."),
-    lightmap_resolution: int = typer.Option(1024, "--lightmap-resolution", help="Lightmap atlas size in texels."),
+    lightmap_resolution: int = typer.Option(1024, "--lightmap-resolution", min=16, help="Lightmap atlas size in texels."),
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
     discontinuities: bool = typer.Option(False, "--discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving."),
-    adaptive: Optional[str] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
-    threshold: float = typer.Option(0.05, "--threshold", help="h-refinement: relative radiosity span that splits an element."),
-    max_elements: Optional[int] = typer.Option(None, "--max-elements", help="h-refinement element budget."),
+    adaptive: Optional[AdaptiveChoice] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
+    threshold: float = typer.Option(0.05, "--threshold", min=0.0, help="h-refinement: relative radiosity span that splits an element."),
+    max_elements: Optional[int] = typer.Option(None, "--max-elements", min=1, help="h-refinement element budget."),
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the sampled parts (glossy reflection)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sampled parts (glossy reflection)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
+        from .options import Settings, camera_problems
+
+        # every option, then every output, before the scene is read
+        settings = Settings(max_edge=max_edge, patches=patches, method=_value(method),
+                            resolution=resolution, reciprocity=_value(reciprocity),
+                            matrix_free=matrix_free, solver=_value(solver), tol=tol,
+                            max_iterations=max_iterations, interpolation=_value(interpolation),
+                            spp=spp, progress_frames=progress_frames,
+                            ambient=ambient, exposure=exposure, tonemap=_value(tonemap),
+                            specular=not no_specular, seed=seed,
+                            discontinuities=discontinuities, adaptive=_value(adaptive),
+                            threshold=threshold, max_elements=max_elements)
+        given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
+        problems = camera_problems(**given, width=width, height=height)
+        if problems:
+            raise OptionsError(problems)
+        check_outputs(output, export=export, stats=stats, lightmap=lightmap,
+                      lightmap_resolution=lightmap_resolution,
+                      interpolation=settings.render.interpolation,
+                      progress_frames=settings.render.progress_frames)
+
         from .io import load_scene
-        from .io.images import IMAGE_FORMATS as IMAGE_EXTENSIONS, write_image
-        from .pipeline import Settings, default_camera, render_result, solve_scene
+        from .io.images import write_image
+        from .pipeline import camera_for, render_result, solve_scene
         from .scene import Camera
 
-        if output.suffix.lower() not in IMAGE_EXTENSIONS:
-            raise RadiosityError(f"{output}: unsupported image type '{output.suffix}' "
-                                 f"(use {', '.join(IMAGE_EXTENSIONS)})")
-        if max_edge is not None and patches is not None:
-            raise RadiosityError("give --max-edge or --patches, not both")
-        if export is not None:
-            from .io.gltf_export import check_export_path
-            check_export_path(export)           # refuse before a long solve
-        if lightmap:
-            if export is None:
-                raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
-            from .shading.lightmap import check_lightmap_setup
-            check_lightmap_setup(lightmap_resolution)
-        if not math.isfinite(exposure):
-            raise RadiosityError(f"exposure must be a finite number of stops, got {exposure}")
         sc = load_scene(scene)
-        base = sc.camera or default_camera(sc)
-        camera = Camera(
-            position=cam_pos or base.position, look_at=cam_look or base.look_at,
-            up=cam_up or base.up, fov=fov if fov is not None else base.fov,
-            width=base.width if width is None else width,
-            height=base.height if height is None else height)
-        settings = Settings(max_edge=max_edge, patches=patches, method=method,
-                            resolution=resolution, reciprocity=reciprocity,
-                            matrix_free=matrix_free, solver=solver, tol=tol,
-                            max_iterations=max_iterations, interpolation=interpolation,
-                            spp=spp, camera=camera, progress_frames=progress_frames,
-                            ambient=ambient, exposure=exposure, tonemap=tonemap,
-                            specular=not no_specular, seed=seed,
-                            discontinuities=discontinuities, adaptive=adaptive,
-                            threshold=threshold, max_elements=max_elements)
+        base = camera_for(sc)
+        view = {k: getattr(base, k) if v is None else v for k, v in given.items()}
+        view.update(width=base.width if width is None else width,
+                    height=base.height if height is None else height)
+        problems = camera_problems(**view)       # the overrides against the scene's camera
+        if problems:
+            raise OptionsError(problems)
+        camera = Camera(**view)
+        settings = settings.replace(camera=camera)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)
-        write_image(output, image, exposure=exposure, tonemap=tonemap)
+        ro = settings.render
+        write_image(output, image, exposure=ro.exposure, tonemap=ro.tonemap)
         if export is not None:
             from .io.gltf_export import write_result_gltf
             if lightmap:
@@ -212,12 +311,12 @@ def render(
                                                write_lightmap_images)
                 lm = bake_lightmap(result.mesh, result.element_radiance,
                                    resolution=lightmap_resolution,
-                                   crease_angle_deg=settings.crease_angle)
+                                   crease_angle_deg=ro.crease_angle_deg)
                 write_result_gltf(export, result, exposure=export_exposure, lightmap=lm)
                 write_lightmap_images(lightmap_image_paths(export), lm, exposure=export_exposure)
             else:
-                write_result_gltf(export, result, interpolation=settings.interpolation,
-                                  crease_angle_deg=settings.crease_angle, exposure=export_exposure)
+                write_result_gltf(export, result, interpolation=ro.interpolation,
+                                  crease_angle_deg=ro.crease_angle_deg, exposure=export_exposure)
         if stats is not None:
             _atomic_json(stats, _stats(result, settings))
         sol = result.solution
@@ -232,9 +331,10 @@ def render(
 def _ff_stats(F, settings, mesh) -> dict:
     from .formfactors import hemicube_resolution
 
-    out = {"method": settings.method,
-           "resolution": hemicube_resolution(settings.resolution, mesh.n_patches),
-           "matrix_free": bool(settings.matrix_free)}
+    ff = settings.form_factors
+    out = {"method": ff.method,
+           "resolution": hemicube_resolution(ff.resolution, mesh.n_patches),
+           "matrix_free": bool(ff.matrix_free)}
     if hasattr(F, "nnz"):
         out["nonzeros"] = int(F.nnz)
         out["bytes"] = int(F.data.nbytes + F.indices.nbytes + F.indptr.nbytes)
@@ -254,7 +354,7 @@ def _stats(result, settings) -> dict:
         "patches": m.n_patches,
         "elements": m.n_elements,
         "form_factors": _ff_stats(result.form_factors, settings, m),
-        "solver": settings.solver,
+        "solver": settings.solve.solver,
         "iterations": int(sol.iterations),
         "residual": float(sol.residual),
         "timings": {k: round(v, 4) for k, v in result.timings.items()},
@@ -262,7 +362,7 @@ def _stats(result, settings) -> dict:
         "surfaces": {
             name: {"area": float(areas[s]),
                    "radiance": [float(x) for x in radiance[name]],
-                   "radiosity": [float(x) for x in radiance[name] * 3.141592653589793],
+                   "radiosity": [float(x) for x in radiance[name] * math.pi],
                    "material": m.surface_materials[s]}
             for s, name in enumerate(m.surface_names)
         },
@@ -272,11 +372,15 @@ def _stats(result, settings) -> dict:
 @app.command()
 def info(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
-    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
+        from .options import Settings
+
+        mo = Settings(max_edge=max_edge, patches=patches).mesh
+
         import numpy as np
         from rich.console import Console
         from rich.table import Table
@@ -284,10 +388,8 @@ def info(
         from .io import load_scene
         from .meshing import mesh_scene
 
-        if max_edge is not None and patches is not None:
-            raise RadiosityError("give --max-edge or --patches, not both")
         sc = load_scene(scene)
-        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
         lo, hi = sc.bounds
@@ -316,11 +418,11 @@ def viewfactors(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
-    method: str = typer.Option("hemicube", "--method", help="hemicube | raycast | exact."),
-    resolution: Optional[int] = typer.Option(None, "--resolution", help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
-    reciprocity: Optional[str] = typer.Option(None, "--reciprocity", help="Make F reciprocal: average | upper."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", help="Longest patch edge, in scene units."),
-    patches: Optional[int] = typer.Option(None, "--patches", help="About this many patches in total."),
+    method: MethodChoice = typer.Option("hemicube", "--method", help="Form factor method."),
+    resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
+    reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
@@ -329,6 +431,23 @@ def viewfactors(
     over its area) that reaches surface j directly.
     """
     with _user_errors():
+        from .options import Settings
+
+        # every option and output before the scene is read
+        checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
+                           resolution=resolution, reciprocity=_value(reciprocity))
+        mo, ff = checked.mesh, checked.form_factors
+        ext = output.suffix.lower()
+        if ext == "":
+            outputs = [output.with_suffix(".json"), output.with_suffix(".csv")]
+        elif ext in (".json", ".csv"):
+            outputs = [output]
+        else:
+            raise RadiosityError(f"{output}: unsupported output type '{output.suffix}' "
+                                 "(use .json, .csv, or no suffix for both)")
+        for out in outputs:
+            _check_file("-o/--output", out)
+
         import csv
         import io as _io
 
@@ -339,25 +458,16 @@ def viewfactors(
         from .io.atomic import atomic_write_text
         from .meshing import mesh_scene
 
-        ext = output.suffix.lower()
-        if ext == "":
-            outputs = [output.with_suffix(".json"), output.with_suffix(".csv")]
-        elif ext in (".json", ".csv"):
-            outputs = [output]
-        else:
-            raise RadiosityError(f"{output}: unsupported output type '{output.suffix}' "
-                                 "(use .json, .csv, or no suffix for both)")
-        if max_edge is not None and patches is not None:
-            raise RadiosityError("give --max-edge or --patches, not both")
+        method, resolution = ff.method, ff.resolution
         sc = load_scene(scene)
-        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             progress("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, method, resolution=resolution,
                              progress=lambda k: progress("form_factors", advance=k),
-                             reciprocity=reciprocity)
+                             reciprocity=ff.reciprocity)
         from .formfactors.reciprocity import closure_error, reciprocity_error
 
         agg = surface_view_factors(mesh, F)

@@ -1,63 +1,69 @@
 """The one place the stages are wired together.
 
-scene -> mesh -> form factors -> solution -> shading -> image. Each stage is
-timed; the command line and the library both call :func:`run`.
+scene -> mesh -> form factors -> solution -> (refinement) -> shading -> image.
+Each stage is timed; the command line and the library both call :func:`run`
+(or :func:`solve_scene` then :func:`render_result`). What a run is told is a
+:class:`~radiosity.options.Settings`, checked in full when it is built.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import RadiosityError
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
+from .options import Settings
 from .scene import Camera, Scene
 
-__all__ = ["Settings", "Result", "run", "solve_scene", "render_result"]
+if TYPE_CHECKING:
+    import scipy.sparse
 
+    from .formfactors import HemicubeRows
+    from .solvers import Solution
 
-@dataclass
-class Settings:
-    """Everything a run can be told; defaults give an accurate Cornell box."""
-
-    max_edge: float | None = None
-    patches: int | None = None
-    element_split: int = 1
-    method: str = "hemicube"
-    resolution: int | None = None        # None: formfactors.auto_resolution(patch count)
-    reciprocity: str | None = None       # None, "average" or "upper"
-    matrix_free: bool = False            # progressive only: rows by hemicube on demand, O(n) memory
-    solver: str = "gauss-seidel"
-    tol: float | None = None             # None: the solver's own default for its measure
-    max_iterations: int | None = None
-    interpolation: str = "gouraud"
-    crease_angle: float = 30.0
-    spp: int = 64
-    camera: Camera | None = None
-    progress_frames: object = None       # a directory: one PNG per sweep or group of shots
-    frames_every: int | None = None      # shots between frame checks (progressive); default 1
-    ambient: bool = False                # add the ambient term to progressive frames
-    exposure: float = 0.0
-    tonemap: str = "clamp"
-    specular: bool = True                # add the ray-traced specular pass where Ks > 0
-    seed: int = 0
-    discontinuities: bool = False        # a priori mesh lines at contacts and shadow boundaries
-    adaptive: str | None = None          # None, "h" (refine elements by gathering) or "r" (move lines, re-solve)
-    threshold: float = 0.05              # h-refinement: relative radiosity span that splits an element
-    max_elements: int | None = None      # h-refinement element budget
+__all__ = ["Settings", "Result", "run", "solve_scene", "render_result", "render_radiance",
+           "camera_for", "default_camera"]
 
 
 @dataclass
 class Result:
-    """What a run produced, stage by stage."""
+    """What a run produced, stage by stage.
+
+    Attributes
+    ----------
+    scene : Scene
+        The scene as loaded.
+    mesh : Mesh
+        The mesh the solution lives on: ``P`` patches, ``E`` elements (after
+        refinement, if any, the refined mesh).
+    form_factors : scipy.sparse.csr_matrix or HemicubeRows
+        ``(P, P)`` dimensionless form factors, row ``i`` from patch ``i``
+        (float32 CSR); with ``matrix_free`` the row oracle that computed them
+        on demand instead.
+    solution : radiosity.solvers.Solution
+        The solver's full record (iterations, residual, history, ...).
+    patch_radiosity : ndarray, (P, 3), float64
+        Radiosity ``B`` per patch and RGB channel, W m^-2.
+    timings : dict of str to float
+        Seconds per stage: ``mesh``, ``form_factors``, ``solve``, and where
+        they ran ``refine``, ``render``, ``specular``.
+    image : ndarray, (H, W, 3), float64, optional
+        Radiance of each pixel, W m^-2 sr^-1, before exposure and tone
+        mapping; None until rendered.
+    element_radiosity : ndarray, (E, 3), float64, optional
+        Radiosity per element after h-refinement, W m^-2; None: each element
+        shows its patch's value.
+    """
 
     scene: Scene
     mesh: Mesh
-    form_factors: object
-    solution: object
+    form_factors: scipy.sparse.csr_matrix | HemicubeRows
+    solution: Solution
     patch_radiosity: np.ndarray          # (P, 3) B
     timings: dict = field(default_factory=dict)
     image: np.ndarray | None = None      # (H, W, 3) radiance
@@ -65,18 +71,18 @@ class Result:
 
     @property
     def patch_radiance(self) -> np.ndarray:
-        """(P, 3) outgoing radiance L = B / pi."""
+        """(P, 3) outgoing radiance L = B / pi, W m^-2 sr^-1."""
         return self.patch_radiosity / np.pi
 
     @property
     def element_radiance(self) -> np.ndarray:
-        """(E, 3) outgoing radiance of each element."""
+        """(E, 3) outgoing radiance of each element, W m^-2 sr^-1."""
         if self.element_radiosity is not None:
             return self.element_radiosity / np.pi
         return self.patch_radiance[self.mesh.element_patch]
 
     def surface_radiance(self) -> dict[str, np.ndarray]:
-        """Area-weighted mean radiance of each surface, by name."""
+        """Area-weighted mean radiance (3,) of each surface, by name, W m^-2 sr^-1."""
         m = self.mesh
         surf = m.element_surface
         a = m.element_area
@@ -99,38 +105,69 @@ class _Stage:
         self.timings[self.name] = time.perf_counter() - self.t0
 
 
-def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
-    """Mesh, form factors and solve (then refine, if asked); no image."""
+def _settings(settings: Settings | None) -> Settings:
+    if settings is None:
+        return Settings()
+    if not isinstance(settings, Settings):
+        raise RadiosityError(f"settings must be a radiosity Settings, got {type(settings).__name__}")
+    return settings
+
+
+def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
+    """Mesh the scene, compute the form factors and solve (then refine, if asked); no image.
+
+    Parameters
+    ----------
+    scene : Scene
+        Surfaces, materials (reflectance in [0, 1), emission as radiance,
+        W m^-2 sr^-1) and optionally a camera, in any consistent length unit.
+    settings : Settings, optional
+        Already checked when built; None: ``Settings()``.
+    progress : callable, optional
+        ``progress(stage, total=None, advance=None)``: ``total`` once when a
+        stage starts (rows for ``form_factors``, None for ``solve``), then
+        ``advance`` with the rows finished.
+
+    Returns
+    -------
+    Result
+        With ``mesh``, ``form_factors``, ``solution``, ``patch_radiosity``
+        ``(P, 3)`` W m^-2, ``element_radiosity`` ``(E, 3)`` after
+        h-refinement, and ``timings`` in seconds; ``image`` is None.
+
+    Raises
+    ------
+    RadiosityError
+        A scene the stages cannot mesh or solve (for instance an element
+        budget below the mesh's element count, or a diverging solve).
+    """
+    settings = _settings(settings)
     notify = progress or (lambda *a, **k: None)
     timings: dict = {}
-    if settings.adaptive not in (None, "h", "r"):
-        raise RadiosityError(f"unknown adaptive meshing '{settings.adaptive}' (h or r)")
-    if settings.adaptive == "r" and settings.discontinuities:
-        # r-refinement re-grids the surfaces uniformly and would drop the lines
-        raise RadiosityError("--adaptive r re-grids the surfaces: use --adaptive h with --discontinuities")
+    mo, refine = settings.mesh, settings.refine
     with _Stage(timings, "mesh"):
-        if settings.discontinuities:
+        if mo.discontinuities:
             from .meshing.discontinuity import discontinuity_mesh
-            mesh = discontinuity_mesh(scene, max_edge=settings.max_edge, patches=settings.patches,
-                                      element_split=settings.element_split)
+            mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
+                                      element_split=mo.element_split)
         else:
-            mesh = mesh_scene(scene, max_edge=settings.max_edge, patches=settings.patches,
-                              element_split=settings.element_split)
+            mesh = mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
+                              element_split=mo.element_split)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
-    if settings.adaptive == "h":
+    if refine.adaptive == "h":
         from .refine import refine_h
         with _Stage(timings, "refine"):
             fine, element_b = refine_h(scene, result.mesh, result.form_factors,
-                                       result.patch_radiosity, threshold=settings.threshold,
-                                       max_elements=settings.max_elements,
+                                       result.patch_radiosity, threshold=refine.threshold,
+                                       max_elements=refine.max_elements,
                                        resolution=_resolution(settings, result.mesh),
-                                       crease_angle=settings.crease_angle)
+                                       crease_angle=settings.render.crease_angle_deg)
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
-    elif settings.adaptive == "r":
+    elif refine.adaptive == "r":
         from .refine import refine_r
         with _Stage(timings, "refine"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
-                             max_edge=settings.max_edge, patches=settings.patches)
+                             max_edge=mo.max_edge, patches=mo.patches)
         first = dict(timings)
         result = _form_factors_and_solve(scene, moved, settings, notify, timings)
         for k in ("form_factors", "solve"):
@@ -139,17 +176,17 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
 
 
 def _resolution(settings: Settings, mesh: Mesh) -> int:
-    return hemicube_resolution(settings.resolution, mesh.n_patches)
+    return hemicube_resolution(settings.form_factors.resolution, mesh.n_patches)
 
 
-def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
+def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     from .formfactors import form_factors
     from .solvers import solve
 
+    ff, so = settings.form_factors, settings.solve
     resolution = _resolution(settings, mesh)
-    if settings.matrix_free:
-        if settings.solver != "progressive" or settings.method != "hemicube":
-            raise RadiosityError("--matrix-free needs --solver progressive and the hemicube")
+    if ff.matrix_free:
+        # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest
@@ -158,19 +195,19 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> "Result":
     else:
         with _Stage(timings, "form_factors"):
             notify("form_factors", total=mesh.n_patches)
-            F = form_factors(mesh, settings.method, resolution=resolution,
+            F = form_factors(mesh, ff.method, resolution=resolution,
                              progress=lambda k: notify("form_factors", advance=k),
-                             reciprocity=settings.reciprocity)
+                             reciprocity=ff.reciprocity)
     options = {}
     callback = None
-    if settings.progress_frames is not None:
+    if settings.render.progress_frames is not None:
         callback = _FrameWriter(scene, mesh, settings)
-        if settings.solver == "progressive":
-            options["callback_every"] = settings.frames_every or 1
+        if so.solver == "progressive":           # canonical: "shooting" was made this
+            options["callback_every"] = settings.render.frames_every or 1
     with _Stage(timings, "solve"):
         notify("solve", total=None)
-        sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solver,
-                    tol=settings.tol, max_iterations=settings.max_iterations,
+        sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=so.solver,
+                    tol=so.tol, max_iterations=so.max_iterations,
                     areas=mesh.patch_area, callback=callback, **options)
     if callback is not None:
         callback.final(sol)
@@ -186,38 +223,57 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
     from .raster import render_image
     from .shading import vertex_radiosity
 
-    camera = settings.camera or scene.camera or default_camera(scene)
+    camera = camera_for(scene, settings.render.camera)
     if element_radiance is None:
         element_radiance = patch_radiance[mesh.element_patch]
-    if settings.interpolation == "cubic":
+    if settings.render.interpolation == "cubic":
         from .shading.cubic import cubic_shading
         verts, cells, values, _ = cubic_shading(mesh, element_radiance,
-                                                crease_angle_deg=settings.crease_angle)
-        return render_image(camera, verts, cells, values, spp=settings.spp)
-    if settings.interpolation not in ("flat", "gouraud"):
-        raise RadiosityError(f"unknown interpolation '{settings.interpolation}' "
+                                                crease_angle_deg=settings.render.crease_angle_deg)
+        return render_image(camera, verts, cells, values, spp=settings.render.spp)
+    if settings.render.interpolation not in ("flat", "gouraud"):
+        raise RadiosityError(f"unknown interpolation '{settings.render.interpolation}' "
                              "(flat, gouraud or cubic)")
     verts, cells, values = vertex_radiosity(mesh, element_radiance,
-                                            crease_angle_deg=settings.crease_angle)
-    flat = element_radiance if settings.interpolation == "flat" else None
-    return render_image(camera, verts, cells, values, spp=settings.spp, flat_values=flat)
+                                            crease_angle_deg=settings.render.crease_angle_deg)
+    flat = element_radiance if settings.render.interpolation == "flat" else None
+    return render_image(camera, verts, cells, values, spp=settings.render.spp, flat_values=flat)
 
 
-def render_result(result: Result, settings: Settings) -> np.ndarray:
-    """Shade the solution and render it from the settings' or the scene's camera."""
+def render_result(result: Result, settings: Settings | None = None) -> np.ndarray:
+    """Shade the solution and render it: the diffuse image plus the specular pass.
+
+    Parameters
+    ----------
+    result : Result
+        From :func:`solve_scene`; its ``image`` and ``timings`` (``render``,
+        ``specular``) are filled in.
+    settings : Settings, optional
+        Its ``render`` group: interpolation, crease angle, samples per pixel,
+        camera (None: :func:`camera_for` the scene), specular pass and seed.
+        None: ``Settings()``.
+
+    Returns
+    -------
+    ndarray, (H, W, 3), float64
+        Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
+        ``width``; exposure and tone mapping come when an image is written.
+    """
+    settings = _settings(settings)
+    ro = settings.render
     with _Stage(result.timings, "render"):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
     from .raster.specular import has_specular, specular_image
 
-    if settings.specular and has_specular(result.scene):
+    if ro.specular and has_specular(result.scene):
         with _Stage(result.timings, "specular"):
-            camera = settings.camera or result.scene.camera or default_camera(result.scene)
-            interp = "flat" if settings.interpolation == "flat" else "gouraud"
+            camera = camera_for(result.scene, ro.camera)
+            interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
-                                           camera, spp=settings.spp, seed=settings.seed,
+                                           camera, spp=ro.spp, seed=ro.seed,
                                            interpolation=interp,
-                                           crease_angle_deg=settings.crease_angle)
+                                           crease_angle_deg=ro.crease_angle_deg)
     result.image = image
     return image
 
@@ -234,7 +290,7 @@ class _FrameWriter:
         from pathlib import Path
 
         self.scene, self.mesh, self.settings = scene, mesh, settings
-        self.dir = Path(settings.progress_frames)
+        self.dir = Path(settings.render.progress_frames)
         if self.dir.exists() and not self.dir.is_dir():
             raise RadiosityError(f"{self.dir}: not a directory")
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -247,14 +303,14 @@ class _FrameWriter:
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
         write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=self.settings.exposure, tonemap=self.settings.tonemap)
+                    exposure=self.settings.render.exposure, tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def __call__(self, state) -> bool:
         # frames thin out geometrically: early shots change the image most
         if state.iteration >= self.next:
             progressive = state.unshot is not None
-            self._write(state.display_radiosity(self.settings.ambient) if progressive
+            self._write(state.display_radiosity(self.settings.render.ambient) if progressive
                         else state.radiosity)
             self.next = max(state.iteration + 1, int(state.iteration * 1.25)) if progressive \
                 else state.iteration + 1
@@ -266,7 +322,11 @@ class _FrameWriter:
 
 
 def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
-    """A camera looking at the scene's bounding box centre from its -z side."""
+    """A camera looking at the scene's bounding box centre from its -z side.
+
+    40 degrees vertical field of view, far enough back that the bounding
+    sphere fits with 10% to spare; ``width`` x ``height`` pixels.
+    """
     lo, hi = scene.bounds
     centre = 0.5 * (lo + hi)
     radius = 0.5 * float(np.linalg.norm(hi - lo))
@@ -276,13 +336,40 @@ def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
                   width, height)
 
 
+def camera_for(scene: Scene, camera: Camera | None = None) -> Camera:
+    """The camera a run looks through: ``camera``, else the scene's, else :func:`default_camera`."""
+    return camera or scene.camera or default_camera(scene)
+
+
 def run(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
-    """The whole pipeline: solve, then render an image."""
-    settings = settings or Settings()
+    """The whole pipeline: mesh, form factors, solve, (refine,) then render an image.
+
+    Parameters
+    ----------
+    scene : Scene
+        From :func:`radiosity.io.load_scene` or built in code.
+    settings : Settings, optional
+        Checked in full when built, so nothing here runs on a bad option;
+        None: ``Settings()`` (an accurate Cornell box: about 3000 patches,
+        hemicube, Gauss-Seidel, Gouraud shading, 64 samples per pixel).
+    progress : callable, optional
+        As for :func:`solve_scene`.
+
+    Returns
+    -------
+    Result
+        ``patch_radiosity`` ``(P, 3)`` W m^-2 and ``image`` ``(H, W, 3)``
+        radiance W m^-2 sr^-1 (linear; write it with
+        :func:`radiosity.io.images.write_image`), ``timings`` in seconds.
+
+    Examples
+    --------
+    >>> from radiosity.io import load_scene
+    >>> result = run(load_scene("cornell-box"), Settings(patches=150, spp=1))  # doctest: +SKIP
+    >>> result.image.shape                                                      # doctest: +SKIP
+    (256, 256, 3)
+    """
+    settings = _settings(settings)
     result = solve_scene(scene, settings, progress)
     render_result(result, settings)
     return result
-
-
-def with_camera(settings: Settings, camera: Camera) -> Settings:
-    return replace(settings, camera=camera)
