@@ -153,7 +153,7 @@ def _means(folder):
             for f in sorted(folder.glob("frame_*.png"))]
 
 
-@pytest.mark.parametrize("solver", ["progressive", "gauss-seidel"])
+@pytest.mark.parametrize("solver", ["progressive", "shooting", "gauss-seidel"])
 def test_progress_frames_brighten_to_the_final_image(tmp_path, solver):
     out, frames = tmp_path / "final.png", tmp_path / "frames"
     p = run("render", "cornell-box", "-o", out, "--solver", solver,
@@ -208,13 +208,185 @@ def test_lightmap_export(tmp_path):
 
 def test_matrix_free_progressive_runs(tmp_path):
     stats = tmp_path / "s.json"
-    p = run("render", "cornell-box", "-o", tmp_path / "x.png", "--solver", "progressive",
+    p = run("render", "cornell-box", "-o", tmp_path / "x.png", "--solver", "shooting",
             "--matrix-free", "--stats", stats, *FAST)
     assert p.returncode == 0, p.stderr
     s = json.loads(stats.read_text())
+    assert s["solver"] == "progressive"                            # the alias, made canonical
     assert s["form_factors"]["matrix_free"] and "nonzeros" not in s["form_factors"]
     assert s["surfaces"]["floor"]["radiance"][0] > 0.05
     # matrix-free needs the progressive solver: Settings refuses it, a usage error
     line = _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "y.png", "--matrix-free",
                                 *FAST), 2)
     assert "matrix_free" in line and "progressive" in line
+
+
+# ------------------------------------------------------------------ refused before any work
+# In-process (typer's runner): the scene loader, the mesher and the pipeline are
+# tripwires, so a refusal that came after reading or meshing the scene fails.
+
+def _invoke(*args):
+    from typer.testing import CliRunner
+
+    from radiosity.cli import app
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def _plain(text):
+    """Text of a rich error panel as one line: no box drawing, single spaces."""
+    return " ".join(text.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
+
+
+@pytest.fixture
+def tripwires(monkeypatch):
+    import radiosity.io
+    import radiosity.meshing
+    import radiosity.pipeline
+
+    def wire(name):
+        def reached(*a, **k):
+            raise AssertionError(f"{name} was reached")
+        return reached
+
+    monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
+    monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
+    monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))
+
+
+# (arguments after `render cornell-box`, words of the message); {d} is the test's folder
+PARSER_REFUSES = [
+    (["--solver", "bogus"], "Invalid value for '--solver': Value error, 'bogus' is not one of"),
+    (["--tonemap", "bogus"], "Invalid value for '--tonemap'"),
+    (["--interpolation", "bogus"], "Invalid value for '--interpolation'"),
+    (["--reciprocity", "bogus"], "Invalid value for '--reciprocity'"),
+    (["--method", "bogus"], "Invalid value for '--method'"),
+    (["--adaptive", "q"], "Invalid value for '--adaptive'"),
+    (["--spp", "0"], "Invalid value for '--spp'"),
+    (["--resolution", "0"], "Invalid value for '--resolution'"),
+    (["--tol", "-1"], "Invalid value for '--tol'"),
+    (["--max-iterations", "-1"], "Invalid value for '--max-iterations'"),
+    (["--exposure", "1e6"], "Invalid value for '--exposure'"),
+    (["--export-exposure", "-100"], "Invalid value for '--export-exposure'"),
+    (["--width", "0"], "Invalid value for '--width'"),
+    (["--up", "0,0"], "expected three numbers"),
+]
+
+SETTINGS_REFUSE = [
+    (["--up", "0,0,0"], "camera up vector must not be zero"),
+    (["--fov", "180"], "field of view must lie in (0, 180)"),
+    (["--camera-position", "1,2,3", "--look-at", "1,2,3"], "position and look-at point coincide"),
+    (["--resolution", "33"], "hemicube resolution must be an even number >= 2, got 33"),
+    (["--tol", "inf"], "tol must be a finite number"),
+    (["--max-edge", "0"], "maximum edge length must be positive"),
+    (["--max-edge", "0.5", "--patches", "10"], "not both"),
+    (["--matrix-free"], "matrix_free needs solver 'progressive'"),
+    (["--adaptive", "r", "--discontinuities"], "adaptive 'r' re-grids the surfaces"),
+    (["--interpolation", "cubic", "--export", "{d}/x.glb"], "--export writes flat or gouraud"),
+    (["--export", "{d}/missing_dir/x.glb"], "--export {d}/missing_dir/x.glb: the directory"),
+    (["--stats", "{d}/missing_dir/s.json"], "--stats {d}/missing_dir/s.json: the directory"),
+    (["--stats", "{d}/a.png"], "the same file as -o/--output"),
+    (["--export", "{d}/a.glb", "--lightmap", "--stats", "{d}/a_lightmap.png"], "the same file"),
+    (["--progress-frames", "{d}/a.txt"], "is not a directory"),
+]
+
+
+@pytest.mark.parametrize("extra, message", PARSER_REFUSES + SETTINGS_REFUSE,
+                         ids=[" ".join(e) for e, _ in PARSER_REFUSES + SETTINGS_REFUSE])
+def test_refused_before_reading_the_scene(tmp_path, tripwires, extra, message):
+    (tmp_path / "a.txt").write_text("not a folder")
+    before = sorted(tmp_path.rglob("*"))
+    args = [a.format(d=tmp_path) for a in extra]
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *args, "--quiet")
+    assert r.exit_code == 2, (r.exit_code, r.stderr, r.exception)
+    assert "Traceback" not in r.stderr and "reached" not in r.stderr
+    assert message.format(d=tmp_path) in _plain(r.stderr), r.stderr
+    if (extra, message) in SETTINGS_REFUSE:
+        assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
+    assert sorted(tmp_path.rglob("*")) == before                   # nothing written
+
+
+def test_image_in_a_missing_directory_is_refused_first(tmp_path, tripwires):
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "nodir" / "a.png",
+                "--stats", tmp_path / "s.json", "--export", tmp_path / "a.glb")
+    assert r.exit_code == 2 and "the directory" in r.stderr and "does not exist" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_refusal_is_the_python_api_message(tripwires, tmp_path):
+    from radiosity.errors import RadiosityError
+    from radiosity.pipeline import Settings
+
+    for extra, kwargs in ((["--resolution", "33"], dict(resolution=33)),
+                          (["--matrix-free", "--solver", "jacobi"],
+                           dict(matrix_free=True, solver="jacobi")),
+                          (["--max-edge", "0.5", "--patches", "10"], dict(max_edge=0.5, patches=10))):
+        with pytest.raises(RadiosityError) as e:
+            Settings(**kwargs)
+        r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *extra)
+        assert r.exit_code == 2 and r.stderr == f"error: {e.value}\n"
+
+
+def test_up_parallel_to_the_scenes_view_is_refused_before_meshing(tmp_path, monkeypatch):
+    import radiosity.meshing
+    import radiosity.pipeline
+
+    def reached(*a, **k):
+        raise AssertionError("meshing was reached")
+
+    monkeypatch.setattr(radiosity.meshing, "mesh_scene", reached)
+    monkeypatch.setattr(radiosity.pipeline, "solve_scene", reached)
+    # the Cornell box camera's up is +y: looking straight up makes them parallel
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png",
+                "--camera-position", "278,100,279", "--look-at", "278,500,279")
+    assert r.exit_code == 2 and r.stderr == "error: camera up vector is parallel to the view direction\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def _settings_the_cli_runs(monkeypatch, *args):
+    """The Settings `render` hands the pipeline (which is stopped there)."""
+    import radiosity.pipeline
+
+    got = []
+
+    def stop(scene, settings, progress=None):
+        got.append(settings)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(radiosity.pipeline, "solve_scene", stop)
+    _invoke("render", "cornell-box", "-o", "unused.png", *args)
+    assert len(got) == 1
+    return got[0]
+
+
+def test_cli_aliases_reach_the_pipeline_canonical(monkeypatch):
+    s = _settings_the_cli_runs(monkeypatch, "--solver", "shooting", "--matrix-free",
+                               "--exposure", "-3", "--tonemap", "aces", "--fov", "50")
+    assert s.solve.solver == "progressive" and s.form_factors.matrix_free
+    assert s.render.exposure == -3.0 and s.render.tonemap == "aces"
+    assert s.render.camera.fov == 50.0 and s.render.camera.width == 256
+    assert _settings_the_cli_runs(monkeypatch, "--solver", "GS").solve.solver == "gauss-seidel"
+
+
+def test_cli_choices_are_the_registries():
+    from radiosity import cli, formfactors, solvers
+    from radiosity.options import interpolations
+    from radiosity.raster.tonemap import TONEMAPS
+
+    names = lambda choice: {m.value for m in choice}               # noqa: E731
+    assert names(cli.MethodChoice) == set(formfactors.METHODS)
+    assert names(cli.SolverChoice) == set(solvers.METHODS) | set(solvers._ALIASES)
+    assert names(cli.TonemapChoice) == set(TONEMAPS)
+    assert names(cli.InterpolationChoice) == set(interpolations())
+
+
+def test_refusals_as_a_real_process(tmp_path):
+    """The installed command: exit 2, one line, nothing written (no scene is read)."""
+    for extra, words in ((["--up", "0,0,0"], "up vector must not be zero"),
+                         (["--export", tmp_path / "missing_dir" / "x.glb"], "does not exist")):
+        p = run("render", "cornell-box", "-o", tmp_path / "a.png", *extra)
+        assert p.returncode == 2 and p.stderr.count("\n") == 1 and words in p.stderr, p.stderr
+    assert list(tmp_path.iterdir()) == []
+    p = run("info", "cornell-box", "--patches", "10", "--max-edge", "0.5")
+    assert p.returncode == 2 and "not both" in p.stderr
+    p = run("viewfactors", "cornell-box", "-o", tmp_path / "nodir" / "F.json", "--resolution", "33")
+    assert p.returncode == 2 and "resolution" in p.stderr and "\n" not in p.stderr.strip()

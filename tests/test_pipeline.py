@@ -46,3 +46,48 @@ def test_deterministic(cornell):
     a, b = run(cornell, s), run(cornell, s)
     np.testing.assert_array_equal(a.image, b.image)
     np.testing.assert_array_equal(a.patch_radiosity, b.patch_radiosity)
+
+
+def test_shooting_with_progress_frames_keeps_callback_every(cornell, tmp_path, monkeypatch):
+    """The alias is canonical before the pipeline compares names: frames_every reaches the solver."""
+    import radiosity.solvers as solvers
+
+    seen = []
+    real = solvers.solve
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(solvers, "solve", spy)
+    frames = tmp_path / "frames"
+    res = solve_scene(cornell, Settings(patches=60, resolution=16, spp=1, solver="shooting",
+                                        progress_frames=frames, frames_every=3))
+    assert seen[0]["method"] == "progressive" and seen[0]["callback_every"] == 3
+    assert res.solution.method == "progressive"
+    assert len(list(frames.glob("frame_*.png"))) >= 2
+
+
+def test_matrix_free_by_its_alias_runs(cornell):
+    res = solve_scene(cornell, Settings(patches=60, resolution=16, solver="shooting",
+                                        matrix_free=True))
+    assert type(res.form_factors).__name__ == "HemicubeRows"
+    assert res.timings["form_factors"] == 0.0 and np.all(res.patch_radiosity >= 0)
+
+
+def test_settings_must_be_settings(cornell):
+    from radiosity.errors import RadiosityError
+
+    with pytest.raises(RadiosityError, match="Settings"):
+        solve_scene(cornell, {"patches": 60})
+
+
+def test_one_camera_fallback(cornell):
+    from radiosity.pipeline import camera_for, default_camera
+    from radiosity.scene import Camera, Scene
+
+    own = Camera((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert camera_for(cornell, own) is own
+    assert cornell.camera is not None and camera_for(cornell) is cornell.camera
+    bare = Scene(cornell.surfaces, cornell.materials)
+    assert bare.camera is None and camera_for(bare) == default_camera(bare)

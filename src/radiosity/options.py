@@ -218,7 +218,8 @@ class _Checker:
 
     def flag(self, name):
         value = getattr(self.obj, name)
-        if isinstance(value, bool) or type(value).__name__ == "bool_":
+        if isinstance(value, bool) or (type(value).__module__ == "numpy"
+                                       and type(value).__name__ in ("bool", "bool_")):
             self.set(name, bool(value))
         else:
             self.problems.append(f"{name} must be True or False, got {value!r}")
