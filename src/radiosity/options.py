@@ -58,8 +58,9 @@ Adaptive = Literal["h", "r"]
 Interpolation = Literal["flat", "gouraud", "cubic"]
 Tonemap = Literal["clamp", "reinhard", "aces"]
 
-#: Largest |exposure| in stops: 2**64 already maps any finite radiance to white
-#: or black, and beyond about 1000 stops the scale factor overflows a double.
+#: Largest |exposure| in stops: 64 stops scale radiance by 2**64 (1.8e19), far
+#: beyond any display range; past about 1000 stops the factor overflows a double
+#: and the image write fails.
 MAX_EXPOSURE = 64.0
 
 
@@ -190,8 +191,7 @@ class _Checker:
         none = " or None" if optional else ""
         self.problems.append(f"{name} must be a whole number {bound}{none}, got {value!r}")
 
-    def number(self, name, low=None, high=None, *, optional=False, open_low=False,
-               open_high=False, what=""):
+    def number(self, name, low=None, high=None, *, optional=False, what=""):
         value = getattr(self.obj, name)
         if value is None and optional:
             return
@@ -201,16 +201,15 @@ class _Checker:
                 x = float(value)
             except (TypeError, ValueError):
                 x = math.nan
-            ok = (math.isfinite(x)
-                  and (low is None or (x > low if open_low else x >= low))
-                  and (high is None or (x < high if open_high else x <= high)))
+            ok = (math.isfinite(x) and (low is None or x >= low)
+                  and (high is None or x <= high))
         if ok:
             self.set(name, x)
             return
         if low is not None and high is not None:
-            bound = f" in {'(' if open_low else '['}{low:g}, {high:g}{')' if open_high else ']'}"
+            bound = f" in [{low:g}, {high:g}]"
         elif low is not None:
-            bound = f" {'>' if open_low else '>='} {low:g}"
+            bound = f" >= {low:g}"
         else:
             bound = ""
         none = " or None" if optional else ""
@@ -224,15 +223,14 @@ class _Checker:
         else:
             self.problems.append(f"{name} must be True or False, got {value!r}")
 
-    def call(self, check, *args, label):
-        """Run a stage's own ``check_*`` function, keeping its message."""
+    def call(self, check, value, *more, label):
+        """Run a stage's own ``check_*(value, *more)``, keeping its message."""
         try:
-            check(*args)
+            check(value, *more)
         except RadiosityError as e:
             self.problems.append(str(e))
         except (TypeError, ValueError, OverflowError):
-            shown = ", ".join(repr(a) for a in args)
-            self.problems.append(f"{label} must be a number, got {shown}")
+            self.problems.append(f"{label} must be a whole number, got {value!r}")
 
 
 class _Options:
@@ -285,7 +283,7 @@ class MeshOptions(_Options):
             c.problems.append(f"max_edge must be a positive number or None, got {self.max_edge!r}")
             kinds_ok = False
         if kinds_ok:
-            c.call(check_mesh_size, self.max_edge, self.patches, label="max_edge, patches")
+            c.call(check_mesh_size, self.max_edge, self.patches, label="max_edge")
             if self.patches is not None:
                 c.set("patches", int(self.patches))
             if self.max_edge is not None:
