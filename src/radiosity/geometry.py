@@ -1,5 +1,6 @@
 """Geometric primitives shared by every stage: cell areas and normals, plane
-frames, convex splitting, smooth corner groups.
+frames, convex splitting, smooth corner groups, cell edges, polygon normals and
+the grids and lattices that subdivide cells.
 
 Cells are rows of a (N, 4) index array into a (V, 3) vertex array, counter-
 clockwise seen from the front, ``-1`` in the last column for a triangle. This
@@ -8,13 +9,16 @@ module is a leaf: it imports nothing from the package, so any stage may use it.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["cell_geometry", "plane_coords", "split_convex", "corner_smooth_groups"]
+__all__ = ["cell_geometry", "plane_coords", "split_convex", "corner_smooth_groups",
+           "edge_successors", "cell_edges", "polygon_area_vector", "newell_normal",
+           "plane_frame", "grid_cells", "triangle_lattice"]
 
 
 def cell_geometry(vertices: np.ndarray, cells: np.ndarray):
@@ -46,11 +50,7 @@ def cell_geometry(vertices: np.ndarray, cells: np.ndarray):
 
 def plane_coords(pts: np.ndarray, normal: np.ndarray) -> list[tuple[float, float]]:
     """2D coordinates of points in the plane with the given normal (counter-clockwise kept)."""
-    n = np.asarray(normal, dtype=np.float64)
-    t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = t - (t @ n) * n
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    e1, e2 = plane_frame(normal)
     d = pts - pts.mean(axis=0)
     return list(zip((d @ e1).tolist(), (d @ e2).tolist()))
 
@@ -62,8 +62,24 @@ def split_convex(pts: np.ndarray, normal: np.ndarray, min_sin: float = 1e-7) -> 
     hanging vertices to be absorbed), and no piece has a corner where its own
     boundary runs straight, so the pieces form a conforming mesh with their
     neighbours. Greedy: cut off the best-shaped valid quad or triangle (quads
-    preferred) until the rest is one. Local indices into ``pts``; the index
-    ``len(pts)`` stands for the centroid, used only by the fan fallback.
+    preferred) until the rest is one. When no valid cut is left (a polygon
+    that is not convex after all), the whole polygon is fanned around its
+    centroid instead.
+
+    Parameters
+    ----------
+    pts : (n, 3) array_like
+        Corners in order, counter-clockwise about ``normal``, scene units.
+    normal : (3,) array_like
+        Unit normal of the polygon's plane.
+    min_sin : float
+        Corners turning by less than this sine count as straight.
+
+    Returns
+    -------
+    list of list of int
+        Each piece's corners as local indices into ``pts``; the index
+        ``len(pts)`` stands for the centroid, used only by the fan fallback.
     """
     pts = np.asarray(pts, dtype=np.float64)
     n0 = len(pts)
@@ -103,17 +119,9 @@ def split_convex(pts: np.ndarray, normal: np.ndarray, min_sin: float = 1e-7) -> 
             worst = min(worst, math.degrees(math.acos(max(-1.0, min(1.0, cs)))))
         return worst
 
-    def solve(poly, depth=0):
-        if len(poly) < 3 or area2(poly) <= tiny:
-            return []
+    def best_cut(poly):
+        """(score, piece, rest) of the best-shaped quad or triangle to cut off, or None."""
         n = len(poly)
-        strict = [corner(poly[k - 1], poly[k], poly[(k + 1) % n])[0] > min_sin for k in range(n)]
-        if sum(strict) < 3:
-            return []
-        if n <= 4 and all(strict):
-            return [list(poly)]
-        if depth > 4 * n0:
-            raise RuntimeError
         best = None
         for m in (4, 3):
             if m > n:
@@ -129,16 +137,29 @@ def split_convex(pts: np.ndarray, normal: np.ndarray, min_sin: float = 1e-7) -> 
                 score = sh + (12.0 if m == 4 else 0.0)
                 if best is None or score > best[0]:
                     best = (score, piece, rest)
-        if best is None:
-            raise RuntimeError
-        return [best[1]] + solve(best[2], depth + 1)
+        return best
 
-    try:
-        return solve(list(range(n0)))
-    except RuntimeError:
-        c = pts.mean(axis=0)
-        return [[n0, k, (k + 1) % n0] for k in range(n0)
-                if np.linalg.norm(np.cross(pts[k] - c, pts[(k + 1) % n0] - c)) > tiny]
+    pieces: list[list[int]] = []
+    poly = list(range(n0))
+    for depth in itertools.count():
+        if len(poly) < 3 or area2(poly) <= tiny:
+            return pieces
+        n = len(poly)
+        strict = [corner(poly[k - 1], poly[k], poly[(k + 1) % n])[0] > min_sin for k in range(n)]
+        if sum(strict) < 3:
+            return pieces
+        if n <= 4 and all(strict):
+            return pieces + [list(poly)]
+        if depth > 4 * n0:          # every cut removes a corner: only a runaway gets here
+            break
+        cut = best_cut(poly)
+        if cut is None:
+            break
+        pieces.append(cut[1])
+        poly = cut[2]
+    c = pts.mean(axis=0)
+    return [[n0, k, (k + 1) % n0] for k in range(n0)
+            if np.linalg.norm(np.cross(pts[k] - c, pts[(k + 1) % n0] - c)) > tiny]
 
 
 
@@ -182,16 +203,9 @@ def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int
     corner_id = np.full(cells.shape, -1, dtype=np.int64)
     corner_id[cell_of, col] = np.arange(n_corners)
 
-    # Edges k -> k+1 of every cell; a triangle's third edge wraps 2 -> 0.
-    nxt_col = np.array([1, 2, 3, 0])
-    nxt = cells[:, nxt_col]
-    nxt_id = corner_id[:, nxt_col]
-    tri = ~valid[:, 3]
-    nxt[tri, 2] = cells[tri, 0]
-    nxt_id[tri, 2] = corner_id[tri, 0]
-    e_cell, e_col = np.nonzero(valid)
-    a, b = cells[e_cell, e_col], nxt[e_cell, e_col]
-    ca, cb = corner_id[e_cell, e_col], nxt_id[e_cell, e_col]
+    e_cell, e_col, a, b = cell_edges(cells)
+    e_nxt = edge_successors(cells)[e_cell, e_col]
+    ca, cb = corner_id[e_cell, e_col], corner_id[e_cell, e_nxt]
     keep = a != b
     a, b, ca, cb, e_cell = a[keep], b[keep], ca[keep], cb[keep], e_cell[keep]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
@@ -249,3 +263,146 @@ def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int
     source_vertex = np.concatenate([np.arange(n_vertices, dtype=np.int64),
                                     group_vertex[extra]])
     return shading_cells, source_vertex
+
+
+# ---- mesh topology and polygons
+
+def edge_successors(cells: np.ndarray) -> np.ndarray:
+    """Column of the corner each corner of a tri/quad cell runs to.
+
+    Edge k of a cell goes from corner k to corner ``succ[:, k]``, so that every
+    stage walks a cell's boundary the same way: quads ``[1, 2, 3, 0]``,
+    triangles ``[1, 2, 0, 0]`` (the third edge wraps 2 -> 0; the padding column
+    is no edge, its entry only keeps indexing in range).
+
+    Parameters
+    ----------
+    cells : (N, 4) int array_like
+        Quads, or triangles with -1 in the last column.
+
+    Returns
+    -------
+    (N, 4) int64
+    """
+    cells = np.asarray(cells)
+    succ = np.tile(np.array([1, 2, 3, 0], dtype=np.int64), (len(cells), 1))
+    succ[cells[:, 3] < 0, 2] = 0
+    return succ
+
+
+def cell_edges(cells: np.ndarray):
+    """Directed boundary edges of (N, 4) tri/quad cells, one per corner.
+
+    Returns
+    -------
+    cell, corner, a, b : (K,) int64
+        Edge ``corner`` of cell ``cell`` runs from vertex ``a`` to vertex ``b``
+        (see :func:`edge_successors`); K = 4 per quad and 3 per triangle, in
+        row-major order of the corners.
+    """
+    cells = np.asarray(cells)
+    c, k = np.nonzero(cells >= 0)
+    return c, k, cells[c, k], cells[c, edge_successors(cells)[c, k]]
+
+
+def polygon_area_vector(points: np.ndarray) -> np.ndarray:
+    """Newell area vector of one polygon, (3,): unit normal times area.
+
+    Exact for a planar polygon, convex or not (counter-clockwise corners give
+    the normal by the right-hand rule); for a slightly warped one it is the
+    area vector of its projection on the best-fit plane.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+        Corners in order, scene units.
+
+    Returns
+    -------
+    (3,) float64
+        Length in scene units squared.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    return 0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)
+
+
+def newell_normal(points: np.ndarray) -> np.ndarray:
+    """Unit normal (3,) of a polygon of (n, 3) corners: :func:`polygon_area_vector`
+    scaled to length 1; the zero vector for a polygon of zero area."""
+    v = polygon_area_vector(points)
+    return v / max(float(np.linalg.norm(v)), 1e-300)
+
+
+def plane_frame(normal: np.ndarray, tangent: np.ndarray | None = None):
+    """Orthonormal in-plane axes (e1, e2) with e1 x e2 = normal.
+
+    Parameters
+    ----------
+    normal : (3,) array_like
+        Unit normal of the plane.
+    tangent : (3,) array_like, optional
+        Direction e1 should follow (its part in the plane is used), e.g. a
+        polygon's first edge; default the x axis, or y when the normal is
+        near x.
+
+    Returns
+    -------
+    e1, e2 : (3,) float64
+        Unit vectors; counter-clockwise about ``normal`` stays counter-clockwise
+        in (e1, e2) coordinates.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    if tangent is None:
+        tangent = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t = np.asarray(tangent, dtype=np.float64)
+    e1 = t - (t @ n) * n
+    e1 = e1 / max(float(np.linalg.norm(e1)), 1e-300)
+    return e1, np.cross(n, e1)
+
+
+def grid_cells(ids: np.ndarray) -> np.ndarray:
+    """Quads of a structured grid of vertex ids, (nu * nv, 4) int64.
+
+    Parameters
+    ----------
+    ids : (nu + 1, nv + 1) int array_like
+        Vertex id of grid point (i, j); i runs along the first parameter.
+
+    Returns
+    -------
+    (nu * nv, 4) int64
+        Cell (i, j) is ``[ids[i, j], ids[i+1, j], ids[i+1, j+1], ids[i, j+1]]``,
+        counter-clockwise when (i, j) is; row-major in (i, j).
+    """
+    ids = np.asarray(ids)
+    return np.stack([ids[:-1, :-1], ids[1:, :-1], ids[1:, 1:], ids[:-1, 1:]],
+                    axis=-1).reshape(-1, 4).astype(np.int64)
+
+
+def triangle_lattice(s: int):
+    """The barycentric lattice that splits a triangle into s * s similar ones.
+
+    Point (i, j) is ``a + i/s (b - a) + j/s (c - a)`` for corners a, b, c.
+
+    Parameters
+    ----------
+    s : int
+        Divisions per edge, >= 1.
+
+    Returns
+    -------
+    lattice : list of (int, int)
+        The (s + 1)(s + 2) / 2 points (i, j), i + j <= s, i outer.
+    triangles : (s * s, 4) int64
+        Sub-triangles as indices into ``lattice``, counter-clockwise as abc,
+        -1 in the last column; rows of i, upward then downward ones.
+    """
+    lattice = [(i, j) for i in range(s + 1) for j in range(s + 1 - i)]
+    index = {ij: k for k, ij in enumerate(lattice)}
+    tris = []
+    for i in range(s):
+        for j in range(s - i):
+            tris.append([index[i, j], index[i + 1, j], index[i, j + 1], -1])
+            if i + j < s - 1:
+                tris.append([index[i + 1, j], index[i + 1, j + 1], index[i, j + 1], -1])
+    return lattice, np.array(tris, dtype=np.int64).reshape(-1, 4)
