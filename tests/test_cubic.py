@@ -5,7 +5,7 @@ import pytest
 
 from radiosity.meshing import mesh_scene
 from radiosity.scene import Material, Scene, Surface
-from radiosity.shading import vertex_radiosity
+from radiosity.shading import vertex_values
 from radiosity.shading.cubic import cubic_shading, tessellate
 
 
@@ -31,21 +31,22 @@ def test_cubic_reproduces_a_smooth_field_better_than_gouraud():
     f = lambda p: 1.0 + np.sin(2.0 * p[:, 0]) * np.cos(3.0 * p[:, 1])   # noqa: E731
     # element values whose vertex average approximates f at the vertices
     values = f(mesh.element_centroid)[:, None]
-    verts, cells, gv = vertex_radiosity(mesh, values)
-    pts, sub, cv, _ = cubic_shading(mesh, values, subdivision=4)
+    verts, cells, gv = vertex_values(mesh, values)
+    sh = cubic_shading(mesh, values, subdivision=4)
+    pts, cv = sh.vertices, sh.vertex_values
     pts2, w, owner, _, _ = tessellate(verts, cells, 4)
     gouraud = np.einsum("mk,mk->m", w, gv[:, 0][np.where(cells >= 0, cells, cells[:, :1])][owner])
-    # compare both against f interpolated from the same vertex data at the fine points:
-    # the C1 surface is smoother: its second differences along a line are smaller
+    # both interpolate the same vertex values at the same fine points; the C1
+    # surface follows f more closely (0.79 times Gouraud's mean error here)
     assert np.all(cv >= 0)
-    assert np.abs(cv[:, 0] - f(pts)).mean() < 1.5 * np.abs(gouraud - f(pts2)).mean()
+    assert np.abs(cv[:, 0] - f(pts)).mean() < 0.9 * np.abs(gouraud - f(pts2)).mean()
 
 
 def test_linear_data_reproduced_and_negatives_clamped():
     mesh = _plate(0.3)
     lin = (0.5 + 0.2 * mesh.element_centroid[:, 0] + 0.1 * mesh.element_centroid[:, 1])[:, None]
-    pts, sub, cv, _ = cubic_shading(mesh, lin)
-    verts, cells, gv = vertex_radiosity(mesh, lin)
+    sh = cubic_shading(mesh, lin)
+    pts, cv = sh.vertices, sh.vertex_values
     # interior: vertex averages of a linear field are linear; boundary vertices
     # (one-sided averages) bend the fitted gradients a little
     inner = (pts[:, 0] > 0.35) & (pts[:, 0] < 1.65) & (pts[:, 1] > 0.35) & (pts[:, 1] < 0.65)
@@ -53,5 +54,4 @@ def test_linear_data_reproduced_and_negatives_clamped():
     np.testing.assert_allclose(cv[inner, 0], expect, rtol=5e-3)
     # a sharp step overshoots below zero in a cubic: it must be clamped
     step = np.where(mesh.element_centroid[:, 0] < 1.0, 0.0, 5.0)[:, None]
-    _, _, cs, _ = cubic_shading(mesh, step)
-    assert cs.min() >= 0.0
+    assert cubic_shading(mesh, step).vertex_values.min() >= 0.0

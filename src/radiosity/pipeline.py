@@ -184,23 +184,15 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                     settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
     """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
     from .raster import render_image
-    from .shading import vertex_radiosity
+    from .shading import shade
 
     camera = settings.camera or scene.camera or default_camera(scene)
     if element_radiance is None:
         element_radiance = patch_radiance[mesh.element_patch]
-    if settings.interpolation == "cubic":
-        from .shading.cubic import cubic_shading
-        verts, cells, values, _ = cubic_shading(mesh, element_radiance,
-                                                crease_angle_deg=settings.crease_angle)
-        return render_image(camera, verts, cells, values, spp=settings.spp)
-    if settings.interpolation not in ("flat", "gouraud"):
-        raise RadiosityError(f"unknown interpolation '{settings.interpolation}' "
-                             "(flat, gouraud or cubic)")
-    verts, cells, values = vertex_radiosity(mesh, element_radiance,
-                                            crease_angle_deg=settings.crease_angle)
-    flat = element_radiance if settings.interpolation == "flat" else None
-    return render_image(camera, verts, cells, values, spp=settings.spp, flat_values=flat)
+    sh = shade(mesh, element_radiance, settings.interpolation,
+               crease_angle_deg=settings.crease_angle)
+    return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=settings.spp,
+                        flat_values=sh.cell_values)
 
 
 def render_result(result: Result, settings: Settings) -> np.ndarray:

@@ -2,18 +2,21 @@
 
 The rasterizer draws cells with per-vertex values interpolated linearly
 (perspective-correct), or one constant per cell. Every interpolation mode is a
-function ``mesh, element_values, **options -> Shading`` registered in
-:data:`INTERPOLATIONS`:
+function ``mesh, element_values, *, crease_angle_deg -> Shading`` registered in
+:data:`INTERPOLATIONS`, and :func:`shade` is the one place a mode is picked
+(the renderer and the glTF export both call it):
 
-- ``flat``: each element constant (``cell_values``);
+- ``flat``: each element constant (``cell_values``; :func:`flat_shading`);
 - ``gouraud``: element values averaged to the vertices, split at creases
-  (:func:`vertex_radiosity`), drawn with linear interpolation.
+  (:func:`vertex_values`), drawn with linear interpolation
+  (:func:`gouraud_shading`);
+- ``cubic``: the Gouraud vertex values interpolated C1 (Clough-Tocher) and
+  sampled on each element tessellated into 3 x 3 sub-cells
+  (:func:`radiosity.shading.cubic.cubic_shading`); ``cell_element`` maps the
+  sub-cells back to elements.
 
-Extension point for ``cubic`` (or any higher-order reconstruction): the renderer
-stays linear. A cubic mode tessellates each element into k x k sub-cells,
-evaluates its interpolant at the sub-vertices and returns them as a finer
-:class:`Shading` (``cell_element`` maps sub-cells back to elements); register it
-with ``INTERPOLATIONS["cubic"] = shade_cubic``.
+The renderer stays linear: a higher-order mode returns a finer
+:class:`Shading`. Add one with ``INTERPOLATIONS[name] = fn``.
 
 Values are passed through unchanged (the maps are linear): pass radiance
 L = B / pi to get an image of radiance.
@@ -21,55 +24,21 @@ L = B / pi to get an image of radiance.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
-
 from ..errors import RadiosityError
-from .vertex import flat_values, vertex_radiosity
+from .cubic import cubic_shading
+from .vertex import Shading, flat_shading, gouraud_shading, vertex_values
+# the old name of vertex_values, until io/gltf_export.py imports the new one
+from .vertex import vertex_radiosity  # noqa: F401
 
-__all__ = ["Shading", "shade", "INTERPOLATIONS", "vertex_radiosity", "flat_values"]
-
-
-@dataclass(frozen=True)
-class Shading:
-    """Display geometry and values, ready for ``render_image``.
-
-    Attributes
-    ----------
-    vertices : (W, 3) float64
-        Positions in scene units.
-    cells : (N, 4) int64
-        Quads or triangles (-1 last) into ``vertices``, counter-clockwise from the front.
-    vertex_values : (W, C) float64 or None
-        Per-vertex values to interpolate (Gouraud), or None for flat.
-    cell_values : (N, C) float64 or None
-        Per-cell constants (flat), or None.
-    cell_element : (N,) int64
-        The mesh element each cell shows.
-    """
-
-    vertices: np.ndarray
-    cells: np.ndarray
-    vertex_values: np.ndarray | None
-    cell_values: np.ndarray | None
-    cell_element: np.ndarray
-
-
-def _shade_flat(mesh, element_values, **_):
-    v, c, vals = flat_values(mesh, element_values)
-    return Shading(v, c, None, vals, np.arange(len(c)))
-
-
-def _shade_gouraud(mesh, element_values, crease_angle_deg: float = 30.0, **_):
-    v, c, vals = vertex_radiosity(mesh, element_values, crease_angle_deg)
-    return Shading(v, c, vals, None, np.arange(len(c)))
-
+__all__ = ["Shading", "shade", "INTERPOLATIONS", "vertex_values", "flat_shading",
+           "gouraud_shading", "cubic_shading"]
 
 INTERPOLATIONS: dict[str, Callable[..., Shading]] = {
-    "flat": _shade_flat,
-    "gouraud": _shade_gouraud,
+    "flat": flat_shading,
+    "gouraud": gouraud_shading,
+    "cubic": cubic_shading,
 }
 
 
@@ -82,14 +51,20 @@ def shade(mesh, element_values, interpolation: str = "gouraud", *,
     mesh : radiosity.meshing.Mesh
     element_values : (E,) or (E, C) array_like
         One value per element, e.g. radiance L = B / pi per RGB channel.
-    interpolation : {"flat", "gouraud"}
-        Key into :data:`INTERPOLATIONS`.
+    interpolation : str
+        A key of :data:`INTERPOLATIONS`: ``"flat"``, ``"gouraud"`` or ``"cubic"``.
     crease_angle_deg : float
-        Gouraud only: normals differing by more than this are not averaged.
+        Gouraud and cubic: normals differing by more than this, in degrees,
+        are not averaged.
 
     Returns
     -------
     Shading
+
+    Raises
+    ------
+    RadiosityError
+        For a mode not in :data:`INTERPOLATIONS`.
     """
     try:
         fn = INTERPOLATIONS[interpolation]

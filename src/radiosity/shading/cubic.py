@@ -1,4 +1,4 @@
-"""C1 (cubic) interpolation of vertex radiosity: Clough-Tocher on each planar face.
+"""C1 (cubic) interpolation of vertex values: Clough-Tocher on each planar face.
 
 Gouraud interpolation is continuous but its gradient jumps at every element
 edge (Mach bands); the lecture's cubic interpolation removes the jumps. Per
@@ -18,9 +18,9 @@ tessellation: a 2-D parameterisation would have to be built for them.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CloughTocher2DInterpolator
 
-from .vertex import vertex_radiosity
+from ..geometry import grid_cells, triangle_lattice
+from .vertex import Shading, vertex_values
 
 __all__ = ["cubic_shading", "tessellate"]
 
@@ -52,8 +52,7 @@ def tessellate(vertices: np.ndarray, cells: np.ndarray, s: int):
         w = np.stack([(1 - uu) * (1 - vv), uu * (1 - vv), uu * vv, (1 - uu) * vv], -1).reshape(-1, 4)
         corners = vertices[cells[quads]]                     # (Q, 4, 3)
         p = np.einsum("kc,qcd->qkd", w, corners).reshape(-1, 3)
-        g = np.arange((s + 1) ** 2).reshape(s + 1, s + 1)
-        local = np.stack([g[:-1, :-1], g[1:, :-1], g[1:, 1:], g[:-1, 1:]], -1).reshape(-1, 4)
+        local = grid_cells(np.arange((s + 1) ** 2).reshape(s + 1, s + 1))
         offs = (base + np.arange(len(quads)) * (s + 1) ** 2)[:, None, None]
         subs.append((local[None] + offs).reshape(-1, 4))
         subc.append(np.repeat(quads, s * s))
@@ -62,18 +61,10 @@ def tessellate(vertices: np.ndarray, cells: np.ndarray, s: int):
         own.append(np.repeat(quads, (s + 1) ** 2))
         base += len(quads) * (s + 1) ** 2
     if len(tris):
-        lattice = [(i, j) for i in range(s + 1) for j in range(s + 1 - i)]
-        index = {ij: k for k, ij in enumerate(lattice)}
+        lattice, local = triangle_lattice(s)
         li = np.array([i for i, _ in lattice], float) / s
         lj = np.array([j for _, j in lattice], float) / s
         w = np.stack([1 - li - lj, li, lj, np.zeros_like(li)], -1)
-        local = []
-        for i in range(s):
-            for j in range(s - i):
-                local.append([index[i, j], index[i + 1, j], index[i, j + 1], -1])
-                if i + j < s - 1:
-                    local.append([index[i + 1, j], index[i + 1, j + 1], index[i, j + 1], -1])
-        local = np.array(local)
         corners = vertices[cells[tris][:, :3]]
         p = np.einsum("kc,qcd->qkd", w[:, :3], corners).reshape(-1, 3)
         offs = (base + np.arange(len(tris)) * len(lattice))[:, None, None]
@@ -101,22 +92,31 @@ def _groups(vertices, cells, cell_surface):
     return group.reshape(-1), n
 
 
-def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: float = 30.0):
+def cubic_shading(mesh, element_values, *, subdivision: int = 3,
+                  crease_angle_deg: float = 30.0) -> Shading:
     """Tessellated geometry with C1-interpolated, non-negative vertex values.
 
     Parameters
     ----------
     mesh : Mesh
-    element_values : (E, C) float
-        Per-element values (radiance for an image).
+    element_values : (E,) or (E, C) array_like
+        Per-element values (radiance L = B / pi for an image).
     subdivision : int
-        Sub-cells per element edge.
+        Sub-cells per element edge, s.
+    crease_angle_deg : float
+        As for Gouraud (:func:`radiosity.shading.vertex_values`): the vertex
+        values the cubic interpolates are split at creases.
 
     Returns
     -------
-    vertices (M, 3), cells (N s^2, 4), values (M, C), cell_element (N s^2,)
+    Shading
+        ``vertices`` (M, 3), ``cells`` (E s^2, 4), ``vertex_values`` (M, C) and
+        ``cell_element`` (E s^2,): sub-cells follow their element's order.
     """
-    verts, cells, vals = vertex_radiosity(mesh, element_values, crease_angle_deg)
+    # scipy.interpolate is slow to import and only this mode needs it
+    from scipy.interpolate import CloughTocher2DInterpolator
+
+    verts, cells, vals = vertex_values(mesh, element_values, crease_angle_deg)
     vals = np.asarray(vals, dtype=np.float64).reshape(len(verts), -1)
     points, weights, owner, sub, sub_cell = tessellate(verts, cells, subdivision)
     # Gouraud values first: the fallback for curved groups and degenerate fits
@@ -134,6 +134,9 @@ def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: 
         if len(vid) < 4:
             continue
         n = normal[members[0]]
+        # not geometry.plane_frame: that frame's rounding differs in the last bit, and
+        # the Delaunay triangulation of a regular grid (cocircular points) can flip
+        # its diagonals on such a change
         t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(n, t1)
@@ -150,9 +153,4 @@ def cubic_shading(mesh, element_values, subdivision: int = 3, crease_angle_deg: 
         good = np.all(np.isfinite(fit), axis=1)
         out[idx[good]] = fit[good]
     np.maximum(out, 0.0, out=out)
-    return points, sub, out, mesh_element_of(sub_cell)
-
-
-def mesh_element_of(sub_cell: np.ndarray) -> np.ndarray:
-    """Shading cells are mesh elements in order: the sub-cell's cell is its element."""
-    return sub_cell
+    return Shading(points, sub, out, None, sub_cell)

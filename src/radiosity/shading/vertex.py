@@ -16,17 +16,74 @@ Averaging must not blur across real discontinuities of the surface:
 
 Everything here is linear in the values and does not care about units: pass
 radiosity or radiance, get the same back.
+
+Every interpolation mode returns a :class:`Shading`: the geometry and values
+the rasterizer draws and the glTF export writes.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ..geometry import corner_smooth_groups
 
-__all__ = ["vertex_radiosity", "flat_values"]
+__all__ = ["Shading", "vertex_values", "flat_shading", "gouraud_shading"]
+
+
+@dataclass(frozen=True)
+class Shading:
+    """Display geometry and values, ready for ``render_image`` or a glTF file.
+
+    Exactly one of ``vertex_values`` (interpolated) and ``cell_values`` (each
+    cell constant) is set. Values keep the units they came in (radiance
+    L = B / pi, W sr^-1 m^-2, for an image).
+
+    Attributes
+    ----------
+    vertices : (W, 3) float64
+        Positions in scene units.
+    cells : (N, 4) int64
+        Quads or triangles (-1 last) into ``vertices``, counter-clockwise from the front.
+    vertex_values : (W,) or (W, C) float64 or None
+        Per-vertex values to interpolate linearly (Gouraud, cubic), or None.
+    cell_values : (N,) or (N, C) float64 or None
+        Per-cell constants (flat), or None.
+    cell_element : (N,) int64
+        The mesh element each cell shows (its surface is
+        ``mesh.element_surface[cell_element]``).
+    """
+
+    vertices: np.ndarray
+    cells: np.ndarray
+    vertex_values: np.ndarray | None
+    cell_values: np.ndarray | None
+    cell_element: np.ndarray
+
+    def unshared(self) -> "Shading":
+        """The same picture with every cell on its own corners, values at the vertices.
+
+        For formats that only interpolate vertex values (glTF): a flat cell's
+        corners all carry its constant, so nothing blends across cell edges.
+
+        Returns
+        -------
+        Shading
+            ``vertices`` (K, 3) with K the number of corners (4 per quad, 3 per
+            triangle, in row-major order), ``cells`` (N, 4) into them,
+            ``vertex_values`` (K, ...) set, ``cell_values`` as before.
+        """
+        corner = self.cells >= 0
+        counts = corner.sum(axis=1)
+        if self.cell_values is not None:
+            values = np.repeat(np.asarray(self.cell_values), counts, axis=0)
+        else:
+            values = np.asarray(self.vertex_values)[self.cells[corner]]
+        cells = np.full(self.cells.shape, -1, dtype=np.int64)
+        cells[corner] = np.arange(int(corner.sum()))
+        return Shading(self.vertices[self.cells[corner]], cells, values, self.cell_values,
+                       self.cell_element)
 
 
 def _as_values(mesh, element_values):
@@ -37,13 +94,14 @@ def _as_values(mesh, element_values):
     return vals
 
 
-def vertex_radiosity(mesh, element_values, crease_angle_deg: float = 30.0):
+def vertex_values(mesh, element_values, crease_angle_deg: float = 30.0):
     """Average element values to the vertices, split at creases.
 
     Each shading vertex gets the area-weighted mean of the values of the elements
     in its smooth group: ``B_v = sum_e A_e B_e / sum_e A_e``. Vertices are never
     shared across surfaces (a property of the mesh) and are split where elements
-    meeting there differ in normal by more than ``crease_angle_deg``.
+    meeting there differ in normal by more than ``crease_angle_deg``. Linear in
+    the values: radiosity in gives radiosity, radiance in gives radiance.
 
     Parameters
     ----------
@@ -88,22 +146,35 @@ def vertex_radiosity(mesh, element_values, crease_angle_deg: float = 30.0):
     return mesh.vertices[source], cells, values
 
 
-def flat_values(mesh, element_values):
-    """Flat shading: each element shows its own value.
+def flat_shading(mesh, element_values, *, crease_angle_deg: float = 30.0) -> Shading:
+    """Flat shading: each element drawn as a constant, its own value.
 
     Parameters
     ----------
     mesh : radiosity.meshing.Mesh
     element_values : (E,) or (E, C) array_like
+    crease_angle_deg : float
+        Not used (nothing is averaged); accepted like every interpolation mode.
 
     Returns
     -------
-    vertices : (V, 3) float64
-        ``mesh.vertices``.
-    cells : (E, 4) int64
-        ``mesh.elements``.
-    cell_values : (E,) or (E, C) float64
-        The element values, for the renderer's ``flat_values``.
+    Shading
+        ``mesh.vertices`` and ``mesh.elements`` with ``cell_values`` set.
     """
     vals = _as_values(mesh, element_values)
-    return mesh.vertices, mesh.elements, vals
+    return Shading(mesh.vertices, mesh.elements, None, vals, np.arange(mesh.n_elements))
+
+
+def gouraud_shading(mesh, element_values, *, crease_angle_deg: float = 30.0) -> Shading:
+    """Gouraud shading: :func:`vertex_values` (same arguments) as a :class:`Shading`.
+
+    The shading vertices (crease vertices split) carry ``vertex_values``; the
+    cells are the elements, re-indexed.
+    """
+    verts, cells, vals = vertex_values(mesh, element_values, crease_angle_deg)
+    return Shading(verts, cells, vals, None, np.arange(len(cells)))
+
+
+# The old name, for callers outside shading that have not moved to
+# vertex_values yet (raster/specular.py, io/gltf_export.py, shading/lightmap.py).
+vertex_radiosity = vertex_values
