@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from radiosity.io.builtin import cornell_box
-from radiosity.refine.adaptive import element_groups, hanging_vertices, refine_h
 from radiosity.meshing.discontinuity import (DiscontinuityLine, contact_lines,
                                              discontinuity_lines, discontinuity_mesh,
                                              edges_on_line, shadow_lines)
 from radiosity.meshing.uniform import max_edge_for_patches
+from radiosity.refine.adaptive import element_groups, hanging_vertices, refine_h
 from radiosity.scene import Material, Scene, Surface
 
 SNAP = 0.011      # lines are met to within 0.01 of the edge length
@@ -237,12 +237,13 @@ def test_bad_sizes_are_refused():
 
 def test_large_scenes_fall_back_to_uniform(monkeypatch):
     import radiosity.meshing.discontinuity as D
+    import radiosity.meshing.shadows as S
 
     sc = _plate_scene()
     monkeypatch.setattr(D, "_MAX_FACES", 2)
     with pytest.warns(UserWarning, match="discontinuity meshing skipped"):
         assert D.discontinuity_lines(sc) == []
     monkeypatch.setattr(D, "_MAX_FACES", 2000)
-    monkeypatch.setattr(D, "_MAX_EVENTS", 10)
+    monkeypatch.setattr(S, "_MAX_EVENTS", 10)
     with pytest.warns(UserWarning, match="shadow lines skipped"):
-        assert D.shadow_lines(sc) == []
+        assert S.shadow_lines(sc) == []

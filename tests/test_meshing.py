@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
+from radiosity.geometry import cell_edges
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
 from radiosity.scene import Material, Scene, Surface
@@ -29,6 +30,14 @@ def _edges(cells):
     return out
 
 
+def _edge_lengths(mesh, cells):
+    """Length of every edge of tri/quad cells, (N, 4); a triangle's fourth is nan."""
+    c, k, a, b = cell_edges(cells)
+    out = np.full(np.shape(cells), np.nan)
+    out[c, k] = np.linalg.norm(mesh.vertices[b] - mesh.vertices[a], axis=1)
+    return out
+
+
 def _boundary_length(mesh, cells):
     from collections import Counter
     cnt = Counter(_edges(cells))
@@ -43,7 +52,7 @@ def test_area_preserved_and_max_edge(cornell, max_edge):
     for s, surf in enumerate(cornell.surfaces):
         assert areas[s] == pytest.approx(surf.area, rel=1e-9)
     assert mesh.patch_area.sum() == pytest.approx(cornell.total_area, rel=1e-9)
-    assert mesh.cell_edges(mesh.patches).max() <= max_edge * (1 + 1e-9)
+    assert np.nanmax(_edge_lengths(mesh, mesh.patches)) <= max_edge * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("target", [300, 1000, 3000, 10000])
@@ -89,7 +98,7 @@ def test_quads_stay_quads_and_are_well_shaped(cornell):
     left = mesh.patch_surface == names.index("left_wall")
     assert quads[floor].all()          # a planar quad meshes into quads
     assert not quads[left].any()       # the warped left wall is triangulated
-    e = mesh.cell_edges(mesh.patches)
+    e = _edge_lengths(mesh, mesh.patches)
     eq = e[quads]
     assert (eq.max(axis=1) / eq.min(axis=1)).max() < 2.5
 
@@ -110,7 +119,7 @@ def test_triangles_bounded_angles():
 
     input_min = min_angle(np.array([[[0, 0, 0], [3, 0, 0], [0.4, 2, 0]]], float))[0]
     assert min_angle(v).min() >= input_min / 2 - 1e-9
-    assert mesh.cell_edges(mesh.patches).max() <= 0.1 * (1 + 1e-9)
+    assert np.nanmax(_edge_lengths(mesh, mesh.patches)) <= 0.1 * (1 + 1e-9)
     assert mesh.patch_area.sum() == pytest.approx(3.0, rel=1e-9)
 
 

@@ -109,15 +109,3 @@ class Mesh:
         """(S,) total area of each surface."""
         return np.bincount(self.patch_surface, weights=self.patch_area,
                            minlength=len(self.surface_names))
-
-    def cell_edges(self, cells: np.ndarray) -> np.ndarray:
-        """Edge lengths of cells, shape (N, 4); a triangle's fourth is 0."""
-        cells = np.asarray(cells)
-        nxt = np.where(cells[:, [1, 2, 3, 0]] >= 0, cells[:, [1, 2, 3, 0]], cells[:, [0] * 4])
-        # triangle: edges 0-1, 1-2, 2-0 (column 2's successor is -1 -> wrap to 0)
-        tri = cells[:, 3] < 0
-        nxt[tri, 2] = cells[tri, 0]
-        start = np.where(cells >= 0, cells, cells[:, [0]])
-        lengths = np.linalg.norm(self.vertices[nxt] - self.vertices[start], axis=2)
-        lengths[tri, 3] = 0.0
-        return lengths

@@ -21,19 +21,32 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Scene, Surface
+from ..geometry import grid_cells, polygon_area_vector, triangle_lattice
 from .mesh import Mesh
 
-__all__ = ["mesh_scene", "max_edge_for_patches"]
+__all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
+           "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad",
+           "assemble_mesh"]
 
 _PLANAR_TOL = 1e-6   # off-plane deviation, relative to the polygon's size
 
 
-class _VertexPool:
+class VertexPool:
     """Collects positions of one surface; merges equal ones so shared edges share vertices.
 
     ``add`` hands out provisional ids; ``finish`` merges positions equal to within
     1e-9 of the surface size (points on a shared edge computed from either side
     differ only by rounding) and returns the map from provisional to final ids.
+
+    Parameters
+    ----------
+    scale : float
+        Size of the surface, scene units (the merge tolerance is 1e-9 of it).
+
+    Attributes
+    ----------
+    n : int
+        Provisional ids handed out so far.
     """
 
     def __init__(self, scale: float):
@@ -42,6 +55,7 @@ class _VertexPool:
         self.n = 0
 
     def add(self, pts: np.ndarray) -> np.ndarray:
+        """Append (k, 3) positions; returns their (k,) provisional ids."""
         pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
         self.chunks.append(pts)
         ids = np.arange(self.n, self.n + len(pts))
@@ -49,23 +63,25 @@ class _VertexPool:
         return ids
 
     def array(self) -> np.ndarray:
+        """(n, 3) positions by provisional id (nothing merged)."""
         return np.concatenate(self.chunks) if self.chunks else np.zeros((0, 3))
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """Merged positions (V, 3) and the (n,) map from provisional to final ids."""
         pts = self.array()
         keys = np.round(pts / self.q).astype(np.int64)
         _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
         return pts[first], inverse.reshape(-1)
 
 
-def _newell(p: np.ndarray) -> np.ndarray:
-    return 0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)
+def is_planar_convex_quad(p: np.ndarray) -> bool:
+    """Whether a polygon, (n, 3), is a flat (1e-6 of its size), strictly convex quad.
 
-
-def _is_planar_convex_quad(p: np.ndarray) -> bool:
+    Those are meshed as bilinear grids; every other polygon is triangulated.
+    """
     if len(p) != 4:
         return False
-    n = _newell(p)
+    n = polygon_area_vector(p)
     area = np.linalg.norm(n)
     if area == 0:
         return False
@@ -80,7 +96,7 @@ def _is_planar_convex_quad(p: np.ndarray) -> bool:
 
 def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     """Triangulate a simple polygon (convex or not) in its best-fit plane."""
-    n = _newell(p)
+    n = polygon_area_vector(p)
     if np.linalg.norm(n) == 0:
         return []
     axis = int(np.argmax(np.abs(n)))
@@ -122,7 +138,7 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 def _is_convex(p: np.ndarray) -> bool:
-    n = _newell(p)
+    n = polygon_area_vector(p)
     size = np.ptp(p, axis=0).max()
     e = np.roll(p, -1, axis=0) - p
     turns = np.cross(e, np.roll(e, -1, axis=0)) @ n
@@ -169,7 +185,7 @@ def _stitch(inner: list[int], outer: list[int], pos) -> list[tuple[int, int, int
     return tris
 
 
-def _ring_triangulate(pool: "_VertexPool", p: np.ndarray, max_edge: float) -> list:
+def _ring_triangulate(pool: VertexPool, p: np.ndarray, max_edge: float) -> list:
     """Triangulate a convex polygon in rings shrinking to its centroid.
 
     Ear clipping a many-sided convex polygon (a disk) makes a fan of slivers
@@ -205,7 +221,14 @@ def _ring_triangulate(pool: "_VertexPool", p: np.ndarray, max_edge: float) -> li
     return tris
 
 
-def _grid_counts(p: np.ndarray, max_edge: float) -> tuple[int, int]:
+def grid_counts(p: np.ndarray, max_edge: float) -> tuple[int, int]:
+    """Grid cells (nu, nv) of a quad, (4, 3), so that no edge exceeds ``max_edge``.
+
+    nu divides the edges 0-1 and 3-2, nv the edges 0-3 and 1-2. The short
+    direction gets the fewest cells under ``max_edge`` and the long one about
+    as many as make the cells square (aspect ratio <= 2 wherever the short side
+    is longer than ``max_edge``).
+    """
     lu = max(np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[3]))
     lv = max(np.linalg.norm(p[3] - p[0]), np.linalg.norm(p[2] - p[1]))
     short, long_ = (lu, lv) if lu <= lv else (lv, lu)
@@ -215,16 +238,20 @@ def _grid_counts(p: np.ndarray, max_edge: float) -> tuple[int, int]:
     return (n_short, n_long) if lu <= lv else (n_long, n_short)
 
 
-def _bilinear(p: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+def bilinear_points(p: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Points of the bilinear patch through quad corners ``p`` (4, 3), at (s, t) in [0, 1]^2.
+
+    ``s`` runs from corner 0 to 1, ``t`` from 0 to 3; the result has shape
+    ``s.shape + (3,)``, scene units.
+    """
     s = s[..., None]
     t = t[..., None]
     return ((1 - s) * (1 - t) * p[0] + s * (1 - t) * p[1] + s * t * p[2] + (1 - s) * t * p[3])
 
 
-def _grid_quads(pool: _VertexPool, p: np.ndarray, nu: int, nv: int) -> np.ndarray:
+def _grid_quads(pool: VertexPool, p: np.ndarray, nu: int, nv: int) -> np.ndarray:
     s, t = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
-    ids = pool.add(_bilinear(p, s, t).reshape(-1, 3)).reshape(nu + 1, nv + 1)
-    return np.stack([ids[:-1, :-1], ids[1:, :-1], ids[1:, 1:], ids[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return grid_cells(pool.add(bilinear_points(p, s, t).reshape(-1, 3)).reshape(nu + 1, nv + 1))
 
 
 def _bisect_triangles(points: list, tris: list[list[int]], max_edge: float) -> list[list[int]]:
@@ -320,42 +347,74 @@ def _bisect_triangles(points: list, tris: list[list[int]], max_edge: float) -> l
     return [tris_all[t] for t in range(len(tris_all)) if alive[t]]
 
 
-def _split_cells(pool: _VertexPool, verts: np.ndarray, cells: np.ndarray, s: int):
-    """Split each cell into s*s sub-cells; returns (sub_cells, parent index)."""
+def split_cells(pool: VertexPool, verts: np.ndarray, cells: np.ndarray, s: int):
+    """Split each cell into s * s sub-cells, adding their new corners to ``pool``.
+
+    Quads become bilinear s x s grids, triangles the barycentric lattice
+    (:func:`radiosity.geometry.triangle_lattice`); both place the points of a
+    shared edge at the same parameters from either side, so after
+    ``pool.finish()`` the sub-cells conform.
+
+    Parameters
+    ----------
+    pool : VertexPool
+        Receives the sub-cells' corners (corners of ``cells`` included again).
+    verts : (V, 3) float64
+        Positions ``cells`` index, scene units.
+    cells : (N, 4) int64
+        Quads, or triangles with -1 last.
+    s : int
+        Divisions per edge, >= 1.
+
+    Returns
+    -------
+    sub_cells : (N * s * s, 4) int64
+        Provisional ids of ``pool``; -1 pads triangles.
+    parent : (N * s * s,) int64
+        The cell each sub-cell lies in.
+    """
     out, parent = [], []
     u = np.linspace(0, 1, s + 1)
+    lattice, local = triangle_lattice(s)
     for ci, cell in enumerate(cells):
         if cell[3] >= 0:
             sub = _grid_quads(pool, verts[cell], s, s)
         else:
             a, b, c = verts[cell[:3]]
-            # barycentric lattice: point (i, j) = a + i/s (b - a) + j/s (c - a)
-            ids = {}
-            lattice = [(i, j) for i in range(s + 1) for j in range(s + 1 - i)]
-            pts = np.array([a + u[i] * (b - a) + u[j] * (c - a) for i, j in lattice])
-            for (i, j), vid in zip(lattice, pool.add(pts)):
-                ids[i, j] = vid
-            sub = []
-            for i in range(s):
-                for j in range(s - i):
-                    sub.append([ids[i, j], ids[i + 1, j], ids[i, j + 1], -1])
-                    if i + j < s - 1:
-                        sub.append([ids[i + 1, j], ids[i + 1, j + 1], ids[i, j + 1], -1])
-            sub = np.array(sub, dtype=np.int64)
+            ids = pool.add(np.array([a + u[i] * (b - a) + u[j] * (c - a) for i, j in lattice]))
+            sub = np.where(local >= 0, ids[local], -1)
         out.append(sub)
         parent.append(np.full(len(sub), ci))
     return np.concatenate(out), np.concatenate(parent)
 
 
-def _surface_cells(surface: Surface, max_edge: float):
-    """Patches of one surface as (pool, cells) with provisional vertex ids."""
+def surface_cells(surface: Surface, max_edge: float):
+    """Uniform patches of one surface, before its vertices are merged.
+
+    Planar convex quads become grids (:func:`grid_counts`), convex n-gons rings
+    of triangles, every other polygon ear-clipped triangles; triangles are then
+    bisected until no edge exceeds ``max_edge``.
+
+    Parameters
+    ----------
+    surface : Surface
+    max_edge : float
+        Longest patch edge, scene units.
+
+    Returns
+    -------
+    pool : VertexPool
+        The positions; ``pool.finish()`` merges the copies of shared corners.
+    cells : (P, 4) int64
+        Patches as provisional ids of ``pool``; -1 pads triangles.
+    """
     scale = float(np.ptp(surface.vertices, axis=0).max())
-    pool = _VertexPool(scale)
+    pool = VertexPool(scale)
     quads, tris = [], []
     for k in range(surface.n_faces):
         p = surface.face(k)
-        if _is_planar_convex_quad(p):
-            quads.append(_grid_quads(pool, p, *_grid_counts(p, max_edge)))
+        if is_planar_convex_quad(p):
+            quads.append(_grid_quads(pool, p, *grid_counts(p, max_edge)))
         elif len(p) > 4 and _is_convex(p):
             tris.extend([list(t) for t in _ring_triangulate(pool, p, max_edge)])
         else:
@@ -371,10 +430,10 @@ def _surface_cells(surface: Surface, max_edge: float):
         longest = np.linalg.norm(pts[tris] - pts[np.roll(tris, -1, axis=1)], axis=2).max(axis=1)
         n = max(1, math.ceil(longest.min() / max_edge - 1e-9))
         if n > 1:
-            sub = _VertexPool(scale)
+            sub = VertexPool(scale)
             sub.add(pts)
             cells3 = np.concatenate([tris, -np.ones((len(tris), 1), np.int64)], axis=1)
-            fine, _ = _split_cells(sub, pts, cells3, n)
+            fine, _ = split_cells(sub, pts, cells3, n)
             pts, remap = sub.finish()
             tris = remap[fine[:, :3]]
         tri_pts = list(pts)
@@ -393,24 +452,48 @@ def _count_quads(surface: Surface, max_edge: float) -> tuple[int, list]:
     n, others = 0, []
     for k in range(surface.n_faces):
         p = surface.face(k)
-        if _is_planar_convex_quad(p):
-            nu, nv = _grid_counts(p, max_edge)
+        if is_planar_convex_quad(p):
+            nu, nv = grid_counts(p, max_edge)
             n += nu * nv
         else:
             others.append(p)
     return n, others
 
 
-def _mesh_surface(surface: Surface, max_edge: float, element_split: int):
-    pool, patches = _surface_cells(surface, max_edge)
+def finish_surface(pool: VertexPool, patches: np.ndarray, element_split: int):
+    """Split one surface's patches into elements and merge its vertices.
+
+    Parameters
+    ----------
+    pool : VertexPool
+        The surface's positions; ``patches`` index them by provisional id.
+    patches : (P, 4) int64
+        -1 pads triangles.
+    element_split : int
+        Each patch becomes ``element_split**2`` elements (:func:`split_cells`).
+
+    Returns
+    -------
+    vertices : (V, 3) float64
+        Merged positions, scene units.
+    patches : (P, 4) int64
+    elements : (E, 4) int64
+        Into ``vertices``; -1 pads triangles.
+    element_patch : (E,) int64
+        The patch each element lies in.
+    """
     if element_split > 1:
-        elements, parent = _split_cells(pool, pool.array(), patches, element_split)
+        elements, parent = split_cells(pool, pool.array(), patches, element_split)
     else:
         elements, parent = patches.copy(), np.arange(len(patches))
     verts, remap = pool.finish()
     patches = remap[patches] * (patches >= 0) - (patches < 0)
     elements = remap[elements] * (elements >= 0) - (elements < 0)
     return verts, patches, elements, parent
+
+
+def _mesh_surface(surface: Surface, max_edge: float, element_split: int):
+    return finish_surface(*surface_cells(surface, max_edge), element_split)
 
 
 def mesh_scene(scene: Scene, max_edge: float | None = None, patches: int | None = None,
@@ -521,7 +604,7 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
                             for p in tri_polys for t in (p[list(c)] for c in _ear_clip(p))])
     tri_density = 0.0
     if tri_polys:
-        n_tri = len(_surface_cells(Surface.from_polygons("t", "t", tri_polys), length)[1])
+        n_tri = len(surface_cells(Surface.from_polygons("t", "t", tri_polys), length)[1])
         tri_density = n_tri * length * length
 
     def count_triangles(x):

@@ -715,8 +715,8 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
     Mesh
     """
     from ..scene import Surface
-    from ..meshing.uniform import (_bilinear, _grid_counts, _is_planar_convex_quad,
-                                   _surface_cells, _VertexPool, resolve_max_edge)
+    from ..meshing.uniform import (VertexPool, bilinear_points, grid_counts,
+                                   is_planar_convex_quad, resolve_max_edge, surface_cells)
 
     max_edge = resolve_max_edge(scene, max_edge, patches)
     B = np.asarray(patch_radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
@@ -725,7 +725,7 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
     nv = 0
     for si, s in enumerate(scene.surfaces):
         scale = float(np.ptp(s.vertices, axis=0).max())
-        pool = _VertexPool(scale)
+        pool = VertexPool(scale)
         cells = []
         others = []
         mine = np.nonzero(mesh.patch_surface == si)[0]
@@ -733,10 +733,10 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
         nrm = mesh.patch_normal[mine]
         for k in range(s.n_faces):
             p = s.face(k)
-            if not _is_planar_convex_quad(p):
+            if not is_planar_convex_quad(p):
                 others.append(p)
                 continue
-            nu, nv_ = _grid_counts(p, max_edge)
+            nu, nv_ = grid_counts(p, max_edge)
             fn = np.cross(p[1] - p[0], p[3] - p[0])
             fn /= np.linalg.norm(fn)
             on = (nrm @ fn > 0.99) & (np.abs((cen - p[0]) @ fn) < 1e-3 * max(scale, 1e-300))
@@ -748,7 +748,7 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
             lines_v = np.linspace(0, 1, nv_ + 1)
             if on.sum() >= 1 and strength > 0:
                 tree = cKDTree(cen[on])
-                _, j = tree.query(_bilinear(p, S, T).reshape(-1, 3))
+                _, j = tree.query(bilinear_points(p, S, T).reshape(-1, 3))
                 Y = Yp[mine[on]][j].reshape(S.shape)
                 if Y.mean() > 0:
                     Y = Y / Y.mean()
@@ -757,11 +757,11 @@ def refine_r(scene, mesh: Mesh, patch_radiosity, *, max_edge: float | None = Non
                     if nv_ > 1:
                         lines_v = _equidistribute(_monitor(Y, 1, strength, min_size, max_size, samples), nv_)
             G, H = np.meshgrid(lines_u, lines_v, indexing="ij")
-            ids = pool.add(_bilinear(p, G, H).reshape(-1, 3)).reshape(nu + 1, nv_ + 1)
+            ids = pool.add(bilinear_points(p, G, H).reshape(-1, 3)).reshape(nu + 1, nv_ + 1)
             cells.append(np.stack([ids[:-1, :-1], ids[1:, :-1], ids[1:, 1:], ids[:-1, 1:]],
                                   axis=-1).reshape(-1, 4))
         if others:
-            sub_pool, sub_cells = _surface_cells(Surface.from_polygons(s.name, s.material, others),
+            sub_pool, sub_cells = surface_cells(Surface.from_polygons(s.name, s.material, others),
                                                  max_edge)
             base = pool.n
             pool.add(sub_pool.array())
