@@ -44,7 +44,7 @@ import numpy as np
 from radiosity.formfactors import form_factors
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
-from radiosity.refine.adaptive import refine_h, refine_r
+from radiosity.refine import refine_h, refine_r
 from radiosity.meshing.discontinuity import discontinuity_lines, discontinuity_mesh
 from radiosity.refine.gather import gather_elements
 from radiosity.formfactors import hemicube_resolution
@@ -163,7 +163,7 @@ def main(argv=None):
                 return render(scene, m, B, settings), {"elements": m.n_elements,
                                                         "patches": m.n_patches}
             budget = None if factor is None else int(factor * m.n_elements)
-            m2, Be = refine_h(scene, m, F, B, max_elements=budget,
+            m2, Be = refine_h(m, B, max_elements=budget,
                               resolution=resolution_for(m, settings))
             return render(scene, m2, B, settings, Be), {"elements": m2.n_elements,
                                                          "patches": m2.n_patches}

@@ -7,13 +7,13 @@ import pytest
 
 from radiosity.formfactors import form_factors
 from radiosity.meshing import mesh_scene
-from radiosity.refine.adaptive import (conforming, element_groups, hanging_vertices,
-                                        mesh_from_cells, refine_h, refine_r, )
 from radiosity.geometry import split_convex
-from radiosity.refine.gather import gather_elements, patch_matrix_from_elements, element_rows
 from radiosity.meshing.mesh import Mesh
+from radiosity.refine import refine_h, refine_r
+from radiosity.refine.gather import element_rows, gather_elements, patch_matrix_from_elements
+from radiosity.refine.topology import conforming, element_groups, hanging_vertices, mesh_from_cells
 from radiosity.scene import Material, Scene, Surface
-from radiosity.shading import vertex_radiosity
+from radiosity.shading import vertex_values
 from radiosity.solvers import solve
 
 RES = 128
@@ -113,8 +113,7 @@ def test_gathering_split_elements_averages_to_patch(plate):
 
 def test_h_refinement_follows_the_shadow_line(plate):
     sc, mesh, F, B = plate
-    m2, Be = refine_h(sc, mesh, F, B, threshold=0.2, max_level=2, resolution=RES,
-                      boundary_weight=1.0)
+    m2, Be = refine_h(mesh, B, threshold=0.2, max_level=2, resolution=RES, boundary_weight=1.0)
     assert Be.shape == (m2.n_elements, 3)
     assert m2.n_elements > mesh.n_elements
     assert m2.n_patches == mesh.n_patches
@@ -138,15 +137,14 @@ def test_h_refinement_follows_the_shadow_line(plate):
 def test_h_refinement_respects_the_element_budget(plate):
     sc, mesh, F, B = plate
     budget = mesh.n_elements + 60
-    m2, Be = refine_h(sc, mesh, F, B, threshold=0.05, max_level=3, max_elements=budget,
-                      resolution=RES)
+    m2, Be = refine_h(mesh, B, threshold=0.05, max_level=3, max_elements=budget, resolution=RES)
     assert mesh.n_elements < m2.n_elements <= budget
     _check_hierarchy(m2)
 
 
 def test_h_refinement_output_is_conforming(plate):
     sc, mesh, F, B = plate
-    m2, Be = refine_h(sc, mesh, F, B, threshold=0.2, max_level=3, resolution=RES)
+    m2, Be = refine_h(mesh, B, threshold=0.2, max_level=3, resolution=RES)
     c, _, _, _ = hanging_vertices(m2)
     assert len(c) == 0
     # every interior edge of the floor is used by exactly two elements, whole
@@ -164,9 +162,9 @@ def test_h_refinement_rejects_bad_input(plate):
 
     sc, mesh, F, B = plate
     with pytest.raises(RadiosityError):
-        refine_h(sc, mesh, F, None)
+        refine_h(mesh, None)
     with pytest.raises(RadiosityError):
-        refine_h(sc, mesh, F, B, max_elements=mesh.n_elements - 1)
+        refine_h(mesh, B, max_elements=mesh.n_elements - 1)
 
 
 # --------------------------------------------------------------------------- T-vertices
@@ -201,7 +199,7 @@ def test_interpolation_is_continuous_across_the_former_t_vertex():
     m = _t_mesh()
     vals = np.array([[1.0] * 3, [3.0] * 3, [5.0] * 3])
     m2, v2, _ = conforming(m, vals)
-    verts, cells, vv = vertex_radiosity(m2, v2)
+    verts, cells, vv = vertex_values(m2, v2)
 
     def along(cell_rows, y):
         # linear interpolation along x = 1 from the edges of the given cells there
@@ -223,7 +221,7 @@ def test_interpolation_is_continuous_across_the_former_t_vertex():
         a, b = along(left, y), along(right, y)
         assert a and b and np.allclose(a[0], b[0])
     # without the closure the coarse edge interpolates only its ends: a jump
-    verts0, cells0, vv0 = vertex_radiosity(m, vals)
+    verts0, cells0, vv0 = vertex_values(m, vals)
     mid_coarse = 0.5 * (vv0[1, 0] + vv0[2, 0])
     assert abs(mid_coarse - vv0[6, 0]) > 0.1
 

@@ -10,7 +10,8 @@ from radiosity.meshing.discontinuity import (DiscontinuityLine, contact_lines,
                                              discontinuity_lines, discontinuity_mesh,
                                              edges_on_line, shadow_lines)
 from radiosity.meshing.uniform import max_edge_for_patches
-from radiosity.refine.adaptive import element_groups, hanging_vertices, refine_h
+from radiosity.refine import refine_h
+from radiosity.refine.topology import element_groups, hanging_vertices
 from radiosity.scene import Material, Scene, Surface
 
 SNAP = 0.011      # lines are met to within 0.01 of the edge length
@@ -211,7 +212,7 @@ def test_h_refinement_on_a_discontinuity_mesh(cornell):
     sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method="gauss-seidel",
                 tol=1e-4, areas=mesh.patch_area)
     B = np.asarray(sol.radiosity).reshape(mesh.n_patches, -1)
-    m2, Be = refine_h(sc, mesh, F, B, threshold=0.3, max_level=1, resolution=32,
+    m2, Be = refine_h(mesh, B, threshold=0.3, max_level=1, resolution=32,
                       max_elements=mesh.n_elements + 150)
     assert mesh.n_elements < m2.n_elements <= mesh.n_elements + 150
     assert np.allclose(m2.surface_area(), mesh.surface_area(), rtol=1e-9)

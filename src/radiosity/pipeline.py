@@ -120,11 +120,11 @@ def solve_scene(scene: Scene, settings: Settings, progress=None) -> Result:
     if settings.adaptive == "h":
         from .refine import refine_h
         with _Stage(timings, "refine"):
-            fine, element_b = refine_h(scene, result.mesh, result.form_factors,
-                                       result.patch_radiosity, threshold=settings.threshold,
+            fine, element_b = refine_h(result.mesh, result.patch_radiosity,
+                                       threshold=settings.threshold,
                                        max_elements=settings.max_elements,
                                        resolution=_resolution(settings, result.mesh),
-                                       crease_angle=settings.crease_angle)
+                                       crease_angle_deg=settings.crease_angle)
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
     elif settings.adaptive == "r":
         from .refine import refine_r
