@@ -29,7 +29,8 @@ from typing import Callable
 from ..errors import RadiosityError
 from .cubic import cubic_shading
 from .vertex import Shading, flat_shading, gouraud_shading, vertex_values
-# the old name of vertex_values, until io/gltf_export.py imports the new one
+# the old name of vertex_values, until io/gltf_export.py, tests/test_lightmap.py and
+# tests/test_specular.py import the new one
 from .vertex import vertex_radiosity  # noqa: F401
 
 __all__ = ["Shading", "shade", "INTERPOLATIONS", "vertex_values", "flat_shading",

@@ -175,6 +175,6 @@ def gouraud_shading(mesh, element_values, *, crease_angle_deg: float = 30.0) -> 
     return Shading(verts, cells, vals, None, np.arange(len(cells)))
 
 
-# The old name, for callers outside shading that have not moved to
-# vertex_values yet (raster/specular.py, io/gltf_export.py, shading/lightmap.py).
+# The old name, for callers that have not moved to vertex_values yet
+# (raster/specular.py, io/gltf_export.py, shading/lightmap.py and their tests).
 vertex_radiosity = vertex_values
