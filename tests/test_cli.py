@@ -281,7 +281,6 @@ SETTINGS_REFUSE = [
     (["--max-edge", "0.5", "--patches", "10"], "not both"),
     (["--matrix-free"], "matrix_free needs solver 'progressive'"),
     (["--adaptive", "r", "--discontinuities"], "adaptive 'r' re-grids the surfaces"),
-    (["--interpolation", "cubic", "--export", "{d}/x.glb"], "--export writes flat or gouraud"),
     (["--export", "{d}/missing_dir/x.glb"], "--export {d}/missing_dir/x.glb: the directory"),
     (["--stats", "{d}/missing_dir/s.json"], "--stats {d}/missing_dir/s.json: the directory"),
     (["--stats", "{d}/a.png"], "the same file as -o/--output"),

@@ -309,7 +309,7 @@ def test_existing_file_replaced(tmp_path):
 
 # --- a solved result ------------------------------------------------------------
 
-@pytest.mark.parametrize("interpolation", ["flat", "gouraud"])
+@pytest.mark.parametrize("interpolation", ["flat", "gouraud", "cubic"])
 def test_write_result(cornell, tmp_path, interpolation):
     mesh, _ = cornell
     scene = load_scene("cornell-box")
@@ -318,7 +318,7 @@ def test_write_result(cornell, tmp_path, interpolation):
     path = write_result_gltf(tmp_path / "r.glb", result, interpolation=interpolation)
     doc, binary = read_file(path)
     prims = primitives(doc, binary)
-    # every surface is one colour here, so both interpolations give it exactly
+    # every surface is one colour here, so every interpolation gives it exactly
     for s, name in enumerate(mesh.surface_names):
         hdr = prims[name][2]
         expected = (0.5 * mesh.reflectance[s] + mesh.emission[s]).astype(np.float32)
@@ -331,7 +331,7 @@ def test_write_result_unknown_interpolation(cornell, tmp_path):
     mesh, _ = cornell
     result = Result(load_scene("cornell-box"), mesh, None, None, np.zeros((mesh.n_patches, 3)))
     with pytest.raises(RadiosityError, match="interpolation"):
-        write_result_gltf(tmp_path / "r.glb", result, interpolation="cubic")
+        write_result_gltf(tmp_path / "r.glb", result, interpolation="bicubic")
 
 
 # --- the Khronos validator ------------------------------------------------------

@@ -17,7 +17,7 @@ pytest.importorskip("xatlas")
 from radiosity.errors import RadiosityError  # noqa: E402
 from radiosity.io import load_scene  # noqa: E402
 from radiosity.meshing import mesh_scene  # noqa: E402
-from radiosity.shading import vertex_radiosity  # noqa: E402
+from radiosity.shading import vertex_values  # noqa: E402
 from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
 from radiosity.shading.lightmap import (Lightmap, bake_lightmap,  # noqa: E402
                                         check_lightmap_setup, triangulate_cells)
@@ -119,7 +119,7 @@ def test_shapes_and_geometry(cornell, baked):
     mesh, radiance = cornell
     lm = baked
     assert isinstance(lm, Lightmap)
-    verts, cells, values = vertex_radiosity(mesh, radiance)
+    verts, cells, values = vertex_values(mesh, radiance)
     tris, cell = triangulate_cells(cells)
     n_tri = mesh.n_elements + int((mesh.elements[:, 3] >= 0).sum())
     assert lm.triangles.shape == (n_tri, 3) and len(tris) == n_tri

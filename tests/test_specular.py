@@ -9,7 +9,7 @@ from radiosity.pipeline import Settings, render_radiance
 from radiosity.rays import RayScene
 from radiosity.raster import project, render_image
 from radiosity.scene import Camera, Material, Scene, Surface
-from radiosity.shading import vertex_radiosity
+from radiosity.shading import vertex_values
 from radiosity.raster.specular import has_specular, specular_image, specular_kind
 
 SIZE = 32
@@ -102,7 +102,7 @@ def test_mirror_image_is_the_reflected_cameras_gouraud_image():
     mirrored = Camera(tuple(np.array(MIRROR_CAM.position) * flip),
                       tuple(np.array(MIRROR_CAM.look_at) * flip), (0, -1, 0),
                       MIRROR_CAM.fov, SIZE, SIZE)
-    sv, sc, vals = vertex_radiosity(mesh, L)
+    sv, sc, vals = vertex_values(mesh, L)
     wall_cells = sc[mesh.element_surface == 1]
     ref = ks * render_image(mirrored, sv, wall_cells, vals, spp=1)[:, ::-1]
 

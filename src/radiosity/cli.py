@@ -170,16 +170,14 @@ def _check_file(label: str, path: Path) -> Path:
 def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None,
                   stats: Optional[Path] = None, lightmap: bool = False,
                   lightmap_resolution: int = 1024, export_exposure: float = 0.0,
-                  interpolation: str = "gouraud",
                   progress_frames: Optional[Path] = None) -> list[Path]:
     """Check every output ``render`` is asked for, before the scene is read.
 
     When any output cannot be written, none is: each file's type must be one
     its writer supports and the lightmap's tools must be installed (else
     RadiosityError, exit 1, as for any unsupported request), and each file's
-    directory must exist and be writable, no two outputs may be the same
-    file, and the export must be able to show the interpolation (else
-    OptionsError, a usage error, exit 2). Returns the files that will be
+    directory must exist and be writable and no two outputs may be the same
+    file (else OptionsError, a usage error, exit 2). Returns the files that will be
     written, in order.
     """
     from .io.images import IMAGE_FORMATS
@@ -196,10 +194,6 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         from .io.gltf import check_export_path
         from .outputs import lightmap_image_paths
         check_export_path(export)
-        if interpolation == "cubic" and not lightmap:
-            raise OptionsError("--export writes flat or gouraud vertex colours, not cubic: "
-                               "use --interpolation gouraud (or flat) with --export, or add "
-                               "--lightmap (it bakes the gouraud radiance)")
         files.append(("--export", Path(export)))
         if lightmap:
             files += [("--lightmap", p) for p in lightmap_image_paths(export)]
@@ -285,7 +279,6 @@ def render(
             raise OptionsError(problems)
         check_outputs(output, export=export, stats=stats, lightmap=lightmap,
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
-                      interpolation=settings.render.interpolation,
                       progress_frames=settings.render.progress_frames)
 
         from .io import load_scene

@@ -112,14 +112,9 @@ def solver_aliases() -> dict[str, str]:
 
 
 def interpolations() -> tuple[str, ...]:
-    """Interpolation modes, the keys of :data:`radiosity.shading.INTERPOLATIONS`.
-
-    ``cubic`` is drawn by the pipeline itself until it is registered there;
-    it is added here only while it is missing from the registry.
-    """
+    """Interpolation modes, the keys of :data:`radiosity.shading.INTERPOLATIONS`."""
     from .shading import INTERPOLATIONS
-    names = tuple(INTERPOLATIONS)
-    return names if "cubic" in names else names + ("cubic",)
+    return tuple(INTERPOLATIONS)
 
 
 def tonemaps() -> tuple[str, ...]:

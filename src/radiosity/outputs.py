@@ -165,18 +165,10 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
 
     element_radiance = np.asarray(result.element_radiance)
     sh = shade(mesh, element_radiance, interpolation, crease_angle_deg=crease_angle_deg)
-    cell_surface = mesh.element_surface[sh.cell_element]
-    if sh.vertex_values is not None:
-        verts, cells, values = sh.vertices, sh.cells, sh.vertex_values
-    else:
-        # one constant per cell: every cell gets corners of its own
-        cells = np.asarray(sh.cells)
-        corner = cells >= 0
-        verts = np.asarray(sh.vertices)[cells[corner]]
-        values = np.repeat(np.asarray(sh.cell_values), corner.sum(axis=1), axis=0)
-        cells = np.full(cells.shape, -1, dtype=np.int64)
-        cells[corner] = np.arange(int(corner.sum()))
-    return write_gltf(path, verts, cells, values, cell_surface, mesh.surface_names,
+    if sh.cell_values is not None:
+        sh = sh.unshared()          # glTF interpolates vertex colours: flat cells get own corners
+    return write_gltf(path, sh.vertices, sh.cells, sh.vertex_values,
+                      mesh.element_surface[sh.cell_element], mesh.surface_names,
                       exposure=exposure)
 
 

@@ -157,11 +157,11 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     if refine.adaptive == "h":
         from .refine import refine_h
         with _Stage(timings, "refine"):
-            fine, element_b = refine_h(scene, result.mesh, result.form_factors,
-                                       result.patch_radiosity, threshold=refine.threshold,
+            fine, element_b = refine_h(result.mesh, result.patch_radiosity,
+                                       threshold=refine.threshold,
                                        max_elements=refine.max_elements,
                                        resolution=_resolution(settings, result.mesh),
-                                       crease_angle=settings.render.crease_angle_deg)
+                                       crease_angle_deg=settings.render.crease_angle_deg)
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
     elif refine.adaptive == "r":
         from .refine import refine_r
@@ -221,23 +221,15 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                     settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
     """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
     from .raster import render_image
-    from .shading import vertex_radiosity
+    from .shading import shade
 
     camera = camera_for(scene, settings.render.camera)
     if element_radiance is None:
         element_radiance = patch_radiance[mesh.element_patch]
-    if settings.render.interpolation == "cubic":
-        from .shading.cubic import cubic_shading
-        verts, cells, values, _ = cubic_shading(mesh, element_radiance,
-                                                crease_angle_deg=settings.render.crease_angle_deg)
-        return render_image(camera, verts, cells, values, spp=settings.render.spp)
-    if settings.render.interpolation not in ("flat", "gouraud"):
-        raise RadiosityError(f"unknown interpolation '{settings.render.interpolation}' "
-                             "(flat, gouraud or cubic)")
-    verts, cells, values = vertex_radiosity(mesh, element_radiance,
-                                            crease_angle_deg=settings.render.crease_angle_deg)
-    flat = element_radiance if settings.render.interpolation == "flat" else None
-    return render_image(camera, verts, cells, values, spp=settings.render.spp, flat_values=flat)
+    ro = settings.render
+    sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
+    return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
+                        flat_values=sh.cell_values)
 
 
 def render_result(result: Result, settings: Settings | None = None) -> np.ndarray:

@@ -23,7 +23,7 @@ specular (see :func:`specular_kind`), the ray is reflected:
 
 ``L(hit)`` is the radiance the reflected ray sees: the radiosity solution at the
 hit point (Gouraud: interpolated linearly in the hit triangle from the shading
-vertices of :func:`radiosity.shading.vertex_radiosity`, exactly what the
+vertices of :func:`radiosity.shading.vertex_values`, exactly what the
 rasterizer draws there; flat: the element's value), which includes emission, so
 highlights of the lights come out by themselves; plus, when the surface hit is
 specular too, its own specular term, recursively, up to ``max_depth``
@@ -40,7 +40,7 @@ from numba import njit
 from ..errors import RadiosityError
 from ..raster.camera import Projection
 from ..raster.rasterize import SUBPIXEL_BITS, sample_offsets
-from ..shading.vertex import vertex_radiosity
+from ..shading.vertex import vertex_values
 
 __all__ = ["specular_image", "has_specular", "specular_kind", "MIRROR_SHININESS",
            "MIRROR_ILLUM", "NO_SPECULAR_ILLUM"]
@@ -108,7 +108,7 @@ def _shading_table(mesh, element_radiance, interpolation, crease_angle_deg):
     if interpolation == "flat":                      # _gather reads values[cell]
         return (np.zeros((1, 3)), np.zeros((1, 4), np.int64),
                 np.ascontiguousarray(element_radiance), True)
-    verts, cells, values = vertex_radiosity(mesh, element_radiance, crease_angle_deg)
+    verts, cells, values = vertex_values(mesh, element_radiance, crease_angle_deg)
     return (np.ascontiguousarray(verts), np.ascontiguousarray(cells),
             np.ascontiguousarray(values), False)
 

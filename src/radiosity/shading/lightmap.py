@@ -5,7 +5,7 @@ as a texture and shown by any renderer that maps textures: the classic
 *lightmap*. :func:`bake_lightmap` does it in four steps.
 
 1. **Display data.** Element radiance is averaged to the vertices and split at
-   creases (:func:`radiosity.shading.vertex_radiosity`): the Gouraud data the
+   creases (:func:`radiosity.shading.vertex_values`): the Gouraud data the
    renderer and the glTF export interpolate. Quads ``abcd`` become the two
    triangles ``abc`` and ``acd``, as in the renderer and the export.
 2. **UV unwrap** with xatlas (Young 2018, after Lévy et al. 2002 and Sander et
@@ -77,7 +77,7 @@ class Lightmap:
     ----------
     vertices : (W2, 3) float64
         Positions in scene units: the shading vertices, split where a chart
-        seam runs through them (W2 >= W of :func:`vertex_radiosity`).
+        seam runs through them (W2 >= W of :func:`vertex_values`).
     triangles : (T, 3) int64
         Counter-clockwise from the front, into ``vertices``; quads split
         ``abc`` + ``acd``, in element order.
@@ -93,7 +93,7 @@ class Lightmap:
     triangle_chart : (T,) int64
         The atlas chart each triangle lies in.
     shading_vertex : (W2,) int64
-        The :func:`vertex_radiosity` shading vertex under each vertex.
+        The :func:`vertex_values` shading vertex under each vertex.
     image : (H, W, 3) float32
         Radiance texels, linear, W sr^-1 m^-2; 0 in texels nothing reads.
     coverage : (H, W) bool
@@ -452,7 +452,7 @@ def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
         Rings of empty texels around each chart, beyond the border ring that
         bilinear filtering reads, filled from their neighbours.
     crease_angle_deg : float, default 30
-        As for :func:`radiosity.shading.vertex_radiosity`.
+        As for :func:`radiosity.shading.vertex_values`.
 
     Returns
     -------
@@ -463,7 +463,7 @@ def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
     RadiosityError
         Bad options or radiance, xatlas missing, or charts that do not fit.
     """
-    from .vertex import vertex_radiosity
+    from .vertex import vertex_values
 
     resolution = _int_option("resolution", resolution, 16, _MAX_RESOLUTION)
     padding = _int_option("padding", padding, 0, 64)
@@ -486,7 +486,7 @@ def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
     if mesh.n_elements == 0:
         raise RadiosityError("lightmap: the mesh has no elements")
 
-    verts, cells, values = vertex_radiosity(mesh, radiance, crease_angle_deg=crease_angle_deg)
+    verts, cells, values = vertex_values(mesh, radiance, crease_angle_deg=crease_angle_deg)
     tris, tri_element = triangulate_cells(cells)
     comp = _components(tris, len(verts))
     n_comp = int(comp.max()) + 1
