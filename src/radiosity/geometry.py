@@ -249,3 +249,180 @@ def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int
     source_vertex = np.concatenate([np.arange(n_vertices, dtype=np.int64),
                                     group_vertex[extra]])
     return shading_cells, source_vertex
+
+
+# ---- rays, clipping, frames (numba)
+#
+# Shared by the form factors, the rays and the rasterizer. The kernels are
+# compiled through radiosity.jit, whose cache is keyed to the sources of every
+# numba module, so a kernel calling these from another file never runs stale code.
+
+from .jit import njit  # noqa: E402  (kept with the section that needs it)
+
+__all__ += ["triangulate_cells", "newell_area_vector", "tangent_frames", "plane_distances",
+            "clip_polygon"]
+
+
+def triangulate_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split tri/quad cells into triangles along the 0-2 diagonal.
+
+    Parameters
+    ----------
+    cells : (N, 4) int array_like
+        Counter-clockwise corners; ``-1`` in the last column marks a triangle.
+
+    Returns
+    -------
+    triangles : (T, 3) int64
+        Same orientation as their cells: quad ``abcd`` gives ``abc`` then ``acd``,
+        the diagonal the rasterizer, Embree and the glTF export all draw. A
+        cell's triangles are next to each other, cells in order.
+    triangle_cell : (T,) int64
+        The cell each triangle came from (non-decreasing).
+    """
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 4)
+    quad = cells[:, 3] >= 0
+    tris = np.concatenate([cells[:, :3], cells[quad][:, [0, 2, 3]]])
+    owner = np.concatenate([np.arange(len(cells)), np.flatnonzero(quad)])
+    order = np.argsort(owner, kind="stable")      # a stable sort keeps abc before acd
+    return tris[order], owner[order]
+
+
+def newell_area_vector(points: np.ndarray) -> np.ndarray:
+    """Newell's area vector of polygons: unit normal times area.
+
+    ``0.5 * sum_k p_k x p_{k+1}``, exact for planar polygons, convex or not,
+    and for a slightly warped one the area vector of its projection on the
+    best-fit plane. A corner repeated in place (a triangle padded to four
+    corners) adds nothing.
+
+    Parameters
+    ----------
+    points : (..., K, 3) array_like
+        Corners of each polygon in order, counter-clockwise seen from the front.
+
+    Returns
+    -------
+    (..., 3) float64
+        Area vectors, length units squared; zero for a degenerate polygon.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    return 0.5 * np.cross(p, np.roll(p, -1, axis=-2)).sum(axis=-2)
+
+
+def tangent_frames(normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """Orthonormal right-handed frames ``(t1, t2, n)``, t1 along the given tangents.
+
+    Parameters
+    ----------
+    normals : (N, 3) array_like
+        Normals, any length > 0.
+    tangents : (N, 3) array_like
+        Directions for t1 (e.g. a cell's first edge); their normal part is
+        removed. Where less than 1e-9 of one is left, the x axis (or y when the
+        normal is within about 25 degrees of x) is used instead.
+
+    Returns
+    -------
+    (N, 3, 3) float64
+        Rows t1, t2 = n x t1 and the unit normal: ``frames[i] @ v`` gives the
+        components of ``v`` in frame i.
+    """
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    t = tangents - (tangents * n).sum(axis=1, keepdims=True) * n
+    bad = np.linalg.norm(t, axis=1) < 1e-9
+    if np.any(bad):
+        alt = np.where(np.abs(n[bad, 0:1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        t[bad] = alt - (alt * n[bad]).sum(axis=1, keepdims=True) * n[bad]
+    t1 = t / np.linalg.norm(t, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return np.stack([t1, t2, n], axis=1)
+
+
+@njit
+def plane_distances(px, py, pz, nx, ny, nz, poly, m, dist):
+    """Signed heights ``n . (poly[k] - p)`` of a polygon's corners over a plane.
+
+    Parameters
+    ----------
+    px, py, pz : float
+        A point of the plane.
+    nx, ny, nz : float
+        Its normal (the heights are in units of its length).
+    poly : (>= m, >= 3) float64
+        Corners in the first three columns.
+    m : int
+        Number of corners.
+    dist : (>= m,) float64
+        Receives the heights, as :func:`clip_polygon` takes them.
+
+    Returns
+    -------
+    lo, hi : float
+        The smallest and largest height (``inf``, ``-inf`` for ``m = 0``).
+    """
+    lo = np.inf
+    hi = -np.inf
+    for k in range(m):
+        h = nx * (poly[k, 0] - px) + ny * (poly[k, 1] - py) + nz * (poly[k, 2] - pz)
+        dist[k] = h
+        lo = min(lo, h)
+        hi = max(hi, h)
+    return lo, hi
+
+
+@njit
+def clip_polygon(src, n, dist, dst):
+    """Sutherland-Hodgman: the part of polygon ``src[:n]`` where ``dist >= 0``.
+
+    Every column of ``src`` (position and any attributes) is interpolated
+    linearly along the cut edges. A crossing point is interpolated from the
+    edge's inside end towards its outside end, whichever way the polygon runs,
+    so two polygons sharing an edge get bit-identical crossing points there:
+    neighbours stay watertight after clipping.
+
+    Parameters
+    ----------
+    src : (>= n, C) float64
+        Corners in order.
+    n : int
+        Number of corners.
+    dist : (>= n,) float64
+        Signed distance of each corner from the clipping plane, any scale,
+        inside >= 0 (e.g. from :func:`plane_distances`).
+    dst : (>= 2 n, C) float64
+        Receives the clipped polygon, same orientation, starting with the
+        crossing on the edge into corner 0 if there is one. A convex polygon
+        gains at most one corner; a non-convex one up to one per edge.
+
+    Returns
+    -------
+    int
+        Corners written to ``dst`` (0 when nothing is inside; fewer than 3
+        means nothing of area is left).
+    """
+    if n == 0:
+        return 0
+    nd = 0
+    prev = n - 1
+    dp = dist[prev]
+    for i in range(n):
+        di = dist[i]
+        pin = dp >= 0.0
+        iin = di >= 0.0
+        if pin != iin:
+            if pin:
+                s_in, d_in, s_out, d_out = prev, dp, i, di
+            else:
+                s_in, d_in, s_out, d_out = i, di, prev, dp
+            t = d_in / (d_in - d_out)
+            for k in range(src.shape[1]):
+                dst[nd, k] = src[s_in, k] + t * (src[s_out, k] - src[s_in, k])
+            nd += 1
+        if iin:
+            for k in range(src.shape[1]):
+                dst[nd, k] = src[i, k]
+            nd += 1
+        prev = i
+        dp = di
+    return nd

@@ -35,12 +35,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..errors import RadiosityError
-from ..raster.camera import Projection
-from ..raster.rasterize import SUBPIXEL_BITS, sample_offsets
+from ..jit import njit
 from ..shading.vertex import vertex_radiosity
+from .camera import Projection
+from .rasterize import SUBPIXEL_BITS, sample_offsets
 
 __all__ = ["specular_image", "has_specular", "specular_kind", "MIRROR_SHININESS",
            "MIRROR_ILLUM", "NO_SPECULAR_ILLUM"]
@@ -113,7 +113,7 @@ def _shading_table(mesh, element_radiance, interpolation, crease_angle_deg):
             np.ascontiguousarray(values), False)
 
 
-@njit(cache=True)
+@njit
 def _barycentric(px, py, pz, verts, ia, ib, ic):
     """Barycentric coordinates of p in triangle (verts[ia], verts[ib], verts[ic]).
 
@@ -136,7 +136,7 @@ def _barycentric(px, py, pz, verts, ia, ib, ic):
     return 1.0 - v - w, v, w
 
 
-@njit(cache=True)
+@njit
 def _gather(image, pix, weight, cell, origin, direction, t, cells, verts, values, flat):
     """image[pix] += weight * (radiance at the hit), for rays that hit a front face.
 
@@ -173,7 +173,7 @@ def _gather(image, pix, weight, cell, origin, direction, t, cells, verts, values
             image[q, k] += weight[i, k] * v
 
 
-@njit(cache=True)
+@njit
 def _scatter(origin, direction, t, normal, ks, shininess, mirror, reps, weight, u, eps,
              out_o, out_d, out_w, out_src):
     """Reflect the rays at their hits; write the new rays, return how many.

@@ -21,11 +21,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, runtime_checkable
 
-import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
 from radiosity.errors import RadiosityError
+from radiosity.jit import njit
 
 __all__ = [
     "RowOracle",
@@ -476,7 +476,7 @@ def prepare(F, reflectance, emission, areas=None, *, keep_csc: bool = False) -> 
     return Problem(n, c, out_shape, R, E, A, matrix, oracle, scale)
 
 
-@nb.njit(cache=True)
+@njit
 def _csr_matmul(indptr, indices, data, B, out):
     """out = M @ B for CSR M of any float dtype, accumulated in float64."""
     for i in range(out.shape[0]):

@@ -9,15 +9,14 @@ Jacobi, but the sweep is inherently sequential (one thread).
 
 from __future__ import annotations
 
-from numba import njit
-
+from ..jit import njit
 from .jacobi import update_rows
 from .sweeps import run_sweeps
 
 __all__ = ["solve_gauss_seidel"]
 
 
-@njit(cache=True)
+@njit
 def _gauss_seidel_sweep(indptr, indices, data, diag, R, E, B, stats, fstate):
     """One in-place Gauss-Seidel sweep over CSR rows, all channels per pass.
 

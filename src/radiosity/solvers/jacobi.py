@@ -14,8 +14,9 @@ result does not depend on the number of threads.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ..jit import njit
 from .sweeps import run_sweeps
 
 __all__ = ["solve_jacobi"]
@@ -28,7 +29,7 @@ _BLOCKS = 256
 PARALLEL_MIN_WORK = 200_000
 
 
-@njit(cache=True)
+@njit
 def update_rows(lo, hi, indptr, indices, data, diag, R, E, B, out):
     """Rows lo..hi-1 of a sweep into ``out``; returns max|new - old|.
 
@@ -83,7 +84,7 @@ def update_rows(lo, hi, indptr, indices, data, diag, R, E, B, out):
     return m
 
 
-@njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _jacobi_sweep_parallel(indptr, indices, data, diag, R, E, B, out, stats, fstate):
     """One Jacobi sweep over CSR rows, in parallel blocks; B updated in place.
 
@@ -106,7 +107,7 @@ def _jacobi_sweep_parallel(indptr, indices, data, diag, R, E, B, out, stats, fst
     stats[1] += indptr[n]
 
 
-@njit(cache=True)
+@njit
 def _jacobi_sweep_serial(indptr, indices, data, diag, R, E, B, out, stats, fstate):
     """The same sweep on one thread (small problems: no thread start-up)."""
     n = B.shape[0]

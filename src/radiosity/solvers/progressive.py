@@ -22,9 +22,9 @@ sees the batch boundaries (history, callback, Ctrl-C).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from radiosity.errors import RadiosityError
+from radiosity.jit import njit
 
 from .base import Clock, Problem, Progress, Record, Solution, check_row, readonly, wants_stop
 
@@ -53,7 +53,7 @@ def default_callback_every(n: int) -> int:
 _BLOCK = 128
 
 
-@njit(cache=True)
+@njit
 def _rekey(j, old, new, s, keyw, bmax):
     """Keep bmax[j // _BLOCK] = max of s * keyw over the block after a change at j."""
     b = j // _BLOCK
@@ -70,7 +70,7 @@ def _rekey(j, old, new, s, keyw, bmax):
         bmax[b] = m
 
 
-@njit(cache=True)
+@njit
 def _init_blocks(s, keyw):
     n = s.shape[0]
     nb = (n + _BLOCK - 1) // _BLOCK
@@ -81,7 +81,7 @@ def _init_blocks(s, keyw):
     return bmax
 
 
-@njit(cache=True)
+@njit
 def _select(s, keyw, bmax):
     """Index of the largest s[j] * keyw[j]; the first one on ties."""
     bb = 0
@@ -98,7 +98,7 @@ def _select(s, keyw, bmax):
     return lo
 
 
-@njit(cache=True)
+@njit
 def _shoot(i, idx, val, lo, hi, recip, areas, keyw, R, B, dB, s, bmax, shot, omega, fstate):
     """Shoot patch i through entries idx[lo:hi], val[lo:hi].
 
@@ -165,7 +165,7 @@ def _shoot(i, idx, val, lo, hi, recip, areas, keyw, R, B, dB, s, bmax, shot, ome
     fstate[0] = u
 
 
-@njit(cache=True)
+@njit
 def _exact_unshot(s, areas):
     u = 0.0
     for j in range(s.shape[0]):
@@ -173,7 +173,7 @@ def _exact_unshot(s, areas):
     return u
 
 
-@njit(cache=True)
+@njit
 def _shoot_batch(ptr, idx, val, recip, areas, keyw, R, B, dB, s, bmax, shot, omega,
                  nshots, stop_u, stats, fstate):
     """Up to ``nshots`` shots from a stored column (or row) structure.
@@ -196,7 +196,7 @@ def _shoot_batch(ptr, idx, val, recip, areas, keyw, R, B, dB, s, bmax, shot, ome
     fstate[0] = _exact_unshot(s, areas)
 
 
-@njit(cache=True)
+@njit
 def _shoot_one(i, idx, val, areas, keyw, R, B, dB, s, bmax, shot, omega, stats, fstate):
     """One shot from an oracle row (F_ij for the listed j), by reciprocity."""
     _shoot(i, idx, val, 0, idx.shape[0], True, areas, keyw, R, B, dB, s, bmax, shot, omega, fstate)
