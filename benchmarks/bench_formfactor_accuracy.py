@@ -41,7 +41,7 @@ import time
 
 import numpy as np
 
-from radiosity.formfactors import HemicubeRows, analytic, delta_form_factors
+from radiosity.formfactors import HemicubeRows, closed_forms, delta_form_factors, lambert
 from radiosity.formfactors.aggregate import surface_view_factors
 from radiosity.meshing import mesh_scene
 from radiosity.scene import Material, Scene, Surface
@@ -111,7 +111,7 @@ def centroid_factor(mesh, sender=0, receiver=1):
     """
     senders = np.flatnonzero(mesh.patch_surface == sender)
     cells = mesh.patches[mesh.patch_surface == receiver]
-    F = analytic.point_to_polygons(mesh.patch_centroid[senders], mesh.patch_normal[senders],
+    F = lambert.point_to_polygons(mesh.patch_centroid[senders], mesh.patch_normal[senders],
                                    mesh.vertices, cells)
     F = np.clip(F, 0.0, None).sum(axis=1)
     a = mesh.patch_area[senders]
@@ -153,9 +153,9 @@ def table(header, rows):
 def section_a(args):
     print("## A. Resolution x subdivision (hemicube, exact delta form factors)\n")
     cases = [("parallel unit squares, distance 1", ceiling(1.0),
-              float(analytic.parallel_rectangles(1.0, 1.0, 1.0))),
+              float(closed_forms.parallel_rectangles(1.0, 1.0, 1.0))),
              ("perpendicular unit squares sharing an edge", WALL,
-              float(analytic.perpendicular_rectangles(1.0, 1.0, 1.0)))]
+              float(closed_forms.perpendicular_rectangles(1.0, 1.0, 1.0)))]
     budget = math.inf if args.full else 110 * 1024 ** 2     # senders x res^2
     for title, receiver, ref in cases:
         print(f"### {title}: F = {ref:.6f}\n")
@@ -197,7 +197,7 @@ def section_b(args):
         header.append("exact method, 1 patch")
     rows = []
     for d in args.distances:
-        ref = float(analytic.parallel_rectangles(1.0, 1.0, d))
+        ref = float(closed_forms.parallel_rectangles(1.0, 1.0, d))
         row = [d, f"{ref:.5f}"]
         for k in splits + [math.ceil(2 / d - 1e-9)]:
             mesh = mesh_scene(scene_of(split_square(FLOOR, k), [ceiling(d)]), max_edge=1.0)
@@ -234,7 +234,7 @@ def _small_receiver(s, d, cx, cy, theta):
 
 def _point_reference(mesh, receiver_poly):
     p = mesh.patch_centroid[0]
-    return analytic.point_to_polygon(p, [0, 0, 1.0], receiver_poly)
+    return lambert.point_to_polygon(p, [0, 0, 1.0], receiver_poly)
 
 
 def section_c(args):
@@ -340,7 +340,7 @@ def section_c(args):
         acc = 0.0
         for a, wa in zip(gx, gw):
             for b, wb in zip(gx, gw):
-                acc += wa * wb * analytic.point_to_polygon(c0 + a * eu + b * ev, [0, 0, -1.0], big)
+                acc += wa * wb * lambert.point_to_polygon(c0 + a * eu + b * ev, [0, 0, -1.0], big)
         ref = s * s * acc          # A_small / A_big * F_small->big, A_big = 1
         mesh = mesh_scene(scene_of(split_square(big, k), [small]), max_edge=1.0)
         direct = hemicube_factor(mesh, res, sender=0, receiver=1)
@@ -372,8 +372,8 @@ def section_d(args):
     cube = mesh_scene(_closed_cube(), max_edge=0.26)
     par = mesh_scene(scene_of([FLOOR], [ceiling(1.0)]), max_edge=0.1)
     per = mesh_scene(scene_of([FLOOR], [WALL]), max_edge=0.1)
-    f_par = float(analytic.parallel_rectangles(1.0, 1.0, 1.0))
-    f_per = float(analytic.perpendicular_rectangles(1.0, 1.0, 1.0))
+    f_par = float(closed_forms.parallel_rectangles(1.0, 1.0, 1.0))
+    f_per = float(closed_forms.perpendicular_rectangles(1.0, 1.0, 1.0))
     header = ["res", "sum mid - 1", "max abs(mid/exact - 1)", "cube rows: exact", "cube rows: mid",
               "parallel: exact", "parallel: mid", "perp.: exact", "perp.: mid"]
     rows = []

@@ -49,7 +49,7 @@ import numba as nb
 import numpy as np
 
 from radiosity.formfactors import HemicubeRows, form_factors, surface_view_factors
-from radiosity.formfactors import analytic
+from radiosity.formfactors import closed_forms
 from radiosity.formfactors.exact import exact_form_factors
 from radiosity.formfactors.raycast import raycast_form_factors
 from radiosity.io import load_scene
@@ -578,13 +578,13 @@ def section3(args, scene):
               f"({mc.wall:.0f} s wall here, excluded below). {load_note()}.\n")
     cases = [
         ("parallel unit squares, d = 1", CEILING, 0.25,
-         float(analytic.parallel_rectangles(1.0, 1.0, 1.0))),
+         float(closed_forms.parallel_rectangles(1.0, 1.0, 1.0))),
         ("parallel unit squares, d = 1", CEILING, 0.1,
-         float(analytic.parallel_rectangles(1.0, 1.0, 1.0))),
+         float(closed_forms.parallel_rectangles(1.0, 1.0, 1.0))),
         ("perpendicular unit squares, shared edge", WALL, 0.25,
-         float(analytic.perpendicular_rectangles(1.0, 1.0, 1.0))),
+         float(closed_forms.perpendicular_rectangles(1.0, 1.0, 1.0))),
         ("perpendicular unit squares, shared edge", WALL, 0.1,
-         float(analytic.perpendicular_rectangles(1.0, 1.0, 1.0))),
+         float(closed_forms.perpendicular_rectangles(1.0, 1.0, 1.0))),
     ]
     rows = []
     for title, rec, me, ref in cases:

@@ -8,13 +8,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate
 
-from radiosity.formfactors import analytic as A
-from radiosity.formfactors.analytic import (
-    clip_polygon_to_halfspace,
+from radiosity.formfactors.closed_forms import (
     coaxial_disks,
     differential_to_rectangle_corner,
     parallel_rectangles,
     perpendicular_rectangles,
+)
+from radiosity.formfactors.lambert import (
+    clip_polygon_to_halfspace,
+    contour_sum,
+    fast_atan2,
     point_to_polygon,
     point_to_polygons,
 )
@@ -236,7 +239,7 @@ def test_clipping_partly_behind():
     assert upper[:, 2].min() == pytest.approx(0.0)
     assert point_to_polygon([0, 0, 0], n, upper) == pytest.approx(f, rel=1e-14)
     # without clipping the contour sum counts the hidden half with cos < 0
-    unclipped = A._contour(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, wall, 4)
+    unclipped = contour_sum(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, wall, 4)
     assert abs(unclipped - ref) > 0.1 * ref
 
 
@@ -299,5 +302,5 @@ def test_fast_angle_matches_arctan2():
     x = rng.normal(size=20000) * np.exp(rng.uniform(-30, 30, 20000))
     y[:4] = [0.0, 0.0, 1.0, 1.0]
     x[:4] = [1.0, -1.0, 0.0, -0.0]
-    got = np.array([A._angle(a, b) for a, b in zip(y, x)])
+    got = np.array([fast_atan2(a, b) for a, b in zip(y, x)])
     np.testing.assert_allclose(got, np.arctan2(y, x), rtol=1e-15, atol=1e-300)

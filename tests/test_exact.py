@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from radiosity.formfactors import exact as exact_mod
-from radiosity.formfactors.analytic import parallel_rectangles, perpendicular_rectangles
+from radiosity.formfactors.closed_forms import parallel_rectangles, perpendicular_rectangles
 from radiosity.formfactors.exact import exact_form_factors, unoccluded_form_factor
 from radiosity.meshing import Mesh, mesh_scene
 from radiosity.scene import Material, Scene, Surface

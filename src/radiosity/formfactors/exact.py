@@ -5,7 +5,7 @@ For a sending patch i and a receiving patch j::
     F_ij = V_ij * 1/A_i * integral over x in (i in front of j) of F_{dx -> (j in front of i)} dA_x
 
 - ``F_{dx -> j}`` is the form factor from the differential area at ``x`` to the
-  polygon j by Lambert's contour formula (:mod:`.analytic`), exact. A planar
+  polygon j by Lambert's contour formula (:mod:`.lambert`), exact. A planar
   sender has one tangent plane, so j is clipped to the half-space in front of
   i once per pair; i is clipped to the half-space in front of j (points behind
   j see its back, which receives nothing). With both clippings the double
@@ -63,9 +63,10 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
-from ..geometry import cell_geometry
+from ..geometry import cell_geometry, clip_polygon, plane_distances
+from ..jit import njit
 from ..rays import RayScene
-from .analytic import _clip, _contour
+from .lambert import contour_sum
 
 __all__ = ["exact_form_factors", "unoccluded_form_factor"]
 
@@ -102,7 +103,7 @@ def _patch_geometry(vertices, cells):
 # pair structure
 # --------------------------------------------------------------------------
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _heights(corners, nv, j, normal, offset, i):
     """(min, max) signed height of patch j's corners over patch i's plane."""
     lo = np.inf
@@ -115,7 +116,7 @@ def _heights(corners, nv, j, normal, offset, i):
     return lo, hi
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def _pair_counts(corners, nv, normal, offset, tol):
     n = corners.shape[0]
     row_count = np.zeros(n, np.int64)
@@ -138,7 +139,7 @@ def _pair_counts(corners, nv, normal, offset, tol):
     return row_count, behind_count
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def _pair_fill(corners, nv, normal, offset, tol, indptr, behind_count, indices, need):
     n = corners.shape[0]
     for i in nb.prange(n):
@@ -165,7 +166,7 @@ def _pair_fill(corners, nv, normal, offset, tol, indptr, behind_count, indices, 
 # unoccluded factors: Gauss rule over the sender, Lambert over the receiver
 # --------------------------------------------------------------------------
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _bilinear(c, s, u, v):
     """Point and Jacobian |dx/du x dx/dv| of the bilinear map of quad c[s] at (u, v)."""
     w0 = (1 - u) * (1 - v)
@@ -187,7 +188,7 @@ def _bilinear(c, s, u, v):
     return x, y, z, math.sqrt(jx * jx + jy * jy + jz * jz)
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _pair_scales(i, j, centroid, radius, thick, len_u, len_v, near, max_split):
     """Initial sender grid (nu, nv) and whether the pair is near (refined adaptively)."""
     dx = centroid[i, 0] - centroid[j, 0]
@@ -207,7 +208,7 @@ def _pair_scales(i, j, centroid, radius, thick, len_u, len_v, near, max_split):
     return nu, nv, gap < max(radius[i], radius[j])
 
 
-@nb.njit(cache=True)
+@njit
 def _rect_rule(cq, s, u0, v0, du, dv, gx, gw, nx, ny, nz, rec, m):
     """q x q Gauss rule for the integral of F_{x -> rec} dA over a parameter rectangle.
 
@@ -220,11 +221,11 @@ def _rect_rule(cq, s, u0, v0, du, dv, gx, gw, nx, ny, nz, rec, m):
         for t1 in range(q):
             v = v0 + dv * gx[t1]
             x, y, z, jac = _bilinear(cq, s, u, v)
-            acc += gw[s1] * gw[t1] * jac * _contour(x, y, z, nx, ny, nz, rec, m)
+            acc += gw[s1] * gw[t1] * jac * contour_sum(x, y, z, nx, ny, nz, rec, m)
     return acc * du * dv
 
 
-@nb.njit(cache=True)
+@njit
 def _integrate(cq, s, nu, nv, gx, gw, nx, ny, nz, rec, m, adaptive, rtol, atol, max_refine):
     """Integral of F_{x -> rec} over the quad cq[s]: an nu x nv grid of q x q rules.
 
@@ -307,17 +308,17 @@ def _integrate(cq, s, nu, nv, gx, gw, nx, ny, nz, rec, m, adaptive, rtol, atol, 
     return total
 
 
-@nb.njit(cache=True)
+@njit
 def _pair_factor(i, j, corners, nvert, normal, area, nu, nv, adaptive, gx, gw, tol, rtol,
-                 max_refine, work):
+                 max_refine, work, dist):
     """Unoccluded F_ij by quadrature over sender i of the Lambert factor to j.
 
     Both cells are clipped first: the receiver to the half-space in front of
     the sender (the contour formula needs it) and the sender to the half-space
     in front of the receiver (points behind j see its back, which receives
     nothing). Corners within ``tol`` of a plane count as on it, so cells
-    sharing an edge are not clipped by rounding. ``work`` is a (5, 8, 3)
-    scratch array.
+    sharing an edge are not clipped by rounding. ``work`` is a (5, 8, 3) and
+    ``dist`` an (8,) scratch array.
     """
     poly = work[0]
     rec_buf = work[1]
@@ -332,17 +333,12 @@ def _pair_factor(i, j, corners, nvert, normal, area, nu, nv, adaptive, gx, gw, t
     # Every point of the planar sender has the same tangent plane, so the
     # receiver is clipped once per pair, not once per quadrature point.
     ox, oy, oz = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
-    lo = np.inf
-    hi = -np.inf
-    for k in range(m):
-        h = nx * (poly[k, 0] - ox) + ny * (poly[k, 1] - oy) + nz * (poly[k, 2] - oz)
-        lo = min(lo, h)
-        hi = max(hi, h)
+    lo, hi = plane_distances(ox, oy, oz, nx, ny, nz, poly, m, dist)
     if hi <= tol:
         return 0.0
     rec = poly
     if lo < -tol:
-        m = _clip(ox, oy, oz, nx, ny, nz, poly, m, rec_buf)
+        m = clip_polygon(poly, m, dist, rec_buf)
         if m < 3:
             return 0.0
         rec = rec_buf
@@ -351,44 +347,48 @@ def _pair_factor(i, j, corners, nvert, normal, area, nu, nv, adaptive, gx, gw, t
     mx, my, mz = normal[j, 0], normal[j, 1], normal[j, 2]
     px, py, pz = corners[j, 0, 0], corners[j, 0, 1], corners[j, 0, 2]
     ms = nvert[i]
-    lo = np.inf
     for k in range(ms):
-        h = (mx * (corners[i, k, 0] - px) + my * (corners[i, k, 1] - py)
-             + mz * (corners[i, k, 2] - pz))
-        lo = min(lo, h)
+        for c in range(3):
+            snd[k, c] = corners[i, k, c]
+    lo, _ = plane_distances(px, py, pz, mx, my, mz, snd, ms, dist)
     if lo >= -tol:
         acc = _integrate(corners, i, nu, nv, gx, gw, nx, ny, nz, rec, m, adaptive, rtol, atol,
                          max_refine)
     else:
-        for k in range(ms):
-            for c in range(3):
-                snd[k, c] = corners[i, k, c]
-        k = _clip(px, py, pz, mx, my, mz, snd, ms, snd_buf)
+        k = clip_polygon(snd, ms, dist, snd_buf)
+        # The fan's apex decides the quadrature's triangles: put it at the
+        # sender's corner 0 when that is kept (else the crossing after it), not
+        # at the crossing the clipper lists first, so the rule sees the same
+        # triangles however the clipped polygon's listing starts.
+        o = 1 if (dist[ms - 1] >= 0.0) != (dist[0] >= 0.0) else 0
         acc = 0.0
         # fan of the clipped (convex) sender, each triangle a collapsed quad
         for t in range(1, k - 1):
+            b = (o + t) % k
+            e = (o + t + 1) % k
             for c in range(3):
-                tri[0, 0, c] = snd_buf[0, c]
-                tri[0, 1, c] = snd_buf[t, c]
-                tri[0, 2, c] = snd_buf[t + 1, c]
-                tri[0, 3, c] = snd_buf[t + 1, c]
+                tri[0, 0, c] = snd_buf[o, c]
+                tri[0, 1, c] = snd_buf[b, c]
+                tri[0, 2, c] = snd_buf[e, c]
+                tri[0, 3, c] = snd_buf[e, c]
             acc += _integrate(tri, 0, nu, nv, gx, gw, nx, ny, nz, rec, m, adaptive, rtol, atol,
                               max_refine)
     return acc / area[i]
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def _unoccluded(rows, indptr, indices, corners, nvert, normal, area, centroid, radius, thick,
                 len_u, len_v, near, max_split, gx, gw, tol, rtol, max_refine, data):
     for r in nb.prange(rows.shape[0]):
         i = rows[r]
         work = np.empty((5, 8, 3))
+        dist = np.empty(8)
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             nu, nv, close = _pair_scales(i, j, centroid, radius, thick, len_u, len_v, near,
                                          max_split)
             f = _pair_factor(i, j, corners, nvert, normal, area, nu, nv, close and rtol > 0.0,
-                             gx, gw, tol, rtol, max_refine, work)
+                             gx, gw, tol, rtol, max_refine, work, dist)
             # a front-facing receiver gives f >= 0; clamp rounding below zero
             data[e] = f if f > 0.0 else 0.0
 
@@ -426,7 +426,7 @@ def unoccluded_form_factor(corners_i, corners_j, *, quadrature: int = 4, split=(
     gx, gw = _gauss(quadrature)
     return float(_pair_factor(0, 1, g["corners"], g["nvert"], g["normal"], g["area"],
                               int(split[0]), int(split[1]), rtol > 0, gx, gw, tol, float(rtol),
-                              int(max_refine), np.empty((5, 8, 3))))
+                              int(max_refine), np.empty((5, 8, 3)), np.empty(8)))
 
 
 def _gauss(q: int):
@@ -438,7 +438,7 @@ def _gauss(q: int):
 # visibility
 # --------------------------------------------------------------------------
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _mix(x):
     """splitmix64 finaliser: a counter-based hash, so samples never depend on order."""
     x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
@@ -446,7 +446,7 @@ def _mix(x):
     return x ^ (x >> np.uint64(31))
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _unit(seed, i, j, d):
     key = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
            ^ _mix(np.uint64(i) * np.uint64(0xD1B54A32D192ED03) + np.uint64(j))
@@ -454,7 +454,7 @@ def _unit(seed, i, j, d):
     return float(_mix(key) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def _make_rays(pi, pj, n_rays, seed, corners, normal, alpha, eps, org, dirs, tfar, weight):
     for p in nb.prange(pi.shape[0]):
         i = pi[p]
@@ -505,7 +505,7 @@ def _make_rays(pi, pj, n_rays, seed, corners, normal, alpha, eps, org, dirs, tfa
             tfar[r] = L - eps
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def _visibility(n_pairs, n_rays, weight, blocked):
     vis = np.ones(n_pairs)
     for p in nb.prange(n_pairs):
@@ -521,7 +521,7 @@ def _visibility(n_pairs, n_rays, weight, blocked):
     return vis
 
 
-@nb.njit(cache=True)
+@njit
 def _upper_needing_rays(indptr, indices, need):
     """(i, j, entry of (i, j), entry of (j, i)) for i < j pairs that need rays."""
     n = indptr.shape[0] - 1
