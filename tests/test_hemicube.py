@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.formfactors import HemicubeRows, delta_form_factors, hemicube_form_factors
-from radiosity.formfactors import analytic
+from radiosity.formfactors import closed_forms
 from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
 from radiosity.scene import Material, Scene, Surface
@@ -45,7 +45,7 @@ def test_delta_form_factors_sum_to_one(res):
 def test_parallel_squares():
     top = [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]]            # z = 1, normal -z
     f = _surface_factor([SQUARE_UP, top], 512, 0.05)
-    assert f == pytest.approx(analytic.parallel_rectangles(1.0, 1.0, 1.0), rel=1e-3)
+    assert f == pytest.approx(closed_forms.parallel_rectangles(1.0, 1.0, 1.0), rel=1e-3)
 
 
 def test_parallel_rectangles_close():
@@ -53,18 +53,18 @@ def test_parallel_rectangles_close():
     top = [[0, 0, 0.25], [0, 1, 0.25], [2, 1, 0.25], [2, 0, 0.25]]
     bottom = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0]]
     f = _surface_factor([bottom, top], 256, 0.1)
-    assert f == pytest.approx(analytic.parallel_rectangles(2.0, 1.0, 0.25), rel=1e-2)
+    assert f == pytest.approx(closed_forms.parallel_rectangles(2.0, 1.0, 0.25), rel=1e-2)
 
 
 def test_perpendicular_squares_sharing_an_edge():
     wall = [[0, 0, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1]]           # x = 0, normal +x
     f = _surface_factor([SQUARE_UP, wall], 512, 0.05)
-    assert f == pytest.approx(analytic.perpendicular_rectangles(1.0, 1.0, 1.0), rel=1e-2)
+    assert f == pytest.approx(closed_forms.perpendicular_rectangles(1.0, 1.0, 1.0), rel=1e-2)
     # unequal rectangles: 1 x 2 floor to a 1 x 0.5 wall along the shared unit edge
     floor = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0]]
     low = [[0, 0, 0], [0, 1, 0], [0, 1, 0.5], [0, 0, 0.5]]
     f = _surface_factor([floor, low], 512, 0.05)
-    assert f == pytest.approx(analytic.perpendicular_rectangles(1.0, 2.0, 0.5), rel=1e-2)
+    assert f == pytest.approx(closed_forms.perpendicular_rectangles(1.0, 2.0, 0.5), rel=1e-2)
 
 
 def test_differential_element_below_rectangle_corner():
@@ -76,7 +76,7 @@ def test_differential_element_below_rectangle_corner():
     senders = np.flatnonzero(mesh.patch_surface == 0)
     rows = HemicubeRows(mesh, 512).rows_dense(senders).astype(np.float64)
     f = _aggregate(mesh, rows, senders, 1)
-    assert f == pytest.approx(analytic.differential_to_rectangle_corner(2.0, 1.5, 1.0), rel=1e-2)
+    assert f == pytest.approx(closed_forms.differential_to_rectangle_corner(2.0, 1.5, 1.0), rel=1e-2)
 
 
 def _disk(r, z, n, up):
@@ -89,7 +89,7 @@ def test_coaxial_disks():
     # 128-gons: their area is 0.04% below the disks'; the factor's error is smaller
     d1, d2 = _disk(0.5, 0.0, 128, up=True), _disk(0.7, 0.6, 128, up=False)
     f = _surface_factor([d1, d2], 512, 0.08)
-    assert f == pytest.approx(analytic.coaxial_disks(0.5, 0.7, 0.6), rel=1e-2)
+    assert f == pytest.approx(closed_forms.coaxial_disks(0.5, 0.7, 0.6), rel=1e-2)
 
 
 def _closed_cube():
@@ -117,8 +117,8 @@ def test_closure_and_reciprocity_in_a_closed_cube():
     np.testing.assert_allclose(agg, agg.T, rtol=2e-2)
     # opposite faces carry the parallel factor, neighbours the perpendicular one
     f_sum = agg / np.bincount(S, weights=a)[:, None]
-    assert f_sum[0, 1] == pytest.approx(analytic.parallel_rectangles(1, 1, 1), rel=2e-2)
-    assert f_sum[0, 2] == pytest.approx(analytic.perpendicular_rectangles(1, 1, 1), rel=2e-2)
+    assert f_sum[0, 1] == pytest.approx(closed_forms.parallel_rectangles(1, 1, 1), rel=2e-2)
+    assert f_sum[0, 2] == pytest.approx(closed_forms.perpendicular_rectangles(1, 1, 1), rel=2e-2)
 
 
 def test_small_patches_on_pixel_centres_leave_no_cracks():
@@ -158,7 +158,7 @@ def test_occluder_blocks_and_back_faces_are_opaque():
     assert rows[:, mesh.patch_surface == 1].sum() == 0.0
     f = _aggregate(mesh, rows, senders, 2)
     # from under the centre of a 3 x 3 plate at height 0.5: four corner rectangles
-    assert f > analytic.parallel_rectangles(1.0, 1.0, 0.5)
+    assert f > closed_forms.parallel_rectangles(1.0, 1.0, 0.5)
 
 
 def test_row_oracle_matches_matrix():
@@ -202,7 +202,7 @@ def test_element_senders_gather_from_patches():
     np.add.at(agg, mesh.element_patch, a[:, None] * rows.toarray())
     agg /= mesh.patch_area[:, None]
     # the mean over a patch's elements estimates the patch row better than its centre does
-    f_exact = analytic.parallel_rectangles(1, 1, 1)
+    f_exact = closed_forms.parallel_rectangles(1, 1, 1)
     S = mesh.patch_surface
     opp = lambda M: (mesh.patch_area[S == 0][:, None] * M[np.ix_(S == 0, S == 1)]).sum() / 1.0  # noqa: E731
     assert abs(opp(agg) - f_exact) <= abs(opp(F) - f_exact) + 1e-4

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.formfactors import form_factors, hemicube_form_factors, surface_view_factors
-from radiosity.formfactors import analytic
+from radiosity.formfactors import closed_forms
 from radiosity.formfactors.raycast import hemicube_pixel_grid, raycast_form_factors
 from radiosity.formfactors.hemicube import delta_form_factors
 from radiosity.meshing import mesh_scene
@@ -48,7 +48,7 @@ def test_parallel_squares_against_closed_form():
     mesh = mesh_scene(_scene([bottom, top]), max_edge=0.1)
     F = form_factors(mesh, "raycast", resolution=64)
     f = surface_view_factors(mesh, F)[0, 1]
-    assert f == pytest.approx(analytic.parallel_rectangles(1, 1, 1), rel=1e-2)
+    assert f == pytest.approx(closed_forms.parallel_rectangles(1, 1, 1), rel=1e-2)
 
 
 def test_deterministic_and_seeded():

@@ -32,12 +32,18 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import RadiosityError
+from ..geometry import clip_polygon, newell_area_vector, tangent_frames
+from ..jit import njit
+from .sparse import CSRBuilder
 
-__all__ = ["delta_form_factors", "hemicube_form_factors", "HemicubeRows"]
+__all__ = ["delta_form_factors", "hemicube_form_factors", "HemicubeRows", "FACE_AXES",
+           "auto_resolution", "hemicube_resolution"]
 
-# Side faces: (forward axis, screen-u axis, screen-v axis) as signed axes of the
-# patch frame (0 = x tangent, 1 = y tangent, 2 = normal); v is always the normal.
-_FACE_AXES = np.array([
+#: The five faces as signed axes of the patch frame (0 = t1, 1 = t2, 2 = the
+#: normal): per face, the forward axis and its sign, then the screen-u and
+#: screen-v axes with theirs; on the four side faces v is the normal. Faces are
+#: in the order of :func:`delta_form_factors` (top, +x, -x, +y, -y).
+FACE_AXES = np.array([
     # fwd axis, fwd sign, u axis, u sign, v axis, v sign
     [2, 1, 0, 1, 1, 1],      # top
     [0, 1, 1, 1, 2, 1],      # +x
@@ -59,7 +65,7 @@ def _face_pixel_corners(res: int):
         uu1, vv1 = np.meshgrid(u[1:], v[1:])
         cu = np.stack([uu0, uu1, uu1, uu0], axis=-1)
         cv = np.stack([vv0, vv0, vv1, vv1], axis=-1)
-        fa, fs, ua, us, va, vs = _FACE_AXES[face]
+        fa, fs, ua, us, va, vs = FACE_AXES[face]
         pts = np.zeros(cu.shape + (3,))
         pts[..., fa] = fs * 1.0
         pts[..., ua] = us * cu
@@ -109,42 +115,7 @@ def delta_form_factors(res: int, delta: str = "exact") -> np.ndarray:
     return np.abs(total) / (2.0 * np.pi)
 
 
-def _frames(normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
-    """Orthonormal (t1, t2, n) frames, (N, 3, 3), t1 from the given tangent."""
-    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    t = tangents - (tangents * n).sum(axis=1, keepdims=True) * n
-    bad = np.linalg.norm(t, axis=1) < 1e-9
-    if np.any(bad):
-        alt = np.where(np.abs(n[bad, 0:1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-        t[bad] = alt - (alt * n[bad]).sum(axis=1, keepdims=True) * n[bad]
-    t1 = t / np.linalg.norm(t, axis=1, keepdims=True)
-    t2 = np.cross(n, t1)
-    return np.stack([t1, t2, n], axis=1)
-
-
-@nb.njit(cache=True, inline="always")
-def _clip_near(fw, su, sv, n, near, ofw, osu, osv):
-    """Sutherland-Hodgman clip of a polygon to fw >= near; returns vertex count."""
-    m = 0
-    for k in range(n):
-        k2 = k + 1 if k + 1 < n else 0
-        a_in = fw[k] >= near
-        b_in = fw[k2] >= near
-        if a_in:
-            ofw[m] = fw[k]
-            osu[m] = su[k]
-            osv[m] = sv[k]
-            m += 1
-        if a_in != b_in:
-            t = (near - fw[k]) / (fw[k2] - fw[k])
-            ofw[m] = near
-            osu[m] = su[k] + t * (su[k2] - su[k])
-            osv[m] = sv[k] + t * (sv[k2] - sv[k])
-            m += 1
-    return m
-
-
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _canonical_edges(px, py, m, edge):
     """Edges of a convex polygon set up for the exact coverage test.
 
@@ -184,7 +155,7 @@ def _canonical_edges(px, py, m, edge):
     return sign
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _covers(edge, m, x, y):
     """Exact test of the point (x, y) against edges from :func:`_canonical_edges`."""
     for k in range(m):
@@ -194,7 +165,7 @@ def _covers(edge, m, x, y):
     return True
 
 
-@nb.njit(cache=True)
+@njit
 def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane, u0, du,
                  v0, dv, item_id, zbuf, ident):
     """Rasterize a convex projected polygon into one face's buffers.
@@ -271,7 +242,7 @@ def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane,
 _BELOW = 1 << 25
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _side_code(fw, u, z, near):
     """Outcode bits of a point against one side face (forward fw, across u, up z)."""
     code = 0
@@ -288,7 +259,7 @@ def _side_code(fw, u, z, near):
     return code
 
 
-@nb.njit(cache=True)
+@njit
 def _outcode(x, y, z, near):
     code = 0
     # top: forward z, u = x, v = y in [-1, 1]
@@ -302,7 +273,7 @@ def _outcode(x, y, z, near):
         code |= 8
     if z < near:
         code |= 16
-    # sides, as _FACE_AXES orders them: +x, -x, +y, -y, each with v = z in [0, 1]
+    # sides, as FACE_AXES orders them: +x, -x, +y, -y, each with v = z in [0, 1]
     code |= _side_code(x, y, z, near) << 5
     code |= _side_code(-x, -y, z, near) << 10
     code |= _side_code(y, -x, z, near) << 15
@@ -315,7 +286,7 @@ def _outcode(x, y, z, near):
 _SMALL = 48   # box pixels below which testing every centre beats row spans
 
 
-@nb.njit(cache=True)
+@njit
 def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near, face_axes,
                   item_id, zbuf, ccentre, cradius, csize):
     """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n).
@@ -340,12 +311,9 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
         loc[v, 1] = y
         loc[v, 2] = z
         code[v] = _outcode(x, y, z, near)
-    fw = np.empty(4)
-    su = np.empty(4)
-    sv = np.empty(4)
-    cfw = np.empty(6)
-    csu = np.empty(6)
-    csv = np.empty(6)
+    near_poly = np.empty((4, 3))  # a receiver as (forward, u, v), to clip at the near plane
+    near_dist = np.empty(4)
+    clipped = np.empty((8, 3))
     px = np.empty(6)
     py = np.empty(6)
     nloc = np.empty(3)
@@ -397,16 +365,18 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
                 if (c_or >> (5 * f)) & 16:
                     for k in range(n):
                         vk = cells[j, k]
-                        fw[k] = fsg * loc[vk, fa]
-                        su[k] = usg * loc[vk, ua]
-                        sv[k] = vsg * loc[vk, va]
-                    m = _clip_near(fw, su, sv, n, near, cfw, csu, csv)
+                        w = fsg * loc[vk, fa]
+                        near_poly[k, 0] = w
+                        near_poly[k, 1] = usg * loc[vk, ua]
+                        near_poly[k, 2] = vsg * loc[vk, va]
+                        near_dist[k] = w - near
+                    m = clip_polygon(near_poly, n, near_dist, clipped)
                     if m < 3:
                         base += rows * res
                         continue
                     for k in range(m):
-                        px[k] = (csu[k] / cfw[k] + 1.0) * scale_u
-                        py[k] = (csv[k] / cfw[k] - vmin) * scale_v
+                        px[k] = (clipped[k, 1] / clipped[k, 0] + 1.0) * scale_u
+                        py[k] = (clipped[k, 2] / clipped[k, 0] - vmin) * scale_v
                 else:
                     m = n
                     for k in range(n):
@@ -456,7 +426,7 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
                 base += rows * res
 
 
-@nb.njit(cache=True)
+@njit
 def _one_row(k, senders, centres, frames, vertices, cells, nvert, rnormal, roffset, res, near,
              face_axes, dff, out, ccentre, cradius, csize):
     """``out[k, :] = F[senders[k], :]`` (float32)."""
@@ -472,13 +442,13 @@ def _one_row(k, senders, centres, frames, vertices, cells, nvert, rnormal, roffs
             out[k, j] += dff[p]
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _hemicube_rows(senders, *args):
     for k in nb.prange(senders.shape[0]):
         _one_row(k, senders, *args)
 
 
-@nb.njit(cache=True)
+@njit
 def _hemicube_rows_serial(senders, *args):
     """One thread: for a single row (the matrix-free oracle) threads cost more than they give."""
     for k in range(senders.shape[0]):
@@ -502,9 +472,7 @@ class _Receivers:
         self.cells = np.ascontiguousarray(local.reshape(idx.shape), dtype=np.int64)
         # plane through the centroid with the Newell normal (robust for quads)
         v = vertices[idx]
-        nrm = np.zeros((len(cells), 3))
-        for k in range(4):
-            nrm += np.cross(v[:, k], v[:, (k + 1) % 4])
+        nrm = newell_area_vector(v)
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
         self.normal = np.ascontiguousarray(nrm)
         cen = v.sum(axis=1) / 4.0
@@ -580,7 +548,7 @@ class HemicubeRows:
         else:
             raise ValueError(f"senders must be 'patches' or 'elements', not {senders!r}")
         first_edge = mesh.vertices[cells[:, 1]] - mesh.vertices[cells[:, 0]]
-        self.frames = np.ascontiguousarray(_frames(normal, first_edge))
+        self.frames = np.ascontiguousarray(tangent_frames(normal, first_edge))
         self.centres = np.ascontiguousarray(centre)
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
         self.near = 1e-7 * float(np.linalg.norm(hi - lo))
@@ -592,7 +560,7 @@ class HemicubeRows:
         kernel = _hemicube_rows if len(senders) > 1 else _hemicube_rows_serial
         kernel(senders, self.centres, self.frames, self.rec.vertices, self.rec.cells, self.rec.nvert,
                        self.rec.normal, self.rec.offset, self.resolution, self.near,
-                       _FACE_AXES, self.dff, out, self.rec.ccentre, self.rec.cradius,
+                       FACE_AXES, self.dff, out, self.rec.ccentre, self.rec.cradius,
                        self.rec.csize)
         return out
 
@@ -605,73 +573,20 @@ class HemicubeRows:
     def matrix(self, chunk: int = 256, progress=None) -> sp.csr_matrix:
         """All rows as a CSR float32 matrix, built chunk by chunk.
 
-        The index and value arrays are allocated once from a sample of rows
-        (grown by a quarter when that was too little) and shrunk in place at the
-        end, so the peak memory is about the matrix plus one dense chunk.
+        The index and value arrays are sized once from a sample of rows spread
+        over the mesh (:class:`.sparse.CSRBuilder` grows them when that was too
+        little), so the peak memory is about the matrix plus one dense chunk.
         """
-        n, m = self.shape
-        indptr = np.zeros(n + 1, np.int64)
-        # size the arrays from a sample of rows spread over the mesh
+        n = self.shape[0]
         sample = np.unique(np.linspace(0, n - 1, min(n, 48)).astype(np.int64))
         density = np.count_nonzero(self.rows_dense(sample)) / max(len(sample), 1)
-        capacity = int(density * n * 1.1) + 1024
-        indices = np.empty(capacity, np.int32)
-        data = np.empty(capacity, np.float32)
-        nnz = 0
+        out = CSRBuilder(self.shape, capacity=int(density * n * 1.1) + 1024)
         for start in range(0, n, chunk):
             stop = min(n, start + chunk)
-            rows = self.rows_dense(np.arange(start, stop))
-            counts = _row_counts(rows)
-            ends = nnz + np.cumsum(counts)
-            need = int(ends[-1])
-            if need > len(data):
-                grow = max(need, int(len(data) * 1.25))
-                indices = _grow(indices, grow)
-                data = _grow(data, grow)
-            _scatter_rows(rows, ends - counts, indices, data)
-            indptr[start + 1:stop + 1] = ends
-            nnz = need
-            del rows
+            out.append(self.rows_dense(np.arange(start, stop)))
             if progress is not None:
                 progress(stop - start)
-        # shrink in place: a copy would double the peak for a moment
-        data.resize(nnz, refcheck=False)
-        indices.resize(nnz, refcheck=False)
-        if nnz < 2 ** 31 - 1:
-            indptr = indptr.astype(np.int32)   # else scipy upcasts the indices to match
-        F = sp.csr_matrix((data, indices, indptr), shape=self.shape)
-        F.has_sorted_indices = True        # each row is written in column order
-        return F
-
-
-@nb.njit(cache=True, parallel=True)
-def _row_counts(rows):
-    counts = np.zeros(rows.shape[0], np.int64)
-    for r in nb.prange(rows.shape[0]):
-        c = 0
-        for j in range(rows.shape[1]):
-            if rows[r, j] != 0.0:
-                c += 1
-        counts[r] = c
-    return counts
-
-
-@nb.njit(cache=True, parallel=True)
-def _scatter_rows(rows, starts, indices, data):
-    """Row r's nonzeros, in column order, into the CSR arrays from starts[r] on."""
-    for r in nb.prange(rows.shape[0]):
-        q = starts[r]
-        for j in range(rows.shape[1]):
-            if rows[r, j] != 0.0:
-                indices[q] = j
-                data[q] = rows[r, j]
-                q += 1
-
-
-def _grow(a: np.ndarray, size: int) -> np.ndarray:
-    out = np.empty(size, dtype=a.dtype)
-    out[:len(a)] = a
-    return out
+        return out.tocsr()
 
 
 def hemicube_form_factors(mesh, resolution: int | None = None, delta: str = "exact",

@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .hemicube import _FACE_AXES, _frames, delta_form_factors, hemicube_resolution
+from ..geometry import tangent_frames
+from .hemicube import FACE_AXES, delta_form_factors, hemicube_resolution
+from .sparse import CSRBuilder
 
 __all__ = ["raycast_form_factors", "hemicube_pixel_grid"]
 
@@ -40,7 +42,7 @@ def hemicube_pixel_grid(res: int):
         u = -1.0 + (np.arange(res) + 0.5) * (2.0 / res)
         v = v0 + (np.arange(rows) + 0.5) * ((1.0 - v0) / rows)
         uu, vv = np.meshgrid(u, v)
-        fa, fs, ua, us, va, vs = _FACE_AXES[face]
+        fa, fs, ua, us, va, vs = FACE_AXES[face]
         p = np.zeros(uu.shape + (3,))
         p[..., fa] = fs
         p[..., ua] = us * uu
@@ -87,11 +89,10 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
     centres, du, dv = hemicube_pixel_grid(resolution)
     npix = len(dff)
     first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
-    frames = _frames(mesh.patch_normal, first_edge)              # rows t1, t2, n
+    frames = tangent_frames(mesh.patch_normal, first_edge)              # rows t1, t2, n
     origins = mesh.patch_centroid + rs.eps * mesh.patch_normal
     per_chunk = max(1, chunk_rays // npix)
-    indptr, indices, data = [np.zeros(1, np.int64)], [], []
-    nnz = 0
+    out = CSRBuilder((n, n))
     for start in range(0, n, per_chunk):
         senders = np.arange(start, min(n, start + per_chunk))
         local = np.broadcast_to(centres, (len(senders), npix, 3)).copy()
@@ -115,12 +116,7 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
         ok = (cell >= 0) & front
         dense = np.bincount(row[ok] * n + cell[ok], weights=w[ok],
                             minlength=len(senders) * n).reshape(len(senders), n)
-        r, c = np.nonzero(dense)
-        indptr.append(nnz + np.cumsum(np.bincount(r, minlength=len(senders))))
-        nnz += len(c)
-        indices.append(c.astype(np.int32))
-        data.append(dense[r, c].astype(np.float32))
+        out.append(dense)
         if progress is not None:
             progress(len(senders))
-    return sp.csr_matrix((np.concatenate(data), np.concatenate(indices),
-                          np.concatenate(indptr)), shape=(n, n))
+    return out.tocsr()
