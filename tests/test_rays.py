@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from radiosity.rays import RayScene, triangulate_cells
+from radiosity.geometry import triangulate_cells
+from radiosity.rays import RayScene
 
 
 def _two_plates():

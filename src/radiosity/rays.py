@@ -36,37 +36,11 @@ import numpy as np
 from embreex import rtcore_scene as rtcs
 from embreex.mesh_construction import TriangleMesh
 
-from .geometry import cell_geometry
+from .geometry import cell_geometry, triangulate_cells
 
-__all__ = ["RayScene", "triangulate_cells"]
+__all__ = ["RayScene"]
 
 _EPS_REL = 1e-5
-
-
-def triangulate_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Split tri/quad cells into triangles.
-
-    Parameters
-    ----------
-    cells : (N, 4) int array_like
-        Counter-clockwise corners; ``-1`` in the last column marks a triangle.
-
-    Returns
-    -------
-    triangles : (T, 3) int32
-        Same orientation as their cells (quad ``abcd`` -> ``abc``, ``acd``).
-    triangle_cell : (T,) int64
-        The cell each triangle came from.
-    """
-    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 4)
-    ids = np.arange(len(cells))
-    quad = cells[:, 3] >= 0
-    t1 = cells[:, [0, 1, 2]]
-    t2 = cells[quad][:, [0, 2, 3]]
-    tris = np.concatenate([t1, t2]).astype(np.int32)
-    owner = np.concatenate([ids, ids[quad]])
-    order = np.argsort(owner, kind="stable")   # keep a cell's triangles together
-    return tris[order], owner[order]
 
 
 class RayScene:
@@ -115,7 +89,7 @@ class RayScene:
         tris, self.triangle_cell = triangulate_cells(cells)
         self._scene = rtcs.EmbreeScene(robust=robust)
         # the mesh object must outlive the scene's use of its buffers
-        self._mesh = TriangleMesh(self._scene, verts.astype(np.float32), tris)
+        self._mesh = TriangleMesh(self._scene, verts.astype(np.float32), tris.astype(np.int32))
         # commit now, so the first query does not pay for the build
         self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32),
                         dists=np.zeros(1, np.float32), query="OCCLUDED")

@@ -29,9 +29,11 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from ..errors import RadiosityError
+from ..geometry import clip_polygon, triangulate_cells
+from ..jit import njit
 from ..scene import Camera
 from .camera import Projection
 
@@ -66,40 +68,7 @@ def sample_offsets(spp: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- setup
 
-@njit(cache=True)
-def _clip(src, ns, dst, plane):
-    """Clip polygon src[:ns] to plane . (x, y, z, 1) >= 0 into dst; return its size."""
-    if ns == 0:
-        return 0
-    a, b, c, d = plane[0], plane[1], plane[2], plane[3]
-    nd = 0
-    prev = ns - 1
-    dp = a * src[prev, 0] + b * src[prev, 1] + c * src[prev, 2] + d
-    for i in range(ns):
-        di = a * src[i, 0] + b * src[i, 1] + c * src[i, 2] + d
-        pin = dp >= 0.0
-        iin = di >= 0.0
-        if pin != iin:
-            # Always interpolate from the inside end to the outside end: the two
-            # triangles sharing an edge then compute bit-identical clip points.
-            if pin:
-                s_in, d_in, s_out, d_out = prev, dp, i, di
-            else:
-                s_in, d_in, s_out, d_out = i, di, prev, dp
-            t = d_in / (d_in - d_out)
-            for k in range(src.shape[1]):
-                dst[nd, k] = src[s_in, k] + t * (src[s_out, k] - src[s_in, k])
-            nd += 1
-        if iin:
-            for k in range(src.shape[1]):
-                dst[nd, k] = src[i, k]
-            nd += 1
-        prev = i
-        dp = di
-    return nd
-
-
-@njit(cache=True)
+@njit
 def _setup_range(t0, t1, cam, tris, corner_idx, table, clip_planes, cull_planes,
                  focal, cx, cy, width, height, write, counts, offsets,
                  X, Y, IZ, A, FRONT, BOX):
@@ -115,6 +84,7 @@ def _setup_range(t0, t1, cam, tris, corner_idx, table, clip_planes, cull_planes,
     ncol = 3 + nc
     poly = np.empty((_MAXV, ncol))
     tmp = np.empty((_MAXV, ncol))
+    dist = np.empty(_MAXV)
     sx = np.empty(_MAXV, np.int64)
     sy = np.empty(_MAXV, np.int64)
     iz = np.empty(_MAXV)
@@ -151,7 +121,11 @@ def _setup_range(t0, t1, cam, tris, corner_idx, table, clip_planes, cull_planes,
                         need = True
             if need:
                 for p in range(clip_planes.shape[0]):
-                    n = _clip(poly, n, tmp, clip_planes[p])
+                    a, b, c, d = (clip_planes[p, 0], clip_planes[p, 1], clip_planes[p, 2],
+                                  clip_planes[p, 3])
+                    for j in range(n):
+                        dist[j] = a * poly[j, 0] + b * poly[j, 1] + c * poly[j, 2] + d
+                    n = clip_polygon(poly, n, dist, tmp)
                     for j in range(n):
                         for k in range(ncol):
                             poly[j, k] = tmp[j, k]
@@ -205,7 +179,7 @@ def _setup_range(t0, t1, cam, tris, corner_idx, table, clip_planes, cull_planes,
 
 # Two drivers over chunks of triangles, serial and parallel. They stay tiny so
 # that the parallel one compiles fast; the work is in _setup_range.
-@njit(cache=True)
+@njit
 def _setup_chunks_serial(step, cam, tris, corner_idx, table, clip_planes, cull_planes,
                          focal, cx, cy, width, height, write, counts, offsets,
                          X, Y, IZ, A, FRONT, BOX):
@@ -216,7 +190,7 @@ def _setup_chunks_serial(step, cam, tris, corner_idx, table, clip_planes, cull_p
                      counts, offsets, X, Y, IZ, A, FRONT, BOX)
 
 
-@njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _setup_chunks_parallel(step, cam, tris, corner_idx, table, clip_planes, cull_planes,
                            focal, cx, cy, width, height, write, counts, offsets,
                            X, Y, IZ, A, FRONT, BOX):
@@ -256,7 +230,7 @@ def _setup(parallel, chunks, cam, tris, corner_idx, table, clip_planes, cull_pla
 
 # --------------------------------------------------------------------------- raster
 
-@njit(cache=True)
+@njit
 def _bin(BOX, ntx, nty):
     """Triangles per tile, CSR: tile k has tri_of[start[k]:start[k + 1]], in input order."""
     m = BOX.shape[0]
@@ -283,7 +257,7 @@ def _bin(BOX, ntx, nty):
     return start, tri_of
 
 
-@njit(cache=True)
+@njit
 def _edge_bias(ax, ay, bx, by):
     """0 if samples exactly on edge a->b belong to this triangle, else -1.
 
@@ -299,7 +273,7 @@ def _edge_bias(ax, ay, bx, by):
     return -1
 
 
-@njit(cache=True)
+@njit
 def _span(c, d, k0, k1):
     """Narrow [k0, k1] to the integers k with c + k d >= 0."""
     if d > 0:
@@ -311,7 +285,7 @@ def _span(c, d, k0, k1):
     return k0, k1
 
 
-@njit(cache=True)
+@njit
 def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
                  ntx, image):
     """Draw every triangle binned to one tile and resolve its pixels into image."""
@@ -384,7 +358,7 @@ def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width
                 image[py, px, k] = acc * inv_ns
 
 
-@njit(cache=True)
+@njit
 def _raster_serial(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height, ntx, nty):
     image = np.zeros((height, width, A.shape[2]), np.float32)
     for tile in range(ntx * nty):
@@ -393,7 +367,7 @@ def _raster_serial(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, he
     return image
 
 
-@njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _raster_parallel(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
                      ntx, nty):
     image = np.zeros((height, width, A.shape[2]), np.float32)
@@ -429,18 +403,6 @@ def _planes(proj: Projection, guard: float, near: float) -> np.ndarray:
         [0.0, -f, cy + guard, 0.0],
         [0.0, f, h + guard - cy, 0.0],
     ])
-
-
-def _triangles(cells: np.ndarray):
-    """Quads to triangles (0 1 2) and (0 2 3); returns (T, 3) and source cell (T,)."""
-    quad = cells[:, 3] >= 0
-    tri_a = cells[:, :3]
-    tri_b = cells[quad][:, [0, 2, 3]]
-    src = np.concatenate([np.arange(len(cells)), np.nonzero(quad)[0]])
-    tris = np.concatenate([tri_a, tri_b])
-    # Interleave so each quad's two halves are neighbours in draw order.
-    order = np.argsort(src, kind="stable")
-    return np.ascontiguousarray(tris[order]), src[order]
 
 
 def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4,
@@ -510,7 +472,7 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
     if len(cells) == 0:
         return np.zeros((height, width, nc), np.float32)
     cam = np.ascontiguousarray(proj.to_camera(verts))
-    tris, tri_cell = _triangles(cells)
+    tris, tri_cell = triangulate_cells(cells)
     corner_idx = (np.repeat(tri_cell[:, None], 3, axis=1) if flat_values is not None
                   else tris)
     corner_idx = np.ascontiguousarray(corner_idx)
