@@ -98,15 +98,16 @@ def test_second_process_loads_from_the_keyed_cache(tmp_path):
     assert second["hits"] == 1 and second["misses"] == 0
 
 
-def test_prune_keeps_the_most_recent_key_directories(tmp_path):
+@pytest.mark.parametrize("idle", [True, False])
+def test_prune_keeps_the_most_recent_key_directories(tmp_path, idle):
     import time
 
-    now = time.time()
+    last = time.time() - (jit.PRUNE_AGE_S + 60 if idle else 60)
     dirs = []
     for i in range(jit.KEEP_KEYS + 3):
         d = tmp_path / f"radiosity-{i:016x}"
         d.mkdir()
-        os.utime(d, (now - 100 * i, now - 100 * i))
+        os.utime(d, (last - i, last - i))
         dirs.append(d)
     other = tmp_path / "site-packages_0123"       # numba's own entries are never touched
     other.mkdir()
@@ -114,7 +115,8 @@ def test_prune_keeps_the_most_recent_key_directories(tmp_path):
     current.mkdir()
     jit._prune(current)
     assert current.exists() and other.exists()
-    assert [d.exists() for d in dirs] == [True] * jit.KEEP_KEYS + [False] * 3
+    # a key used within the hour may still be in use by a running process
+    assert [d.exists() for d in dirs] == [True] * jit.KEEP_KEYS + [not idle] * 3
 
 
 def test_importing_the_package_does_not_import_numba():

@@ -17,7 +17,7 @@ is set, else ``<user cache dir>/radiosity/numba/<key>`` (``$XDG_CACHE_HOME`` or
 are used. Only radiosity's own decorations see the changed
 ``numba.config.CACHE_DIR``; it is restored after each, so other libraries'
 caching is untouched. The few most recently used key directories are kept, older
-ones removed.
+ones removed once idle for an hour.
 
 This module imports numba only when :func:`njit` is first called, so the
 package can be imported, and the key computed, without it.
@@ -33,17 +33,20 @@ import shutil
 import sys
 import tempfile
 import threading
+import time
 import types
 from pathlib import Path
 
 __all__ = ["njit", "source_key", "cache_dir"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
-#: Key directories kept besides the current one (other checkouts, recent edits).
+#: Key directories kept besides the current one (other checkouts, recent edits),
+#: and the idle time after which one beyond those is removed, in seconds.
 KEEP_KEYS = 8
-# A module "uses numba" when its text names it; decorating through this module
-# (``from ..jit import njit``) names ``njit``, so every kernel module matches.
-_USES_NUMBA = re.compile(rb"\b(?:numba|njit)\b")
+PRUNE_AGE_S = 3600.0
+# A module "uses numba" when it imports numba or names njit; decorating through
+# this module (``from ..jit import njit``) names njit, so every kernel module matches.
+_USES_NUMBA = re.compile(rb"\bimport numba\b|\bfrom numba\b|\bnjit\b")
 _lock = threading.Lock()
 
 
@@ -59,7 +62,7 @@ def source_key(root: str | os.PathLike = PACKAGE_ROOT) -> str:
     -------
     str
         16 hexadecimal digits of a SHA-256 over the relative path and the bytes
-        of every ``.py`` file whose text names ``numba`` or ``njit``, in path
+        of every ``.py`` file that imports numba or names ``njit``, in path
         order. It changes with the content of any such module (and with a module
         starting or ceasing to use numba), not with other modules or mtimes.
     """
@@ -105,7 +108,11 @@ def cache_dir(key: str | None = None) -> Path:
 
 
 def _prune(current: Path) -> None:
-    """Remove all but the KEEP_KEYS most recently used sibling key directories."""
+    """Remove sibling key directories beyond the KEEP_KEYS most recently used.
+
+    Only those unused for PRUNE_AGE_S: a process still running on an older key
+    may compile (and save) another signature.
+    """
     prefix = "radiosity-" if current.name.startswith("radiosity-") else ""
     try:
         siblings = [p for p in current.parent.iterdir()
@@ -114,8 +121,14 @@ def _prune(current: Path) -> None:
         siblings.sort(key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
         return
+    now = time.time()
     for old in siblings[KEEP_KEYS:]:
-        shutil.rmtree(old, ignore_errors=True)
+        try:
+            idle = now - old.stat().st_mtime
+        except OSError:
+            continue
+        if idle > PRUNE_AGE_S:
+            shutil.rmtree(old, ignore_errors=True)
 
 
 @functools.lru_cache(maxsize=None)
