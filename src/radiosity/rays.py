@@ -1,8 +1,9 @@
 """Ray queries against a mesh of tri/quad cells, by Embree (through ``embreex``).
 
 This module is the one place the project talks to Embree. :class:`RayScene`
-triangulates the cells once (a quad ``abcd`` becomes ``abc`` and ``acd``),
-remembers which cell each triangle came from, and answers three queries:
+triangulates the cells once (:func:`radiosity.geometry.triangulate_cells`: a
+quad ``abcd`` becomes ``abc`` and ``acd``), remembers which cell each triangle
+came from, and answers three queries:
 nearest hit (:meth:`RayScene.intersect`), any hit (:meth:`RayScene.occluded`)
 and point-to-point visibility (:meth:`RayScene.visible`).
 

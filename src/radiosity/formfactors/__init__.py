@@ -7,6 +7,11 @@ from sending patch i; :func:`form_factors` picks one by name:
 - ``raycast``: the same hemicube, one Embree ray per pixel, rotated and jittered;
 - ``exact``: the analytic contour integral over the receiver, quadrature over the
   sender, Embree rays for visibility: the reference the others are checked against.
+
+Beside them: :mod:`.closed_forms` (Howell's catalogue of closed-form view
+factors, the tests' and benchmarks' ground truth), :mod:`.lambert` (the exact
+point-to-polygon factor), :mod:`.sparse` (the CSR assembly of row-by-row
+methods), :mod:`.reciprocity` and :mod:`.aggregate`.
 """
 
 from __future__ import annotations
