@@ -19,8 +19,8 @@ from radiosity.io import load_scene  # noqa: E402
 from radiosity.meshing import mesh_scene  # noqa: E402
 from radiosity.shading import vertex_values  # noqa: E402
 from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
-from radiosity.shading.lightmap import (Lightmap, bake_lightmap,  # noqa: E402
-                                        check_lightmap_setup, triangulate_cells)
+from radiosity.geometry import triangulate_cells  # noqa: E402
+from radiosity.shading.lightmap import Lightmap, bake_lightmap, check_lightmap_setup  # noqa: E402
 
 JS = Path(__file__).parent / "js"
 SETUP = "run .ci/setup-web to install it"

@@ -91,3 +91,19 @@ def test_one_camera_fallback(cornell):
     assert cornell.camera is not None and camera_for(cornell) is cornell.camera
     bare = Scene(cornell.surfaces, cornell.materials)
     assert bare.camera is None and camera_for(bare) == default_camera(bare)
+
+
+def test_render_again_is_the_run_image_and_moves_with_the_camera():
+    import radiosity
+
+    result = radiosity.run("cornell-box", radiosity.Settings(patches=150, spp=1))
+    same = radiosity.render(result, spp=1)
+    np.testing.assert_array_equal(same, result.image)
+    cam = result.scene.camera
+    side = radiosity.Camera((cam.position[0] + 150, cam.position[1], cam.position[2]),
+                            cam.look_at, cam.up, cam.fov, 64, 48)
+    moved = radiosity.render(result, side, spp=1)
+    assert moved.shape == (48, 64, 3)
+    assert np.array_equal(result.image, same)          # the result is left as it was
+    with pytest.raises(radiosity.RadiosityError, match="interpolation"):
+        radiosity.render(result, interpolation="bicubic")

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from .formfactors import HemicubeRows
     from .solvers import Solution
 
-__all__ = ["Settings", "Result", "run", "solve_scene", "render_result", "render_radiance",
+__all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
            "camera_for", "default_camera"]
 
 
@@ -251,22 +251,65 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
+    image = _render(result, _settings(settings), result.timings)
+    result.image = image
+    return image
+
+
+def render(result: Result, camera: Camera | None = None, *, settings: Settings | None = None,
+           **render_options) -> np.ndarray:
+    """Render a solved result again, from any camera: the solution does not depend on it.
+
+    Parameters
+    ----------
+    result : Result
+        From :func:`run` or :func:`solve_scene`; left unchanged.
+    camera : Camera, optional
+        Where to look from; None: the settings' camera, else the scene's
+        (:func:`camera_for`).
+    settings : Settings, optional
+        Whose ``render`` group to start from; None: ``Settings()``.
+    **render_options
+        Fields of :class:`radiosity.options.RenderOptions` to change, checked
+        before any work: ``interpolation`` ("flat", "gouraud", "cubic"),
+        ``crease_angle_deg``, ``spp``, ``specular``, ``seed``.
+
+    Returns
+    -------
+    ndarray, (H, W, 3), float64
+        Radiance per pixel, W m^-2 sr^-1 (linear; :func:`radiosity.write_image`
+        tone maps it for PNG).
+
+    Examples
+    --------
+    >>> import radiosity                                              # doctest: +SKIP
+    >>> result = radiosity.run("cornell-box")                         # doctest: +SKIP
+    >>> side = radiosity.Camera((0, 273, -500), (278, 273, 280), (0, 1, 0), 40, 320, 240)
+    >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
+    """
     settings = _settings(settings)
+    if camera is not None:
+        render_options["camera"] = camera
+    if render_options:
+        settings = settings.replace(**render_options)
+    return _render(result, settings, {})
+
+
+def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
-    with _Stage(result.timings, "render"):
+    with _Stage(timings, "render"):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
     from .raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):
-        with _Stage(result.timings, "specular"):
+        with _Stage(timings, "specular"):
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
                                            camera, spp=ro.spp, seed=ro.seed,
                                            interpolation=interp,
                                            crease_angle_deg=ro.crease_angle_deg)
-    result.image = image
     return image
 
 
@@ -333,13 +376,14 @@ def camera_for(scene: Scene, camera: Camera | None = None) -> Camera:
     return camera or scene.camera or default_camera(scene)
 
 
-def run(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
+def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> Result:
     """The whole pipeline: mesh, form factors, solve, (refine,) then render an image.
 
     Parameters
     ----------
-    scene : Scene
-        From :func:`radiosity.io.load_scene` or built in code.
+    scene : Scene or str or Path
+        From :func:`radiosity.load` or built in code; a file path or a
+        built-in name is loaded first (after the settings are checked).
     settings : Settings, optional
         Checked in full when built, so nothing here runs on a bad option;
         None: ``Settings()`` (an accurate Cornell box: about 3000 patches,
@@ -352,7 +396,7 @@ def run(scene: Scene, settings: Settings | None = None, progress=None) -> Result
     Result
         ``patch_radiosity`` ``(P, 3)`` W m^-2 and ``image`` ``(H, W, 3)``
         radiance W m^-2 sr^-1 (linear; write it with
-        :func:`radiosity.io.images.write_image`), ``timings`` in seconds.
+        :func:`radiosity.write_image`), ``timings`` in seconds.
 
     Examples
     --------
@@ -362,6 +406,9 @@ def run(scene: Scene, settings: Settings | None = None, progress=None) -> Result
     (256, 256, 3)
     """
     settings = _settings(settings)
+    if not isinstance(scene, Scene):
+        from .io import load_scene
+        scene = load_scene(scene)
     result = solve_scene(scene, settings, progress)
     render_result(result, settings)
     return result

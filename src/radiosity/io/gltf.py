@@ -126,6 +126,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RadiosityError, SceneError
+from ..geometry import triangulate_cells
 from ..scene import Camera, Material, Scene, Surface
 from .atomic import atomic_write_bytes
 
@@ -806,16 +807,6 @@ def _check_inputs(vertices, cells, vertex_radiance, cell_surface, surface_names)
     return vertices, cells, radiance, cell_surface, names
 
 
-def _cell_triangles(cells: np.ndarray) -> np.ndarray:
-    """(T, 3) triangles of tri/quad cells: quad abcd -> abc, acd (same winding)."""
-    quad = cells[:, 3] >= 0
-    first = cells[:, :3]
-    second = cells[quad][:, [0, 2, 3]]
-    # keep each quad's two triangles next to each other, in cell order
-    order = np.concatenate([np.arange(len(cells)), np.flatnonzero(quad) + 0.5])
-    return np.concatenate([first, second])[np.argsort(order, kind="stable")]
-
-
 class _Buffer:
     """The one binary buffer, its bufferViews and accessors, each 4-byte aligned."""
 
@@ -920,7 +911,7 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
         sel = cell_surface == s
         if not np.any(sel):
             continue
-        tris = _cell_triangles(cells[sel])
+        tris = triangulate_cells(cells[sel])[0]
         used, local = np.unique(tris, return_inverse=True)
         local = local.reshape(tris.shape)
         positions = vertices[used].astype(np.float32)

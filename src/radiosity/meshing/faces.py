@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import newell_normal, plane_frame, polygon_area_vector
+from ..geometry import newell_area_vector, newell_normal, plane_frame
 from ..scene import Scene
 
 __all__ = ["DiscontinuityLine", "Face", "scene_faces", "scene_extent", "point_in_polygon",
@@ -76,7 +76,7 @@ class Face:
 
     def __init__(self, surface: int, face: int, pts: np.ndarray, emitter: bool):
         self.surface, self.face, self.pts, self.emitter = surface, face, pts, emitter
-        self.area = float(np.linalg.norm(polygon_area_vector(pts)))
+        self.area = float(np.linalg.norm(newell_area_vector(pts)))
         self.normal = newell_normal(pts)
         self.centre = pts.mean(axis=0)
         self.offset = float(self.normal @ self.centre)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Scene, Surface
-from ..geometry import grid_cells, polygon_area_vector, triangle_lattice
+from ..geometry import grid_cells, newell_area_vector, triangle_lattice
 from .mesh import Mesh
 
 __all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
@@ -81,7 +81,7 @@ def is_planar_convex_quad(p: np.ndarray) -> bool:
     """
     if len(p) != 4:
         return False
-    n = polygon_area_vector(p)
+    n = newell_area_vector(p)
     area = np.linalg.norm(n)
     if area == 0:
         return False
@@ -96,7 +96,7 @@ def is_planar_convex_quad(p: np.ndarray) -> bool:
 
 def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     """Triangulate a simple polygon (convex or not) in its best-fit plane."""
-    n = polygon_area_vector(p)
+    n = newell_area_vector(p)
     if np.linalg.norm(n) == 0:
         return []
     axis = int(np.argmax(np.abs(n)))
@@ -138,7 +138,7 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 def _is_convex(p: np.ndarray) -> bool:
-    n = polygon_area_vector(p)
+    n = newell_area_vector(p)
     size = np.ptp(p, axis=0).max()
     e = np.roll(p, -1, axis=0) - p
     turns = np.cross(e, np.roll(e, -1, axis=0)) @ n

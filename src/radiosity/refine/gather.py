@@ -47,34 +47,26 @@ def element_rows(mesh, elements=None, *, resolution: int | None = None, progress
         Called with the number of rows finished after each chunk.
     """
     from ..formfactors.hemicube import HemicubeRows
+    from ..formfactors.sparse import CSRBuilder
 
     rows = HemicubeRows(mesh, resolution, senders="elements")
     if elements is None:
         elements = np.arange(mesh.n_elements)
     elements = np.asarray(elements, dtype=np.int64)
-    indptr = [np.zeros(1, np.int64)]
-    indices, data = [], []
-    nnz = 0
+    out = CSRBuilder((len(elements), mesh.n_patches))
     for start in range(0, len(elements), _CHUNK):
         dense = rows.rows_dense(elements[start:start + _CHUNK])
-        r, c = np.nonzero(dense)
-        counts = np.bincount(r, minlength=len(dense))
-        indptr.append(nnz + np.cumsum(counts))
-        nnz += len(c)
-        indices.append(c.astype(np.int32))
-        data.append(dense[r, c])
+        out.append(dense)
         if progress is not None:
             progress(len(dense))
-    return sp.csr_matrix((np.concatenate(data) if data else np.zeros(0, np.float32),
-                          np.concatenate(indices) if indices else np.zeros(0, np.int32),
-                          np.concatenate(indptr)), shape=(len(elements), mesh.n_patches))
+    return out.tocsr()
 
 
 def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tuple:
     """Form factors from element centroids to the emitting patches, with shadows.
 
     Lambert's contour formula gives the unoccluded point-to-polygon form factor
-    exactly (:func:`radiosity.formfactors.analytic.point_to_polygons`); the
+    exactly (:func:`radiosity.formfactors.lambert.point_to_polygons`); the
     visible fraction comes from rays to a fixed ``samples x samples`` stratified
     pattern on each emitting patch, weighted by the point-to-point kernel
     ``cos cos / r^2`` (a ratio estimator: exact when the patch is wholly seen or
@@ -88,7 +80,7 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
         The emitting patches (columns).
     F : (n, m) float64
     """
-    from ..formfactors.analytic import point_to_polygons
+    from ..formfactors.lambert import point_to_polygons
     from ..rays import RayScene
 
     elements = np.asarray(elements, dtype=np.int64)

@@ -54,14 +54,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import RadiosityError
+from ..geometry import triangulate_cells
+from ..jit import njit
 
-__all__ = ["Lightmap", "bake_lightmap", "check_lightmap_setup", "triangulate_cells"]
+__all__ = ["Lightmap", "bake_lightmap", "check_lightmap_setup"]
 
 
 _MAX_RESOLUTION = 16384
@@ -158,23 +159,6 @@ class Lightmap:
 
 # --------------------------------------------------------------------------- helpers
 
-def triangulate_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tri/quad cells (N, 4) to triangles (T, 3) and the cell of each triangle (T,).
-
-    Quad ``abcd`` gives ``abc`` then ``acd`` (same winding, the renderer's and
-    the glTF export's diagonal); a cell's triangles stay next to each other.
-    """
-    cells = np.asarray(cells, dtype=np.int64)
-    quad = cells[:, 3] >= 0
-    n = len(cells)
-    first = np.arange(n) * 1.0
-    second = np.flatnonzero(quad) + 0.5
-    order = np.argsort(np.concatenate([first, second]), kind="stable")
-    tris = np.concatenate([cells[:, :3], cells[quad][:, [0, 2, 3]]])[order]
-    cell = np.concatenate([np.arange(n), np.flatnonzero(quad)])[order]
-    return tris, cell
-
-
 def _components(tris: np.ndarray, n_vertices: int) -> np.ndarray:
     """Connected component of each triangle, through shared vertex indices."""
     if len(tris) == 0:
@@ -245,7 +229,7 @@ def _unwrap(pieces, resolution: int, texels_per_unit: float | None, padding: int
 
 # --------------------------------------------------------------------------- kernels
 
-@nb.njit(cache=True)
+@njit
 def _seg_dist2(px, py, ax, ay, bx, by):
     dx, dy = bx - ax, by - ay
     l2 = dx * dx + dy * dy
@@ -257,7 +241,7 @@ def _seg_dist2(px, py, ax, ay, bx, by):
     return ex * ex + ey * ey
 
 
-@nb.njit(cache=True)
+@njit
 def _rasterize(px, tris, tri_chart, vals, height, width, reach):
     """Covered texels, then the border ring; see the module docstring.
 
@@ -373,7 +357,7 @@ def _rasterize(px, tris, tri_chart, vals, height, width, reach):
     return image, state, owner, int(shared.sum())
 
 
-@nb.njit(cache=True)
+@njit
 def _dilate(image, filled, rings):
     """``rings`` times: each empty texel next to a filled one (8-neighbourhood)
     takes the mean of its filled neighbours."""
