@@ -72,7 +72,7 @@ def resolution_for(mesh, settings: Settings) -> int:
 
 def solve_mesh(mesh, settings: Settings):
     F = form_factors(mesh, settings.form_factors.method, resolution=resolution_for(mesh, settings))
-    sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=settings.solve.solver,
+    sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method=settings.solve.solver,
                 tol=settings.solve.tol, areas=mesh.patch_area)
     return F, np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
 

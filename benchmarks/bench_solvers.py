@@ -255,7 +255,7 @@ def warm_up(scene):
     mesh = mesh_scene(scene, patches=80)
     oracle = HemicubeRows(mesh, 16)
     F = oracle.matrix()
-    R, E, A = mesh.patch_reflectance, mesh.patch_emission, mesh.patch_area
+    R, E, A = mesh.patch_reflectance, mesh.patch_emitted_radiosity, mesh.patch_area
     cb = lambda p: None  # noqa: E731
     for m in ("jacobi", "gauss-seidel", "direct"):
         solve(F, R, E, method=m, max_iterations=3, callback=cb)
@@ -384,7 +384,7 @@ def main():
 
     mesh = mesh_scene(scene, patches=args.patches)
     n = mesh.n_patches
-    R, E, A = mesh.patch_reflectance, mesh.patch_emission, mesh.patch_area
+    R, E, A = mesh.patch_reflectance, mesh.patch_emitted_radiosity, mesh.patch_area
     oracle = HemicubeRows(mesh, args.resolution)
     t0 = time.perf_counter()
     F = oracle.matrix()

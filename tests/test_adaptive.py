@@ -38,7 +38,7 @@ def shadow_plate_scene() -> Scene:
 
 def _solve(mesh):
     F = form_factors(mesh, "hemicube", resolution=RES)
-    sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method="gauss-seidel",
+    sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method="gauss-seidel",
                 tol=1e-8, areas=mesh.patch_area)
     return F, np.asarray(sol.radiosity).reshape(mesh.n_patches, -1)
 
@@ -177,7 +177,7 @@ def _t_mesh():
     base = Mesh(vertices=V, patches=np.array([[0, 4, 7, 3]]), patch_surface=np.array([0]),
                 elements=el, element_patch=np.zeros(3, np.int64), surface_names=["s"],
                 surface_materials=["m"], reflectance=np.full((1, 3), 0.5),
-                emission=np.zeros((1, 3)))
+                emitted_radiance=np.zeros((1, 3)))
     return base
 
 

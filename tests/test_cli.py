@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -373,7 +372,7 @@ def test_cli_choices_are_the_registries():
 
     names = lambda choice: {m.value for m in choice}               # noqa: E731
     assert names(cli.MethodChoice) == set(formfactors.METHODS)
-    assert names(cli.SolverChoice) == set(solvers.METHODS) | set(solvers._ALIASES)
+    assert names(cli.SolverChoice) == set(solvers.METHODS) | set(solvers.ALIASES)
     assert names(cli.TonemapChoice) == set(TONEMAPS)
     assert names(cli.InterpolationChoice) == set(interpolations())
 

@@ -209,7 +209,7 @@ def test_h_refinement_on_a_discontinuity_mesh(cornell):
     sc, lines, h, _ = cornell
     mesh = discontinuity_mesh(sc, max_edge=2 * h, lines=lines)
     F = form_factors(mesh, "hemicube", resolution=32)
-    sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method="gauss-seidel",
+    sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method="gauss-seidel",
                 tol=1e-4, areas=mesh.patch_area)
     B = np.asarray(sol.radiosity).reshape(mesh.n_patches, -1)
     m2, Be = refine_h(mesh, B, threshold=0.3, max_level=1, resolution=32,

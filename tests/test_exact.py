@@ -49,7 +49,7 @@ def _grid_mesh(rects):
     return Mesh(vertices=np.concatenate(verts), patches=patches, patch_surface=np.concatenate(surf),
                 elements=patches.copy(), element_patch=np.arange(len(patches)),
                 surface_names=[f"s{k}" for k in range(n)], surface_materials=["m"] * n,
-                reflectance=np.full((n, 3), 0.5), emission=np.zeros((n, 3)))
+                reflectance=np.full((n, 3), 0.5), emitted_radiance=np.zeros((n, 3)))
 
 
 def _cube(triangles=False):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radiosity.errors import RadiosityError, SceneError
+from radiosity.errors import RadiosityError
 from radiosity.io import load_scene
 from radiosity.io.gltf import load_gltf, parse_gltf
 from radiosity.outputs import lightmap_texture, write_result_gltf
@@ -44,7 +44,7 @@ def surface_radiance(mesh, scale: float, emission: bool = False) -> np.ndarray:
         vertex_surface[cell[cell >= 0]] = s
     radiance = scale * mesh.reflectance[vertex_surface]
     if emission:
-        radiance = radiance + mesh.emission[vertex_surface]
+        radiance = radiance + mesh.emitted_radiance[vertex_surface]
     return radiance
 
 
@@ -313,7 +313,7 @@ def test_existing_file_replaced(tmp_path):
 def test_write_result(cornell, tmp_path, interpolation):
     mesh, _ = cornell
     scene = load_scene("cornell-box")
-    radiosity = np.pi * (0.5 * mesh.patch_reflectance + mesh.emission[mesh.patch_surface])
+    radiosity = np.pi * (0.5 * mesh.patch_reflectance + mesh.emitted_radiance[mesh.patch_surface])
     result = Result(scene, mesh, None, None, radiosity)
     path = write_result_gltf(tmp_path / "r.glb", result, interpolation=interpolation)
     doc, binary = read_file(path)
@@ -321,7 +321,7 @@ def test_write_result(cornell, tmp_path, interpolation):
     # every surface is one colour here, so every interpolation gives it exactly
     for s, name in enumerate(mesh.surface_names):
         hdr = prims[name][2]
-        expected = (0.5 * mesh.reflectance[s] + mesh.emission[s]).astype(np.float32)
+        expected = (0.5 * mesh.reflectance[s] + mesh.emitted_radiance[s]).astype(np.float32)
         np.testing.assert_allclose(hdr, np.broadcast_to(expected, hdr.shape), rtol=1e-6)
     np.testing.assert_allclose([s.area for s in load_geometry(path).surfaces],
                                mesh.surface_area(), rtol=1e-6)
@@ -374,7 +374,7 @@ def baked(cornell):
     pytest.importorskip("xatlas")
     from radiosity.shading.lightmap import bake_lightmap
     mesh, _ = cornell
-    radiance = 0.8 * mesh.reflectance[mesh.element_surface] + mesh.emission[mesh.element_surface]
+    radiance = 0.8 * mesh.reflectance[mesh.element_surface] + mesh.emitted_radiance[mesh.element_surface]
     return mesh, bake_lightmap(mesh, radiance, resolution=256)
 
 
@@ -466,7 +466,7 @@ def test_lightmap_round_trip_geometry(baked, tmp_path, ext):
 
 def test_write_result_with_lightmap(baked, tmp_path):
     mesh, lm = baked
-    radiosity = np.pi * (0.8 * mesh.patch_reflectance + mesh.emission[mesh.patch_surface])
+    radiosity = np.pi * (0.8 * mesh.patch_reflectance + mesh.emitted_radiance[mesh.patch_surface])
     result = Result(load_scene("cornell-box"), mesh, None, None, radiosity)
     path = write_result_gltf(tmp_path / "r.glb", result, exposure=-2.0, lightmap=lm)
     doc, binary = read_file(path)

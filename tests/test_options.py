@@ -27,7 +27,7 @@ def test_literal_names_are_the_stages_registries():
 
     assert set(get_args(FormFactorMethod)) == set(formfactors.METHODS)
     assert set(get_args(SolverName)) == set(solvers.METHODS)
-    assert set(get_args(SolverAlias)) == set(solvers._ALIASES)
+    assert set(get_args(SolverAlias)) == set(solvers.ALIASES)
     assert set(get_args(Tonemap)) == set(TONEMAPS)
     assert set(get_args(Interpolation)) == set(interpolations())
     assert set(shading.INTERPOLATIONS) <= set(get_args(Interpolation))
@@ -36,9 +36,9 @@ def test_literal_names_are_the_stages_registries():
 
 
 def test_every_alias_is_accepted_and_stored_canonical():
-    from radiosity.solvers import _ALIASES
+    from radiosity.solvers import ALIASES
 
-    for alias, name in _ALIASES.items():
+    for alias, name in ALIASES.items():
         assert Settings(solver=alias).solve.solver == name
     assert Settings(solver="shooting").solve.solver == "progressive"
     assert Settings(solver=" GS ").solve.solver == "gauss-seidel"
@@ -203,9 +203,11 @@ def test_camera_problems():
     assert "width" in camera_problems(width=0)[0]
 
 
-def test_a_camera_with_a_zero_up_vector_is_refused():
-    # Camera() itself lets a zero up vector through (0 < 0 is false in its check)
-    bad = Camera((0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(OptionsError, match="up vector must not be zero"):
-        Settings(camera=bad)
+def test_a_zero_up_vector_is_refused_in_parts_and_as_a_camera():
+    from radiosity.errors import SceneError
+    from radiosity.options import camera_problems
+
+    assert any("up vector must not be zero" in p for p in camera_problems(up=(0.0, 0.0, 0.0)))
+    with pytest.raises(SceneError, match="up vector"):
+        Camera((0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert Settings(camera=CAM).render.camera is CAM

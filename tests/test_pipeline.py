@@ -20,7 +20,7 @@ def test_matrix_free_equals_stored_rows_shooting(cornell):
     mesh = mesh_scene(cornell, patches=200)
     oracle = HemicubeRows(mesh, 32)
     F = oracle.matrix()
-    args = (mesh.patch_reflectance, mesh.patch_emission)
+    args = (mesh.patch_reflectance, mesh.patch_emitted_radiosity)
     free = solve(oracle, *args, method="progressive", areas=mesh.patch_area, tol=1e-7)
     stored = solve(F, *args, method="progressive", areas=mesh.patch_area, tol=1e-7,
                    reciprocity=True)

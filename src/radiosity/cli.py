@@ -13,7 +13,6 @@ traceback. When any requested output cannot be written, none is. Set
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import warnings
@@ -146,11 +145,6 @@ class _Progress:
             self.bar.advance(self.tasks[stage], advance)
         elif total is not None:
             self.bar.update(self.tasks[stage], total=total)
-
-
-def _atomic_json(path: Path, data) -> None:
-    from .io.atomic import atomic_write_text
-    atomic_write_text(path, json.dumps(data, indent=2))
 
 
 def _check_file(label: str, path: Path) -> Path:
@@ -307,7 +301,8 @@ def render(
                           crease_angle_deg=ro.crease_angle_deg, exposure=export_exposure,
                           lightmap=lightmap, lightmap_resolution=lightmap_resolution)
         if stats is not None:
-            _atomic_json(stats, _stats(result, settings))
+            from .outputs import write_stats
+            write_stats(stats, result)
         sol = result.solution
         if getattr(sol, "stopped", False):
             typer.echo("warning: the solve was stopped early (Ctrl-C or callback); "
@@ -315,47 +310,6 @@ def render(
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
                    f"{sol.iterations} iterations, residual {sol.residual:.2e}, "
                    f"{sum(result.timings.values()):.1f} s)", err=True)
-
-
-def _ff_stats(F, settings, mesh) -> dict:
-    from .formfactors import hemicube_resolution
-
-    ff = settings.form_factors
-    out = {"method": ff.method,
-           "resolution": hemicube_resolution(ff.resolution, mesh.n_patches),
-           "matrix_free": bool(ff.matrix_free)}
-    if hasattr(F, "nnz"):
-        out["nonzeros"] = int(F.nnz)
-        out["bytes"] = int(F.data.nbytes + F.indices.nbytes + F.indptr.nbytes)
-    return out
-
-
-def _stats(result, settings) -> dict:
-    import resource
-
-    m = result.mesh
-    sol = result.solution
-    areas = m.surface_area()
-    radiance = result.surface_radiance()
-    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return {
-        "scene": result.scene.name,
-        "patches": m.n_patches,
-        "elements": m.n_elements,
-        "form_factors": _ff_stats(result.form_factors, settings, m),
-        "solver": settings.solve.solver,
-        "iterations": int(sol.iterations),
-        "residual": float(sol.residual),
-        "timings": {k: round(v, 4) for k, v in result.timings.items()},
-        "peak_memory_bytes": int(peak_kb) * 1024,
-        "surfaces": {
-            name: {"area": float(areas[s]),
-                   "radiance": [float(x) for x in radiance[name]],
-                   "radiosity": [float(x) for x in radiance[name] * math.pi],
-                   "material": m.surface_materials[s]}
-            for s, name in enumerate(m.surface_names)
-        },
-    }
 
 
 @app.command()

@@ -106,9 +106,7 @@ def solver_methods() -> tuple[str, ...]:
 def solver_aliases() -> dict[str, str]:
     """Alias -> canonical solver name, as :func:`radiosity.solvers.solve` resolves them."""
     from . import solvers
-    # the solvers package keeps its alias table private (``_ALIASES``) for now;
-    # a public ``ALIASES`` is taken as soon as it exists
-    return dict(getattr(solvers, "ALIASES", None) or solvers._ALIASES)
+    return dict(solvers.ALIASES)
 
 
 def interpolations() -> tuple[str, ...]:

@@ -25,7 +25,8 @@ from .io.images import IMAGE_FORMATS, check_image_path
 from .raster.image import check_exposure, display_png, write_image
 
 __all__ = ["export", "check_export", "write_result_gltf", "write_lightmap_images",
-           "lightmap_image_paths", "lightmap_texture", "LIGHTMAP_FORMATS"]
+           "lightmap_image_paths", "lightmap_texture", "run_stats", "write_stats",
+           "LIGHTMAP_FORMATS"]
 
 LIGHTMAP_FORMATS = (".exr", ".png")
 _TEXTURE_ENCODING = "sRGB 8-bit of min(radiance * 2**exposure, 1)"
@@ -61,17 +62,20 @@ def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 102
     return path
 
 
-def export(result, path, *, interpolation: str = "gouraud", crease_angle_deg: float = 30.0,
-           exposure: float = 0.0, lightmap: bool = False,
+def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
+           crease_angle_deg: float = 30.0, exposure: float = 0.0, lightmap: bool = False,
            lightmap_resolution: int = 1024) -> list[Path]:
-    """Write a solved result as a lit glTF mesh, with a baked lightmap if asked.
+    """Write a solved result as a lit glTF mesh (with a baked lightmap if asked)
+    and its run statistics: what ``--export``, ``--lightmap`` and ``--stats`` write.
 
     Parameters
     ----------
     result : radiosity.pipeline.Result
         A solved run (:func:`radiosity.run`).
-    path : str or Path
+    path : str or Path, optional
         ``.glb`` (binary) or ``.gltf`` (self-contained JSON).
+    stats : str or Path, optional
+        A ``.json`` file for :func:`run_stats`.
     interpolation : {"gouraud", "flat", "cubic"}
         How element radiance becomes vertex colours (the shading registry);
         not used with ``lightmap``, which bakes the Gouraud data.
@@ -90,24 +94,38 @@ def export(result, path, *, interpolation: str = "gouraud", crease_angle_deg: fl
     Returns
     -------
     list of Path
-        The files written: the glTF first, then any lightmap images.
+        The files written: the glTF first, then any lightmap images, then the
+        statistics.
 
     Raises
     ------
     RadiosityError
         One line, before anything is written where the request itself is bad.
     """
-    path = check_export(path, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
-                        exposure=exposure)
-    if not lightmap:
-        return [write_result_gltf(path, result, interpolation=interpolation,
-                                  crease_angle_deg=crease_angle_deg, exposure=exposure)]
-    from .shading.lightmap import bake_lightmap
+    if path is None and stats is None:
+        raise RadiosityError("export: give a glTF path, a stats path, or both")
+    if path is None and lightmap:
+        raise RadiosityError("export: a lightmap is written with a glTF file: give its path")
+    if path is not None:
+        path = check_export(path, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
+                            exposure=exposure)
+    if stats is not None:
+        stats = Path(stats)
+        _check_writable_dir(stats)
+    written = []
+    if path is not None and not lightmap:
+        written.append(write_result_gltf(path, result, interpolation=interpolation,
+                                         crease_angle_deg=crease_angle_deg, exposure=exposure))
+    elif path is not None:
+        from .shading.lightmap import bake_lightmap
 
-    lm = bake_lightmap(result.mesh, result.element_radiance, resolution=lightmap_resolution,
-                       crease_angle_deg=crease_angle_deg)
-    written = [write_result_gltf(path, result, exposure=exposure, lightmap=lm)]
-    return written + write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+        lm = bake_lightmap(result.mesh, result.element_radiance, resolution=lightmap_resolution,
+                           crease_angle_deg=crease_angle_deg)
+        written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm))
+        written += write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+    if stats is not None:
+        written.append(write_stats(stats, result))
+    return written
 
 
 def lightmap_texture(lightmap, exposure: float = 0.0) -> GltfTexture:
@@ -215,3 +233,64 @@ def write_lightmap_images(target, lightmap, *, exposure: float = 0.0) -> list[Pa
     # HDR files first, as documented
     paths.sort(key=lambda q: q.suffix.lower() == ".png")
     return [write_image(p, lightmap.image, exposure=exposure, tonemap="clamp") for p in paths]
+
+
+def run_stats(result) -> dict:
+    """What a run did, as plain JSON-ready data (``--stats``).
+
+    Mesh size, the form factor method and storage, the solver's iterations and
+    residual, seconds per stage, the process's peak memory, and each surface's
+    area (scene units squared), mean outgoing radiance L (W sr^-1 m^-2) and
+    radiosity B = pi L (W m^-2) per RGB channel. Form factor and solver
+    entries come from ``result.settings`` (``null`` for a Result built by hand).
+    """
+    import resource
+
+    m = result.mesh
+    sol = result.solution
+    settings = getattr(result, "settings", None)
+    areas = m.surface_area()
+    radiance = result.surface_radiance()
+    ff = None
+    if settings is not None:
+        from .formfactors import hemicube_resolution
+
+        fo = settings.form_factors
+        ff = {"method": fo.method,
+              "resolution": hemicube_resolution(fo.resolution, m.n_patches),
+              "matrix_free": bool(fo.matrix_free)}
+        F = result.form_factors
+        if hasattr(F, "nnz"):
+            ff["nonzeros"] = int(F.nnz)
+            ff["bytes"] = int(F.data.nbytes + F.indices.nbytes + F.indptr.nbytes)
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {
+        "scene": result.scene.name,
+        "patches": m.n_patches,
+        "elements": m.n_elements,
+        "form_factors": ff,
+        "solver": settings.solve.solver if settings is not None else None,
+        "iterations": int(sol.iterations) if sol is not None else None,
+        "residual": float(sol.residual) if sol is not None else None,
+        "timings": {k: round(v, 4) for k, v in result.timings.items()},
+        "peak_memory_bytes": int(peak_kb) * 1024,
+        "surfaces": {
+            name: {"area": float(areas[s]),
+                   "radiance": [float(x) for x in radiance[name]],
+                   "radiosity": [float(x) for x in radiance[name] * np.pi],
+                   "material": m.surface_materials[s]}
+            for s, name in enumerate(m.surface_names)
+        },
+    }
+
+
+def write_stats(path, result) -> Path:
+    """Write :func:`run_stats` of ``result`` as indented JSON, atomically."""
+    import json
+
+    from .io.atomic import atomic_write_text
+
+    path = Path(path)
+    _check_writable_dir(path)
+    atomic_write_text(path, json.dumps(run_stats(result), indent=2))
+    return path

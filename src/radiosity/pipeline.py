@@ -58,6 +58,8 @@ class Result:
     element_radiosity : ndarray, (E, 3), float64, optional
         Radiosity per element after h-refinement, W m^-2; None: each element
         shows its patch's value.
+    settings : Settings, optional
+        The settings the run used (None for a Result built by hand).
     """
 
     scene: Scene
@@ -68,6 +70,7 @@ class Result:
     timings: dict = field(default_factory=dict)
     image: np.ndarray | None = None      # (H, W, 3) radiance
     element_radiosity: np.ndarray | None = None   # (E, 3) B; None: each element shows its patch
+    settings: Settings | None = None
 
     @property
     def patch_radiance(self) -> np.ndarray:
@@ -206,7 +209,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             options["callback_every"] = settings.render.frames_every or 1
     with _Stage(timings, "solve"):
         notify("solve", total=None)
-        sol = solve(F, mesh.patch_reflectance, mesh.patch_emission, method=so.solver,
+        sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method=so.solver,
                     tol=so.tol, max_iterations=so.max_iterations,
                     areas=mesh.patch_area, callback=callback, **options)
     if callback is not None:
@@ -214,7 +217,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
-    return Result(scene, mesh, F, sol, radiosity, timings)
+    return Result(scene, mesh, F, sol, radiosity, timings, settings=settings)
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,

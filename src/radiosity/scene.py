@@ -234,7 +234,7 @@ class Camera:
         fwd = np.subtract(self.look_at, self.position)
         if np.linalg.norm(fwd) == 0:
             raise SceneError("camera position and look-at point coincide")
-        if np.linalg.norm(np.cross(fwd, self.up)) < 1e-12 * np.linalg.norm(fwd) * np.linalg.norm(self.up):
+        if np.linalg.norm(np.cross(fwd, self.up)) <= 1e-12 * np.linalg.norm(fwd) * np.linalg.norm(self.up):
             raise SceneError("camera up vector is parallel to the view direction")
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -38,8 +38,10 @@ class Mesh:
     surface_names, surface_materials : list[str]
     reflectance : (S, 3) float64
         Diffuse reflectance per surface.
-    emission : (S, 3) float64
-        Emitted radiance per surface (radiosity is pi times this).
+    emitted_radiance : (S, 3) float64
+        Emitted radiance L_e per surface, W sr^-1 m^-2 (the material's
+        ``emission``); the emitted radiosity is pi times it
+        (:attr:`patch_emitted_radiosity`).
     """
 
     vertices: np.ndarray
@@ -50,7 +52,7 @@ class Mesh:
     surface_names: list[str]
     surface_materials: list[str]
     reflectance: np.ndarray
-    emission: np.ndarray
+    emitted_radiance: np.ndarray
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -101,9 +103,9 @@ class Mesh:
         return self.reflectance[self.patch_surface]
 
     @property
-    def patch_emission(self) -> np.ndarray:
+    def patch_emitted_radiosity(self) -> np.ndarray:
         """(P, 3) emitted radiosity E = pi L_e of each patch."""
-        return np.pi * self.emission[self.patch_surface]
+        return np.pi * self.emitted_radiance[self.patch_surface]
 
     def surface_area(self) -> np.ndarray:
         """(S,) total area of each surface."""

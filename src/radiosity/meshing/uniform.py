@@ -586,7 +586,7 @@ def assemble_mesh(scene: Scene, parts) -> Mesh:
         surface_names=[s.name for s in scene.surfaces],
         surface_materials=[s.material for s in scene.surfaces],
         reflectance=np.array([m.diffuse for m in mats]),
-        emission=np.array([m.emission for m in mats]),
+        emitted_radiance=np.array([m.emission for m in mats]),
     )
 
 

@@ -84,7 +84,7 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
     from ..rays import RayScene
 
     elements = np.asarray(elements, dtype=np.int64)
-    emitting = np.any(mesh.emission > 0, axis=1)[mesh.patch_surface]
+    emitting = np.any(mesh.emitted_radiance > 0, axis=1)[mesh.patch_surface]
     em = np.nonzero(emitting)[0]
     n = len(elements)
     if len(em) == 0 or n == 0:
@@ -173,7 +173,7 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         rows = element_rows(mesh, elements, resolution=resolution)
     surf = mesh.element_surface[elements]
     rho = mesh.reflectance[surf]
-    emit = np.pi * mesh.emission[surf]
+    emit = np.pi * mesh.emitted_radiance[surf]
     if B2.shape[1] != rho.shape[1]:
         rho = rho.mean(axis=1, keepdims=True) * np.ones((1, B2.shape[1]))
         emit = emit.mean(axis=1, keepdims=True) * np.ones((1, B2.shape[1]))

@@ -331,7 +331,7 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
         else:
             element_radiosity = gather_elements(mesh, B, resolution=resolution, direct=direct)
     ref = _Refiner(mesh, element_radiosity)
-    emitting = np.any(mesh.emission > 0, axis=1)
+    emitting = np.any(mesh.emitted_radiance > 0, axis=1)
     y0 = luminance(ref.values)
     lit = ~emitting[mesh.element_surface]
     if absolute is None:

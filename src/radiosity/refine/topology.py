@@ -62,7 +62,7 @@ def mesh_from_cells(template: Mesh, vertices, elements, element_patch, patches=N
         surface_names=list(template.surface_names),
         surface_materials=list(template.surface_materials),
         reflectance=np.asarray(template.reflectance, dtype=np.float64),
-        emission=np.asarray(template.emission, dtype=np.float64),
+        emitted_radiance=np.asarray(template.emitted_radiance, dtype=np.float64),
     )
 
 
@@ -130,7 +130,7 @@ def hanging_vertices(mesh: Mesh, cells: np.ndarray | None = None, tol: float = _
         edge_of = np.repeat(np.arange(len(cand)), counts)
         vid = used[np.concatenate([np.asarray(x, dtype=np.int64) for x in cand if len(x)])]
         p = verts[vid]
-        ea, eb, ed, el = pa[edge_of], pb[edge_of], d[edge_of], length[edge_of]
+        ea, ed, el = pa[edge_of], d[edge_of], length[edge_of]
         t = np.einsum("ij,ij->i", p - ea, ed) / np.maximum(el * el, 1e-300)
         foot = ea + t[:, None] * ed
         dist = np.linalg.norm(p - foot, axis=1)
@@ -203,7 +203,6 @@ def conforming(mesh: Mesh, element_values=None, *, tol: float = _TOL_REL, cache=
         return mesh, vals, np.arange(len(cells))
     groups = element_groups(mesh)
     vgroup = _vertex_group(len(mesh.vertices), cells, groups)
-    verts = [mesh.vertices]
     n_v = len(mesh.vertices)
     clones: dict[tuple[int, int], int] = {}
     extra: list[np.ndarray] = []

@@ -34,6 +34,7 @@ __all__ = [
     "relative_residual",
     "ambient_term",
     "METHODS",
+    "ALIASES",
     "DEFAULT_TOL",
 ]
 
@@ -51,7 +52,7 @@ _OPTIONS = {
     "direct": ("solver",),
 }
 
-_ALIASES = {"gauss_seidel": "gauss-seidel", "gaussseidel": "gauss-seidel", "gs": "gauss-seidel",
+ALIASES = {"gauss_seidel": "gauss-seidel", "gaussseidel": "gauss-seidel", "gs": "gauss-seidel",
             "shooting": "progressive"}
 
 
@@ -115,7 +116,7 @@ def solve(F, reflectance, emission, *, method="progressive", tol=None, max_itera
         method or option, or a diverging iteration.
     """
     name = str(method).lower().strip()
-    name = _ALIASES.get(name, name)
+    name = ALIASES.get(name, name)
     if name not in METHODS:
         raise RadiosityError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     unknown = sorted(set(options) - set(_OPTIONS[name]))
