@@ -42,6 +42,7 @@ def test_reference_is_converged(reference):
         assert np.all(err <= 2e-3 * np.maximum(rad, 1e-3) + 1e-6), name
 
 
+@pytest.mark.slow
 def test_surface_radiance_within_2_percent(reference, result):
     meta, _ = reference
     ours = result.surface_radiance()
@@ -53,6 +54,7 @@ def test_surface_radiance_within_2_percent(reference, result):
         assert np.all(np.abs(got - ref) <= 0.02 * scale), (name, got.tolist(), ref.tolist())
 
 
+@pytest.mark.slow
 def test_image_within_5_percent_l1(reference, result):
     _, ref = reference
     assert relative_l1(result.image, ref) < 0.05

@@ -26,6 +26,7 @@ def _one_clean_error(p, code=1):
     return lines[0]
 
 
+@pytest.mark.cli
 def test_version_and_help():
     p = run("--version")
     assert p.returncode == 0 and p.stdout.startswith("radiosity ")
@@ -34,12 +35,15 @@ def test_version_and_help():
         assert p.returncode == 0 and "Usage" in p.stdout
 
 
+@pytest.mark.cli
 def test_usage_error_exits_2():
     assert run("render").returncode == 2                       # no scene, no output
     assert run("render", "cornell-box", "-o", "x.png", "--patches", "many").returncode == 2
     assert run("render", "cornell-box", "-o", "x.png", "--look-at", "1,2").returncode == 2
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_render_cornell_png_and_stats(tmp_path):
     out, stats = tmp_path / "box.png", tmp_path / "stats.json"
     p = run("render", "cornell-box", "-o", out, "--stats", stats, *FAST)
@@ -55,12 +59,15 @@ def test_render_cornell_png_and_stats(tmp_path):
     assert s["surfaces"]["light"]["radiance"][0] > 17.0        # emits 17 and reflects a little
 
 
+@pytest.mark.cli
 def test_info(tmp_path):
     p = run("info", "cornell-box", "--patches", "200")
     assert p.returncode == 0, p.stderr
     assert "tall_block" in p.stdout and "emitters: light" in p.stdout
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_viewfactors_json_and_csv(tmp_path):
     js, cs = tmp_path / "F.json", tmp_path / "F.csv"
     p = run("viewfactors", "cornell-box", "-o", js, "--patches", "150", "--resolution", "32", "-q")
@@ -88,6 +95,8 @@ def _same_as_csv(d, path):
     assert [[float(x) for x in r[2:]] for r in rows[1:]] == d["F"]
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_viewfactors_without_suffix_writes_both(tmp_path):
     stem = tmp_path / "F"
     p = run("viewfactors", "cornell-box", "-o", stem, "--patches", "150", "--resolution", "32", "-q")
@@ -108,6 +117,7 @@ BAD_OBJ = {
 }
 
 
+@pytest.mark.cli
 @pytest.mark.parametrize("name", sorted(BAD_OBJ))
 def test_bad_obj_one_clean_error(tmp_path, name):
     (tmp_path / "bright.mtl").write_text("newmtl b\nKd 1.0 0.5 0.5\n")
@@ -120,6 +130,8 @@ def test_bad_obj_one_clean_error(tmp_path, name):
     assert out.read_bytes() == b"earlier output"          # a failed run keeps it
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_bad_paths_and_types(tmp_path):
     _one_clean_error(run("render", tmp_path / "missing.obj", "-o", tmp_path / "a.png"))
     (tmp_path / "scene.stl").write_text("solid x\nendsolid x\n")
@@ -131,6 +143,7 @@ def test_bad_paths_and_types(tmp_path):
     _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "nodir" / "a.png", *FAST), 2)
 
 
+@pytest.mark.cli
 def test_broken_gltf(tmp_path):
     (tmp_path / "broken.gltf").write_text('{"asset": {"version": "2.0"}, "meshes": [')
     _one_clean_error(run("render", tmp_path / "broken.gltf", "-o", tmp_path / "a.png"))
@@ -138,6 +151,7 @@ def test_broken_gltf(tmp_path):
     _one_clean_error(run("render", tmp_path / "broken.glb", "-o", tmp_path / "a.png"))
 
 
+@pytest.mark.cli
 def test_zero_area_faces_dropped_with_a_count(tmp_path):
     obj = tmp_path / "degenerate.obj"
     obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\n"
@@ -152,6 +166,8 @@ def _means(folder):
             for f in sorted(folder.glob("frame_*.png"))]
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 @pytest.mark.parametrize("solver", ["progressive", "shooting", "gauss-seidel"])
 def test_progress_frames_brighten_to_the_final_image(tmp_path, solver):
     out, frames = tmp_path / "final.png", tmp_path / "frames"
@@ -166,6 +182,8 @@ def test_progress_frames_brighten_to_the_final_image(tmp_path, solver):
     np.testing.assert_array_equal(np.asarray(Image.open(last)), np.asarray(Image.open(out)))
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_ambient_frames_start_brighter(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for folder, extra in ((a, []), (b, ["--ambient"])):
@@ -177,6 +195,8 @@ def test_ambient_frames_start_brighter(tmp_path):
     assert amb[-1] == pytest.approx(plain[-1], abs=0.01)
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_export_glb_and_refuse_bad_export_before_solving(tmp_path):
     glb = tmp_path / "box.glb"
     p = run("render", "cornell-box", "-o", tmp_path / "a.png", "--export", glb, *FAST)
@@ -190,10 +210,13 @@ def test_export_glb_and_refuse_bad_export_before_solving(tmp_path):
     assert not (tmp_path / "b.png").exists()
 
 
+@pytest.mark.cli
 def test_view_refuses_missing_model(tmp_path):
     _one_clean_error(run("view", tmp_path / "none.glb", "--no-browser"))
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_lightmap_export(tmp_path):
     glb = tmp_path / "box.glb"
     p = run("render", "cornell-box", "-o", tmp_path / "a.png", "--export", glb, "--lightmap",
@@ -205,6 +228,8 @@ def test_lightmap_export(tmp_path):
     _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png", "--lightmap", *FAST))
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_matrix_free_progressive_runs(tmp_path):
     stats = tmp_path / "s.json"
     p = run("render", "cornell-box", "-o", tmp_path / "x.png", "--solver", "shooting",
@@ -377,6 +402,8 @@ def test_cli_choices_are_the_registries():
     assert names(cli.InterpolationChoice) == set(interpolations())
 
 
+@pytest.mark.slow
+@pytest.mark.cli
 def test_refusals_as_a_real_process(tmp_path):
     """The installed command: exit 2, one line, nothing written (no scene is read)."""
     for extra, words in ((["--up", "0,0,0"], "up vector must not be zero"),

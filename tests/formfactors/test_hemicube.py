@@ -42,6 +42,7 @@ def test_delta_form_factors_sum_to_one(res):
     assert np.abs(mid - exact).max() < 2.0 / res ** 2 * exact.max()
 
 
+@pytest.mark.slow
 def test_parallel_squares():
     top = [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]]            # z = 1, normal -z
     f = _surface_factor([SQUARE_UP, top], 512, 0.05)

@@ -21,7 +21,7 @@ from radiosity.io.builtin import cornell_box
 from radiosity.io.gltf import load_gltf, parse_glb, parse_gltf
 from radiosity.scene import Scene
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

@@ -14,15 +14,13 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
-from radiosity.io import load_scene
 from radiosity.io.gltf import load_gltf, parse_gltf
 from radiosity.outputs import lightmap_texture, write_result_gltf
 from radiosity.io.gltf import (RADIANCE_ATTRIBUTE, UNLIT_MATERIAL, check_export_path,
                                gltf_document, write_gltf)
-from radiosity.meshing import mesh_scene
 from radiosity.pipeline import Result
 
-JS = Path(__file__).parent / "js"
+JS = Path(__file__).resolve().parents[1] / "js"
 SETUP = "run .ci/setup-web to install it"
 EXTS = [".glb", ".gltf"]
 _DTYPES = {5123: "<u2", 5125: "<u4", 5126: "<f4"}
@@ -32,10 +30,9 @@ _SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}
 # --- helpers --------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def cornell():
+def cornell(cornell_mesh_300):
     """The Cornell box mesh and made-up per-vertex radiance: 0.8 x reflectance."""
-    mesh = mesh_scene(load_scene("cornell-box"), patches=300)
-    return mesh, surface_radiance(mesh, 0.8)
+    return cornell_mesh_300, surface_radiance(cornell_mesh_300, 0.8)
 
 
 def surface_radiance(mesh, scale: float, emission: bool = False) -> np.ndarray:
@@ -310,9 +307,9 @@ def test_existing_file_replaced(tmp_path):
 # --- a solved result ------------------------------------------------------------
 
 @pytest.mark.parametrize("interpolation", ["flat", "gouraud", "cubic"])
-def test_write_result(cornell, tmp_path, interpolation):
+def test_write_result(cornell, cornell_scene, tmp_path, interpolation):
     mesh, _ = cornell
-    scene = load_scene("cornell-box")
+    scene = cornell_scene
     radiosity = np.pi * (0.5 * mesh.patch_reflectance + mesh.emitted_radiance[mesh.patch_surface])
     result = Result(scene, mesh, None, None, radiosity)
     path = write_result_gltf(tmp_path / "r.glb", result, interpolation=interpolation)
@@ -327,9 +324,9 @@ def test_write_result(cornell, tmp_path, interpolation):
                                mesh.surface_area(), rtol=1e-6)
 
 
-def test_write_result_unknown_interpolation(cornell, tmp_path):
+def test_write_result_unknown_interpolation(cornell, cornell_scene, tmp_path):
     mesh, _ = cornell
-    result = Result(load_scene("cornell-box"), mesh, None, None, np.zeros((mesh.n_patches, 3)))
+    result = Result(cornell_scene, mesh, None, None, np.zeros((mesh.n_patches, 3)))
     with pytest.raises(RadiosityError, match="interpolation"):
         write_result_gltf(tmp_path / "r.glb", result, interpolation="bicubic")
 
@@ -348,6 +345,7 @@ def validate(paths) -> dict:
     return json.loads(proc.stdout)
 
 
+@pytest.mark.browser
 def test_khronos_validator_finds_no_errors(cornell, tmp_path):
     mesh, radiance = cornell
     hdr = surface_radiance(mesh, 0.8, emission=True)
@@ -464,10 +462,10 @@ def test_lightmap_round_trip_geometry(baked, tmp_path, ext):
     assert sum(s.n_faces for s in scene.surfaces) == len(lm.triangles)
 
 
-def test_write_result_with_lightmap(baked, tmp_path):
+def test_write_result_with_lightmap(baked, cornell_scene, tmp_path):
     mesh, lm = baked
     radiosity = np.pi * (0.8 * mesh.patch_reflectance + mesh.emitted_radiance[mesh.patch_surface])
-    result = Result(load_scene("cornell-box"), mesh, None, None, radiosity)
+    result = Result(cornell_scene, mesh, None, None, radiosity)
     path = write_result_gltf(tmp_path / "r.glb", result, exposure=-2.0, lightmap=lm)
     doc, binary = read_file(path)
     assert doc["asset"]["extras"]["radiosity"]["exposure"] == -2.0
@@ -487,6 +485,7 @@ def test_lightmap_needs_its_own_vertices(baked, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.browser
 def test_khronos_validator_accepts_lightmaps(baked, tmp_path):
     mesh, lm = baked
     paths = [export_lightmap(mesh, lm, tmp_path / "lm.glb"),

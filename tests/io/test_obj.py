@@ -16,7 +16,7 @@ from radiosity.io.builtin import cornell_box
 from radiosity.io.obj import load_obj, parse_mtl, parse_obj
 from radiosity.scene import Scene
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 # Grey-default and similar warnings are asserted where they matter; elsewhere
 # they are noise.

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radiosity.io.builtin import cornell_box
 from radiosity.meshing.discontinuity import (DiscontinuityLine, contact_lines,
                                              discontinuity_lines, discontinuity_mesh,
                                              edges_on_line, shadow_lines)
@@ -18,8 +17,8 @@ SNAP = 0.011      # lines are met to within 0.01 of the edge length
 
 
 @pytest.fixture(scope="module")
-def cornell():
-    sc = cornell_box()
+def cornell(cornell_scene):
+    sc = cornell_scene
     lines = discontinuity_lines(sc)
     h = max_edge_for_patches(sc, 300)
     mesh = discontinuity_mesh(sc, max_edge=h, lines=lines)
@@ -52,8 +51,8 @@ def _block_bottom(sc, name):
     return np.unique(np.round(pts, 6), axis=0)
 
 
-def test_contacts_are_the_block_footprints_and_the_light_outline():
-    sc = cornell_box()
+def test_contacts_are_the_block_footprints_and_the_light_outline(cornell_scene):
+    sc = cornell_scene
     lines = contact_lines(sc)
     floor = sc.surfaces.index(sc.surface("floor"))
     ceiling = sc.surfaces.index(sc.surface("ceiling"))

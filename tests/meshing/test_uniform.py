@@ -5,14 +5,8 @@ import pytest
 
 from radiosity.errors import RadiosityError
 from radiosity.geometry import cell_edges
-from radiosity.io import load_scene
 from radiosity.meshing import mesh_scene
 from radiosity.scene import Material, Scene, Surface
-
-
-@pytest.fixture(scope="module")
-def cornell():
-    return load_scene("cornell-box")
 
 
 def _scene(*surfaces):
@@ -46,23 +40,23 @@ def _boundary_length(mesh, cells):
 
 
 @pytest.mark.parametrize("max_edge", [200.0, 61.0, 25.0])
-def test_area_preserved_and_max_edge(cornell, max_edge):
-    mesh = mesh_scene(cornell, max_edge=max_edge)
+def test_area_preserved_and_max_edge(cornell_scene, max_edge):
+    mesh = mesh_scene(cornell_scene, max_edge=max_edge)
     areas = mesh.surface_area()
-    for s, surf in enumerate(cornell.surfaces):
+    for s, surf in enumerate(cornell_scene.surfaces):
         assert areas[s] == pytest.approx(surf.area, rel=1e-9)
-    assert mesh.patch_area.sum() == pytest.approx(cornell.total_area, rel=1e-9)
+    assert mesh.patch_area.sum() == pytest.approx(cornell_scene.total_area, rel=1e-9)
     assert np.nanmax(_edge_lengths(mesh, mesh.patches)) <= max_edge * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("target", [300, 1000, 3000, 10000])
-def test_patch_count_near_target(cornell, target):
-    mesh = mesh_scene(cornell, patches=target)
+def test_patch_count_near_target(cornell_scene, target):
+    mesh = mesh_scene(cornell_scene, patches=target)
     assert abs(mesh.n_patches - target) <= 0.05 * target
 
 
-def test_elements_nest_in_patches(cornell):
-    mesh = mesh_scene(cornell, max_edge=100.0, element_split=3)
+def test_elements_nest_in_patches(cornell_scene):
+    mesh = mesh_scene(cornell_scene, max_edge=100.0, element_split=3)
     assert mesh.n_elements == 9 * mesh.n_patches
     per_patch = np.bincount(mesh.element_patch, weights=mesh.element_area,
                             minlength=mesh.n_patches)
@@ -73,11 +67,11 @@ def test_elements_nest_in_patches(cornell):
     assert np.abs(d).max() < 1e-6
 
 
-def test_conforming_within_surface(cornell):
+def test_conforming_within_surface(cornell_scene):
     """No T-junctions: edges used by one cell only trace the surface outline."""
-    mesh = mesh_scene(cornell, max_edge=40.0, element_split=2)
-    for s, surf in enumerate(cornell.surfaces):
-        if surf.n_faces != 1 and s != [x.name for x in cornell.surfaces].index("left_wall"):
+    mesh = mesh_scene(cornell_scene, max_edge=40.0, element_split=2)
+    for s, surf in enumerate(cornell_scene.surfaces):
+        if surf.n_faces != 1 and s != [x.name for x in cornell_scene.surfaces].index("left_wall"):
             continue
         sel = mesh.patch_surface == s
         poly = surf.vertices[surf.face_vertices]
@@ -90,8 +84,8 @@ def test_conforming_within_surface(cornell):
         assert _boundary_length(mesh, mesh.elements[esel]) == pytest.approx(perimeter, rel=1e-9)
 
 
-def test_quads_stay_quads_and_are_well_shaped(cornell):
-    mesh = mesh_scene(cornell, max_edge=30.0)
+def test_quads_stay_quads_and_are_well_shaped(cornell_scene):
+    mesh = mesh_scene(cornell_scene, max_edge=30.0)
     names = mesh.surface_names
     quads = mesh.patches[:, 3] >= 0
     floor = mesh.patch_surface == names.index("floor")
@@ -136,26 +130,26 @@ def test_concave_polygon_area():
     assert not np.any((c[:, 0] > 1) & (c[:, 1] > 1))
 
 
-def test_orientation_kept(cornell):
-    mesh = mesh_scene(cornell, max_edge=100.0)
+def test_orientation_kept(cornell_scene):
+    mesh = mesh_scene(cornell_scene, max_edge=100.0)
     floor = mesh.patch_surface == mesh.surface_names.index("floor")
     assert np.allclose(mesh.patch_normal[floor], [0, 1, 0])
     light = mesh.patch_surface == mesh.surface_names.index("light")
     assert np.allclose(mesh.patch_normal[light], [0, -1, 0])
 
 
-def test_bad_sizes(cornell):
+def test_bad_sizes(cornell_scene):
     with pytest.raises(RadiosityError):
-        mesh_scene(cornell, max_edge=-1.0)
+        mesh_scene(cornell_scene, max_edge=-1.0)
     with pytest.raises(RadiosityError):
-        mesh_scene(cornell, max_edge=math.nan)
+        mesh_scene(cornell_scene, max_edge=math.nan)
     with pytest.raises(RadiosityError):
-        mesh_scene(cornell, patches=0)
+        mesh_scene(cornell_scene, patches=0)
     with pytest.raises(RadiosityError):
-        mesh_scene(cornell, max_edge=10.0, patches=10)
+        mesh_scene(cornell_scene, max_edge=10.0, patches=10)
 
 
-def test_patch_target_below_the_polygon_count_gives_the_coarsest_mesh(cornell):
-    n_polys = sum(s.n_faces for s in cornell.surfaces)
-    mesh = mesh_scene(cornell, patches=3)
+def test_patch_target_below_the_polygon_count_gives_the_coarsest_mesh(cornell_scene):
+    n_polys = sum(s.n_faces for s in cornell_scene.surfaces)
+    mesh = mesh_scene(cornell_scene, patches=3)
     assert n_polys <= mesh.n_patches <= 2 * n_polys

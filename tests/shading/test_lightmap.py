@@ -15,14 +15,12 @@ from scipy.ndimage import binary_dilation
 pytest.importorskip("xatlas")
 
 from radiosity.errors import RadiosityError  # noqa: E402
-from radiosity.io import load_scene  # noqa: E402
-from radiosity.meshing import mesh_scene  # noqa: E402
 from radiosity.shading import vertex_values  # noqa: E402
 from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
 from radiosity.geometry import triangulate_cells  # noqa: E402
 from radiosity.shading.lightmap import Lightmap, bake_lightmap, check_lightmap_setup  # noqa: E402
 
-JS = Path(__file__).parent / "js"
+JS = Path(__file__).resolve().parents[1] / "js"
 SETUP = "run .ci/setup-web to install it"
 RES = 256
 
@@ -37,9 +35,8 @@ def smooth_radiance(mesh) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def cornell():
-    mesh = mesh_scene(load_scene("cornell-box"), patches=300)
-    return mesh, smooth_radiance(mesh)
+def cornell(cornell_mesh_300):
+    return cornell_mesh_300, smooth_radiance(cornell_mesh_300)
 
 
 @pytest.fixture(scope="module")
@@ -378,6 +375,8 @@ def _screenshot(node, chromium, model: Path, out: Path) -> dict:
     return report
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path):
     """The same Gouraud radiance, as a texture and as vertex radiance, looks the same."""
     from PIL import Image

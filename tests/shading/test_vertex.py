@@ -206,7 +206,6 @@ def test_unshared_gives_every_cell_its_own_corners():
 
 
 @pytest.fixture(scope="module")
-def cornell_mesh():
-    from radiosity.io import load_scene
+def cornell_mesh(cornell_scene):
     from radiosity.meshing import mesh_scene
-    return mesh_scene(load_scene("cornell-box"), patches=600)
+    return mesh_scene(cornell_scene, patches=600)

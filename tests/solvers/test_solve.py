@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import _thread
-import signal
 
 import numpy as np
 import pytest
@@ -391,26 +389,14 @@ def test_ctrl_c_in_callback_returns_partial_solution(method):
     assert sol.history[-1].iteration == 2
 
 
-@pytest.fixture
-def python_handles_sigint():
-    """Python's own SIGINT handler, as an interactive run has it.
-
-    A process started in the background by a non-interactive shell inherits
-    SIGINT ignored, and Python then leaves it so: interrupt_main would do nothing.
-    """
-    old = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, old)
-
-
-def test_ctrl_c_while_an_oracle_computes_a_row(python_handles_sigint):
+def test_ctrl_c_while_an_oracle_computes_a_row():
     class SlowRows(MatrixRows):
         def row(self, i):
             if self.calls == 5:
-                # What a real SIGINT does: the main thread raises KeyboardInterrupt
-                # at its next bytecode, here inside the oracle.
-                _thread.interrupt_main()
-                sum(range(1000))
+                # What Python's SIGINT handler does: KeyboardInterrupt raised in
+                # the main thread, here inside the oracle (raised directly, so
+                # the test does not depend on when a signal is delivered).
+                raise KeyboardInterrupt
             return super().row(i)
 
     oracle = SlowRows(F3)

@@ -19,7 +19,7 @@ from radiosity.io.gltf import write_gltf
 from radiosity.meshing import mesh_scene
 from radiosity.viewer import serve
 
-JS = Path(__file__).parent / "js"
+JS = Path(__file__).resolve().parents[1] / "js"
 SETUP = "run .ci/setup-web to install it"
 
 
@@ -194,6 +194,8 @@ def screenshots(cornell_glb, tmp_path_factory):
         np.asarray(Image.open(back).convert("RGB"))
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_page_is_ready_and_drew_something(screenshots):
     report, front, _ = screenshots
     assert report["title"] == "radiosity viewer: ready"
@@ -204,6 +206,8 @@ def test_page_is_ready_and_drew_something(screenshots):
     assert 0.05 < background.mean() < 0.9
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_front_view_red_left_green_right(screenshots):
     """From -z looking +z with y up, +x (the red wall, x = 555) is on the left."""
     _, front, _ = screenshots
@@ -223,6 +227,8 @@ def test_front_view_red_left_green_right(screenshots):
             assert cols[red[row]].max() < cols[green[row]].min()
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_back_view_sees_inside_through_the_culled_back_wall(screenshots):
     """From +z the back wall faces away and is culled: the walls swap sides."""
     _, _, back = screenshots
