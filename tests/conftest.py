@@ -12,13 +12,7 @@ The tests mirror the package: ``tests/<room>/`` holds the tests of
 ``src/radiosity/<room>/``, top-level modules have theirs at the top.
 """
 
-from pathlib import Path
-
 import pytest
-
-TESTS = Path(__file__).resolve().parent
-DATA = TESTS / "data"
-JS = TESTS / "js"
 
 
 @pytest.fixture(scope="session")
