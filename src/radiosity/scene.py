@@ -211,7 +211,22 @@ class Surface:
 class Camera:
     """A pinhole camera: right-handed look-at, scene up is image up.
 
-    ``fov`` is the vertical field of view in degrees.
+    Parameters
+    ----------
+    position, look_at : (3,) float
+        Eye and target points, scene units; they must differ.
+    up : (3,) float
+        The direction that appears upward in the image; not parallel to
+        ``look_at - position`` (nor zero).
+    fov : float
+        Vertical field of view, degrees, in (0, 180).
+    width, height : int
+        Image size in pixels, >= 1.
+
+    Raises
+    ------
+    SceneError
+        One line naming the bad parameter.
     """
 
     position: tuple[float, float, float]
@@ -249,7 +264,26 @@ class Camera:
 
 @dataclass
 class Scene:
-    """Named surfaces, the materials they use, and an optional camera."""
+    """Named surfaces, the materials they use, and an optional camera.
+
+    Parameters
+    ----------
+    surfaces : list of Surface
+        Planar polygons (scene units), counter-clockwise seen from their lit
+        front; zero-area faces are dropped with one warning.
+    materials : dict of str to Material
+        Every material a surface names: diffuse reflectance in [0, 1),
+        emission as radiance (W sr^-1 m^-2 per RGB channel).
+    camera : Camera, optional
+        The file's camera; None: the pipeline frames the scene's bounds.
+    name : str
+        Shown in statistics and messages.
+
+    Raises
+    ------
+    SceneError
+        A surface names a material that is not given.
+    """
 
     surfaces: list[Surface]
     materials: dict[str, Material]

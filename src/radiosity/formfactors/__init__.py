@@ -43,6 +43,12 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         Called with the number of rows finished.
     reciprocity : {None, "average", "upper"}
         Make the result reciprocal afterwards (see :mod:`.reciprocity`).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, (P, P) float32
+        ``F[i, j]``: the dimensionless fraction of the energy leaving patch i
+        that arrives at patch j; rows of a closed scene sum to 1.
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
     if method == "hemicube":

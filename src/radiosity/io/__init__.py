@@ -19,7 +19,24 @@ LOADERS = {".obj": "obj", ".gltf": "gltf", ".glb": "gltf"}
 
 
 def load_scene(spec: str | Path) -> Scene:
-    """Load a scene from a built-in name (``cornell-box``) or a file path."""
+    """Load a scene from a built-in name (``cornell-box``) or a file path.
+
+    Parameters
+    ----------
+    spec : str or Path
+        A built-in scene's name (:data:`BUILTIN_SCENES`) or a ``.obj`` (with its
+        MTL libraries), ``.gltf`` or ``.glb`` file.
+
+    Returns
+    -------
+    Scene
+        Lengths in the file's units; emission as radiance, W sr^-1 m^-2.
+
+    Raises
+    ------
+    RadiosityError
+        One line: unknown name, unsupported type, missing or malformed file.
+    """
     if isinstance(spec, str) and spec in BUILTIN_SCENES:
         return BUILTIN_SCENES[spec]()
     path = Path(spec)
