@@ -225,7 +225,7 @@ def test_lightmap_export(tmp_path):
     assert (tmp_path / "box_lightmap.exr").stat().st_size > 0
     atlas = np.asarray(Image.open(tmp_path / "box_lightmap.png").convert("RGB"))
     assert atlas.shape == (128, 128, 3) and atlas.max() > 50
-    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png", "--lightmap", *FAST))
+    _one_clean_error(run("render", "cornell-box", "-o", tmp_path / "b.png", "--lightmap", *FAST), 2)
 
 
 @pytest.mark.slow
@@ -309,6 +309,10 @@ SETTINGS_REFUSE = [
     (["--stats", "{d}/missing_dir/s.json"], "--stats {d}/missing_dir/s.json: the directory"),
     (["--stats", "{d}/a.png"], "the same file as -o/--output"),
     (["--export", "{d}/a.glb", "--lightmap", "--stats", "{d}/a_lightmap.png"], "the same file"),
+    (["--progress-frames", "{d}/a.png"], "--progress-frames {d}/a.png: the same path as -o"),
+    (["--export", "{d}/a.glb", "--lightmap", "--lightmap-resolution", "20000"],
+     "--lightmap-resolution must be between 16 and 16384"),
+    (["--lightmap"], "--lightmap needs --export"),
     (["--progress-frames", "{d}/a.txt"], "is not a directory"),
 ]
 

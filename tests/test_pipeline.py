@@ -91,7 +91,7 @@ def test_render_again_is_the_run_image_and_moves_with_the_camera():
     import radiosity
 
     result = radiosity.run("cornell-box", radiosity.Settings(patches=150, spp=1))
-    same = radiosity.render(result, spp=1)
+    same = radiosity.render(result)                    # the run's own settings
     np.testing.assert_array_equal(same, result.image)
     cam = result.scene.camera
     side = radiosity.Camera((cam.position[0] + 150, cam.position[1], cam.position[2]),

@@ -183,7 +183,12 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
                                  f"(use {', '.join(IMAGE_FORMATS)})")
         files.append(("-o/--output", Path(image)))
     if lightmap and export is None:
-        raise RadiosityError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
+        raise OptionsError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
+    if lightmap:
+        from .shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
+        if not MIN_RESOLUTION <= lightmap_resolution <= MAX_RESOLUTION:
+            raise OptionsError(f"--lightmap-resolution must be between {MIN_RESOLUTION} and "
+                               f"{MAX_RESOLUTION}, got {lightmap_resolution}")
     if export is not None:
         from .io.gltf import check_export_path
         from .outputs import lightmap_image_paths
@@ -209,6 +214,9 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         frames = Path(progress_frames)
         if frames.exists() and not frames.is_dir():
             raise OptionsError(f"--progress-frames {frames}: exists and is not a directory")
+        if frames.resolve() in seen:
+            raise OptionsError(f"--progress-frames {frames}: the same path as "
+                               f"{seen[frames.resolve()]}")
     return [p for _, p in files]
 
 

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal, get_args
 
 from .errors import RadiosityError
+from .raster.tonemap import MAX_EXPOSURE
 
 if TYPE_CHECKING:
     from .scene import Camera
@@ -57,11 +58,6 @@ SolverAlias = Literal["shooting", "gs", "gauss_seidel", "gaussseidel"]
 Adaptive = Literal["h", "r"]
 Interpolation = Literal["flat", "gouraud", "cubic"]
 Tonemap = Literal["clamp", "reinhard", "aces"]
-
-#: Largest |exposure| in stops: 64 stops scale radiance by 2**64 (1.8e19), far
-#: beyond any display range; past about 1000 stops the factor overflows a double
-#: and the image write fails.
-MAX_EXPOSURE = 64.0
 
 
 class OptionsError(RadiosityError, ValueError):

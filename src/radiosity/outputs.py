@@ -22,7 +22,8 @@ import numpy as np
 from .errors import RadiosityError
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
-from .raster.image import check_exposure, display_png, write_image
+from .raster.image import display_png, write_image
+from .raster.tonemap import check_exposure
 
 __all__ = ["export", "check_export", "write_result_gltf", "write_lightmap_images",
            "lightmap_image_paths", "lightmap_texture", "run_stats", "write_stats",

@@ -52,7 +52,7 @@ class Result:
     timings : dict of str to float
         Seconds per stage: ``mesh``, ``form_factors``, ``solve``, and where
         they ran ``refine``, ``render``, ``specular``.
-    image : ndarray, (H, W, 3), float64, optional
+    image : ndarray, (H, W, 3), float32, optional
         Radiance of each pixel, W m^-2 sr^-1, before exposure and tone
         mapping; None until rendered.
     element_radiosity : ndarray, (E, 3), float64, optional
@@ -250,7 +250,7 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
 
     Returns
     -------
-    ndarray, (H, W, 3), float64
+    ndarray, (H, W, 3), float32
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
@@ -271,7 +271,8 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
         Where to look from; None: the settings' camera, else the scene's
         (:func:`camera_for`).
     settings : Settings, optional
-        Whose ``render`` group to start from; None: ``Settings()``.
+        Whose ``render`` group to start from; None: the settings the run used
+        (``result.settings``), else ``Settings()``.
     **render_options
         Fields of :class:`radiosity.options.RenderOptions` to change, checked
         before any work: ``interpolation`` ("flat", "gouraud", "cubic"),
@@ -279,7 +280,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 
     Returns
     -------
-    ndarray, (H, W, 3), float64
+    ndarray, (H, W, 3), float32
         Radiance per pixel, W m^-2 sr^-1 (linear; :func:`radiosity.write_image`
         tone maps it for PNG).
 
@@ -290,7 +291,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
     >>> side = radiosity.Camera((0, 273, -500), (278, 273, 280), (0, 1, 0), 40, 320, 240)
     >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
     """
-    settings = _settings(settings)
+    settings = _settings(settings if settings is not None else result.settings)
     if camera is not None:
         render_options["camera"] = camera
     if render_options:

@@ -6,9 +6,27 @@ project radiance L = B / pi. :func:`tonemap` and :func:`to_srgb8` turn it into
 display values; :mod:`radiosity.io.images` writes files.
 """
 
-from .camera import Projection, project
-from .rasterize import render_image, sample_offsets
-from .tonemap import TONEMAPS, quantize, srgb_decode, srgb_encode, to_srgb8, tonemap
+import importlib
 
-__all__ = ["Projection", "project", "render_image", "sample_offsets", "tonemap",
-           "TONEMAPS", "srgb_encode", "srgb_decode", "quantize", "to_srgb8"]
+# name -> submodule; imported on first use, so that the tone curves and the
+# image writer can be had without compiling or loading the rasterizer
+_LAZY = {"Projection": "camera", "project": "camera", "render_image": "rasterize",
+         "sample_offsets": "rasterize", "tonemap": "tonemap", "TONEMAPS": "tonemap",
+         "srgb_encode": "tonemap", "srgb_decode": "tonemap", "quantize": "tonemap",
+         "to_srgb8": "tonemap", "MAX_EXPOSURE": "tonemap", "write_image": "image"}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -9,33 +9,15 @@ apply to them. The bytes are written by :mod:`radiosity.io.images`.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import RadiosityError
 from ..io.images import check_image_path, png_bytes, write_pixels
-from .tonemap import TONEMAPS, to_srgb8
+from .tonemap import TONEMAPS, check_exposure, to_srgb8
 
-__all__ = ["write_image", "display_png", "check_exposure", "MAX_EXPOSURE"]
-
-# 2**64 already turns the faintest float32 radiance into white; beyond it the
-# scale overflows float32 and an image would be all NaN or all black.
-MAX_EXPOSURE = 64.0
-
-
-def check_exposure(exposure) -> float:
-    """``exposure`` in stops as a float, or the one-line error (finite, |stops| <= 64)."""
-    try:
-        value = float(exposure)
-    except (TypeError, ValueError):
-        raise RadiosityError(f"exposure must be a number of stops, got {exposure!r}") from None
-    if not (math.isfinite(value) and abs(value) <= MAX_EXPOSURE):
-        raise RadiosityError(f"exposure must be a finite number of stops between "
-                             f"-{MAX_EXPOSURE:g} and {MAX_EXPOSURE:g}, got {exposure}")
-    return value
-
+__all__ = ["write_image", "display_png"]
 
 def write_image(path, radiance_image, *, exposure: float = 0.0, tonemap: str = "clamp") -> Path:
     """Write a radiance image, format by extension, atomically.

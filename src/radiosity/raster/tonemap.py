@@ -11,12 +11,31 @@ radiance 1, which maps to full white with ``exposure=0`` and ``clamp``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import RadiosityError
 
-__all__ = ["tonemap", "TONEMAPS", "srgb_encode", "srgb_decode", "quantize", "to_srgb8",
-           "bayer_matrix"]
+__all__ = ["tonemap", "check_exposure", "MAX_EXPOSURE", "TONEMAPS", "srgb_encode", "srgb_decode",
+           "quantize", "to_srgb8", "bayer_matrix"]
+
+
+# 2**64 already turns the faintest float32 radiance into white; beyond it the
+# scale overflows float32 and an image would be all NaN or all black.
+MAX_EXPOSURE = 64.0
+
+
+def check_exposure(exposure) -> float:
+    """``exposure`` in stops as a float, or the one-line error (finite, |stops| <= 64)."""
+    try:
+        value = float(exposure)
+    except (TypeError, ValueError):
+        raise RadiosityError(f"exposure must be a number of stops, got {exposure!r}") from None
+    if not (math.isfinite(value) and abs(value) <= MAX_EXPOSURE):
+        raise RadiosityError(f"exposure must be a finite number of stops between "
+                             f"-{MAX_EXPOSURE:g} and {MAX_EXPOSURE:g}, got {exposure}")
+    return value
 
 
 def _clamp(x):

@@ -62,10 +62,10 @@ from ..errors import RadiosityError
 from ..geometry import triangulate_cells
 from ..jit import njit
 
-__all__ = ["Lightmap", "bake_lightmap", "check_lightmap_setup"]
+__all__ = ["Lightmap", "bake_lightmap", "check_lightmap_setup", "MIN_RESOLUTION", "MAX_RESOLUTION"]
 
 
-_MAX_RESOLUTION = 16384
+MIN_RESOLUTION, MAX_RESOLUTION = 16, 16384   # atlas edge, texels
 _FIT_TRIES = 16          # shrink texels_per_unit this many times before giving up
 _FIT_SHRINK = 0.93
 
@@ -409,7 +409,7 @@ def check_lightmap_setup(resolution: int = 1024) -> None:
 
     Checks the resolution and that xatlas imports.
     """
-    _int_option("resolution", resolution, 16, _MAX_RESOLUTION)
+    _int_option("resolution", resolution, MIN_RESOLUTION, MAX_RESOLUTION)
     _xatlas()
 
 
@@ -449,7 +449,7 @@ def bake_lightmap(mesh, element_radiance, *, resolution: int = 1024,
     """
     from .vertex import vertex_values
 
-    resolution = _int_option("resolution", resolution, 16, _MAX_RESOLUTION)
+    resolution = _int_option("resolution", resolution, MIN_RESOLUTION, MAX_RESOLUTION)
     padding = _int_option("padding", padding, 0, 64)
     dilate = _int_option("dilate", dilate, 0, 256)
     if texels_per_unit is not None:
