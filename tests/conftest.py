@@ -12,6 +12,12 @@ The tests mirror the package: ``tests/<room>/`` holds the tests of
 ``src/radiosity/<room>/``, top-level modules have theirs at the top.
 """
 
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
 import pytest
 
 
@@ -27,3 +33,56 @@ def cornell_mesh_300(cornell_scene):
     """The Cornell box meshed into about 300 patches (one element each)."""
     from radiosity.meshing import mesh_scene
     return mesh_scene(cornell_scene, patches=300)
+
+
+JS = Path(__file__).resolve().parent / "js"
+SETUP = "run .ci/setup-web to install it"
+
+
+@pytest.fixture(scope="session")
+def browser_tools() -> tuple[str, str]:
+    """``(node, chromium)`` executables for the viewer's screenshots, else skip."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip(f"node is not installed ({SETUP})")
+    version = subprocess.run([node, "--version"], capture_output=True, text=True).stdout
+    if int(version.strip().lstrip("v").split(".")[0] or 0) < 20:
+        pytest.skip(f"node {version.strip()} is too old for playwright-core (needs 20 or newer)")
+    if not (JS / "node_modules" / "playwright-core" / "package.json").is_file():
+        pytest.skip(f"npm package playwright-core is not installed in tests/js ({SETUP})")
+    for candidate in (os.environ.get("CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium")):
+        if candidate and os.access(candidate, os.X_OK):
+            return node, candidate
+    pytest.skip(f"chromium is not installed ({SETUP})")
+
+
+@pytest.fixture(scope="session")
+def screenshot(browser_tools):
+    """``shoot(model, views, size="320x240", query="") -> report``: the built-in
+    viewer serving ``model``, photographed by tests/js/screenshot.mjs in Chromium.
+
+    ``views`` maps ``"yaw,pitch,zoom"`` to the PNG path to write; the report is
+    the script's JSON (``info``, ``console``, ...).
+    """
+    node, chromium = browser_tools
+
+    def shoot(model: Path, views: dict, size: str = "320x240", query: str = "") -> dict:
+        from radiosity.viewer import serve
+
+        srv, url = serve(model)
+        try:
+            proc = subprocess.run(
+                [node, str(JS / "screenshot.mjs"), url + query,
+                 *[f"{view}={path}" for view, path in views.items()],
+                 "--size", size, "--chromium", chromium, "--timeout", "45000"],
+                capture_output=True, text=True, timeout=120)
+        finally:
+            srv.shutdown()
+            srv.server_close()
+        lines = proc.stdout.strip().splitlines()
+        report = json.loads(lines[-1]) if lines else {}
+        assert proc.returncode == 0, (report.get("error"), report.get("console"),
+                                      proc.stderr[-2000:])
+        return report
+
+    return shoot

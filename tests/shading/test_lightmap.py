@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +16,6 @@ from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noq
 from radiosity.geometry import triangulate_cells  # noqa: E402
 from radiosity.shading.lightmap import Lightmap, bake_lightmap, check_lightmap_setup  # noqa: E402
 
-JS = Path(__file__).resolve().parents[1] / "js"
-SETUP = "run .ci/setup-web to install it"
 RES = 256
 
 
@@ -344,46 +338,14 @@ def test_write_lightmap_images(baked, tmp_path):
 
 # --- the viewer draws the texture -----------------------------------------------
 
-def _browser_tools() -> tuple[str, str]:
-    node = shutil.which("node")
-    if node is None:
-        pytest.skip(f"node is not installed ({SETUP})")
-    version = subprocess.run([node, "--version"], capture_output=True, text=True).stdout
-    if int(version.strip().lstrip("v").split(".")[0] or 0) < 20:
-        pytest.skip("node is too old for playwright-core (needs 20 or newer)")
-    if not (JS / "node_modules" / "playwright-core" / "package.json").is_file():
-        pytest.skip(f"npm package playwright-core is not installed in tests/js ({SETUP})")
-    for candidate in (os.environ.get("CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium")):
-        if candidate and os.access(candidate, os.X_OK):
-            return node, candidate
-    pytest.skip(f"chromium is not installed ({SETUP})")
-
-
-def _screenshot(node, chromium, model: Path, out: Path) -> dict:
-    from radiosity.viewer import serve
-    srv, url = serve(model)
-    try:
-        proc = subprocess.run([node, str(JS / "screenshot.mjs"), url + "?ui=0", f"30,20,1={out}",
-                               "--size", "320x240", "--chromium", chromium, "--timeout", "45000"],
-                              capture_output=True, text=True, timeout=120)
-    finally:
-        srv.shutdown()
-        srv.server_close()
-    lines = proc.stdout.strip().splitlines()
-    report = json.loads(lines[-1]) if lines else {}
-    assert proc.returncode == 0, (report.get("error"), report.get("console"), proc.stderr[-2000:])
-    return report
-
-
 @pytest.mark.slow
 @pytest.mark.browser
-def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path):
+def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path, screenshot):
     """The same Gouraud radiance, as a texture and as vertex radiance, looks the same."""
     from PIL import Image
 
     from radiosity.outputs import lightmap_texture
     from radiosity.io.gltf import write_gltf
-    node, chromium = _browser_tools()
     mesh, radiance = cornell
     lm = bake_lightmap(mesh, radiance, resolution=512)
     textured, plain = tmp_path / "textured.glb", tmp_path / "plain.glb"
@@ -391,8 +353,8 @@ def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path):
                mesh.surface_names, texture=lightmap_texture(lm))
     write_gltf(plain, lm.vertices, lm.cells, lm.vertex_radiance, lm.cell_surface,
                mesh.surface_names)
-    a = _screenshot(node, chromium, textured, tmp_path / "textured.png")
-    b = _screenshot(node, chromium, plain, tmp_path / "plain.png")
+    a = screenshot(textured, {"30,20,1": tmp_path / "textured.png"}, query="?ui=0")
+    b = screenshot(plain, {"30,20,1": tmp_path / "plain.png"}, query="?ui=0")
     assert a["info"]["colourSource"] == ["lightmap"] and a["info"]["textures"] == 1
     assert b["info"]["colourSource"] == ["_RADIANCE"]
     img_a = np.asarray(Image.open(tmp_path / "textured.png").convert("RGB")).astype(int)

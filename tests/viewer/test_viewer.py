@@ -3,12 +3,8 @@
 from __future__ import annotations
 
 import http.client
-import json
-import os
 import shutil
-import subprocess
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +15,6 @@ from radiosity.io.gltf import write_gltf
 from radiosity.meshing import mesh_scene
 from radiosity.viewer import serve
 
-JS = Path(__file__).resolve().parents[1] / "js"
-SETUP = "run .ci/setup-web to install it"
 
 
 @pytest.fixture(scope="module")
@@ -147,21 +141,6 @@ def test_page_loads_nothing_from_elsewhere():
 
 # --- the page in headless Chromium ----------------------------------------------
 
-def _browser_tools() -> tuple[str, str]:
-    node = shutil.which("node")
-    if node is None:
-        pytest.skip(f"node is not installed ({SETUP})")
-    version = subprocess.run([node, "--version"], capture_output=True, text=True).stdout
-    if int(version.strip().lstrip("v").split(".")[0] or 0) < 20:
-        pytest.skip(f"node {version.strip()} is too old for playwright-core (needs 20 or newer)")
-    if not (JS / "node_modules" / "playwright-core" / "package.json").is_file():
-        pytest.skip(f"npm package playwright-core is not installed in tests/js ({SETUP})")
-    for candidate in (os.environ.get("CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium")):
-        if candidate and os.access(candidate, os.X_OK):
-            return node, candidate
-    pytest.skip(f"chromium is not installed ({SETUP})")
-
-
 def _masks(image: np.ndarray):
     rgb = image[..., :3].astype(np.float64)
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
@@ -172,24 +151,12 @@ def _masks(image: np.ndarray):
 
 
 @pytest.fixture(scope="module")
-def screenshots(cornell_glb, tmp_path_factory):
+def screenshots(cornell_glb, tmp_path_factory, screenshot):
     from PIL import Image
 
-    node, chromium = _browser_tools()
     out = tmp_path_factory.mktemp("shots")
     front, back = out / "front.png", out / "back.png"
-    srv, url = serve(cornell_glb)
-    try:
-        proc = subprocess.run(
-            [node, str(JS / "screenshot.mjs"), url, f"0,0,1={front}", f"180,0,1={back}",
-             "--size", "640x480", "--chromium", chromium, "--timeout", "45000"],
-            capture_output=True, text=True, timeout=120)
-    finally:
-        srv.shutdown()
-        srv.server_close()
-    lines = proc.stdout.strip().splitlines()
-    report = json.loads(lines[-1]) if lines else {}
-    assert proc.returncode == 0, (report.get("error"), report.get("console"), proc.stderr[-2000:])
+    report = screenshot(cornell_glb, {"0,0,1": front, "180,0,1": back}, size="640x480")
     return report, np.asarray(Image.open(front).convert("RGB")), \
         np.asarray(Image.open(back).convert("RGB"))
 
