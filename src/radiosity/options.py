@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal, get_args
 
 from .errors import RadiosityError
-from .raster.tonemap import MAX_EXPOSURE
+from .raster import MAX_EXPOSURE
 
 if TYPE_CHECKING:
     from .scene import Camera

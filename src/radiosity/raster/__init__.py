@@ -8,14 +8,19 @@ display values; :mod:`radiosity.io.images` writes files.
 
 import importlib
 
+# 2**64 already turns the faintest float32 radiance into white; beyond it the
+# scale overflows float32 and an image would be all NaN or all black.
+# Kept here, not in .tonemap, so that option checks can read it without numpy.
+MAX_EXPOSURE = 64.0
+
 # name -> submodule; imported on first use, so that the tone curves and the
 # image writer can be had without compiling or loading the rasterizer
 _LAZY = {"Projection": "camera", "project": "camera", "render_image": "rasterize",
          "sample_offsets": "rasterize", "tonemap": "tonemap", "TONEMAPS": "tonemap",
          "srgb_encode": "tonemap", "srgb_decode": "tonemap", "quantize": "tonemap",
-         "to_srgb8": "tonemap", "MAX_EXPOSURE": "tonemap", "write_image": "image"}
+         "to_srgb8": "tonemap", "write_image": "image"}
 
-__all__ = list(_LAZY)
+__all__ = ["MAX_EXPOSURE", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -16,14 +16,10 @@ import math
 import numpy as np
 
 from ..errors import RadiosityError
+from . import MAX_EXPOSURE
 
 __all__ = ["tonemap", "check_exposure", "MAX_EXPOSURE", "TONEMAPS", "srgb_encode", "srgb_decode",
            "quantize", "to_srgb8", "bayer_matrix"]
-
-
-# 2**64 already turns the faintest float32 radiance into white; beyond it the
-# scale overflows float32 and an image would be all NaN or all black.
-MAX_EXPOSURE = 64.0
 
 
 def check_exposure(exposure) -> float:
