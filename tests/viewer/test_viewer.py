@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import http.client
 import shutil
+import socket
+import struct
+import threading
+import time
 from importlib import resources
 
 import numpy as np
@@ -14,7 +18,6 @@ from radiosity.io import load_scene
 from radiosity.io.gltf import write_gltf
 from radiosity.meshing import mesh_scene
 from radiosity.viewer import serve
-
 
 
 @pytest.fixture(scope="module")
@@ -137,6 +140,148 @@ def test_page_loads_nothing_from_elsewhere():
     for name in ("index.html", "viewer.js"):
         text = static.joinpath(name).read_text()
         assert "http://" not in text and "https://" not in text and "//cdn" not in text
+
+
+# --- hostile and careless clients (issue 12, item 11) -----------------------------
+
+def _handler_threads():
+    return [t for t in threading.enumerate() if "process_request_thread" in t.name]
+
+
+def _wait_handlers_done(deadline_s=5.0):
+    end = time.monotonic() + deadline_s
+    while _handler_threads() and time.monotonic() < end:
+        time.sleep(0.02)
+    assert not _handler_threads()
+
+
+def _reset(sock):
+    """Close with RST (SO_LINGER 0), as a client that goes away abruptly does."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    sock.close()
+
+
+@pytest.fixture
+def big_glb(tmp_path):
+    path = tmp_path / "big.glb"
+    path.write_bytes(b"glTF" + b"\0" * (16 << 20))        # larger than any socket buffer
+    return path
+
+
+def test_client_gone_mid_response_no_traceback(big_glb, capfd):
+    srv, _ = serve(big_glb)
+    addr, port = srv.server_address[:2]
+    try:
+        for _ in range(3):
+            # goes away after the first bytes of a 16 MB response
+            s = socket.create_connection((addr, port), timeout=5)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            s.sendall(f"GET /model.glb HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+            assert s.recv(16).startswith(b"HTTP/1.1 200")
+            _reset(s)
+            # goes away in the middle of its request
+            s = socket.create_connection((addr, port), timeout=5)
+            s.sendall(b"GET /model.glb HTTP/1.1\r\nHost: 127.0")
+            time.sleep(0.05)
+            _reset(s)
+        _wait_handlers_done()
+        assert request(srv, "GET", "/")[0] == 200            # still serving
+    finally:
+        srv.shutdown()
+        srv.server_close()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Error" not in err, err
+    assert len(err.splitlines()) <= 6
+
+
+def test_idle_connections_time_out_and_threads_are_bounded(cornell_glb):
+    srv, _ = serve(cornell_glb, idle_timeout=0.5, max_connections=4)
+    addr, port = srv.server_address[:2]
+    socks = []
+    try:
+        before = threading.active_count()
+        for _ in range(40):
+            socks.append(socket.create_connection((addr, port), timeout=5))
+        time.sleep(0.3)                                     # let the server accept them all
+        assert len(_handler_threads()) <= 4
+        assert threading.active_count() <= before + 4
+        # every connection is closed by the server: beyond the bound at once (503),
+        # the idle ones after the timeout; none is held for ever
+        start = time.monotonic()
+        busy = 0
+        for s in socks:
+            data = b""
+            while chunk := s.recv(4096):
+                data += chunk
+            busy += data.startswith(b"HTTP/1.1 503")
+        assert time.monotonic() - start < 3.0
+        assert busy >= 40 - 4
+        _wait_handlers_done()
+        assert request(srv, "GET", "/model.glb")[0] == 200   # usable again
+    finally:
+        for s in socks:
+            s.close()
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_keep_alive_connection_serves_several_requests(cornell_glb):
+    srv, _ = serve(cornell_glb, idle_timeout=2)
+    try:
+        addr, port = srv.server_address[:2]
+        conn = http.client.HTTPConnection(addr, port, timeout=5)
+        for path in ("/", "/viewer.js", "/model.glb"):
+            conn.request("GET", path)
+            resp = conn.getresponse()
+            resp.read()
+            assert resp.status == 200
+        conn.close()
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+@pytest.mark.parametrize("value", [0, -1, 0.0])
+def test_bad_limits_refused(cornell_glb, value):
+    with pytest.raises(RadiosityError):
+        serve(cornell_glb, max_connections=value)
+    with pytest.raises(RadiosityError):
+        serve(cornell_glb, idle_timeout=value)
+
+
+def _can_bind_ipv6_loopback() -> bool:
+    if not socket.has_ipv6:
+        return False
+    try:
+        with socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as s:
+            s.bind(("::1", 0))
+        return True
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _can_bind_ipv6_loopback(), reason="cannot bind ::1 here")
+@pytest.mark.parametrize("host", ["::1", "[::1]"])
+def test_serves_on_ipv6_loopback(cornell_glb, host):
+    srv, url = serve(cornell_glb, host=host)
+    try:
+        port = srv.server_address[1]
+        assert srv.address_family == socket.AF_INET6
+        assert url == f"http://[::1]:{port}/"
+        status, _, body = request(srv, "GET", "/model.glb")   # Host: [::1]:port
+        assert status == 200 and body == cornell_glb.read_bytes()
+        # still loopback only: a foreign Host header is refused
+        assert request(srv, "GET", "/model.glb", host=f"evil.example:{port}")[0] == 403
+        assert request(srv, "GET", "/model.glb", host=f"localhost:{port}")[0] == 200
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_bad_host_is_a_clean_error(cornell_glb):
+    for host in ("[::1", "no such host.invalid", "::1::2"):
+        with pytest.raises(RadiosityError, match="cannot serve"):
+            serve(cornell_glb, host=host)
 
 
 # --- the page in headless Chromium ----------------------------------------------

@@ -8,15 +8,25 @@ exactly three things, and answers 404 to every other path:
 - ``/model.glb``: the model file, read from disk at each request, so a model
   exported again shows on reload.
 
-It binds to 127.0.0.1 by default, answers only GET and HEAD, and refuses
+It binds to 127.0.0.1 by default (an IPv6 literal such as ``::1`` or
+``[::1]`` binds an IPv6 socket), answers only GET and HEAD, and refuses
 requests whose ``Host`` header names another machine (a guard against DNS
 rebinding: a web page elsewhere cannot read the model through a name that
 resolves to this machine).
+
+Careless or hostile clients cost little: a connection idle for
+``idle_timeout`` seconds is closed, at most ``max_connections`` are served at
+once (one thread each; the ones beyond get ``503`` and are closed at once),
+and a client that goes away mid-response is no error (nothing on stderr).
 """
 
 from __future__ import annotations
 
 import http.server
+import ipaddress
+import socket
+import socketserver
+import sys
 import threading
 import webbrowser
 from importlib import resources
@@ -25,7 +35,15 @@ from pathlib import Path
 from ..errors import RadiosityError
 from ..io.gltf import GLB_MAGIC
 
-__all__ = ["serve", "serve_forever", "PAGES", "MODEL_PATH"]
+__all__ = [
+    "IDLE_TIMEOUT",
+    "MAX_CONNECTIONS",
+    "MODEL_PATH",
+    "PAGES",
+    "check_model",
+    "serve",
+    "serve_forever",
+]
 
 MODEL_PATH = "/model.glb"
 # URL path -> (file in static/, Content-Type)
@@ -35,13 +53,26 @@ PAGES = {
     "/viewer.js": ("viewer.js", "text/javascript; charset=utf-8"),
 }
 _LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+IDLE_TIMEOUT = 10.0     # seconds a connection may wait between (or inside) requests
+MAX_CONNECTIONS = 32    # connections served at once, one thread each (a browser opens ~6)
+# what a client going away looks like on our side: not the server's error
+_CLIENT_GONE = (ConnectionError, TimeoutError)
+_BUSY = (b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: text/plain; charset=utf-8\r\n"
+         b"Content-Length: 22\r\nRetry-After: 1\r\nConnection: close\r\n\r\n"
+         b"503 busy, try again.\r\n")
 
 
 def _static(name: str) -> bytes:
     return resources.files(__package__).joinpath("static", name).read_bytes()
 
 
-def _check_model(path: Path) -> None:
+def check_model(path) -> None:
+    """Raise a one-line :class:`RadiosityError` unless ``path`` is a file the viewer shows.
+
+    The one check of a model file, shared by :func:`serve` and ``radiosity view``:
+    an existing ``.glb`` (with the GLB magic) or ``.gltf`` (suffix in any case).
+    """
+    path = Path(path)
     if not path.is_file():
         raise RadiosityError(f"{path}: no such file")
     if path.suffix.lower() not in (".glb", ".gltf"):
@@ -60,6 +91,16 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     server_version = "radiosity-viewer"
     sys_version = ""
     protocol_version = "HTTP/1.1"
+
+    def setup(self):
+        self.timeout = self.server.idle_timeout      # StreamRequestHandler applies it
+        super().setup()
+
+    def handle(self):
+        try:
+            super().handle()
+        except _CLIENT_GONE:                         # the client went away: not our error
+            self.close_connection = True
 
     def log_message(self, format, *args):      # quiet: the CLI prints the URL only
         pass
@@ -125,13 +166,77 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
 
 class _Server(http.server.ThreadingHTTPServer):
+    """A thread per connection, at most ``max_connections`` of them; no tracebacks."""
+
     daemon_threads = True
+    request_queue_size = 64                 # the listen backlog: a burst waits, not refused
     model_path: Path
     allowed_hosts: frozenset[str] | None
     thread: threading.Thread
 
+    def __init__(self, address, handler, *, family=socket.AF_INET,
+                 idle_timeout=IDLE_TIMEOUT, max_connections=MAX_CONNECTIONS):
+        self.address_family = family
+        self.idle_timeout = idle_timeout
+        self.max_connections = max_connections
+        self._slots = threading.BoundedSemaphore(max_connections)
+        super().__init__(address, handler)
 
-def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool = False):
+    def server_bind(self):
+        # HTTPServer.server_bind also asks the resolver for the host's FQDN, which
+        # may wait on DNS; nothing here uses server_name
+        socketserver.TCPServer.server_bind(self)
+        host, port = self.server_address[:2]
+        self.server_name, self.server_port = host, port
+
+    def process_request(self, request, client_address):
+        if not self._slots.acquire(blocking=False):  # full: refuse now, hold no thread
+            try:
+                request.setblocking(False)
+                request.send(_BUSY)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            self.shutdown_request(request)
+            raise
+
+    def process_request_thread(self, request, client_address):
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def handle_error(self, request, client_address):
+        exc = sys.exc_info()[1]
+        if isinstance(exc, _CLIENT_GONE):
+            return
+        # one line, never a traceback (a failure here is no reason to stop serving)
+        print(f"radiosity viewer: error serving {client_address[0]}: "
+              f"{type(exc).__name__}: {exc}", file=sys.stderr)
+
+
+def _bind_address(host: str):
+    """``(address family, host to bind, host as written in a URL)`` for ``host``."""
+    name = host.strip()
+    bare = name[1:-1] if name.startswith("[") and name.endswith("]") else name
+    try:
+        ip = ipaddress.ip_address(bare.split("%", 1)[0])
+    except ValueError:
+        if bare is not name:
+            raise RadiosityError(f"cannot serve on {host}: not an IPv6 address") from None
+        return socket.AF_INET, name         # a name: resolved as IPv4, as before
+    if ip.version == 6:
+        return socket.AF_INET6, bare
+    return socket.AF_INET, bare
+
+
+def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool = False, *,
+          idle_timeout: float = IDLE_TIMEOUT, max_connections: int = MAX_CONNECTIONS):
     """Serve the viewer for one model file in a background thread.
 
     Parameters
@@ -146,6 +251,12 @@ def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool =
         0 picks a free port.
     open_browser : bool, default False
         Open the page in the default web browser.
+    idle_timeout : float, default 10
+        Seconds a connection may stay silent (between keep-alive requests, or
+        in the middle of one) before the server closes it.
+    max_connections : int, default 32
+        Connections served at once, one thread each; one more is answered
+        ``503`` and closed at once, so idle clients cannot pile up threads.
 
     Returns
     -------
@@ -158,16 +269,26 @@ def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool =
     Raises
     ------
     RadiosityError
-        The file is missing or not glTF, or the address cannot be bound.
+        The file is missing or not glTF, the address cannot be bound, or a
+        limit is not positive.
     """
     path = Path(glb_path)
-    _check_model(path)
+    check_model(path)
+    if isinstance(max_connections, bool) or not (isinstance(max_connections, int)
+                                                   and max_connections >= 1):
+        raise RadiosityError(f"max_connections must be a positive integer, not {max_connections!r}")
+    if not (isinstance(idle_timeout, (int, float)) and 0 < idle_timeout < float("inf")):
+        raise RadiosityError(f"idle_timeout must be a positive number of seconds, "
+                             f"not {idle_timeout!r}")
+    family, bind_host = _bind_address(str(host))
+    where = f"[{bind_host}]:{port}" if family == socket.AF_INET6 else f"{bind_host}:{port}"
     try:
-        server = _Server((host, int(port)), _Handler)
+        server = _Server((bind_host, int(port)), _Handler, family=family,
+                         idle_timeout=float(idle_timeout), max_connections=max_connections)
     except OSError as exc:
-        raise RadiosityError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from None
-    except (OverflowError, ValueError) as exc:
-        raise RadiosityError(f"cannot serve on {host}:{port}: {exc}") from None
+        raise RadiosityError(f"cannot serve on {where}: {exc.strerror or exc}") from None
+    except (OverflowError, ValueError, TypeError) as exc:
+        raise RadiosityError(f"cannot serve on {where}: {exc}") from None
     server.model_path = path.resolve()
     bound_host, bound_port = server.server_address[:2]
     url_host = f"[{bound_host}]" if ":" in bound_host else bound_host
