@@ -448,8 +448,10 @@ def viewfactors(
 
 @app.command()
 def view(
-    model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`."),
-    host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (loopback by default)."),
+    model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
+                                 ".gltf with embedded buffers."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (loopback by default; "
+                             "an IPv6 address such as ::1 or [::1] serves IPv6)."),
     port: int = typer.Option(0, "--port", help="Port (0 picks a free one)."),
     no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser."),
 ):
@@ -457,15 +459,14 @@ def view(
     with _user_errors():
         from rich.console import Console
 
-        from .viewer import serve_forever
+        from .viewer import serve_forever      # checks the model (one check: viewer.check_model)
 
-        if not model.is_file():
-            raise RadiosityError(f"{model}: no such file")
-        if model.suffix.lower() != ".glb":
-            raise RadiosityError(f"{model}: the viewer reads .glb files")
+        console = Console(stderr=True)
         try:
+            # markup off: a path (or an IPv6 URL) with [brackets] is printed as it is;
+            # soft wrap: the URL stays on one line for a terminal to link it
             serve_forever(model, host=host, port=port, open_browser=not no_browser,
-                          echo=Console(stderr=True).print)
+                          echo=lambda line: console.print(line, markup=False, soft_wrap=True))
         except KeyboardInterrupt:
             pass
 

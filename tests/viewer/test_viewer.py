@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import http.client
+import os
+import re
 import shutil
+import signal
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from importlib import resources
@@ -282,6 +287,58 @@ def test_bad_host_is_a_clean_error(cornell_glb):
     for host in ("[::1", "no such host.invalid", "::1::2"):
         with pytest.raises(RadiosityError, match="cannot serve"):
             serve(cornell_glb, host=host)
+
+
+# --- `radiosity view` ------------------------------------------------------------
+
+def _view(*args):
+    return subprocess.Popen([sys.executable, "-m", "radiosity", "view", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "COLUMNS": "40"})
+
+
+@pytest.mark.cli
+@pytest.mark.parametrize("name", ["box.gltf", "box.GLB", "a[bold]b.glb"])
+def test_view_command_serves_glb_and_gltf(tmp_path, cornell_glb, name):
+    model = tmp_path / name
+    if name.endswith(".gltf"):
+        model.write_text('{"asset": {"version": "2.0"}}')
+    else:
+        shutil.copy(cornell_glb, model)
+    p = _view(model, "--no-browser")
+    try:
+        text = ""
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not re.search(r"http://\S+/", text):
+            line = p.stderr.readline()
+            if not line:
+                break
+            text += line
+        m = re.search(r"http://([^/\s]+):(\d+)/", text)
+        assert m, text
+        assert str(model) in text                           # printed as it is (no markup)
+        conn = http.client.HTTPConnection(m.group(1), int(m.group(2)), timeout=10)
+        conn.request("GET", "/model.glb")
+        resp = conn.getresponse()
+        assert resp.status == 200 and resp.read() == model.read_bytes()
+        conn.close()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+        assert p.returncode == 0, text + err
+        assert "Traceback" not in text + err
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+
+
+@pytest.mark.cli
+def test_view_command_refuses_what_the_module_refuses(tmp_path):
+    (tmp_path / "scene.obj").write_text("v 0 0 0\n")
+    p = _view(tmp_path / "scene.obj", "--no-browser")
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 1 and "Traceback" not in err
+    assert ".glb or .gltf" in err
 
 
 # --- the page in headless Chromium ----------------------------------------------
