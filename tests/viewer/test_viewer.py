@@ -230,6 +230,35 @@ def test_idle_connections_time_out_and_threads_are_bounded(cornell_glb):
         srv.server_close()
 
 
+def test_slow_request_is_dropped(cornell_glb):
+    """One byte every 0.1 s never lets a read time out; the request deadline does."""
+    import select
+
+    srv, _ = serve(cornell_glb, idle_timeout=0.5)
+    addr, port = srv.server_address[:2]
+    s = socket.create_connection((addr, port), timeout=5)
+    try:
+        start, dropped = time.monotonic(), False
+        payload = b"GET / HTTP/1.1\r\nX-Slow: " + b"x" * 1000
+        for byte in payload:
+            try:
+                if select.select([s], [], [], 0)[0] and s.recv(1) == b"":
+                    dropped = True                      # the server closed it
+                else:
+                    s.send(bytes([byte]))
+            except OSError:                             # reset or broken pipe
+                dropped = True
+            if dropped or time.monotonic() - start > 4:
+                break
+            time.sleep(0.1)
+        assert dropped and time.monotonic() - start < 2.0
+        _wait_handlers_done()
+    finally:
+        s.close()
+        srv.shutdown()
+        srv.server_close()
+
+
 def test_keep_alive_connection_serves_several_requests(cornell_glb):
     srv, _ = serve(cornell_glb, idle_timeout=2)
     try:

@@ -15,7 +15,8 @@ rebinding: a web page elsewhere cannot read the model through a name that
 resolves to this machine).
 
 Careless or hostile clients cost little: a connection idle for
-``idle_timeout`` seconds is closed, at most ``max_connections`` are served at
+``idle_timeout`` seconds, or whose request is not all there within that time,
+is closed, at most ``max_connections`` are served at
 once (one thread each; the ones beyond get ``503`` and are closed at once),
 and a client that goes away mid-response is no error (nothing on stderr).
 """
@@ -23,11 +24,13 @@ and a client that goes away mid-response is no error (nothing on stderr).
 from __future__ import annotations
 
 import http.server
+import io
 import ipaddress
 import socket
 import socketserver
 import sys
 import threading
+import time
 import webbrowser
 from importlib import resources
 from pathlib import Path
@@ -87,6 +90,30 @@ def check_model(path) -> None:
         raise RadiosityError(f"{path}: not a GLB file (bad magic {head!r})")
 
 
+class _DeadlineReader(io.RawIOBase):
+    """The socket's reads, failing with TimeoutError once ``deadline`` has passed.
+
+    The socket timeout alone bounds each read, so a client that sends one byte
+    every few seconds could hold its thread for ever; the deadline bounds the
+    whole request.
+    """
+
+    def __init__(self, sock):
+        self.sock = sock
+        self.deadline: float | None = None
+
+    def readable(self):
+        return True
+
+    def readinto(self, b):
+        if self.deadline is not None:
+            left = self.deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError("request not complete in time")
+            self.sock.settimeout(left)
+        return self.sock.recv_into(b)
+
+
 class _Handler(http.server.BaseHTTPRequestHandler):
     server_version = "radiosity-viewer"
     sys_version = ""
@@ -95,6 +122,21 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     def setup(self):
         self.timeout = self.server.idle_timeout      # StreamRequestHandler applies it
         super().setup()
+        self.rfile.close()
+        self._reader = _DeadlineReader(self.connection)
+        self.rfile = io.BufferedReader(self._reader)
+
+    def handle_one_request(self):
+        # the request line and headers must all arrive within idle_timeout of the
+        # connection going idle (a GET or HEAD has no body to read after them)
+        self._reader.deadline = time.monotonic() + self.timeout
+        super().handle_one_request()
+
+    def parse_request(self):
+        ok = super().parse_request()
+        self._reader.deadline = None                 # read; the answer gets the full timeout
+        self.connection.settimeout(self.timeout)
+        return ok
 
     def handle(self):
         try:
@@ -253,7 +295,8 @@ def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool =
         Open the page in the default web browser.
     idle_timeout : float, default 10
         Seconds a connection may stay silent (between keep-alive requests, or
-        in the middle of one) before the server closes it.
+        in the middle of one), and the most a request's line and headers may
+        take to arrive, before the server closes it.
     max_connections : int, default 32
         Connections served at once, one thread each; one more is answered
         ``503`` and closed at once, so idle clients cannot pile up threads.
