@@ -312,6 +312,22 @@ def test_serves_on_ipv6_loopback(cornell_glb, host):
         srv.server_close()
 
 
+@pytest.mark.skipif(not _can_bind_ipv6_loopback(), reason="cannot bind ::1 here")
+def test_ipv4_mapped_loopback_keeps_the_host_guard(cornell_glb):
+    try:
+        srv, _ = serve(cornell_glb, host="::ffff:127.0.0.1")
+    except RadiosityError:
+        pytest.skip("cannot bind ::ffff:127.0.0.1 here")
+    try:
+        port = srv.server_address[1]
+        assert srv.allowed_hosts is not None
+        assert request(srv, "GET", "/model.glb", host=f"evil.example:{port}")[0] == 403
+        assert request(srv, "GET", "/model.glb", host=f"127.0.0.1:{port}")[0] == 200
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
 def test_bad_host_is_a_clean_error(cornell_glb):
     for host in ("[::1", "no such host.invalid", "::1::2"):
         with pytest.raises(RadiosityError, match="cannot serve"):

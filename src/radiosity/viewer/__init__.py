@@ -277,6 +277,16 @@ def _bind_address(host: str):
     return socket.AF_INET, bare
 
 
+def _is_loopback(host: str) -> bool:
+    """127.0.0.0/8, ::1, or IPv4-mapped loopback (::ffff:127.0.0.1 accepts 127.0.0.1)."""
+    try:
+        ip = ipaddress.ip_address(host.split("%", 1)[0])
+    except ValueError:
+        return False
+    mapped = getattr(ip, "ipv4_mapped", None)
+    return ip.is_loopback or (mapped is not None and mapped.is_loopback)
+
+
 def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool = False, *,
           idle_timeout: float = IDLE_TIMEOUT, max_connections: int = MAX_CONNECTIONS):
     """Serve the viewer for one model file in a background thread.
@@ -335,7 +345,7 @@ def serve(glb_path, host: str = "127.0.0.1", port: int = 0, open_browser: bool =
     server.model_path = path.resolve()
     bound_host, bound_port = server.server_address[:2]
     url_host = f"[{bound_host}]" if ":" in bound_host else bound_host
-    if bound_host in ("127.0.0.1", "::1") or bound_host.startswith("127."):
+    if _is_loopback(bound_host):
         server.allowed_hosts = frozenset(
             [f"{name}:{bound_port}" for name in (*_LOOPBACK_NAMES, url_host)])
     else:
