@@ -263,7 +263,7 @@ class _Server(http.server.ThreadingHTTPServer):
 
 
 def _bind_address(host: str):
-    """``(address family, host to bind, host as written in a URL)`` for ``host``."""
+    """``(address family, host to bind)`` for ``host``: IPv6 for an IPv6 literal, bracketed or not."""
     name = host.strip()
     bare = name[1:-1] if name.startswith("[") and name.endswith("]") else name
     try:
