@@ -3,7 +3,16 @@
 from __future__ import annotations
 
 import http.client
+import os
+import re
 import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
 from importlib import resources
 
 import numpy as np
@@ -14,7 +23,6 @@ from radiosity.io import load_scene
 from radiosity.io.gltf import write_gltf
 from radiosity.meshing import mesh_scene
 from radiosity.viewer import serve
-
 
 
 @pytest.fixture(scope="module")
@@ -137,6 +145,245 @@ def test_page_loads_nothing_from_elsewhere():
     for name in ("index.html", "viewer.js"):
         text = static.joinpath(name).read_text()
         assert "http://" not in text and "https://" not in text and "//cdn" not in text
+
+
+# --- hostile and careless clients (issue 12, item 11) -----------------------------
+
+def _handler_threads():
+    return [t for t in threading.enumerate() if "process_request_thread" in t.name]
+
+
+def _wait_handlers_done(deadline_s=5.0):
+    end = time.monotonic() + deadline_s
+    while _handler_threads() and time.monotonic() < end:
+        time.sleep(0.02)
+    assert not _handler_threads()
+
+
+def _reset(sock):
+    """Close with RST (SO_LINGER 0), as a client that goes away abruptly does."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    sock.close()
+
+
+@pytest.fixture
+def big_glb(tmp_path):
+    path = tmp_path / "big.glb"
+    path.write_bytes(b"glTF" + b"\0" * (16 << 20))        # larger than any socket buffer
+    return path
+
+
+def test_client_gone_mid_response_no_traceback(big_glb, capfd):
+    srv, _ = serve(big_glb)
+    addr, port = srv.server_address[:2]
+    try:
+        for _ in range(3):
+            # goes away after the first bytes of a 16 MB response
+            s = socket.create_connection((addr, port), timeout=5)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            s.sendall(f"GET /model.glb HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+            assert s.recv(16).startswith(b"HTTP/1.1 200")
+            _reset(s)
+            # goes away in the middle of its request
+            s = socket.create_connection((addr, port), timeout=5)
+            s.sendall(b"GET /model.glb HTTP/1.1\r\nHost: 127.0")
+            time.sleep(0.05)
+            _reset(s)
+        _wait_handlers_done()
+        assert request(srv, "GET", "/")[0] == 200            # still serving
+    finally:
+        srv.shutdown()
+        srv.server_close()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Error" not in err, err
+    assert len(err.splitlines()) <= 6
+
+
+def test_idle_connections_time_out_and_threads_are_bounded(cornell_glb):
+    srv, _ = serve(cornell_glb, idle_timeout=0.5, max_connections=4)
+    addr, port = srv.server_address[:2]
+    socks = []
+    try:
+        before = threading.active_count()
+        for _ in range(40):
+            socks.append(socket.create_connection((addr, port), timeout=5))
+        time.sleep(0.3)                                     # let the server accept them all
+        assert len(_handler_threads()) <= 4
+        assert threading.active_count() <= before + 4
+        # every connection is closed by the server: beyond the bound at once (503),
+        # the idle ones after the timeout; none is held for ever
+        start = time.monotonic()
+        busy = 0
+        for s in socks:
+            data = b""
+            while chunk := s.recv(4096):
+                data += chunk
+            busy += data.startswith(b"HTTP/1.1 503")
+        assert time.monotonic() - start < 3.0
+        assert busy >= 40 - 4
+        _wait_handlers_done()
+        assert request(srv, "GET", "/model.glb")[0] == 200   # usable again
+    finally:
+        for s in socks:
+            s.close()
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_slow_request_is_dropped(cornell_glb):
+    """One byte every 0.1 s never lets a read time out; the request deadline does."""
+    import select
+
+    srv, _ = serve(cornell_glb, idle_timeout=0.5)
+    addr, port = srv.server_address[:2]
+    s = socket.create_connection((addr, port), timeout=5)
+    try:
+        start, dropped = time.monotonic(), False
+        payload = b"GET / HTTP/1.1\r\nX-Slow: " + b"x" * 1000
+        for byte in payload:
+            try:
+                if select.select([s], [], [], 0)[0] and s.recv(1) == b"":
+                    dropped = True                      # the server closed it
+                else:
+                    s.send(bytes([byte]))
+            except OSError:                             # reset or broken pipe
+                dropped = True
+            if dropped or time.monotonic() - start > 4:
+                break
+            time.sleep(0.1)
+        assert dropped and time.monotonic() - start < 2.0
+        _wait_handlers_done()
+    finally:
+        s.close()
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_keep_alive_connection_serves_several_requests(cornell_glb):
+    srv, _ = serve(cornell_glb, idle_timeout=2)
+    try:
+        addr, port = srv.server_address[:2]
+        conn = http.client.HTTPConnection(addr, port, timeout=5)
+        for path in ("/", "/viewer.js", "/model.glb"):
+            conn.request("GET", path)
+            resp = conn.getresponse()
+            resp.read()
+            assert resp.status == 200
+        conn.close()
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+@pytest.mark.parametrize("value", [0, -1, 0.0])
+def test_bad_limits_refused(cornell_glb, value):
+    with pytest.raises(RadiosityError):
+        serve(cornell_glb, max_connections=value)
+    with pytest.raises(RadiosityError):
+        serve(cornell_glb, idle_timeout=value)
+
+
+def _can_bind_ipv6_loopback() -> bool:
+    if not socket.has_ipv6:
+        return False
+    try:
+        with socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as s:
+            s.bind(("::1", 0))
+        return True
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _can_bind_ipv6_loopback(), reason="cannot bind ::1 here")
+@pytest.mark.parametrize("host", ["::1", "[::1]"])
+def test_serves_on_ipv6_loopback(cornell_glb, host):
+    srv, url = serve(cornell_glb, host=host)
+    try:
+        port = srv.server_address[1]
+        assert srv.address_family == socket.AF_INET6
+        assert url == f"http://[::1]:{port}/"
+        status, _, body = request(srv, "GET", "/model.glb")   # Host: [::1]:port
+        assert status == 200 and body == cornell_glb.read_bytes()
+        # still loopback only: a foreign Host header is refused
+        assert request(srv, "GET", "/model.glb", host=f"evil.example:{port}")[0] == 403
+        assert request(srv, "GET", "/model.glb", host=f"localhost:{port}")[0] == 200
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+@pytest.mark.skipif(not _can_bind_ipv6_loopback(), reason="cannot bind ::1 here")
+def test_ipv4_mapped_loopback_keeps_the_host_guard(cornell_glb):
+    try:
+        srv, _ = serve(cornell_glb, host="::ffff:127.0.0.1")
+    except RadiosityError:
+        pytest.skip("cannot bind ::ffff:127.0.0.1 here")
+    try:
+        port = srv.server_address[1]
+        assert srv.allowed_hosts is not None
+        assert request(srv, "GET", "/model.glb", host=f"evil.example:{port}")[0] == 403
+        assert request(srv, "GET", "/model.glb", host=f"127.0.0.1:{port}")[0] == 200
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_bad_host_is_a_clean_error(cornell_glb):
+    for host in ("[::1", "no such host.invalid", "::1::2"):
+        with pytest.raises(RadiosityError, match="cannot serve"):
+            serve(cornell_glb, host=host)
+
+
+# --- `radiosity view` ------------------------------------------------------------
+
+def _view(*args):
+    return subprocess.Popen([sys.executable, "-m", "radiosity", "view", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "COLUMNS": "40"})
+
+
+@pytest.mark.cli
+@pytest.mark.parametrize("name", ["box.gltf", "box.GLB", "a[bold]b.glb"])
+def test_view_command_serves_glb_and_gltf(tmp_path, cornell_glb, name):
+    model = tmp_path / name
+    if name.endswith(".gltf"):
+        model.write_text('{"asset": {"version": "2.0"}}')
+    else:
+        shutil.copy(cornell_glb, model)
+    p = _view(model, "--no-browser")
+    try:
+        text = ""
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not re.search(r"http://\S+/", text):
+            line = p.stderr.readline()
+            if not line:
+                break
+            text += line
+        m = re.search(r"http://([^/\s]+):(\d+)/", text)
+        assert m, text
+        assert str(model) in text                           # printed as it is (no markup)
+        conn = http.client.HTTPConnection(m.group(1), int(m.group(2)), timeout=10)
+        conn.request("GET", "/model.glb")
+        resp = conn.getresponse()
+        assert resp.status == 200 and resp.read() == model.read_bytes()
+        conn.close()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+        assert p.returncode == 0, text + err
+        assert "Traceback" not in text + err
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+
+
+@pytest.mark.cli
+def test_view_command_refuses_what_the_module_refuses(tmp_path):
+    (tmp_path / "scene.obj").write_text("v 0 0 0\n")
+    p = _view(tmp_path / "scene.obj", "--no-browser")
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 1 and "Traceback" not in err
+    assert ".glb or .gltf" in err
 
 
 # --- the page in headless Chromium ----------------------------------------------
