@@ -1,0 +1,185 @@
+"""Memory a run will need, checked against the memory there is, before the work.
+
+A run that asks for more memory than the machine has must not rely on
+``MemoryError``: without an address-space limit the kernel's OOM killer ends
+it (and other work with it) instead. :func:`check_memory` estimates the
+largest allocations of a run from its patch count and settings, once the mesh
+is known and before the form factors, and refuses with one line giving the
+estimate, the memory available and what would fit.
+
+The model, bytes (``P`` patches, hemicube resolution ``r``):
+
+* form factors, stored: ``nnz`` float32 values and int32 column indices, 8 B
+  each, twice while the matrix is assembled (the builder's arrays, sized 10%
+  over a sampled estimate, then the CSR matrix): 16 B per nonzero; with
+  ``matrix_free`` none. The iterative solvers use the matrix as it is (the
+  dense direct solver, O(P^2), runs only up to 2000 patches). Measured: the
+  peak resident memory of a whole Cornell box solve at 6018 patches
+  (1.37e7 nonzeros) rose 177 MB over the loaded program, 13.6 B per
+  nonzero; the model says 230 MB. A row sees about ``V = FILL * P`` patches through
+  ``N = 3 r^2`` pixels, and resolves ``PIXEL_FILL * V N / (V + N)`` of them:
+  about ``V`` when the pixels are many, at most ``N``.
+* hemicube buffers: one dense float32 chunk of 256 rows while the matrix is
+  assembled, and a depth and an item buffer (8 B) per pixel per thread.
+* the image: ``width * height`` pixels, 3 float32 channels, with the
+  rasteriser's per-pixel buffers (taken as 64 B per pixel).
+* the lightmap: ``resolution^2`` texels, float32 RGB plus coverage and the
+  8-bit display copy (taken as 40 B per texel).
+
+Calibration, the Cornell box (a closed room, the densest case: every patch
+sees most of the others). Full matrices at the default resolution,
+``nnz / P^2``: 0.454 at 301 patches, 0.436 at 992, 0.395 at 3016 (3.59e6
+nonzeros), 0.377 at 6018 (the model: 0.425, 0.421, 0.412, 0.400). Rows
+sampled (48) where the pixels limit them, nonzeros per row measured and
+modelled: 3016 patches at r = 32, 769 and 860; at r = 16, 362 and 432; 11977
+at r = 32, 1480 and 1726; at r = 64, 3132 and 3422; at r = 128, 49928
+patches: 12569 and 14073, 99995: 18926 and 21068, 199921: 23471 and 28011
+(4.7e9 nonzeros: 75 GB). The model errs high (by up
+to 20%) where the pixels limit a row, and by at most 7% either way on coarse
+meshes.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+
+from .errors import RadiosityError
+
+__all__ = ["OutOfMemory", "MemoryEstimate", "estimate", "available_memory", "check_memory",
+           "FILL", "PIXEL_FILL"]
+
+FILL = 0.5                  # patches a row sees / P: Cornell box (closed room), measured
+PIXEL_FILL = 0.85           # how many of them the hemicube's pixels resolve, see above
+BYTES_PER_NONZERO = 2 * 8   # float32 value + int32 index, twice while assembling
+CHUNK_ROWS = 256            # rows of the dense chunk the matrix is assembled from
+BYTES_PER_PIXEL = 64
+BYTES_PER_TEXEL = 40
+PER_PATCH = 2048            # mesh, solver vectors, shading: generous per patch
+GIB = 2 ** 30
+
+
+class OutOfMemory(RadiosityError):
+    """A run needs (or ran out of) more memory than there is; the message says which part."""
+
+
+class MemoryEstimate(dict):
+    """Bytes per part of a run (``form_factors``, ``hemicube``, ``image``, ...)."""
+
+    @property
+    def total(self) -> int:
+        return int(sum(self.values()))
+
+
+def form_factor_nonzeros(n_patches: int, resolution: int | None) -> int:
+    """Estimated nonzeros of the ``(P, P)`` form factor matrix (see the module notes).
+
+    ``resolution`` None: no hemicube (the exact method), no pixel limit.
+    """
+    visible = FILL * n_patches
+    if not resolution:
+        return int(n_patches * max(visible, 1.0))
+    pixels = 3 * resolution ** 2
+    per_row = PIXEL_FILL * visible * pixels / (visible + pixels)
+    return int(n_patches * max(per_row, 1.0))
+
+
+def estimate(n_patches: int, resolution: int | None, *, matrix_free: bool = False,
+             width: int = 256, height: int = 256, lightmap_resolution: int | None = None,
+             threads: int | None = None) -> MemoryEstimate:
+    """The largest allocations of a run, in bytes, by part."""
+    threads = threads or os.cpu_count() or 1
+    parts = MemoryEstimate()
+    parts["form_factors"] = 0 if matrix_free else \
+        BYTES_PER_NONZERO * form_factor_nonzeros(n_patches, resolution)
+    chunk = 0 if matrix_free else CHUNK_ROWS * n_patches * 4
+    parts["hemicube"] = chunk + threads * 3 * (resolution or 0) ** 2 * 8
+    parts["patches"] = PER_PATCH * n_patches
+    parts["image"] = BYTES_PER_PIXEL * width * height
+    if lightmap_resolution:
+        parts["lightmap"] = BYTES_PER_TEXEL * lightmap_resolution ** 2
+    return parts
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: MemAvailable, capped by RLIMIT_AS; None: unknown."""
+    avail = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (OSError, ValueError):
+        soft = resource.RLIM_INFINITY
+    if soft != resource.RLIM_INFINITY:
+        left = soft - _address_space_used()
+        avail = left if avail is None else min(avail, left)
+    return None if avail is None else max(int(avail), 0)
+
+
+def _address_space_used() -> int:
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def _gib(n: float) -> str:
+    return f"{n / GIB:.1f} GiB" if n >= GIB else f"{n / 2 ** 20:.0f} MiB"
+
+
+def _patches_that_fit(budget: float, **options) -> int:
+    """The largest patch count whose whole estimate fits ``budget`` (bisection; 0: none)."""
+    lo, hi = 0, 1 << 30
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if estimate(mid, **options).total <= budget:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = False,
+                 width: int = 256, height: int = 256, lightmap_resolution: int | None = None,
+                 available: int | None = None) -> MemoryEstimate:
+    """Refuse (OutOfMemory) a run whose estimate exceeds the available memory.
+
+    ``available`` None: :func:`available_memory` (an unknown amount refuses
+    nothing). Returns the estimate.
+    """
+    options = dict(resolution=resolution, matrix_free=matrix_free, width=width, height=height,
+                   lightmap_resolution=lightmap_resolution)
+    parts = estimate(n_patches, **options)
+    if available is None:
+        available = available_memory()
+    if available is None or parts.total <= available:
+        return parts
+    biggest = max(parts, key=parts.get)
+    what = {"form_factors": f"the form factors of {n_patches} patches",
+            "hemicube": f"the hemicube buffers of {n_patches} patches",
+            "patches": f"the data of {n_patches} patches",
+            "image": f"the {width}x{height} image",
+            "lightmap": f"the {lightmap_resolution}x{lightmap_resolution} lightmap"}[biggest]
+    if biggest in ("form_factors", "hemicube", "patches"):
+        fit = _patches_that_fit(available, **options)
+        advice = (f"about {fit} patches would fit (--patches)" if fit else "fewer patches") + \
+            ("" if matrix_free else
+             ", or --matrix-free with --solver progressive (no stored matrix)")
+    elif biggest == "image":
+        advice = "a smaller --width/--height would fit"
+    else:
+        side = int((max(available - (parts.total - parts[biggest]), 0) / BYTES_PER_TEXEL) ** 0.5)
+        advice = f"a --lightmap-resolution of {max(side // 16 * 16, 16)} or less would fit"
+    raise OutOfMemory(f"not enough memory: the run needs about {_gib(parts.total)} "
+                      f"({_gib(parts[biggest])} for {what}), {_gib(available)} is available; "
+                      f"{advice}")
