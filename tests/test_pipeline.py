@@ -101,3 +101,55 @@ def test_render_again_is_the_run_image_and_moves_with_the_camera():
     assert np.array_equal(result.image, same)          # the result is left as it was
     with pytest.raises(radiosity.RadiosityError, match="interpolation"):
         radiosity.render(result, interpolation="bicubic")
+
+
+# --- issue 12: the pipeline's own checks, for the Python API as for the command line -----
+
+def _small(**kw):
+    from radiosity.options import Settings
+    return Settings(patches=120, resolution=32, spp=1, **kw)
+
+
+def test_the_pipeline_warns_of_an_unconverged_solve_and_a_dark_scene(cornell_scene):
+    import dataclasses
+
+    from radiosity.pipeline import solve_scene
+
+    with pytest.warns(UserWarning, match=r"stopped before converging, after 1 iteration .*"
+                                         r"residual [0-9.e+-]+ above the tolerance 1e-06"):
+        solve_scene(cornell_scene, _small(max_iterations=1))
+    dark = dataclasses.replace(cornell_scene, materials={
+        k: dataclasses.replace(m, emission=(0.0, 0.0, 0.0))
+        for k, m in cornell_scene.materials.items()})
+    with pytest.warns(UserWarning, match="no emitter"):
+        solve_scene(dark, _small())
+
+
+@pytest.mark.parametrize("scale", [1e-40, 1e40])
+def test_a_scene_out_of_scale_is_refused_before_meshing(cornell_scene, scale, monkeypatch):
+    import copy
+
+    import radiosity.pipeline
+    from radiosity.errors import RadiosityError
+
+    big = copy.deepcopy(cornell_scene)
+    for s in big.surfaces:
+        s.vertices = s.vertices * scale
+    monkeypatch.setattr(radiosity.pipeline, "mesh_scene", None)     # never reached
+    with pytest.raises(RadiosityError, match=r"the scene's scale is out of range: it spans "
+                                             r".* scenes from 1e-30 to 1e\+30 units across"):
+        radiosity.pipeline.solve_scene(big, _small())
+
+
+def test_out_of_memory_in_a_stage_names_the_stage(cornell_scene, monkeypatch):
+    import radiosity.formfactors
+    from radiosity.budget import OutOfMemory
+    from radiosity.pipeline import solve_scene
+
+    def no_memory(*a, **k):
+        raise MemoryError
+
+    monkeypatch.setattr(radiosity.formfactors, "form_factors", no_memory)
+    with pytest.raises(OutOfMemory, match=r"^out of memory computing the form factors of 121 "
+                                          r"patches: use fewer patches"):
+        solve_scene(cornell_scene, _small())

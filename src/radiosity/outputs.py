@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .budget import OutOfMemory
 from .errors import RadiosityError
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
@@ -120,10 +121,15 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     elif path is not None:
         from .shading.lightmap import bake_lightmap
 
-        lm = bake_lightmap(result.mesh, result.element_radiance, resolution=lightmap_resolution,
-                           crease_angle_deg=crease_angle_deg)
-        written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm))
-        written += write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+        try:
+            lm = bake_lightmap(result.mesh, result.element_radiance,
+                               resolution=lightmap_resolution, crease_angle_deg=crease_angle_deg)
+            written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm))
+            written += write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+        except MemoryError:
+            raise OutOfMemory(f"out of memory baking the {lightmap_resolution}x"
+                              f"{lightmap_resolution} lightmap: use a lower "
+                              "--lightmap-resolution") from None
     if stats is not None:
         written.append(write_stats(stats, result))
     return written

@@ -9,11 +9,13 @@ Each stage is timed; the command line and the library both call :func:`run`
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .budget import OutOfMemory, check_memory
 from .errors import RadiosityError
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
@@ -98,14 +100,95 @@ class Result:
 
 
 class _Stage:
-    def __init__(self, timings: dict, name: str):
-        self.timings, self.name = timings, name
+    """Times a stage; a MemoryError in it becomes one line naming what ran out.
+
+    ``advice`` is that line: what the stage was holding and what would fit.
+    """
+
+    def __init__(self, timings: dict, name: str, advice: str | None = None):
+        self.timings, self.name, self.advice = timings, name, advice
 
     def __enter__(self):
         self.t0 = time.perf_counter()
 
-    def __exit__(self, *exc):
+    def __exit__(self, kind, value, tb):
         self.timings[self.name] = time.perf_counter() - self.t0
+        if kind is not None and issubclass(kind, MemoryError):
+            raise OutOfMemory(f"out of memory {self.advice or 'in ' + self.name}") from None
+
+
+def _fewer_patches(mesh: Mesh, settings: Settings) -> str:
+    tail = "" if settings.form_factors.matrix_free else \
+        ", or --matrix-free with --solver progressive (no stored matrix)"
+    return f"use fewer patches (--patches, now {mesh.n_patches}){tail}"
+
+
+def _image_advice(camera: Camera, spp: int) -> str:
+    return (f"rendering the {camera.width}x{camera.height} image at {spp} samples per pixel: "
+            "use a smaller --width/--height or fewer --spp")
+
+
+# a scene's extent (largest bounding-box side) and its farthest coordinate must
+# lie in this range. Measured on the Cornell box scaled by 10^k: meshing, the
+# hemicube and the solve give the same solution from 1e-60 to 1e60 (they work
+# relative to the extent), but the ray tracer (Embree: the specular pass,
+# discontinuity meshing, the back-face check) holds coordinates in float32,
+# whose normal numbers span 1.2e-38..3.4e38, and offsets rays by 1e-5 of the
+# extent: 1e-30..1e30 keeps both well inside
+MIN_EXTENT, MAX_EXTENT = 1e-30, 1e30
+
+
+def check_scale(scene: Scene) -> None:
+    """Refuse a scene whose size the stages cannot represent, with the range that works."""
+    lo, hi = scene.bounds
+    extent = float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)))
+    far = float(np.max(np.abs(np.concatenate([lo, hi]))))
+    if not (np.isfinite(extent) and np.isfinite(far)) or extent > MAX_EXTENT \
+            or far > MAX_EXTENT or extent < MIN_EXTENT:
+        raise RadiosityError(f"the scene's scale is out of range: it spans {extent:.3g} units "
+                             f"(farthest coordinate {far:.3g}); scenes from {MIN_EXTENT:g} to "
+                             f"{MAX_EXTENT:g} units across work: rescale the file")
+
+
+def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32) -> float:
+    """Of the surfaces a ``n`` x ``n`` grid of camera rays meets, the fraction met from behind."""
+    from .rays import RayScene
+
+    r, u, f = camera.basis()
+    half = np.tan(np.radians(camera.fov) / 2)
+    aspect = camera.width / camera.height
+    s = (np.arange(n) + 0.5) / n * 2 - 1
+    sx, sy = np.meshgrid(s * half * aspect, s * half)
+    d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+    rs = RayScene(mesh.vertices, mesh.patches)
+    cell, _, front = rs.intersect(np.broadcast_to(camera.position, d.shape), d)
+    hit = cell >= 0
+    return float((~front[hit]).sum() / hit.sum()) if hit.any() else 0.0
+
+
+def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
+    """One warning each for a run that would give a black or inside-out image."""
+    if not scene.emitters:
+        warnings.warn("the scene has no emitter (no material emits light): the image will be "
+                      "black", stacklevel=3)
+    try:
+        back = back_face_fraction(scene, mesh, camera_for(scene, settings.render.camera))
+    except (ValueError, ImportError):             # no cells, or no ray tracer: no check
+        return
+    if back > 0.5:
+        warnings.warn(f"{back:.0%} of the visible surfaces face away from the camera: are the "
+                      "normals reversed? (faces are lit on their counter-clockwise side)",
+                      stacklevel=3)
+
+
+def _warn_if_unconverged(sol) -> None:
+    if not sol.converged and not sol.stopped:
+        n = sol.iterations
+        warnings.warn(f"the solve stopped before converging, after {n} iteration"
+                      f"{'' if n == 1 else 's'} (the limit, --max-iterations): residual "
+                      f"{sol.residual:.2e} above the tolerance {sol.tol:.2g}; the image is "
+                      "darker than the solution",
+                      stacklevel=3)
 
 
 def _settings(settings: Settings | None) -> Settings:
@@ -148,7 +231,9 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     notify = progress or (lambda *a, **k: None)
     timings: dict = {}
     mo, refine = settings.mesh, settings.refine
-    with _Stage(timings, "mesh"):
+    check_scale(scene)
+    with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
+                                 "--max-edge"):
         if mo.discontinuities:
             from .meshing.discontinuity import discontinuity_mesh
             mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
@@ -156,10 +241,12 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         else:
             mesh = mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
                               element_split=mo.element_split)
+    _warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
         from .refine import refine_h
-        with _Stage(timings, "refine"):
+        with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
+                                       "--threshold"):
             fine, element_b = refine_h(result.mesh, result.patch_radiosity,
                                        threshold=refine.threshold,
                                        max_elements=refine.max_elements,
@@ -168,7 +255,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
     elif refine.adaptive == "r":
         from .refine import refine_r
-        with _Stage(timings, "refine"):
+        with _Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
                              max_edge=mo.max_edge, patches=mo.patches)
         first = dict(timings)
@@ -188,6 +275,10 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
 
     ff, so = settings.form_factors, settings.solve
     resolution = _resolution(settings, mesh)
+    camera = camera_for(scene, settings.render.camera)
+    # before the big allocations: refuse a run that cannot fit, with what would
+    check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
+                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
@@ -196,7 +287,8 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         F = HemicubeRows(mesh, resolution)
         timings["form_factors"] = 0.0
     else:
-        with _Stage(timings, "form_factors"):
+        with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
+                    f"patches: {_fewer_patches(mesh, settings)}"):
             notify("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, ff.method, resolution=resolution,
                              progress=lambda k: notify("form_factors", advance=k),
@@ -207,13 +299,14 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         callback = _FrameWriter(scene, mesh, settings)
         if so.solver == "progressive":           # canonical: "shooting" was made this
             options["callback_every"] = settings.render.frames_every or 1
-    with _Stage(timings, "solve"):
+    with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
         sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method=so.solver,
                     tol=so.tol, max_iterations=so.max_iterations,
                     areas=mesh.patch_area, callback=callback, **options)
     if callback is not None:
         callback.final(sol)
+    _warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -301,13 +394,14 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 
 def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
-    with _Stage(timings, "render"):
+    advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
+    with _Stage(timings, "render", advice):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
     from .raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):
-        with _Stage(timings, "specular"):
+        with _Stage(timings, "specular", "in the specular pass, " + advice):
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
