@@ -419,3 +419,242 @@ def test_refusals_as_a_real_process(tmp_path):
     assert p.returncode == 2 and "not both" in p.stderr
     p = run("viewfactors", "cornell-box", "-o", tmp_path / "nodir" / "F.json", "--resolution", "33")
     assert p.returncode == 2 and "resolution" in p.stderr and "\n" not in p.stderr.strip()
+
+
+# --- issue 12: outputs onto the input, warnings, interrupts, memory, scale ---------------
+
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+SMALL = ["--patches", "120", "--resolution", "32", "--width", "48", "--height", "48", "--spp",
+         "1", "--quiet"]
+
+
+def _cornell_obj(folder, *, scale=1.0, reverse=False, emitter=True, name="box.obj"):
+    """The Cornell box OBJ, scaled, with its faces turned around, or without its light."""
+    lines = []
+    for line in (DATA / "cornell_box.obj").read_text().splitlines():
+        if line.startswith("v ") and scale != 1.0:
+            line = "v " + " ".join(repr(float(x) * scale) for x in line.split()[1:])
+        elif line.startswith("f ") and reverse:
+            line = "f " + " ".join(reversed(line.split()[1:]))
+        elif line == "usemtl light" and not emitter:
+            line = "usemtl white"
+        lines.append(line)
+    (folder / "cornell_box.mtl").write_text((DATA / "cornell_box.mtl").read_text())
+    path = folder / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _warnings(stderr):
+    return [ln for ln in stderr.splitlines() if ln.startswith("warning:")]
+
+
+def test_an_output_onto_the_input_scene_is_refused_before_reading_it(tmp_path, tripwires):
+    import shutil
+
+    scene = tmp_path / "scene.glb"
+    shutil.copy(DATA / "cornell_box.glb", scene)
+    before = scene.read_bytes()
+    (tmp_path / "link.glb").symlink_to(scene)
+    (tmp_path / "sub").mkdir()
+    for extra in (["--export", scene], ["--export", tmp_path / "link.glb"],
+                  ["--export", tmp_path / "sub" / ".." / "scene.glb"], ["--stats", scene]):
+        r = _invoke("render", scene, "-o", tmp_path / "a.png", *extra)
+        assert r.exit_code == 2, (r.stderr, r.exception)
+        assert r.stderr.count("\n") == 1 and "is the input scene" in r.stderr, r.stderr
+    # a hard link is the same file too; viewfactors and an image output as well
+    os_link = __import__("os").link
+    os_link(scene, tmp_path / "hard.json")
+    r = _invoke("viewfactors", scene, "-o", tmp_path / "hard.json")
+    assert r.exit_code == 2 and "is the input scene" in r.stderr, r.stderr
+    (tmp_path / "scene.png").symlink_to(scene)
+    r = _invoke("render", scene, "-o", tmp_path / "scene.png")
+    assert r.exit_code == 2 and "is the input scene" in r.stderr, r.stderr
+    assert scene.read_bytes() == before
+    assert not (tmp_path / "a.png").exists()
+
+
+def test_allow_outside_files_reaches_the_loader_only_when_given(monkeypatch, tmp_path):
+    import radiosity.io
+    from radiosity.errors import RadiosityError
+
+    got = []
+
+    def load(scene, **kwargs):
+        got.append(kwargs)
+        raise RadiosityError("stop here")
+
+    monkeypatch.setattr(radiosity.io, "load_scene", load)
+    for cmd, extra in (("render", ["-o", tmp_path / "a.png"]), ("info", []),
+                       ("viewfactors", ["-o", tmp_path / "F.json"])):
+        for flag in ([], ["--allow-outside-files"]):
+            r = _invoke(cmd, "cornell-box", *extra, *flag)
+            assert r.exit_code == 1 and r.stderr == "error: stop here\n", r.stderr
+    assert got == [{}, {"allow_outside_files": True}] * 3
+
+
+def test_a_scene_without_an_emitter_warns_the_image_is_black(tmp_path):
+    r = _invoke("render", _cornell_obj(tmp_path, emitter=False), "-o", tmp_path / "a.png",
+                *SMALL)
+    assert r.exit_code == 0, r.stderr
+    assert _warnings(r.stderr) == [
+        "warning: the scene has no emitter (no material emits light): the image will be black"]
+
+
+def test_faces_turned_away_from_the_camera_warn_of_reversed_normals(tmp_path):
+    r = _invoke("render", _cornell_obj(tmp_path, reverse=True), "-o", tmp_path / "a.png",
+                *SMALL)
+    assert r.exit_code == 0, r.stderr
+    (line,) = _warnings(r.stderr)
+    assert "of the visible surfaces face away from the camera: are the normals reversed?" in line
+    # the right way round: no warning at all
+    r = _invoke("render", _cornell_obj(tmp_path, name="ok.obj"), "-o", tmp_path / "b.png",
+                *SMALL)
+    assert r.exit_code == 0 and _warnings(r.stderr) == [], r.stderr
+
+
+def test_a_solve_cut_short_by_max_iterations_warns_with_its_residual(tmp_path):
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *SMALL, "--max-iterations", "1")
+    assert r.exit_code == 0, r.stderr
+    (line,) = _warnings(r.stderr)
+    assert line.startswith("warning: the solve stopped before converging, after 1 iteration "
+                           "(the limit, --max-iterations): residual ")
+    assert "above the tolerance 1e-06" in line
+
+
+def _interrupt_the_solve(monkeypatch):
+    """The solver's callback raises KeyboardInterrupt at the second sweep, as Ctrl-C would."""
+    import radiosity.solvers
+
+    real = radiosity.solvers.solve
+
+    def solve(*args, callback=None, **kwargs):
+        def ctrl_c(state):
+            if state.iteration >= 2:
+                raise KeyboardInterrupt
+            return True
+        return real(*args, callback=ctrl_c, **kwargs)
+
+    monkeypatch.setattr(radiosity.solvers, "solve", solve)
+
+
+def test_ctrl_c_in_the_solve_writes_the_partial_result_and_exits_130(tmp_path, monkeypatch):
+    _interrupt_the_solve(monkeypatch)
+    out, stats = tmp_path / "a.png", tmp_path / "s.json"
+    r = _invoke("render", "cornell-box", "-o", out, "--stats", stats, *SMALL)
+    assert r.exit_code == 130, (r.stderr, r.exception)
+    assert out.is_file() and stats.is_file()
+    (line,) = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert line == (f"error: interrupted (Ctrl-C) during the solve after 2 iterations; "
+                    f"wrote the partial solution ({out}, {stats})")
+    assert "Traceback" not in r.stderr
+
+
+def test_ctrl_c_before_the_solve_exits_130_writing_nothing(tmp_path, monkeypatch):
+    import radiosity.formfactors
+
+    def ctrl_c(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(radiosity.formfactors, "form_factors", ctrl_c)
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *SMALL)
+    assert r.exit_code == 130 and r.stderr == "error: interrupted (Ctrl-C)\n", r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+SIGTERM_IN_A_WRITE = """
+import sys, time
+import radiosity.io.atomic as atomic
+from radiosity.cli import app
+
+def slow_fsync(path):
+    print("writing", flush=True)
+    time.sleep(60)
+
+atomic._fsync = slow_fsync
+app(sys.argv[1:])
+"""
+
+
+@pytest.mark.cli
+def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path):
+    import signal
+
+    p = subprocess.Popen([sys.executable, "-c", SIGTERM_IN_A_WRITE, "render", "cornell-box",
+                          "-o", tmp_path / "a.png", *SMALL], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline() == "writing\n"
+        assert [f.name for f in tmp_path.iterdir()][0].startswith(".a.png.")   # mid-write
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 143 and err == "error: terminated (SIGTERM)\n", (p.returncode, err)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("target, extra, words", [
+    ("radiosity.formfactors.form_factors", [], "out of memory computing the form factors of "
+     "121 patches: use fewer patches (--patches, now 121), or --matrix-free with --solver "
+     "progressive (no stored matrix)"),
+    ("radiosity.raster.render_image", [], "out of memory rendering the 48x48 image at 1 "
+     "samples per pixel: use a smaller --width/--height or fewer --spp"),
+    ("radiosity.shading.lightmap.bake_lightmap", ["--export", "{d}/a.glb", "--lightmap",
+                                                  "--lightmap-resolution", "64"],
+     "out of memory baking the 64x64 lightmap: use a lower --lightmap-resolution"),
+])
+def test_out_of_memory_names_what_ran_out(tmp_path, monkeypatch, target, extra, words):
+    import importlib
+
+    module, name = target.rsplit(".", 1)
+
+    def no_memory(*a, **k):
+        raise MemoryError
+
+    monkeypatch.setattr(importlib.import_module(module), name, no_memory)
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *SMALL,
+                *[a.format(d=tmp_path) for a in extra])
+    assert r.exit_code == 1 and r.stderr == f"error: {words}\n", r.stderr
+
+
+@pytest.mark.parametrize("scale", [1e-35, 1e35])
+def test_a_scene_out_of_scale_is_refused_with_the_range_that_works(tmp_path, scale):
+    scene = _cornell_obj(tmp_path, scale=scale)
+    r = _invoke("render", scene, "-o", tmp_path / "a.png", *SMALL)
+    assert r.exit_code == 1, r.stderr
+    assert r.stderr.startswith("error: the scene's scale is out of range: it spans ")
+    assert r.stderr.endswith("scenes from 1e-30 to 1e+30 units across work: rescale the file\n")
+    assert r.stderr.count("\n") == 1 and not (tmp_path / "a.png").exists()
+
+
+def test_a_run_too_big_for_the_memory_is_refused_before_the_form_factors(tmp_path, monkeypatch):
+    import radiosity.budget
+    import radiosity.formfactors
+
+    def reached(*a, **k):
+        raise AssertionError("form factors reached")
+
+    monkeypatch.setattr(radiosity.formfactors, "form_factors", reached)
+    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 200 * 2 ** 20)
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--patches", "6000",
+                "--quiet")
+    assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("error: not enough memory: the run needs about ")
+    assert "for the form factors of 60" in r.stderr and "200 MiB is available" in r.stderr
+    assert "patches would fit (--patches), or --matrix-free with --solver progressive (no " \
+        "stored matrix)" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_lightmap_too_big_for_the_memory_is_refused_before_reading_the_scene(
+        tmp_path, tripwires, monkeypatch):
+    import radiosity.budget
+
+    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 2 ** 30)
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--export", tmp_path / "a.glb",
+                "--lightmap", "--lightmap-resolution", "16384")
+    assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
+    assert "for the 16384x16384 lightmap), 1.0 GiB is available" in r.stderr
+    assert "a --lightmap-resolution of 5168 or less would fit" in r.stderr
+    assert list(tmp_path.iterdir()) == []

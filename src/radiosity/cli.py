@@ -5,8 +5,11 @@ or meshed: a value outside its choices or range (refused by the parser), an
 option the :class:`~radiosity.options.Settings` refuses (the same one line as
 the Python API gives), or an output in a directory that is missing; 1 on a
 failure (a scene that cannot be read or solved, an unsupported file type, a
-write that fails), reported as one ``error:`` line on stderr, never a
-traceback. When any requested output cannot be written, none is. Set
+write that fails, a run that would not fit the memory), reported as one
+``error:`` line on stderr, never a traceback; 130 on Ctrl-C (during the solve
+the partial solution is still written, and said), 143 on SIGTERM, neither
+leaving a temporary file behind. When any requested output cannot be
+written, none is; no output may be the input scene file. Set
 ``RADIOSITY_DEBUG=1`` to see the traceback of an unexpected error.
 """
 
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import warnings
 from contextlib import contextmanager
@@ -68,26 +72,67 @@ def _value(choice):
     return None if choice is None else choice.value
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the program is so that clean-ups (``finally``) run.
+
+    A BaseException, like KeyboardInterrupt, so that no ``except Exception``
+    swallows it; the atomic writers remove their temporary files on the way out.
+    """
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
+@contextmanager
+def _sigterm_raises():
+    """While a command runs, SIGTERM unwinds the stack as Ctrl-C does (exit 143)."""
+    try:
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:                        # not the main thread: leave it alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 @contextmanager
 def _user_errors():
-    """Turn known failures into one line and exit 1; show warnings as one line each."""
+    """Turn known failures into one line and exit 1; show warnings as one line each.
+
+    Ctrl-C exits 130 and SIGTERM 143, as a shell expects, after the clean-ups
+    (no temporary file is left behind).
+    """
     def show(message, category, filename, lineno, file=None, line=None):
         typer.echo(f"warning: {message}", err=True)
 
     old = warnings.showwarning
     warnings.showwarning = show
     try:
-        yield
+        # the command's warnings are messages to its user: shown whatever the filters say
+        with _sigterm_raises(), warnings.catch_warnings():
+            warnings.simplefilter("default")
+            yield
     except OptionsError as e:                 # a usage error the parser could not see
         _err(str(e))
         raise typer.Exit(2)
     except RadiosityError as e:
         _err(str(e))
         raise typer.Exit(1)
-    except (typer.Exit, typer.Abort, KeyboardInterrupt):
+    except (typer.Exit, typer.Abort):
         raise
+    except KeyboardInterrupt:
+        _err("interrupted (Ctrl-C)")
+        raise typer.Exit(130)
+    except _Terminated:
+        _err("terminated (SIGTERM)")
+        raise typer.Exit(143)
     except MemoryError:
-        _err("out of memory: try fewer patches (--patches) or a lower --resolution")
+        # the pipeline names the stage that ran out (RadiosityError above); this is the rest
+        _err("out of memory: try fewer patches (--patches), a smaller image (--width, "
+             "--height) or a lower --lightmap-resolution")
         raise typer.Exit(1)
     except Exception as e:  # noqa: BLE001 - the promise is: no tracebacks for users
         if os.environ.get("RADIOSITY_DEBUG"):
@@ -161,18 +206,45 @@ def _check_file(label: str, path: Path) -> Path:
     return path
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    """``a`` and ``b`` name one file: equal after resolving, or one inode (a hard link)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:                           # either one does not exist yet
+        return False
+
+
+def check_not_input(files, scene: Optional[str]) -> None:
+    """Refuse (OptionsError, exit 2) an output that is the input scene file.
+
+    Writing over the scene would replace it with the output (an unlit export
+    without emitters, an image): the same file after resolving ``..`` and
+    symbolic links, or a hard link to it. ``files`` are ``(label, path)``.
+    """
+    if scene is None or not Path(scene).is_file():
+        return                                # a built-in scene, or none to protect
+    source = Path(scene)
+    for label, path in files:
+        if _same_file(Path(path), source):
+            raise OptionsError(f"{label} {path}: is the input scene; "
+                               "writing it would replace the scene")
+
+
 def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None,
                   stats: Optional[Path] = None, lightmap: bool = False,
                   lightmap_resolution: int = 1024, export_exposure: float = 0.0,
-                  progress_frames: Optional[Path] = None) -> list[Path]:
+                  progress_frames: Optional[Path] = None,
+                  scene: Optional[str] = None) -> list[Path]:
     """Check every output ``render`` is asked for, before the scene is read.
 
     When any output cannot be written, none is: each file's type must be one
     its writer supports and the lightmap's tools must be installed (else
     RadiosityError, exit 1, as for any unsupported request), and each file's
     directory must exist and be writable and no two outputs may be the same
-    file (else OptionsError, a usage error, exit 2). Returns the files that will be
-    written, in order.
+    file, nor the input ``scene`` file (else OptionsError, a usage error, exit 2).
+    Returns the files that will be written, in order.
     """
     from .io.images import IMAGE_FORMATS
 
@@ -189,6 +261,8 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         if not MIN_RESOLUTION <= lightmap_resolution <= MAX_RESOLUTION:
             raise OptionsError(f"--lightmap-resolution must be between {MIN_RESOLUTION} and "
                                f"{MAX_RESOLUTION}, got {lightmap_resolution}")
+        from .budget import check_memory
+        check_memory(0, None, width=0, height=0, lightmap_resolution=lightmap_resolution)
     if export is not None:
         from .io.gltf import check_export_path
         from .outputs import lightmap_image_paths
@@ -200,6 +274,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         files.append(("--stats", Path(stats)))
     for label, path in files:
         _check_file(label, path)
+    check_not_input(files, scene)
     if export is not None:
         from .outputs import check_export
         check_export(export, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
@@ -257,6 +332,7 @@ def render(
     max_elements: Optional[int] = typer.Option(None, "--max-elements", min=1, help="h-refinement element budget."),
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sampled parts (glossy reflection)."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -281,14 +357,13 @@ def render(
             raise OptionsError(problems)
         check_outputs(output, export=export, stats=stats, lightmap=lightmap,
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
-                      progress_frames=settings.render.progress_frames)
+                      progress_frames=settings.render.progress_frames, scene=scene)
 
-        from .io import load_scene
         from .pipeline import camera_for, render_result, solve_scene
         from .raster.image import write_image
         from .scene import Camera
 
-        sc = load_scene(scene)
+        sc = _load(scene, allow_outside_files)
         base = camera_for(sc)
         view = {k: getattr(base, k) if v is None else v for k, v in given.items()}
         view.update(width=base.width if width is None else width,
@@ -312,12 +387,15 @@ def render(
             from .outputs import write_stats
             write_stats(stats, result)
         sol = result.solution
-        if getattr(sol, "stopped", False):
-            typer.echo("warning: the solve was stopped early (Ctrl-C or callback); "
-                       "the image shows the partial solution", err=True)
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
                    f"{sol.iterations} iterations, residual {sol.residual:.2e}, "
                    f"{sum(result.timings.values()):.1f} s)", err=True)
+        if getattr(sol, "stopped", False):
+            # the command's own callback never stops a solve: this was Ctrl-C
+            written = ", ".join(map(str, [output, *[p for p in (export, stats) if p is not None]]))
+            _err(f"interrupted (Ctrl-C) during the solve after {sol.iterations} iterations; "
+                 f"wrote the partial solution ({written})")
+            raise typer.Exit(130)
 
 
 @app.command()
@@ -325,6 +403,7 @@ def info(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
@@ -336,10 +415,9 @@ def info(
         from rich.console import Console
         from rich.table import Table
 
-        from .io import load_scene
         from .meshing import mesh_scene
 
-        sc = load_scene(scene)
+        sc = _load(scene, allow_outside_files)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
@@ -374,6 +452,7 @@ def viewfactors(
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
@@ -398,6 +477,7 @@ def viewfactors(
                                  "(use .json, .csv, or no suffix for both)")
         for out in outputs:
             _check_file("-o/--output", out)
+        check_not_input([("-o/--output", out) for out in outputs], scene)
 
         import csv
         import io as _io
@@ -405,12 +485,11 @@ def viewfactors(
         import numpy as np
 
         from .formfactors import form_factors, hemicube_resolution, surface_view_factors
-        from .io import load_scene
         from .io.atomic import atomic_write_text
         from .meshing import mesh_scene
 
         method, resolution = ff.method, ff.resolution
-        sc = load_scene(scene)
+        sc = _load(scene, allow_outside_files)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
@@ -468,6 +547,15 @@ def view(
                           echo=Console(stderr=True).print)
         except KeyboardInterrupt:
             pass
+
+
+def _load(scene: str, allow_outside_files: bool):
+    """The scene, through the ``radiosity.io.load_scene`` of the moment (tests patch it)."""
+    from . import io
+
+    if allow_outside_files:
+        return io.load_scene(scene, allow_outside_files=True)   # lands with io.confine
+    return io.load_scene(scene)
 
 
 def _fmt(v) -> str:
