@@ -658,3 +658,54 @@ def test_a_lightmap_too_big_for_the_memory_is_refused_before_reading_the_scene(
     assert "for the 16384x16384 lightmap), 1.0 GiB is available" in r.stderr
     assert "a --lightmap-resolution of 5168 or less would fit" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_viewfactors_checks_the_memory_and_names_what_ran_out(tmp_path, monkeypatch):
+    import radiosity.budget
+    import radiosity.formfactors
+
+    def no_memory(*a, **k):
+        raise MemoryError
+
+    monkeypatch.setattr(radiosity.formfactors, "form_factors", no_memory)
+    r = _invoke("viewfactors", "cornell-box", "-o", tmp_path / "F.json", "--patches", "120")
+    assert r.exit_code == 1 and r.stderr == ("error: out of memory computing the form factors "
+                                             "of 121 patches: use fewer patches (--patches)\n")
+    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 100 * 2 ** 20)
+    r = _invoke("viewfactors", "cornell-box", "-o", tmp_path / "F.json", "--patches", "6000")
+    assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
+    assert "100 MiB is available; about " in r.stderr and "matrix-free" not in r.stderr
+    assert r.stderr.endswith("patches would fit (--patches)\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+# about 70 sweeps of 0.15 s each (the frames): seconds between the first frame and the end
+SIGINT_AFTER_A_FRAME = ["--progress-frames", "{d}/frames", "--tol", "0", "--max-iterations",
+                        "100000", "--solver", "jacobi", "--width", "400", "--height", "400",
+                        "--spp", "4"]
+
+
+@pytest.mark.slow
+@pytest.mark.cli
+def test_a_real_ctrl_c_in_the_solve_exits_130_with_the_partial_image(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "a.png"
+    p = subprocess.Popen([sys.executable, "-m", "radiosity", "render", "cornell-box", "-o", out,
+                          *SMALL, *[a.format(d=tmp_path) for a in SIGINT_AFTER_A_FRAME]],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "frames" / "frame_0001.png").exists():
+            assert p.poll() is None and time.monotonic() < deadline, p.stderr and p.stderr.read()
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        p.kill()
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and out.is_file()
+    assert "error: interrupted (Ctrl-C) during the solve after " in err
+    assert f"wrote the partial solution ({out})" in err
+    assert not [f for f in tmp_path.rglob(".*") if f.is_file()]

@@ -151,8 +151,12 @@ def _patches_that_fit(budget: float, **options) -> int:
 
 def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = False,
                  width: int = 256, height: int = 256, lightmap_resolution: int | None = None,
-                 available: int | None = None) -> MemoryEstimate:
+                 available: int | None = None,
+                 suggest_matrix_free: bool = True) -> MemoryEstimate:
     """Refuse (OutOfMemory) a run whose estimate exceeds the available memory.
+
+    ``suggest_matrix_free`` False: the caller needs the matrix (the advice
+    names fewer patches only).
 
     ``available`` None: :func:`available_memory` (an unknown amount refuses
     nothing). Returns the estimate.
@@ -173,7 +177,7 @@ def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = 
     if biggest in ("form_factors", "hemicube", "patches"):
         fit = _patches_that_fit(available, **options)
         advice = (f"about {fit} patches would fit (--patches)" if fit else "fewer patches") + \
-            ("" if matrix_free else
+            ("" if matrix_free or not suggest_matrix_free else
              ", or --matrix-free with --solver progressive (no stored matrix)")
     elif biggest == "image":
         advice = "a smaller --width/--height would fit"

@@ -493,11 +493,19 @@ def viewfactors(
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
+        from .budget import OutOfMemory, check_memory
+        check_memory(mesh.n_patches, resolution if method != "exact" else None,
+                     width=0, height=0, suggest_matrix_free=False)
         with _Progress(not quiet and sys.stderr.isatty()) as progress:
             progress("form_factors", total=mesh.n_patches)
-            F = form_factors(mesh, method, resolution=resolution,
-                             progress=lambda k: progress("form_factors", advance=k),
-                             reciprocity=ff.reciprocity)
+            try:
+                F = form_factors(mesh, method, resolution=resolution,
+                                 progress=lambda k: progress("form_factors", advance=k),
+                                 reciprocity=ff.reciprocity)
+            except MemoryError:
+                raise OutOfMemory(f"out of memory computing the form factors of "
+                                  f"{mesh.n_patches} patches: use fewer patches (--patches)"
+                                  ) from None
         from .formfactors.reciprocity import closure_error, reciprocity_error
 
         agg = surface_view_factors(mesh, F)
