@@ -709,3 +709,19 @@ def test_a_real_ctrl_c_in_the_solve_exits_130_with_the_partial_image(tmp_path):
     assert "error: interrupted (Ctrl-C) during the solve after " in err
     assert f"wrote the partial solution ({out})" in err
     assert not [f for f in tmp_path.rglob(".*") if f.is_file()]
+
+
+@pytest.mark.slow
+@pytest.mark.cli
+def test_a_real_address_space_limit_refuses_a_run_that_would_not_fit(tmp_path):
+    import resource
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (4 * 10 ** 9, resource.RLIM_INFINITY))
+
+    p = subprocess.run([sys.executable, "-m", "radiosity", "render", "cornell-box", "-o",
+                        tmp_path / "a.png", "--patches", "40000", "--quiet"],
+                       capture_output=True, text=True, timeout=300, preexec_fn=cap)
+    line = _one_clean_error(p)
+    assert "for the form factors of 399" in line and " is available; about " in line
+    assert list(tmp_path.iterdir()) == []
