@@ -24,7 +24,9 @@ def atomic_path(path: str | os.PathLike):
     old file or the new one. On any failure the temporary file is removed; an
     OS error (disk full, permissions) becomes one RadiosityError line, and any
     other exception (a bug in the writer, KeyboardInterrupt) passes through
-    unchanged after the clean-up.
+    unchanged after the clean-up. The command line turns SIGTERM into an
+    exception too, so a terminated write leaves no temporary file either (a
+    SIGKILL or a power cut can: the name ``.NAME.*.tmp.EXT`` says what it is).
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
