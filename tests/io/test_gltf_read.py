@@ -6,7 +6,10 @@ import base64
 import copy
 import json
 import math
+import os
 import struct
+import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -546,3 +549,273 @@ def test_fuzz_document_structure(key, index, value):
     else:
         doc[key] = value
     _loads_or_explains(lambda: parse_gltf(doc, source="fuzz.gltf"))
+
+
+# --- hostile files: what a scene may read, and what it may make us allocate -------
+
+def _one_line_fast(fn, seconds=1.0):
+    """The one-line SceneError that ``fn()`` raises within ``seconds``."""
+    start = time.perf_counter()
+    with pytest.raises(SceneError) as info:
+        fn()
+    assert time.perf_counter() - start < seconds
+    msg = str(info.value)
+    assert "\n" not in msg and msg
+    return msg
+
+
+def _external_scene(tmp_path, uri, byte_length=None):
+    """scene/s.gltf with one square whose buffer is the file ``uri``; the buffer's
+    bytes are also written to scene/buf.bin and to secret.bin outside the folder."""
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    folder = tmp_path / "scene"
+    folder.mkdir(exist_ok=True)
+    (folder / "buf.bin").write_bytes(bytes(g.data))
+    (tmp_path / "secret.bin").write_bytes(bytes(g.data))
+    doc["buffers"][0]["uri"] = uri
+    if byte_length is not None:
+        doc["buffers"][0]["byteLength"] = byte_length
+    path = folder / "s.gltf"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("uri", ["../secret.bin", "%2e%2e/secret.bin", "%2E%2E%2Fsecret.bin",
+                                 "ABSOLUTE", "LINK", "sub/../../secret.bin"])
+def test_buffer_uri_outside_the_folder_is_refused(tmp_path, uri):
+    if uri == "ABSOLUTE":
+        uri = str(tmp_path / "secret.bin")
+    path = _external_scene(tmp_path, uri)
+    if uri == "LINK":
+        (path.parent / "LINK").symlink_to(tmp_path / "secret.bin")
+    msg = _one_line_fast(lambda: load_gltf(path))
+    assert str(path) in msg and repr(uri) in msg and "outside" in msg
+    msg = _one_line_fast(lambda: load_scene(path))
+    assert repr(uri) in msg
+    # trusted: the opt-in reads it
+    assert load_gltf(path, allow_outside_files=True).surfaces[0].area == pytest.approx(1.0)
+    assert load_scene(path, allow_outside_files=True).surfaces[0].area == pytest.approx(1.0)
+
+
+def test_etc_passwd_is_never_vertex_data(tmp_path):
+    path = _external_scene(tmp_path, "../../../../../../../../etc/passwd", byte_length=48)
+    assert "outside" in _one_line_fast(lambda: load_gltf(path))
+
+
+@pytest.mark.parametrize("uri", ["file:///etc/passwd", "http://example.com/a.bin",
+                                 "buf.bin%00.png", ""])
+def test_buffer_uri_with_a_scheme_or_junk_is_refused(tmp_path, uri):
+    path = _external_scene(tmp_path, uri)
+    assert repr(uri) in _one_line_fast(lambda: load_gltf(path, allow_outside_files=True))
+
+
+def test_inside_buffer_and_symlink_inside_still_load(tmp_path):
+    path = _external_scene(tmp_path, "alias.bin")
+    (path.parent / "alias.bin").symlink_to(path.parent / "buf.bin")
+    assert load_gltf(path).surfaces[0].area == pytest.approx(1.0)
+
+
+def test_image_uri_outside_the_folder_is_refused(tmp_path):
+    path = _external_scene(tmp_path, "buf.bin")
+    doc = json.loads(path.read_text())
+    doc["images"] = [{"uri": "../../etc/passwd"}]
+    path.write_text(json.dumps(doc))
+    assert "images[0]" in _one_line_fast(lambda: load_gltf(path))
+    doc["images"] = [{"uri": "texture.png"}, {"uri": "data:image/png;base64,AAAA"}]
+    path.write_text(json.dumps(doc))
+    load_gltf(path)  # images inside the folder are not read at all: no complaint
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_fifo_buffer_is_refused_without_blocking(tmp_path):
+    path = _external_scene(tmp_path, "pipe.bin")
+    os.mkfifo(path.parent / "pipe.bin")
+    box = {}
+
+    def run():
+        try:
+            load_gltf(path)
+        except SceneError as exc:
+            box["msg"] = str(exc)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(5)
+    assert not thread.is_alive(), "load_gltf blocked on a FIFO"
+    assert "FIFO" in box["msg"] and "\n" not in box["msg"]
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/urandom"])
+def test_device_buffer_is_refused(tmp_path, device):
+    path = _external_scene(tmp_path, device, byte_length=1 << 30)
+    msg = _one_line_fast(lambda: load_gltf(path, allow_outside_files=True))
+    assert "device" in msg
+    (path.parent / "zero.bin").symlink_to(device)
+    path2 = _external_scene(tmp_path, "zero.bin", byte_length=1 << 30)
+    assert "outside" in _one_line_fast(lambda: load_gltf(path2))
+    assert "device" in _one_line_fast(lambda: load_gltf(path2, allow_outside_files=True))
+
+
+def test_buffer_file_shorter_than_declared_is_refused(tmp_path):
+    path = _external_scene(tmp_path, "buf.bin", byte_length=10 ** 12)
+    msg = _one_line_fast(lambda: load_gltf(path))
+    assert "declares 1000000000000 bytes" in msg
+
+
+def test_buffer_file_longer_than_declared_reads_the_declared_part(tmp_path):
+    path = _external_scene(tmp_path, "buf.bin")
+    with open(path.parent / "buf.bin", "ab") as f:
+        f.write(b"\xff" * 4096)
+    assert load_gltf(path).surfaces[0].area == pytest.approx(1.0)
+
+
+def test_scene_file_that_is_a_fifo_is_refused(tmp_path):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    os.mkfifo(tmp_path / "p.gltf")
+    box = {}
+
+    def run():
+        try:
+            load_gltf(tmp_path / "p.gltf")
+        except SceneError as exc:
+            box["msg"] = str(exc)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(5)
+    assert not thread.is_alive(), "load_gltf blocked on a FIFO"
+    assert "FIFO" in box["msg"]
+
+
+def _bufferless(count, kind="SCALAR", ctype=5125, sparse=None):
+    """A square whose indices accessor has no bufferView and ``count`` elements."""
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    acc = {"componentType": ctype, "count": count, "type": kind}
+    if sparse is not None:
+        acc["sparse"] = sparse
+    doc["accessors"].append(acc)
+    doc["meshes"][0]["primitives"][0]["indices"] = len(doc["accessors"]) - 1
+    return doc
+
+
+@pytest.mark.parametrize("count", [3 * 10 ** 8, 10 ** 9, 2 ** 62])
+def test_bufferless_accessor_count_bomb_is_refused(count):
+    doc = _bufferless(count)
+    assert len(json.dumps(doc)) < 2000
+    msg = _one_line_fast(lambda: parse_gltf(doc, source="bomb.gltf"))
+    assert "accessors[2]" in msg and str(count) in msg
+
+
+def test_bufferless_position_bomb_is_refused():
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    doc["accessors"].append({"componentType": 5126, "count": 3 * 10 ** 8, "type": "VEC3"})
+    doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = len(doc["accessors"]) - 1
+    del doc["meshes"][0]["primitives"][0]["indices"]
+    _one_line_fast(lambda: parse_gltf(doc, source="bomb.gltf"))
+
+
+def test_sparse_accessor_bomb_is_refused():
+    g = Gltf()
+    g.square_node()
+    where = g.view(np.array([0], "<u4").tobytes())
+    values = g.view(np.array([1], "<u4").tobytes())
+    doc = g.finish()
+    doc["accessors"].append({"componentType": 5125, "count": 3 * 10 ** 8, "type": "SCALAR",
+                             "sparse": {"count": 1, "indices": {"bufferView": where,
+                                                                "componentType": 5125},
+                                        "values": {"bufferView": values}}})
+    doc["meshes"][0]["primitives"][0]["indices"] = len(doc["accessors"]) - 1
+    _one_line_fast(lambda: parse_gltf(doc, source="bomb.gltf"))
+
+
+def test_small_bufferless_accessor_still_reads_as_zeros():
+    # six zero indices: two degenerate triangles, which the scene refuses as having no area
+    with pytest.raises(SceneError):
+        parse_gltf(_bufferless(6))
+    g = Gltf()
+    g.square_node()
+    doc = g.finish()
+    doc["accessors"].append({"componentType": 5126, "count": 4, "type": "VEC3"})
+    assert parse_gltf(doc).surfaces[0].area == pytest.approx(1.0)  # unused: no effect
+
+
+def test_instancing_bomb_is_refused():
+    # one big mesh (a bufferless POSITION of 300,000 vertices, within the
+    # accessor budget) instanced by thousands of nodes: the output is bounded too
+    g = Gltf()
+    g.material()
+    doc = g.finish()
+    doc["accessors"] = [{"componentType": 5126, "count": 300_000, "type": "VEC3"}]
+    doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}]
+    doc["nodes"] = [{"mesh": 0} for _ in range(5000)]
+    doc["scenes"] = [{"nodes": list(range(5000))}]
+    assert len(json.dumps(doc)) < 100_000
+    _one_line_fast(lambda: parse_gltf(doc, source="bomb.gltf"), seconds=2)
+
+
+def _chain(depth, extra_child=False):
+    g = Gltf()
+    g.square_node()  # node 0, a root
+    doc = g.finish()
+    doc["nodes"][0]["children"] = [1]
+    for i in range(1, depth):
+        doc["nodes"].append({"children": [i + 1, i + 1] if extra_child else [i + 1]})
+    doc["nodes"].append({"mesh": 0})
+    return doc
+
+
+def test_node_listed_twice_as_a_child_is_refused():
+    doc = _chain(40, extra_child=True)
+    assert len(json.dumps(doc)) < 3000
+    msg = _one_line_fast(lambda: parse_gltf(doc, source="twice.gltf"))
+    assert "nodes[2]" in msg and "parent" in msg
+
+
+def test_node_under_two_parents_is_refused():
+    doc = one_square()
+    doc["nodes"] += [{"children": [0]}, {"children": [0]}]
+    doc["scenes"][0]["nodes"] = [1, 2]
+    msg = _one_line_fast(lambda: parse_gltf(doc, source="two.gltf"))
+    assert "nodes[0]" in msg and "parent" in msg
+
+
+def test_scene_root_that_is_a_child_is_refused():
+    doc = one_square()
+    doc["nodes"].append({"children": [0]})
+    doc["scenes"][0]["nodes"] = [1, 0]
+    assert "nodes[0]" in _one_line_fast(lambda: parse_gltf(doc, source="r.gltf"))
+    doc["scenes"][0]["nodes"] = [0, 0]
+    assert "nodes[0]" in _one_line_fast(lambda: parse_gltf(doc, source="r.gltf"))
+
+
+@pytest.mark.parametrize("cycle", [[[0]], [[1], [0]], [[1], [2], [0]]])
+def test_cycles_are_refused(cycle):
+    doc = one_square()
+    base = len(doc["nodes"])
+    for children in cycle:
+        doc["nodes"].append({"children": [base + c for c in children]})
+    if cycle == [[0]]:
+        doc["nodes"][base]["children"] = [base]
+    doc["scenes"][0]["nodes"].append(base)
+    _one_line_fast(lambda: parse_gltf(doc, source="c.gltf"))
+    del doc["scenes"], doc["scene"]  # no scenes: every root node; the cycle has none
+    assert "cycle" in _one_line_fast(lambda: parse_gltf(doc, source="c.gltf"))
+
+
+def test_deep_chain_loads_in_linear_time():
+    times = []
+    for depth in (10_000, 100_000):
+        doc = _chain(depth)
+        start = time.perf_counter()
+        scene = parse_gltf(doc)
+        times.append(time.perf_counter() - start)
+        assert len(scene.surfaces) == 2
+    assert times[1] < 5

@@ -18,7 +18,7 @@ __all__ = ["load_scene", "BUILTIN_SCENES"]
 LOADERS = {".obj": "obj", ".gltf": "gltf", ".glb": "gltf"}
 
 
-def load_scene(spec: str | Path) -> Scene:
+def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
     """Load a scene from a built-in name (``cornell-box``) or a file path.
 
     Parameters
@@ -26,6 +26,10 @@ def load_scene(spec: str | Path) -> Scene:
     spec : str or Path
         A built-in scene's name (:data:`BUILTIN_SCENES`) or a ``.obj`` (with its
         MTL libraries), ``.gltf`` or ``.glb`` file.
+    allow_outside_files : bool
+        Let the file refer to files outside its own folder (glTF buffers and
+        images, OBJ ``mtllib`` and textures): for trusted files only. Without
+        it such a reference is refused (:mod:`radiosity.io.confine`).
 
     Returns
     -------
@@ -51,6 +55,8 @@ def load_scene(spec: str | Path) -> Scene:
         raise RadiosityError(f"{path}: no such file")
     if LOADERS[ext] == "obj":
         from .obj import load_obj
+        if allow_outside_files:
+            return load_obj(path, allow_outside_files=True)
         return load_obj(path)
     from .gltf import load_gltf
-    return load_gltf(path)
+    return load_gltf(path, allow_outside_files=allow_outside_files)

@@ -117,6 +117,7 @@ import base64
 import binascii
 import json
 import math
+import re
 import struct
 import urllib.parse
 import warnings
@@ -129,6 +130,7 @@ from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
 from ..scene import Camera, Material, Scene, Surface
 from .atomic import atomic_write_bytes
+from .confine import FileAccessError, read_limited, read_whole, resolve_reference
 
 __all__ = ["load_gltf", "parse_gltf", "parse_glb", "GLB_MAGIC", "write_gltf", "gltf_document",
            "check_export_path", "GltfTexture", "EXPORT_FORMATS", "UNLIT_MATERIAL",
@@ -144,6 +146,14 @@ _COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 
 _DTYPES = {5120: np.dtype("<i1"), 5121: np.dtype("<u1"), 5122: np.dtype("<i2"),
            5123: np.dtype("<u2"), 5125: np.dtype("<u4"), 5126: np.dtype("<f4")}
 _INDEX_TYPES = (5121, 5123, 5125)
+# What a file's numbers may make us allocate (accessor arrays, sparse copies,
+# the surfaces' vertices and triangles, instances included): this many bytes,
+# plus a multiple of the bytes the file and its buffers really hold.
+_ALLOC_FIXED = 1 << 26  # 64 MiB
+_ALLOC_PER_INPUT_BYTE = 32
+# the largest scene file read into memory (its buffers are read as declared)
+MAX_SCENE_FILE_BYTES = 1 << 32
+_URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 # Extensions whose absence of support cannot change the geometry or light we
 # read; a file that *requires* any other one cannot be read faithfully.
 _SUPPORTED_EXTENSIONS = frozenset({
@@ -154,14 +164,29 @@ _SUPPORTED_EXTENSIONS = frozenset({
 class _Reader:
     """One glTF document and its buffers; methods raise one-line SceneErrors."""
 
-    def __init__(self, doc, source: str, base_dir: Path | None, glb_bin: bytes | None):
+    def __init__(self, doc, source: str, base_dir: Path | None, glb_bin: bytes | None,
+                 allow_outside: bool = False, input_bytes: int = 0):
         if not isinstance(doc, dict):
             raise self.error_at(source, "the JSON top level is not an object")
         self.doc = doc
         self.source = source
         self.base_dir = base_dir
         self.glb_bin = glb_bin
+        self.allow_outside = allow_outside
         self._buffers: dict[int, bytes] = {}
+        self._accessors: dict[int, np.ndarray] = {}
+        # the allocation budget grows with the bytes actually read
+        self.input_bytes = input_bytes
+        self.allocated = 0
+
+    def charge(self, n_bytes: int, what: str) -> None:
+        """Count ``n_bytes`` against the file's allocation budget before allocating them."""
+        budget = _ALLOC_FIXED + _ALLOC_PER_INPUT_BYTE * self.input_bytes
+        if self.allocated + n_bytes > budget:
+            raise self.error(f"{what} would need {_size(self.allocated + n_bytes)} in all, "
+                             f"more than the {_size(budget)} this {_size(self.input_bytes)} "
+                             "file may ask for; refused as malformed or hostile")
+        self.allocated += n_bytes
 
     @staticmethod
     def error_at(source: str, message: str) -> SceneError:
@@ -230,10 +255,11 @@ class _Reader:
         elif uri.startswith("data:"):
             data = self._data_uri(uri, label)
         else:
-            data = self._external(uri, label)
+            data = self._external(uri, label, length)
         if len(data) < length:
             raise self.error(f"{label} declares {length} bytes but holds only {len(data)}")
         self._buffers[index] = data[:length]
+        self.input_bytes += length
         return self._buffers[index]
 
     def _data_uri(self, uri: str, label: str) -> bytes:
@@ -245,15 +271,35 @@ class _Reader:
         except (binascii.Error, ValueError):
             raise self.error(f"{label}: the base64 data URI is corrupt") from None
 
-    def _external(self, uri: str, label: str) -> bytes:
+    def reference(self, uri: str, label: str) -> Path:
+        """The file a (non-``data:``) URI names, confined to the scene's folder."""
+        if _URI_SCHEME.match(uri):
+            raise self.error(f"{label} URI {_short(uri, 80)} has a scheme; only relative "
+                             "paths and 'data:' URIs are read")
         if self.base_dir is None:
-            raise self.error(f"missing buffer: {label} refers to the file '{_short(uri)}' "
+            raise self.error(f"missing buffer: {label} refers to the file {_short(uri, 80)} "
                              "but there is no folder to look for it in")
-        path = self.base_dir / urllib.parse.unquote(uri)
         try:
-            return path.read_bytes()
-        except OSError:
-            raise self.error(f"missing buffer: {label} file '{path}' cannot be read") from None
+            return resolve_reference(self.base_dir, uri, allow_outside=self.allow_outside,
+                                     what=f"{label} URI")
+        except FileAccessError as exc:
+            raise self.error(str(exc)) from None
+
+    def _external(self, uri: str, label: str, length: int) -> bytes:
+        path = self.reference(uri, label)
+        try:
+            return read_limited(path, length, what=f"{label} URI {_short(uri, 80)}")
+        except FileAccessError as exc:
+            raise self.error(f"missing buffer: {exc}") from None
+
+    def check_images(self) -> None:
+        """Image URIs are not read, but one leading outside the folder is refused."""
+        for k, image in enumerate(self.array("images")):
+            uri = image.get("uri") if isinstance(image, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                if self.base_dir is None and not _URI_SCHEME.match(uri):
+                    continue
+                self.reference(uri, f"images[{k}]")
 
     def accessor(self, index, what: str, allowed: tuple[int, ...] | None = None,
                  types: tuple[str, ...] | None = None) -> np.ndarray:
@@ -266,17 +312,24 @@ class _Reader:
         kind = acc.get("type")
         if not isinstance(kind, str) or kind not in _COMPONENTS or (types and kind not in types):
             raise self.error(f"{label} ({what}): unsupported type {_short(kind)}")
+        if index in self._accessors:
+            return self._accessors[index]
         dtype, ncomp = _DTYPES[ctype], _COMPONENTS[kind]
         count = self.integer(acc, "count", None, label, minimum=1)
         offset = self.integer(acc, "byteOffset", 0, label)
+        normalized = acc.get("normalized") is True and ctype != 5126
+        # bounded before anything is allocated: the elements, a sparse copy, floats
+        n_bytes = count * ncomp * (dtype.itemsize * (1 + ("sparse" in acc)) + 8 * normalized)
+        self.charge(n_bytes, f"{label} ({what}) of count {count}")
         if "bufferView" in acc:
             out = self._view_elements(acc["bufferView"], label, offset, count, dtype, ncomp)
         else:
             out = np.zeros((count, ncomp), dtype)  # the spec's all-zero accessor
         if "sparse" in acc:
             out = self._sparse(acc["sparse"], label, out)
-        if acc.get("normalized") is True and ctype != 5126:
+        if normalized:
             out = _denormalize(out)
+        self._accessors[index] = out
         return out
 
     def _view_elements(self, view_index, label: str, offset: int, count: int,
@@ -399,6 +452,14 @@ class _Reader:
             raise self.error(f"{label}: {exc}") from None
 
 
+def _size(n_bytes: int) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
+        if n_bytes < 1024 or unit == "TiB":
+            return f"{n_bytes:.0f} {unit}" if unit == "bytes" else f"{n_bytes:.1f} {unit}"
+        n_bytes /= 1024
+    raise AssertionError
+
+
 def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -465,12 +526,15 @@ def _triangles(reader: _Reader, prim: dict, n_vertices: int, label: str) -> np.n
         raise reader.error(f"{label}: unsupported primitive mode {_short(mode)} "
                            "(supported: 4 triangles, 5 strip, 6 fan)")
     if "indices" in prim:
-        idx = reader.accessor(prim["indices"], f"{label} indices", allowed=_INDEX_TYPES,
-                              types=("SCALAR",)).reshape(-1).astype(np.int64)
+        raw = reader.accessor(prim["indices"], f"{label} indices", allowed=_INDEX_TYPES,
+                              types=("SCALAR",))
+        reader.charge(raw.size * 8 * 4, f"{label} indices")  # int64 and the triangles
+        idx = raw.reshape(-1).astype(np.int64)
         if idx.size and idx.max() >= n_vertices:
             raise reader.error(f"{label}: vertex index {int(idx.max())} is out of range "
                                f"({n_vertices} vertices)")
     else:
+        reader.charge(n_vertices * 8 * 4, f"{label} triangles")
         idx = np.arange(n_vertices, dtype=np.int64)
     if mode == 4:
         if len(idx) % 3:
@@ -487,21 +551,67 @@ def _triangles(reader: _Reader, prim: dict, n_vertices: int, label: str) -> np.n
     return np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)
 
 
-def _scene_roots(reader: _Reader) -> list[int]:
-    scenes = reader.array("scenes")
+def _node_parents(reader: _Reader) -> list[int | None]:
+    """Each node's parent, checked to form disjoint strict trees (glTF 2.0, 3.5.3).
+
+    A node listed twice as a child (by one parent or by two), and a cycle, are
+    refused: one pass over the nodes, then one over the trees, so linear.
+    """
     nodes = reader.array("nodes")
-    if scenes:
-        index = reader.doc.get("scene", 0)
-        scene = reader.item("scenes", index, "'scene'")
-        roots = scene.get("nodes", [])
-        if not isinstance(roots, list):
-            raise reader.error(f"scenes[{index}]: 'nodes' is not an array")
-        return roots
-    children = set()
-    for node in nodes:
-        if isinstance(node, dict) and isinstance(node.get("children"), list):
-            children.update(c for c in node["children"] if _is_int(c))
-    return [i for i in range(len(nodes)) if i not in children]
+    parents: list[int | None] = [None] * len(nodes)
+    for p, node in enumerate(nodes):
+        if not isinstance(node, dict) or "children" not in node:
+            continue
+        children = node["children"]
+        if not isinstance(children, list):
+            raise reader.error(f"nodes[{p}]: 'children' is not an array")
+        for c in children:
+            if not _is_int(c) or not 0 <= c < len(nodes):
+                raise reader.error(f"nodes[{p}] refers to nodes[{_short(c)}], which does not "
+                                   f"exist (there are {len(nodes)})")
+            if c == p:
+                raise reader.error(f"nodes[{c}] is its own child (a cycle in the hierarchy)")
+            if parents[c] is not None:
+                how = (f"is listed twice as a child of nodes[{p}]" if parents[c] == p
+                       else f"has two parents, nodes[{parents[c]}] and nodes[{p}]")
+                raise reader.error(f"nodes[{c}] {how}; a node may have one parent (glTF: "
+                                   "the hierarchy is a set of disjoint trees)")
+            parents[c] = p
+    # with one parent each, a node that no root reaches lies on (or under) a cycle
+    reached = [False] * len(nodes)
+    stack = [i for i in range(len(nodes)) if parents[i] is None]
+    while stack:
+        i = stack.pop()
+        reached[i] = True
+        node = nodes[i]
+        if isinstance(node, dict):
+            stack.extend(node.get("children", ()))
+    if not all(reached):
+        first = reached.index(False)
+        raise reader.error(f"nodes[{first}] is its own ancestor (a cycle in the hierarchy)")
+    return parents
+
+
+def _scene_roots(reader: _Reader, parents: list[int | None]) -> list[int]:
+    scenes = reader.array("scenes")
+    if not scenes:
+        return [i for i, p in enumerate(parents) if p is None]
+    index = reader.doc.get("scene", 0)
+    scene = reader.item("scenes", index, "'scene'")
+    roots = scene.get("nodes", [])
+    if not isinstance(roots, list):
+        raise reader.error(f"scenes[{index}]: 'nodes' is not an array")
+    seen = set()
+    for r in roots:
+        reader.item("nodes", r, f"scenes[{index}]")
+        if parents[r] is not None:
+            raise reader.error(f"scenes[{index}] lists nodes[{r}], a child of "
+                               f"nodes[{parents[r]}], as a root; scene roots must be root "
+                               "nodes")
+        if r in seen:
+            raise reader.error(f"scenes[{index}] lists nodes[{r}] twice")
+        seen.add(r)
+    return roots
 
 
 def _check_extensions(reader: _Reader) -> None:
@@ -527,18 +637,18 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
     camera: Camera | None = None
     meshes_cache: dict = {}
 
-    stack = [(root, np.eye(4), ()) for root in reversed(_scene_roots(reader))]
+    reader.check_images()
+    parents = _node_parents(reader)
+    # depth first in file order; the trees were checked, so each node comes once
+    stack = [(root, np.eye(4)) for root in reversed(_scene_roots(reader, parents))]
     while stack:
-        index, parent, path = stack.pop()
-        if index in path:
-            raise reader.error(f"nodes[{index}] is its own ancestor (a cycle in the hierarchy)")
-        node = reader.item("nodes", index, "a scene" if not path else f"nodes[{path[-1]}]")
+        index, parent = stack.pop()
+        node = reader.item("nodes", index, "a scene" if parents[index] is None
+                           else f"nodes[{parents[index]}]")
         label = f"nodes[{index}]"
         world = parent @ _local_matrix(reader, node, label)
         children = node.get("children", [])
-        if not isinstance(children, list):
-            raise reader.error(f"{label}: 'children' is not an array")
-        stack.extend((c, world, path + (index,)) for c in reversed(children))
+        stack.extend((c, world) for c in reversed(children))
         if "camera" in node and camera is None:
             camera = reader.camera(node["camera"], world)
         if "mesh" not in node:
@@ -557,6 +667,9 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
             mat = reader.material(mat_index, material_names, materials)
             surf_name = f"{base_name}.{mat.name}" if len(by_material) > 1 else base_name
             surf_name = _unique(surf_name, surface_names)
+            # every instance is a copy: vertices and triangles, and the Surface's own
+            reader.charge(2 * 24 * sum(len(p) + len(t) for p, t in parts),
+                          f"{label} (an instance of meshes[{node['mesh']}])")
             verts, tris, shift = [], [], 0
             for positions, t in parts:
                 verts.append(positions @ world[:3, :3].T + world[:3, 3])
@@ -595,8 +708,10 @@ def _mesh_primitives(reader: _Reader, mesh_index, mesh: dict, cache: dict) -> li
         attrs = prim.get("attributes")
         if not isinstance(attrs, dict) or "POSITION" not in attrs:
             raise reader.error(f"{label} has no POSITION attribute")
-        positions = reader.accessor(attrs["POSITION"], f"{label} POSITION",
-                                    types=("VEC3",)).astype(np.float64)
+        raw_positions = reader.accessor(attrs["POSITION"], f"{label} POSITION",
+                                        types=("VEC3",))
+        reader.charge(raw_positions.size * 8, f"{label} POSITION")
+        positions = raw_positions.astype(np.float64)
         if not np.all(np.isfinite(positions)):
             raise reader.error(f"{label}: POSITION contains NaN or infinity")
         tris = _triangles(reader, prim, len(positions), label)
@@ -654,7 +769,8 @@ def _split_glb(data: bytes, source: str) -> tuple[bytes, bytes | None]:
 
 
 def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
-               source: str | None = None, glb_bin: bytes | None = None) -> Scene:
+               source: str | None = None, glb_bin: bytes | None = None, *,
+               allow_outside_files: bool = False, _input_bytes: int = 0) -> Scene:
     """Build a Scene from a parsed glTF JSON document.
 
     Parameters
@@ -670,14 +786,24 @@ def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
         Name used in error messages; defaults to ``name``.
     glb_bin : bytes, optional
         The GLB binary chunk, which buffer 0 without a ``uri`` refers to.
+    allow_outside_files : bool
+        Let buffer and image URIs lead outside ``base_dir`` (for trusted files;
+        :mod:`radiosity.io.confine`). Only regular files are read either way.
 
     Raises
     ------
     SceneError
         One line naming ``source``.
+
+    Notes
+    -----
+    What the file's numbers may make the reader allocate (accessors, sparse
+    copies, the surfaces of every mesh instance) is bounded before it is
+    allocated: 64 MiB plus 32 times the bytes the file and its buffers hold.
     """
     source = source or name
-    reader = _Reader(doc, source, Path(base_dir) if base_dir is not None else None, glb_bin)
+    reader = _Reader(doc, source, Path(base_dir) if base_dir is not None else None, glb_bin,
+                     allow_outside=allow_outside_files, input_bytes=_input_bytes)
     try:
         # overflow to infinity is caught where it matters, as non-finite vertices
         with np.errstate(over="ignore", invalid="ignore"):
@@ -693,7 +819,7 @@ def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
 
 
 def parse_glb(data: bytes, base_dir: str | Path | None = None, name: str = "scene",
-              source: str | None = None) -> Scene:
+              source: str | None = None, *, allow_outside_files: bool = False) -> Scene:
     """Build a Scene from the bytes of a GLB file (or of a glTF JSON file).
 
     Parameters
@@ -701,7 +827,7 @@ def parse_glb(data: bytes, base_dir: str | Path | None = None, name: str = "scen
     data : bytes
         The file contents; text not starting with the GLB magic is read as
         glTF JSON.
-    base_dir, name, source
+    base_dir, name, source, allow_outside_files
         As for :func:`parse_gltf`.
 
     Raises
@@ -715,15 +841,19 @@ def parse_glb(data: bytes, base_dir: str | Path | None = None, name: str = "scen
         doc = _read_json(json_chunk, source)
     else:
         doc, binary = _read_json(data, source), None
-    return parse_gltf(doc, base_dir, name, source, glb_bin=binary)
+    return parse_gltf(doc, base_dir, name, source, glb_bin=binary,
+                      allow_outside_files=allow_outside_files, _input_bytes=len(data))
 
 
-def load_gltf(path: str | Path) -> Scene:
+def load_gltf(path: str | Path, *, allow_outside_files: bool = False) -> Scene:
     """Load a ``.gltf`` or ``.glb`` file as a Scene.
 
     Parameters
     ----------
     path : str or Path
+    allow_outside_files : bool
+        Let buffer and image URIs lead outside the file's folder (trusted files
+        only; see :mod:`radiosity.io.confine`).
 
     Returns
     -------
@@ -738,13 +868,14 @@ def load_gltf(path: str | Path) -> Scene:
     """
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        data = read_whole(path, max_bytes=MAX_SCENE_FILE_BYTES, what="cannot read")
+    except FileAccessError as exc:
+        raise SceneError(f"{path}: {exc}") from None
     if path.suffix.lower() == ".glb" and data[:4] != GLB_MAGIC:
         # check the header even if someone saved JSON under .glb: say what is wrong
         _split_glb(data, str(path))
-    return parse_glb(data, base_dir=path.parent, name=path.stem, source=str(path))
+    return parse_glb(data, base_dir=path.parent, name=path.stem, source=str(path),
+                     allow_outside_files=allow_outside_files)
 
 
 # --------------------------------------------------------------------------- writing
