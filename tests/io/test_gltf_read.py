@@ -525,12 +525,15 @@ def test_fuzz_any_bytes(data):
 
 
 _json = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 10) | st.floats() | st.text(max_size=5),
+    st.none() | st.booleans() | st.integers(-3, 10) | st.floats() | st.text(max_size=5)
+    | st.sampled_from([2 ** 31, 3 * 10 ** 8, 2 ** 62, "../../etc/passwd", "/dev/zero",
+                       "%2e%2e/x.bin", "file:///etc/passwd"]),
     lambda inner: st.lists(inner, max_size=4)
     | st.dictionaries(st.sampled_from(["nodes", "mesh", "meshes", "primitives", "attributes",
                                        "POSITION", "indices", "accessors", "bufferView",
                                        "count", "type", "componentType", "scenes", "scene",
-                                       "children", "matrix", "materials", "camera"]),
+                                       "children", "matrix", "materials", "camera",
+                                       "uri", "byteLength", "sparse", "images"]),
                       inner, max_size=4),
     max_leaves=20)
 
@@ -818,4 +821,31 @@ def test_deep_chain_loads_in_linear_time():
         scene = parse_gltf(doc)
         times.append(time.perf_counter() - start)
         assert len(scene.surfaces) == 2
-    assert times[1] < 5
+    assert times[1] < 2
+
+
+def test_many_equal_names_are_made_unique_in_linear_time():
+    doc = one_square(name="a")
+    n = 20_000
+    doc["nodes"] += [{"mesh": 0, "name": "a"} for _ in range(n)] + [{"mesh": 0, "name": "a_3"}]
+    doc["scenes"][0]["nodes"] = list(range(n + 2))
+    start = time.perf_counter()
+    scene = parse_gltf(doc)
+    assert time.perf_counter() - start < 5
+    names = [s.name for s in scene.surfaces]
+    assert len(set(names)) == n + 2
+    assert names[:4] == ["a", "a_2", "a_3", "a_4"] and names[-1] == "a_3_2"
+
+
+@FUZZ
+@given(st.lists(st.lists(st.integers(0, 7), max_size=4), min_size=1, max_size=8),
+       st.lists(st.integers(0, 7), max_size=4))
+def test_fuzz_node_hierarchy(children, roots):
+    # random children lists and scene roots over up to eight nodes, one with the square
+    doc = one_square()
+    doc["nodes"] = [{"children": [c for c in kids if c < len(children)], "mesh": 0}
+                    for kids in children]
+    doc["scenes"][0]["nodes"] = [r for r in roots if r < len(children)]
+    start = time.perf_counter()
+    _loads_or_explains(lambda: parse_gltf(doc, source="fuzz.gltf"))
+    assert time.perf_counter() - start < 1

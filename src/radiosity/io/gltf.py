@@ -379,7 +379,7 @@ class _Reader:
 
     # --- scene content -------------------------------------------------------
 
-    def material(self, index, taken: set[str], cache: dict) -> Material:
+    def material(self, index, taken: dict[str, int], cache: dict) -> Material:
         if index in cache:
             return cache[index]
         if index is None:
@@ -473,13 +473,21 @@ def _short(value, limit: int = 40) -> str:
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
-def _unique(name: str, taken: set[str]) -> str:
-    """``name``, or ``name_2``, ``name_3``, ... if already taken; marks it taken."""
-    candidate, k = name, 1
-    while candidate in taken:
+def _unique(name: str, taken: dict[str, int]) -> str:
+    """``name``, or ``name_2``, ``name_3``, ... if already taken; marks it taken.
+
+    ``taken`` maps each name taken to the next suffix to try for it, so that n
+    equal names cost O(n), not O(n^2).
+    """
+    if name not in taken:
+        taken[name] = 2
+        return name
+    k = taken[name]
+    while f"{name}_{k}" in taken:
         k += 1
-        candidate = f"{name}_{k}"
-    taken.add(candidate)
+    taken[name] = k + 1
+    candidate = f"{name}_{k}"
+    taken[candidate] = 2
     return candidate
 
 
@@ -500,7 +508,13 @@ def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def _local_matrix(reader: _Reader, node: dict, label: str) -> np.ndarray:
+_TRANSFORM_KEYS = ("matrix", "translation", "rotation", "scale")
+
+
+def _local_matrix(reader: _Reader, node: dict, label: str) -> np.ndarray | None:
+    """The node's local transform, or None for the identity (no transform given)."""
+    if not any(key in node for key in _TRANSFORM_KEYS):
+        return None
     if "matrix" in node:
         # glTF stores matrices column-major
         return reader.number(node, "matrix", None, label, size=16).reshape(4, 4).T
@@ -631,8 +645,8 @@ def _check_extensions(reader: _Reader) -> None:
 def _build_scene(reader: _Reader, name: str) -> Scene:
     _check_extensions(reader)
     surfaces: list[Surface] = []
-    surface_names: set[str] = set()
-    material_names: set[str] = set()
+    surface_names: dict[str, int] = {}
+    material_names: dict[str, int] = {}
     materials: dict = {}
     camera: Camera | None = None
     meshes_cache: dict = {}
@@ -646,7 +660,8 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
         node = reader.item("nodes", index, "a scene" if parents[index] is None
                            else f"nodes[{parents[index]}]")
         label = f"nodes[{index}]"
-        world = parent @ _local_matrix(reader, node, label)
+        local = _local_matrix(reader, node, label)
+        world = parent if local is None else parent @ local  # shared, never written to
         children = node.get("children", [])
         stack.extend((c, world) for c in reversed(children))
         if "camera" in node and camera is None:
