@@ -25,6 +25,7 @@ from radiosity.io.gltf import load_gltf, parse_glb, parse_gltf
 from radiosity.scene import Scene
 
 DATA = Path(__file__).resolve().parents[1] / "data"
+HOSTILE = Path(__file__).resolve().parent / "hostile"
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -849,3 +850,26 @@ def test_fuzz_node_hierarchy(children, roots):
     start = time.perf_counter()
     _loads_or_explains(lambda: parse_gltf(doc, source="fuzz.gltf"))
     assert time.perf_counter() - start < 1
+
+
+_HOSTILE_SAYS = {
+    "gltf_uri_parent.gltf": "outside", "gltf_uri_absolute.gltf": "outside",
+    "gltf_uri_percent.gltf": "outside", "gltf_uri_dev_zero.gltf": "outside",
+    "gltf_uri_file_scheme.gltf": "scheme", "gltf_uri_short.gltf": "declares 1048576 bytes",
+    "gltf_image_outside.gltf": "images[0]", "gltf_count_bomb.gltf": "count 300000000",
+    "gltf_count_bomb.glb": "count 1000000000", "gltf_twice_child.gltf": "twice",
+    "gltf_two_parents.gltf": "two parents", "gltf_cycle.gltf": "cycle",
+}
+
+
+@pytest.mark.parametrize("name", sorted(_HOSTILE_SAYS))
+def test_hostile_files(name):
+    # the fixed corpus (tests/io/hostile/make_gltf.py writes it): one line, at once
+    path = HOSTILE / name
+    assert path.stat().st_size < 10_000
+    msg = _one_line_fast(lambda: load_scene(path))
+    assert msg.startswith(str(path)) and _HOSTILE_SAYS[name] in msg
+
+
+def test_hostile_corpus_is_complete():
+    assert sorted(p.name for p in HOSTILE.glob("gltf_*.gl*")) == sorted(_HOSTILE_SAYS)
