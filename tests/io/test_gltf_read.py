@@ -693,6 +693,9 @@ def test_scene_file_that_is_a_fifo_is_refused(tmp_path):
     thread.join(5)
     assert not thread.is_alive(), "load_gltf blocked on a FIFO"
     assert "FIFO" in box["msg"]
+    assert "not a regular file" in _one_line_fast(lambda: load_scene(tmp_path / "p.gltf"))
+    (tmp_path / "d.gltf").mkdir()
+    assert "not a regular file" in _one_line_fast(lambda: load_scene(tmp_path / "d.gltf"))
 
 
 def _bufferless(count, kind="SCALAR", ctype=5125, sparse=None):

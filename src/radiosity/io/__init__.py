@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import RadiosityError
+from ..errors import RadiosityError, SceneError
 from ..scene import Scene
 from .builtin import BUILTIN_SCENES
 
@@ -51,8 +51,11 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
             raise RadiosityError(f"unknown scene '{spec}': not a file and not a built-in ({known})")
         raise RadiosityError(
             f"{path}: unsupported file type '{path.suffix or '(none)'}' (use .obj, .gltf or .glb)")
-    if not path.is_file():
+    if not path.exists():
         raise RadiosityError(f"{path}: no such file")
+    if not path.is_file():
+        # a folder, FIFO or device: refused before anything opens it (a FIFO would block)
+        raise SceneError(f"{path}: not a regular file")
     if LOADERS[ext] == "obj":
         from .obj import load_obj
         if allow_outside_files:

@@ -184,8 +184,9 @@ class _Reader:
         budget = _ALLOC_FIXED + _ALLOC_PER_INPUT_BYTE * self.input_bytes
         if self.allocated + n_bytes > budget:
             raise self.error(f"{what} would need {_size(self.allocated + n_bytes)} in all, "
-                             f"more than the {_size(budget)} allowed for a file of "
-                             f"{_size(self.input_bytes)}; refused as malformed or hostile")
+                             f"over this file's limit of {_size(budget)} (64 MiB + "
+                             f"{_ALLOC_PER_INPUT_BYTE} x its {_size(self.input_bytes)}); "
+                             "refused as malformed or hostile")
         self.allocated += n_bytes
 
     @staticmethod
