@@ -10,7 +10,12 @@ from pathlib import Path
 import pytest
 
 from radiosity.errors import SceneError
-from radiosity.io.confine import FileAccessError, read_limited, read_whole, resolve_reference
+from radiosity.io.confine import (
+    FileAccessError,
+    read_limited,
+    read_whole,
+    resolve_reference,
+)
 
 
 @pytest.fixture

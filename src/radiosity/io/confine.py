@@ -33,8 +33,7 @@ from pathlib import Path
 
 from ..errors import SceneError
 
-__all__ = ["FileAccessError", "resolve_reference", "read_limited", "read_whole",
-           "OUTSIDE_HINT"]
+__all__ = ["OUTSIDE_HINT", "FileAccessError", "read_limited", "read_whole", "resolve_reference"]
 
 OUTSIDE_HINT = ("pass --allow-outside-files (Python: allow_outside_files=True) "
                 "if you trust the file")

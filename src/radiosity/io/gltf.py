@@ -119,7 +119,6 @@ import json
 import math
 import re
 import struct
-import urllib.parse
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path

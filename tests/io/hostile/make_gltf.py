@@ -8,7 +8,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from test_gltf_read import Gltf, _bufferless, _chain  # noqa: E402
+from test_gltf_read import Gltf, _bufferless, _chain
 
 
 def square():
@@ -18,7 +18,7 @@ def square():
 
 
 def with_uri(uri, byte_length=None):
-    g, doc = square()
+    _, doc = square()
     doc["buffers"][0]["uri"] = uri
     if byte_length is not None:
         doc["buffers"][0]["byteLength"] = byte_length
