@@ -825,7 +825,7 @@ def test_deep_chain_loads_in_linear_time():
         scene = parse_gltf(doc)
         times.append(time.perf_counter() - start)
         assert len(scene.surfaces) == 2
-    assert times[1] < 2
+    assert times[1] < 10  # 0.2 s alone; it was 113 s with the path copied per level
 
 
 def test_many_equal_names_are_made_unique_in_linear_time():
@@ -835,7 +835,7 @@ def test_many_equal_names_are_made_unique_in_linear_time():
     doc["scenes"][0]["nodes"] = list(range(n + 2))
     start = time.perf_counter()
     scene = parse_gltf(doc)
-    assert time.perf_counter() - start < 5
+    assert time.perf_counter() - start < 20  # about 2 s; it was 46 s when quadratic
     names = [s.name for s in scene.surfaces]
     assert len(set(names)) == n + 2
     assert names[:4] == ["a", "a_2", "a_3", "a_4"] and names[-1] == "a_3_2"
@@ -876,3 +876,19 @@ def test_hostile_files(name):
 
 def test_hostile_corpus_is_complete():
     assert sorted(p.name for p in HOSTILE.glob("gltf_*.gl*")) == sorted(_HOSTILE_SAYS)
+
+
+def test_budget_counts_external_buffers_before_their_accessors(tmp_path, monkeypatch):
+    # a big external buffer is counted in the file's size before its accessors
+    # are charged, so a legitimate large scene is not refused
+    import radiosity.io.gltf as gltf_module
+    monkeypatch.setattr(gltf_module, "_ALLOC_FIXED", 0)
+    g = Gltf()
+    g.material()
+    rng = np.random.default_rng(1)
+    g.node(mesh=g.mesh(g.primitive(positions=rng.random((30_000, 3)), indices=None)))
+    doc = g.finish()
+    (tmp_path / "big.bin").write_bytes(bytes(g.data))
+    doc["buffers"][0]["uri"] = "big.bin"
+    (tmp_path / "big.gltf").write_text(json.dumps(doc))
+    assert len(load_gltf(tmp_path / "big.gltf").surfaces) == 1

@@ -318,6 +318,10 @@ class _Reader:
         count = self.integer(acc, "count", None, label, minimum=1)
         offset = self.integer(acc, "byteOffset", 0, label)
         normalized = acc.get("normalized") is True and ctype != 5126
+        if "bufferView" in acc:
+            # its buffer first: the bytes it holds raise the budget charged below
+            view = self.item("bufferViews", acc["bufferView"], label)
+            self.buffer(view.get("buffer"), f"bufferViews[{acc['bufferView']}]")
         # bounded before anything is allocated: the elements, a sparse copy, floats
         n_bytes = count * ncomp * (dtype.itemsize * (1 + ("sparse" in acc)) + 8 * normalized)
         self.charge(n_bytes, f"{label} ({what}) of count {count}")
