@@ -892,3 +892,41 @@ def test_budget_counts_external_buffers_before_their_accessors(tmp_path, monkeyp
     doc["buffers"][0]["uri"] = "big.bin"
     (tmp_path / "big.gltf").write_text(json.dumps(doc))
     assert len(load_gltf(tmp_path / "big.gltf").surfaces) == 1
+
+
+_SEGMENTS = ["..", ".", "%2e%2e", "%2E.", "buf.bin", "secret.bin", "sub", "link", "%2f", "",
+             "out", "%2e%2e%2fsecret.bin"]
+
+
+@FUZZ
+@given(st.lists(st.sampled_from(_SEGMENTS), min_size=1, max_size=6), st.booleans())
+def test_fuzz_buffer_uri_never_reads_outside(segments, absolute):
+    # a square inside the folder (area 1) and one outside it (area 49): whatever
+    # the URI, the outside one is never read
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        g = Gltf()
+        g.square_node()
+        inside = bytes(g.data)
+        outside = bytearray(inside)
+        outside[:48] = (UNIT_SQUARE * 7).tobytes()
+        folder = tmp / "scene"
+        (folder / "sub").mkdir(parents=True)
+        (folder / "buf.bin").write_bytes(inside)
+        (folder / "sub" / "buf.bin").write_bytes(inside)
+        (tmp / "secret.bin").write_bytes(bytes(outside))
+        (folder / "link").symlink_to(tmp)
+        (folder / "out").symlink_to(tmp / "secret.bin")
+        uri = "/".join(segments)
+        if absolute:
+            uri = str(folder) + "/" + uri
+        doc = g.finish()
+        doc["buffers"][0]["uri"] = uri
+        (folder / "s.gltf").write_text(json.dumps(doc))
+        try:
+            scene = load_gltf(folder / "s.gltf")
+        except SceneError as exc:
+            assert "\n" not in str(exc)
+        else:
+            assert scene.surfaces[0].area == pytest.approx(1.0), uri
