@@ -34,6 +34,23 @@ unique with ``_2``, ``_3``, ... suffixes. Triangles are kept in file order, and
 reversed under a node whose world transform mirrors (negative determinant), as
 the glTF spec asks, so the front is always the counter-clockwise side.
 
+Files read, and limits
+----------------------
+Buffers come from ``data:`` URIs, the GLB binary chunk, or files named by a
+relative URI, which must lie inside the glTF file's folder after percent-decoding
+and resolving ``..`` and symbolic links (:mod:`radiosity.io.confine`);
+``allow_outside_files=True`` (``--allow-outside-files``) lifts that for trusted
+files. URIs with a scheme (``file:``, ``http:``) are refused. Only regular files
+are opened (never a FIFO or a device), and exactly ``byteLength`` bytes are
+read: a shorter file is refused. Images are not read, but an image URI leading
+outside the folder is refused all the same.
+
+What the file's numbers make the reader allocate (accessors, also those
+without a bufferView, sparse copies, the vertices and triangles of every mesh
+instance) is counted before it is allocated, against 64 MiB plus 32 times the
+bytes the file and its buffers hold. The node hierarchy must be disjoint trees
+(one parent per node, no cycle) and is walked in linear time.
+
 Every problem the file causes raises :class:`~radiosity.errors.SceneError` with
 one line naming the file.
 
