@@ -806,7 +806,7 @@ def _split_glb(data: bytes, source: str) -> tuple[bytes, bytes | None]:
 
 def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
                source: str | None = None, glb_bin: bytes | None = None, *,
-               allow_outside_files: bool = False, _input_bytes: int = 0) -> Scene:
+               allow_outside_files: bool = False) -> Scene:
     """Build a Scene from a parsed glTF JSON document.
 
     Parameters
@@ -837,9 +837,14 @@ def parse_gltf(doc, base_dir: str | Path | None = None, name: str = "scene",
     copies, the surfaces of every mesh instance) is bounded before it is
     allocated: 64 MiB plus 32 times the bytes the file and its buffers hold.
     """
-    source = source or name
+    return _parse(doc, base_dir, name, source or name, glb_bin, allow_outside_files, 0)
+
+
+def _parse(doc, base_dir, name: str, source: str, glb_bin: bytes | None,
+           allow_outside: bool, input_bytes: int) -> Scene:
+    """:func:`parse_gltf`, knowing the size of the file the document came from."""
     reader = _Reader(doc, source, Path(base_dir) if base_dir is not None else None, glb_bin,
-                     allow_outside=allow_outside_files, input_bytes=_input_bytes)
+                     allow_outside=allow_outside, input_bytes=input_bytes)
     try:
         # overflow to infinity is caught where it matters, as non-finite vertices
         with np.errstate(over="ignore", invalid="ignore"):
@@ -877,8 +882,7 @@ def parse_glb(data: bytes, base_dir: str | Path | None = None, name: str = "scen
         doc = _read_json(json_chunk, source)
     else:
         doc, binary = _read_json(data, source), None
-    return parse_gltf(doc, base_dir, name, source, glb_bin=binary,
-                      allow_outside_files=allow_outside_files, _input_bytes=len(data))
+    return _parse(doc, base_dir, name, source, binary, allow_outside_files, len(data))
 
 
 def load_gltf(path: str | Path, *, allow_outside_files: bool = False) -> Scene:
