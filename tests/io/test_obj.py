@@ -421,3 +421,43 @@ def test_load_scene_unknown_builtin():
 
 def test_load_scene_builtin():
     assert load_scene("cornell-box").name == "cornell-box"
+
+
+# --- issue 12, item 7: repeated vertices --------------------------------------
+
+@pytest.mark.parametrize("face, corners", [
+    ("f 5 6 2 2 1", [4, 5, 1, 0]),      # a repeated corner inside the polygon
+    ("f 1 2 3 3", [0, 1, 2]),           # ... at the end
+    ("f 1 2 3 1", [0, 1, 2]),           # the closing pair repeats the first
+    ("f 1 1 2 3 3 3", [0, 1, 2]),
+])
+def test_repeated_consecutive_vertices_are_dropped(face, corners):
+    text = SQUARE + "v 0 0 1\nv 1 0 1\n" + face + "\n"
+    scene = parse_quietly(text)
+    (s,) = scene.surfaces
+    assert s.n_faces == 1
+    assert np.all(np.diff(s.face_offsets) == len(corners))
+    # no zero-length edge is left
+    p = s.face(0)
+    assert np.all(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1) > 0)
+
+
+def test_polygon_left_with_two_vertices_is_dropped_with_the_zero_area_count():
+    text = SQUARE + "f 1 2 3\nf 1 1 2\nf 3 3 3\n"
+    with pytest.warns(UserWarning, match="dropped 2 zero-area faces"):
+        scene = parse_obj(text)
+    assert scene.surfaces[0].n_faces == 1
+
+
+def test_repeated_vertex_polygon_solves(tmp_path):
+    from radiosity.pipeline import Settings, solve_scene
+    text = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+            "v 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+            "mtllib m.mtl\nusemtl wall\n"
+            "f 1 2 3 3 4\nf 5 8 7 6 6\nf 1 5 6 2 2\nf 2 6 7 3\nf 3 7 7 8 4\n"
+            "usemtl light\nf 1 4 8 5 1\n")
+    write(tmp_path, "m.mtl", "newmtl wall\nKd 0.5 0.5 0.5\nnewmtl light\nKe 1 1 1\nKd 0 0 0\n")
+    path = write(tmp_path, "box.obj", text)
+    scene = load_obj(path)
+    result = solve_scene(scene, Settings(patches=50, resolution=16))
+    assert result is not None

@@ -12,6 +12,10 @@ What is read
   as polygons, in file order, so the front is the side from which the corners
   run counter-clockwise. Only position indices are range-checked: texture and
   normal indices are syntax-checked and otherwise ignored, as is their data.
+  A corner that repeats the one before it (``f 1 2 2 3``, or a last corner
+  equal to the first) is dropped: zero-length edges would give zero-area
+  patches; a polygon left with fewer than three corners is dropped with the
+  other zero-area faces.
 - ``o name`` and ``g name``: the last of the two seen names the surface that
   the following faces belong to (``g a b``, several groups, is the one name
   ``a b``). All faces under one name form one surface,
@@ -306,7 +310,7 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
                 raise ctx.error(f"vertex needs three coordinates, got {len(tokens)}")
             coords.append(_floats(tokens[:3], ctx, "vertex coordinate"))
         elif keyword in ("f", "fo"):
-            corners = _face(tokens, len(coords), ctx)
+            corners = _drop_repeats(_face(tokens, len(coords), ctx))
             if max(corners) > max_index:
                 max_index, max_index_line = max(corners), ctx.line
             flat, counts = groups.setdefault(group, {}).setdefault(material, ([], []))
@@ -385,6 +389,20 @@ def _face(tokens: list[str], n_vertices: int, ctx: _Context) -> list[int]:
         else:
             corners.append(idx - 1)
     return corners
+
+
+def _drop_repeats(corners: list[int]) -> list[int]:
+    """Corners without zero-length edges: consecutive repeats (and a last corner
+    equal to the first) are dropped, so every command sees the same polygon.
+
+    A polygon left with fewer than three corners is padded back to three with
+    its last corner: it has zero area, so Scene drops it with the one warning
+    that counts zero-area faces.
+    """
+    kept = [c for k, c in enumerate(corners) if c != corners[k - 1]] or corners[:1]
+    while len(kept) < 3:
+        kept.append(kept[-1])
+    return kept
 
 
 def _resolve_materials(groups, materials: dict[str, Material],
