@@ -461,3 +461,70 @@ def test_repeated_vertex_polygon_solves(tmp_path):
     scene = load_obj(path)
     result = solve_scene(scene, Settings(patches=50, resolution=16))
     assert result is not None
+
+
+# --- issue 12, item 1: what an OBJ may read ------------------------------------
+
+MTL = "newmtl m\nKd 0.25 0.25 0.25\n"
+FACE = SQUARE + "usemtl m\nf 1 2 3\n"
+
+
+def _outside_cases(tmp_path):
+    scene_dir = tmp_path / "a" / "b"
+    scene_dir.mkdir(parents=True)
+    outside = write(tmp_path, "secret.mtl", MTL)
+    (scene_dir / "link.mtl").symlink_to(outside)
+    (scene_dir / "sub").mkdir()
+    (scene_dir / "dirlink").symlink_to(tmp_path, target_is_directory=True)
+    return scene_dir, {
+        "dotdot": "../../secret.mtl",
+        "absolute": str(outside),
+        "symlink": "link.mtl",
+        "through_sub": "sub/../../../secret.mtl",
+        "dir_symlink": "dirlink/secret.mtl",
+        "percent": "%2e%2e/%2e%2e/secret.mtl",
+    }
+
+
+@pytest.mark.parametrize("case", ["dotdot", "absolute", "symlink", "through_sub",
+                                  "dir_symlink", "percent"])
+def test_mtllib_outside_the_folder_is_refused(tmp_path, case):
+    scene_dir, refs = _outside_cases(tmp_path)
+    ref = refs[case]
+    path = write(scene_dir, "s.obj", f"mtllib {ref}\n" + FACE)
+    with pytest.raises(SceneError) as info:
+        load_obj(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert ref in message and "s.obj:1" in message and "outside" in message
+
+
+@pytest.mark.parametrize("case", ["dotdot", "absolute", "symlink"])
+def test_mtllib_outside_the_folder_is_read_when_allowed(tmp_path, case):
+    scene_dir, refs = _outside_cases(tmp_path)
+    path = write(scene_dir, "s.obj", f"mtllib {refs[case]}\n" + FACE)
+    scene = load_obj(path, allow_outside_files=True)
+    assert np.allclose(scene.materials["m"].diffuse, 0.25)
+
+
+def test_mtllib_inside_the_folder_and_subfolders_is_read(tmp_path):
+    write(tmp_path, "mats/m.mtl", MTL)
+    path = write(tmp_path, "s.obj", "mtllib mats/../mats/m.mtl\n" + FACE)
+    assert np.allclose(load_obj(path).materials["m"].diffuse, 0.25)
+
+
+def test_mtllib_that_is_a_fifo_or_folder_is_refused_without_hanging(tmp_path):
+    import os
+    os.mkfifo(tmp_path / "pipe.mtl")
+    (tmp_path / "dir.mtl").mkdir()
+    for ref in ("pipe.mtl", "dir.mtl"):
+        path = write(tmp_path, "s.obj", f"mtllib {ref}\n" + FACE)
+        with pytest.raises(SceneError, match=f"'{ref}'.*not a regular file"):
+            load_obj(path)
+
+
+def test_obj_that_is_a_fifo_is_refused_without_hanging(tmp_path):
+    import os
+    os.mkfifo(tmp_path / "pipe.obj")
+    with pytest.raises(SceneError, match="not a regular file"):
+        load_obj(tmp_path / "pipe.obj")

@@ -24,9 +24,12 @@ What is read
   ``name.material``. Faces before any ``o``/``g`` belong to a surface named
   after the file stem.
 - ``usemtl`` and ``mtllib`` (several files on one line allowed, each resolved
-  relative to the OBJ file's folder).
+  relative to the OBJ file's folder). A library outside that folder (``..``,
+  an absolute path, a symlink pointing out, after percent-decoding) is refused
+  unless ``allow_outside_files``; only regular files are opened.
 - MTL ``newmtl``, ``Kd``, ``Ke``, ``Ks``, ``Ns`` and ``illum``; other MTL
-  statements are ignored. A material without ``Kd`` gets Material's default
+  statements (textures such as ``map_Kd`` included: no file they name is
+read) are ignored. A material without ``Kd`` gets Material's default
   reflectance.
 
 Other OBJ statements (``vt``, ``vn``, ``s``, ``l``, ``p``, free-form geometry,
@@ -44,7 +47,10 @@ fuzzing.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
+import urllib.parse
 import warnings
 from pathlib import Path
 
@@ -233,15 +239,55 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
     return materials
 
 
-def _read_mtllib(rest: str, base_dir: Path, ctx: _Context) -> dict[str, Material]:
+def _resolve(base_dir: Path, ref: str, allow_outside: bool) -> Path:
+    """The file that reference ``ref`` in a scene file in ``base_dir`` names.
+
+    Percent-decoded, made absolute against ``base_dir``, ``..`` and symlinks
+    resolved; a path outside ``base_dir`` raises a one-line SceneError naming
+    the reference unless ``allow_outside``.
+    """
+    # TODO(merge): use io.confine.resolve_reference
+    decoded = urllib.parse.unquote(ref)
+    if "\0" in decoded:
+        raise SceneError(f"material library {_show(ref, 200)}: NUL byte in the file name")
+    try:
+        base = Path(base_dir).resolve()
+        target = (base / decoded).resolve()
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise SceneError(f"material library {_show(ref, 200)}: cannot resolve: {exc}") from None
+    if not allow_outside and not target.is_relative_to(base):
+        raise SceneError(f"material library {_show(ref, 200)} lies outside the scene's folder "
+                         f"{base} (pass allow_outside_files to read it)")
+    return target
+
+
+def _stat_regular(path: Path, what: str) -> bool:
+    """Whether ``path`` exists; raise a SceneError unless it is a regular file."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return False
+    except OSError as exc:
+        raise SceneError(f"{what}: cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(mode):
+        raise SceneError(f"{what}: cannot read: not a regular file")
+    return True
+
+
+def _read_mtllib(rest: str, base_dir: Path, ctx: _Context,
+                 allow_outside: bool = False) -> dict[str, Material]:
     """Materials from one ``mtllib`` line; missing files only warn."""
     whole = base_dir / rest
     # A single file name may contain spaces; several names are space-separated.
     names = [rest] if whole.is_file() else rest.split()
     materials: dict[str, Material] = {}
     for name in names:
-        path = base_dir / name
-        if not path.is_file():
+        try:
+            path = _resolve(base_dir, name, allow_outside)
+            found = _stat_regular(path, f"material library {_show(name, 200)}")
+        except SceneError as exc:
+            raise ctx.error(str(exc)) from None
+        if not found:
             warnings.warn(f"{ctx.source}:{ctx.line}: material library '{name}' not found "
                           f"(looked in {base_dir}); its materials become grey", stacklevel=4)
             continue
@@ -265,7 +311,7 @@ def _unique(name: str, taken: set[str]) -> str:
 
 
 def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene",
-              source: str | None = None) -> Scene:
+              source: str | None = None, *, allow_outside_files: bool = False) -> Scene:
     """Parse OBJ text into a Scene.
 
     Parameters
@@ -280,6 +326,8 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
         any ``o``/``g``.
     source : str, optional
         Name used in error messages; defaults to ``name``.
+    allow_outside_files : bool
+        Read ``mtllib`` files outside ``base_dir`` too (trusted files only).
 
     Returns
     -------
@@ -327,7 +375,7 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
                 warnings.warn(f"{ctx.source}:{ctx.line}: no folder to resolve 'mtllib {rest}' "
                               "against; its materials become grey", stacklevel=2)
                 continue
-            for mat_name, mat in _read_mtllib(rest, base, ctx).items():
+            for mat_name, mat in _read_mtllib(rest, base, ctx, allow_outside_files).items():
                 materials.setdefault(mat_name, mat)
         elif keyword not in _IGNORED_OBJ:
             unknown.setdefault(keyword, ctx.line)
@@ -430,12 +478,15 @@ def _resolve_materials(groups, materials: dict[str, Material],
     return used
 
 
-def load_obj(path: str | Path) -> Scene:
+def load_obj(path: str | Path, *, allow_outside_files: bool = False) -> Scene:
     """Load a Wavefront OBJ file (and its MTL libraries) as a Scene.
 
     Parameters
     ----------
     path : str or Path
+    allow_outside_files : bool
+        Read ``mtllib`` files outside the OBJ file's folder too; by default
+        they are refused (a scene file reads only files in its own folder).
 
     Returns
     -------
@@ -450,8 +501,10 @@ def load_obj(path: str | Path) -> Scene:
     """
     path = Path(path)
     try:
+        if not _stat_regular(path, str(path)):
+            raise SceneError(f"{path}: cannot read: No such file or directory")
         data = path.read_bytes()
     except OSError as exc:
         raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
     return parse_obj(_decode(data, str(path)), base_dir=path.parent, name=path.stem,
-                     source=str(path))
+                     source=str(path), allow_outside_files=allow_outside_files)
