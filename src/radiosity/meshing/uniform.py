@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import SceneError
 from ..scene import Scene, Surface
 from ..geometry import grid_cells, newell_area_vector, triangle_lattice
+from ..jit import njit
 from .mesh import Mesh
 
 __all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
@@ -94,8 +95,17 @@ def is_planar_convex_quad(p: np.ndarray) -> bool:
     return bool(np.all(turns > 1e-12 * size * size))
 
 
+# Polygons with more corners than this go to the compiled ear clipper.
+_SMALL_POLYGON = 32
+
+
 def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
-    """Triangulate a simple polygon (convex or not) in its best-fit plane."""
+    """Triangulate a simple polygon (convex or not) in its best-fit plane.
+
+    Small polygons by plain ear clipping (quadratic, but cheap at a few dozen
+    corners); larger ones by :func:`_ear_clip_indexed`, which tests only the
+    reflex corners near each candidate ear through a uniform grid.
+    """
     n = newell_area_vector(p)
     if np.linalg.norm(n) == 0:
         return []
@@ -103,6 +113,8 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     uv = np.delete(p, axis, axis=1)
     if n[axis] < 0:            # keep counter-clockwise in the projection
         uv = uv[:, ::-1]
+    if len(p) > _SMALL_POLYGON:
+        return [tuple(t) for t in _ear_clip_indexed(uv).tolist()]
     idx = list(range(len(p)))
     tris = []
 
@@ -135,6 +147,107 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     for k in range(1, len(idx) - 1):
         tris.append((idx[0], idx[k], idx[k + 1]))
     return tris
+
+
+def _ear_clip_indexed(uv: np.ndarray) -> np.ndarray:
+    """Ear clipping of a counter-clockwise simple polygon, (n, 2), fast in practice.
+
+    Returns (n - 2, 3) corner indices, each triangle counter-clockwise. Only
+    reflex (or flat) corners can lie inside an ear, and a corner never turns
+    reflex once convex, so the ear test looks only at the reflex corners in the
+    grid cells its triangle's box covers. A polygon with no ear left (self-
+    intersecting) has its rest fanned, as the small-polygon path does.
+    """
+    uv = np.ascontiguousarray(uv, dtype=np.float64)
+    return _ear_clip_kernel(uv[:, 0].copy(), uv[:, 1].copy())
+
+
+@njit
+def _ear_clip_kernel(x, y):
+    n = len(x)
+    out = np.empty((max(n - 2, 0), 3), np.int64)
+    if n < 3:
+        return out[:0]
+    prv = np.empty(n, np.int64)
+    nxt = np.empty(n, np.int64)
+    for i in range(n):
+        prv[i] = (i - 1) % n
+        nxt[i] = (i + 1) % n
+    alive = np.ones(n, np.bool_)
+    reflex = np.zeros(n, np.bool_)
+    for i in range(n):
+        a, c = prv[i], nxt[i]
+        reflex[i] = ((x[i] - x[a]) * (y[c] - y[a]) - (y[i] - y[a]) * (x[c] - x[a])) <= 0
+    # uniform grid of about one corner per cell, cells about square
+    x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
+    w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
+    gx = max(1, min(n, int(np.sqrt(n * w / h))))
+    gy = max(1, min(n, int(np.sqrt(n * h / w))))
+    wx, wy = w / gx, h / gy
+    cell = np.empty(n, np.int64)
+    for i in range(n):
+        cx = min(gx - 1, int((x[i] - x0) / wx))
+        cy = min(gy - 1, int((y[i] - y0) / wy))
+        cell[i] = cy * gx + cx
+    order = np.argsort(cell, kind="mergesort")
+    start = np.searchsorted(cell[order], np.arange(gx * gy + 1))
+    m = 0
+    remaining = n
+    ear = 0
+    stop = 0
+    while remaining > 3:
+        a, c = prv[ear], nxt[ear]
+        ax, ay, bx, by, qx, qy = x[a], y[a], x[ear], y[ear], x[c], y[c]
+        is_ear = False
+        if not reflex[ear]:
+            is_ear = True
+            cx0 = min(gx - 1, int((min(ax, bx, qx) - x0) / wx))
+            cx1 = min(gx - 1, int((max(ax, bx, qx) - x0) / wx))
+            cy0 = min(gy - 1, int((min(ay, by, qy) - y0) / wy))
+            cy1 = min(gy - 1, int((max(ay, by, qy) - y0) / wy))
+            for cy in range(cy0, cy1 + 1):
+                if not is_ear:
+                    break
+                for cx in range(cx0, cx1 + 1):
+                    k = cy * gx + cx
+                    for t in range(start[k], start[k + 1]):
+                        j = order[t]
+                        if not alive[j] or not reflex[j] or j == a or j == ear or j == c:
+                            continue
+                        px, py = x[j], y[j]
+                        if ((bx - ax) * (py - ay) - (by - ay) * (px - ax) >= 0
+                                and (qx - bx) * (py - by) - (qy - by) * (px - bx) >= 0
+                                and (ax - qx) * (py - qy) - (ay - qy) * (px - qx) >= 0):
+                            is_ear = False
+                            break
+                    if not is_ear:
+                        break
+        if is_ear:
+            out[m, 0], out[m, 1], out[m, 2] = a, ear, c
+            m += 1
+            alive[ear] = False
+            nxt[a] = c
+            prv[c] = a
+            remaining -= 1
+            for v in (a, c):
+                pa, pc = prv[v], nxt[v]
+                reflex[v] = ((x[v] - x[pa]) * (y[pc] - y[pa])
+                             - (y[v] - y[pa]) * (x[pc] - x[pa])) <= 0
+            # go on past c, as mapbox's earcut does: clipping at a again and
+            # again would fan around c, long slivers with big boxes
+            ear = nxt[c]
+            stop = ear
+            continue
+        ear = nxt[ear]
+        if ear == stop:
+            break              # no ear left: self-intersecting, fan the rest
+    first = ear
+    v = nxt[first]
+    while nxt[v] != first:
+        out[m, 0], out[m, 1], out[m, 2] = first, v, nxt[v]
+        m += 1
+        v = nxt[v]
+    return out[:m]
 
 
 def _is_convex(p: np.ndarray) -> bool:
