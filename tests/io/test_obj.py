@@ -421,3 +421,110 @@ def test_load_scene_unknown_builtin():
 
 def test_load_scene_builtin():
     assert load_scene("cornell-box").name == "cornell-box"
+
+
+# --- issue 12, item 7: repeated vertices --------------------------------------
+
+@pytest.mark.parametrize("face, corners", [
+    ("f 5 6 2 2 1", [4, 5, 1, 0]),      # a repeated corner inside the polygon
+    ("f 1 2 3 3", [0, 1, 2]),           # ... at the end
+    ("f 1 2 3 1", [0, 1, 2]),           # the closing pair repeats the first
+    ("f 1 1 2 3 3 3", [0, 1, 2]),
+])
+def test_repeated_consecutive_vertices_are_dropped(face, corners):
+    text = SQUARE + "v 0 0 1\nv 1 0 1\n" + face + "\n"
+    scene = parse_quietly(text)
+    (s,) = scene.surfaces
+    assert s.n_faces == 1
+    assert np.all(np.diff(s.face_offsets) == len(corners))
+    # no zero-length edge is left
+    p = s.face(0)
+    assert np.all(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1) > 0)
+
+
+def test_polygon_left_with_two_vertices_is_dropped_with_the_zero_area_count():
+    text = SQUARE + "f 1 2 3\nf 1 1 2\nf 3 3 3\n"
+    with pytest.warns(UserWarning, match="dropped 2 zero-area faces"):
+        scene = parse_obj(text)
+    assert scene.surfaces[0].n_faces == 1
+
+
+def test_repeated_vertex_polygon_solves(tmp_path):
+    from radiosity.pipeline import Settings, solve_scene
+    text = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+            "v 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+            "mtllib m.mtl\nusemtl wall\n"
+            "f 1 2 3 3 4\nf 5 8 7 6 6\nf 1 5 6 2 2\nf 2 6 7 3\nf 3 7 7 8 4\n"
+            "usemtl light\nf 1 4 8 5 1\n")
+    write(tmp_path, "m.mtl", "newmtl wall\nKd 0.5 0.5 0.5\nnewmtl light\nKe 1 1 1\nKd 0 0 0\n")
+    path = write(tmp_path, "box.obj", text)
+    scene = load_obj(path)
+    result = solve_scene(scene, Settings(patches=50, resolution=16))
+    assert result is not None
+
+
+# --- issue 12, item 1: what an OBJ may read ------------------------------------
+
+MTL = "newmtl m\nKd 0.25 0.25 0.25\n"
+FACE = SQUARE + "usemtl m\nf 1 2 3\n"
+
+
+def _outside_cases(tmp_path):
+    scene_dir = tmp_path / "a" / "b"
+    scene_dir.mkdir(parents=True)
+    outside = write(tmp_path, "secret.mtl", MTL)
+    (scene_dir / "link.mtl").symlink_to(outside)
+    (scene_dir / "sub").mkdir()
+    (scene_dir / "dirlink").symlink_to(tmp_path, target_is_directory=True)
+    return scene_dir, {
+        "dotdot": "../../secret.mtl",
+        "absolute": str(outside),
+        "symlink": "link.mtl",
+        "through_sub": "sub/../../../secret.mtl",
+        "dir_symlink": "dirlink/secret.mtl",
+        "percent": "%2e%2e/%2e%2e/secret.mtl",
+    }
+
+
+@pytest.mark.parametrize("case", ["dotdot", "absolute", "symlink", "through_sub",
+                                  "dir_symlink", "percent"])
+def test_mtllib_outside_the_folder_is_refused(tmp_path, case):
+    scene_dir, refs = _outside_cases(tmp_path)
+    ref = refs[case]
+    path = write(scene_dir, "s.obj", f"mtllib {ref}\n" + FACE)
+    with pytest.raises(SceneError) as info:
+        load_obj(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert ref in message and "s.obj:1" in message and "outside" in message
+
+
+@pytest.mark.parametrize("case", ["dotdot", "absolute", "symlink"])
+def test_mtllib_outside_the_folder_is_read_when_allowed(tmp_path, case):
+    scene_dir, refs = _outside_cases(tmp_path)
+    path = write(scene_dir, "s.obj", f"mtllib {refs[case]}\n" + FACE)
+    scene = load_obj(path, allow_outside_files=True)
+    assert np.allclose(scene.materials["m"].diffuse, 0.25)
+
+
+def test_mtllib_inside_the_folder_and_subfolders_is_read(tmp_path):
+    write(tmp_path, "mats/m.mtl", MTL)
+    path = write(tmp_path, "s.obj", "mtllib mats/../mats/m.mtl\n" + FACE)
+    assert np.allclose(load_obj(path).materials["m"].diffuse, 0.25)
+
+
+def test_mtllib_that_is_a_fifo_or_folder_is_refused_without_hanging(tmp_path):
+    import os
+    os.mkfifo(tmp_path / "pipe.mtl")
+    (tmp_path / "dir.mtl").mkdir()
+    for ref in ("pipe.mtl", "dir.mtl"):
+        path = write(tmp_path, "s.obj", f"mtllib {ref}\n" + FACE)
+        with pytest.raises(SceneError, match=f"'{ref}'.*not a regular file"):
+            load_obj(path)
+
+
+def test_obj_that_is_a_fifo_is_refused_without_hanging(tmp_path):
+    import os
+    os.mkfifo(tmp_path / "pipe.obj")
+    with pytest.raises(SceneError, match="not a regular file"):
+        load_obj(tmp_path / "pipe.obj")
