@@ -490,7 +490,7 @@ def test_allow_outside_files_reaches_the_loader_only_when_given(monkeypatch, tmp
         for flag in ([], ["--allow-outside-files"]):
             r = _invoke(cmd, "cornell-box", *extra, *flag)
             assert r.exit_code == 1 and r.stderr == "error: stop here\n", r.stderr
-    assert got == [{}, {"allow_outside_files": True}] * 3
+    assert got == [{"allow_outside_files": False}, {"allow_outside_files": True}] * 3
 
 
 def test_a_scene_without_an_emitter_warns_the_image_is_black(tmp_path):
@@ -623,7 +623,7 @@ def test_a_scene_out_of_scale_is_refused_with_the_range_that_works(tmp_path, sca
     scene = _cornell_obj(tmp_path, scale=scale)
     r = _invoke("render", scene, "-o", tmp_path / "a.png", *SMALL)
     assert r.exit_code == 1, r.stderr
-    assert r.stderr.startswith("error: the scene's scale is out of range: it spans ")
+    assert r.stderr.startswith(f"error: {scene}: the scene's scale is out of range: it spans ")
     assert r.stderr.endswith("scenes from 1e-30 to 1e+30 units across work: rescale the file\n")
     assert r.stderr.count("\n") == 1 and not (tmp_path / "a.png").exists()
 

@@ -562,9 +562,7 @@ def _load(scene: str, allow_outside_files: bool):
     """The scene, through the ``radiosity.io.load_scene`` of the moment (tests patch it)."""
     from . import io
 
-    if allow_outside_files:
-        return io.load_scene(scene, allow_outside_files=True)   # lands with io.confine
-    return io.load_scene(scene)
+    return io.load_scene(scene, allow_outside_files=allow_outside_files)
 
 
 def _fmt(v) -> str:

@@ -20,7 +20,7 @@ from .errors import RadiosityError
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import Settings
-from .scene import Camera, Scene
+from .scene import Camera, Scene, check_scale
 
 if TYPE_CHECKING:
     import scipy.sparse
@@ -126,28 +126,6 @@ def _fewer_patches(mesh: Mesh, settings: Settings) -> str:
 def _image_advice(camera: Camera, spp: int) -> str:
     return (f"rendering the {camera.width}x{camera.height} image at {spp} samples per pixel: "
             "use a smaller --width/--height or fewer --spp")
-
-
-# a scene's extent (largest bounding-box side) and its farthest coordinate must
-# lie in this range. Measured on the Cornell box scaled by 10^k: meshing, the
-# hemicube and the solve give the same solution from 1e-60 to 1e60 (they work
-# relative to the extent), but the ray tracer (Embree: the specular pass,
-# discontinuity meshing, the back-face check) holds coordinates in float32,
-# whose normal numbers span 1.2e-38..3.4e38, and offsets rays by 1e-5 of the
-# extent: 1e-30..1e30 keeps both well inside
-MIN_EXTENT, MAX_EXTENT = 1e-30, 1e30
-
-
-def check_scale(scene: Scene) -> None:
-    """Refuse a scene whose size the stages cannot represent, with the range that works."""
-    lo, hi = scene.bounds
-    extent = float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)))
-    far = float(np.max(np.abs(np.concatenate([lo, hi]))))
-    if not (np.isfinite(extent) and np.isfinite(far)) or extent > MAX_EXTENT \
-            or far > MAX_EXTENT or extent < MIN_EXTENT:
-        raise RadiosityError(f"the scene's scale is out of range: it spans {extent:.3g} units "
-                             f"(farthest coordinate {far:.3g}); scenes from {MIN_EXTENT:g} to "
-                             f"{MAX_EXTENT:g} units across work: rescale the file")
 
 
 def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32) -> float:

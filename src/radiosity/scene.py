@@ -26,7 +26,8 @@ import numpy as np
 
 from .errors import SceneError
 
-__all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors"]
+__all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
+           "MIN_EXTENT", "MAX_EXTENT"]
 
 
 def _rgb(value, what: str) -> np.ndarray:
@@ -262,6 +263,28 @@ class Camera:
         return r, u, f
 
 
+# a scene's extent (largest bounding-box side) and its farthest coordinate must
+# lie in this range. Measured on the Cornell box scaled by 10^k: meshing, the
+# hemicube and the solve give the same solution from 1e-60 to 1e60 (they work
+# relative to the extent), but the ray tracer (Embree: the specular pass,
+# discontinuity meshing, the back-face check) holds coordinates in float32,
+# whose normal numbers span 1.2e-38..3.4e38, and offsets rays by 1e-5 of the
+# extent: 1e-30..1e30 keeps both well inside
+MIN_EXTENT, MAX_EXTENT = 1e-30, 1e30
+
+
+def check_scale(scene: "Scene") -> None:
+    """Refuse a scene whose size the stages cannot represent, with the range that works."""
+    lo, hi = scene.bounds
+    extent = float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)))
+    far = float(np.max(np.abs(np.concatenate([lo, hi]))))
+    if not (np.isfinite(extent) and np.isfinite(far)) or extent > MAX_EXTENT \
+            or far > MAX_EXTENT or 0 < extent < MIN_EXTENT:
+        raise SceneError(f"the scene's scale is out of range: it spans {extent:.3g} units "
+                             f"(farthest coordinate {far:.3g}); scenes from {MIN_EXTENT:g} to "
+                             f"{MAX_EXTENT:g} units across work: rescale the file")
+
+
 @dataclass
 class Scene:
     """Named surfaces, the materials they use, and an optional camera.
@@ -295,6 +318,8 @@ class Scene:
 
     def validate(self) -> None:
         """Check the scene can be lit; drop zero-area faces with one warning."""
+        if self.surfaces:
+            check_scale(self)       # before areas are computed: they would overflow
         dropped = 0
         for s in self.surfaces:
             if s.material not in self.materials:

@@ -58,8 +58,6 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
         raise SceneError(f"{path}: not a regular file")
     if LOADERS[ext] == "obj":
         from .obj import load_obj
-        if allow_outside_files:
-            return load_obj(path, allow_outside_files=True)
-        return load_obj(path)
+        return load_obj(path, allow_outside_files=allow_outside_files)
     from .gltf import load_gltf
     return load_gltf(path, allow_outside_files=allow_outside_files)

@@ -50,7 +50,6 @@ from __future__ import annotations
 import os
 import re
 import stat
-import urllib.parse
 import warnings
 from pathlib import Path
 
@@ -58,11 +57,13 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Material, Scene, Surface
+from .confine import read_whole, resolve_reference
 
 __all__ = ["load_obj", "parse_obj", "parse_mtl", "DEFAULT_MATERIAL"]
 
 DEFAULT_MATERIAL = "default"
 _DEFAULT_DIFFUSE = 0.5
+_MAX_MTL_BYTES = 1 << 26      # 64 MiB: far above any real material library
 
 # Python's float() and int() also accept '1_0', non-ASCII digits, 'infinity'
 # and surrounding whitespace; OBJ numbers are plain ASCII, so match them first.
@@ -239,28 +240,6 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
     return materials
 
 
-def _resolve(base_dir: Path, ref: str, allow_outside: bool) -> Path:
-    """The file that reference ``ref`` in a scene file in ``base_dir`` names.
-
-    Percent-decoded, made absolute against ``base_dir``, ``..`` and symlinks
-    resolved; a path outside ``base_dir`` raises a one-line SceneError naming
-    the reference unless ``allow_outside``.
-    """
-    # TODO(merge): use io.confine.resolve_reference
-    decoded = urllib.parse.unquote(ref)
-    if "\0" in decoded:
-        raise SceneError(f"material library {_show(ref, 200)}: NUL byte in the file name")
-    try:
-        base = Path(base_dir).resolve()
-        target = (base / decoded).resolve()
-    except (OSError, RuntimeError, ValueError) as exc:
-        raise SceneError(f"material library {_show(ref, 200)}: cannot resolve: {exc}") from None
-    if not allow_outside and not target.is_relative_to(base):
-        raise SceneError(f"material library {_show(ref, 200)} lies outside the scene's folder "
-                         f"{base} (pass allow_outside_files to read it)")
-    return target
-
-
 def _stat_regular(path: Path, what: str) -> bool:
     """Whether ``path`` exists; raise a SceneError unless it is a regular file."""
     try:
@@ -283,7 +262,8 @@ def _read_mtllib(rest: str, base_dir: Path, ctx: _Context,
     materials: dict[str, Material] = {}
     for name in names:
         try:
-            path = _resolve(base_dir, name, allow_outside)
+            path = resolve_reference(base_dir, name, allow_outside=allow_outside,
+                                     what=f"material library {_show(name, 200)}")
             found = _stat_regular(path, f"material library {_show(name, 200)}")
         except SceneError as exc:
             raise ctx.error(str(exc)) from None
@@ -292,9 +272,9 @@ def _read_mtllib(rest: str, base_dir: Path, ctx: _Context,
                           f"(looked in {base_dir}); its materials become grey", stacklevel=4)
             continue
         try:
-            data = path.read_bytes()
-        except OSError as exc:
-            raise ctx.error(f"cannot read material library '{name}': {exc.strerror}") from None
+            data = read_whole(path, max_bytes=_MAX_MTL_BYTES, what=f"material library '{name}'")
+        except SceneError as exc:
+            raise ctx.error(str(exc)) from None
         for mat_name, mat in parse_mtl(_decode(data, str(path)), str(path)).items():
             materials.setdefault(mat_name, mat)
     return materials
