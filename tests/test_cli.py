@@ -725,3 +725,12 @@ def test_a_real_address_space_limit_refuses_a_run_that_would_not_fit(tmp_path):
     line = _one_clean_error(p)
     assert "for the form factors of 399" in line and " is available; about " in line
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_exr_output_without_openexr_is_refused_before_the_scene_is_read(tmp_path, tripwires,
+                                                                           monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "OpenEXR", None)             # import now fails
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.exr", "--quiet")
+    assert r.exit_code == 1 and "OpenEXR" in r.stderr and "reached" not in r.stderr, r.stderr
+    assert list(tmp_path.iterdir()) == []

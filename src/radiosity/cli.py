@@ -246,13 +246,11 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
     file, nor the input ``scene`` file (else OptionsError, a usage error, exit 2).
     Returns the files that will be written, in order.
     """
-    from .io.images import IMAGE_FORMATS
+    from .io.images import check_image_path
 
     files: list[tuple[str, Path]] = []
     if image is not None:
-        if Path(image).suffix.lower() not in IMAGE_FORMATS:
-            raise RadiosityError(f"{image}: unsupported image type '{Path(image).suffix}' "
-                                 f"(use {', '.join(IMAGE_FORMATS)})")
+        check_image_path(image)             # the writer's own check: type, and OpenEXR for .exr
         files.append(("-o/--output", Path(image)))
     if lightmap and export is None:
         raise OptionsError("--lightmap needs --export OUT.glb (the lightmap is written with it)")

@@ -200,7 +200,7 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
 def lightmap_image_paths(export_path) -> tuple[Path, Path]:
     """The atlas files that go with an export: ``OUT.glb`` -> ``OUT_lightmap.exr``, ``.png``."""
     p = Path(export_path)
-    return (p.with_name(f"{p.stem}_lightmap.exr"), p.with_name(f"{p.stem}_lightmap.png"))
+    return tuple(p.with_name(f"{p.stem}_lightmap{ext}") for ext in LIGHTMAP_FORMATS)
 
 
 def write_lightmap_images(target, lightmap, *, exposure: float = 0.0) -> list[Path]:
@@ -233,10 +233,7 @@ def write_lightmap_images(target, lightmap, *, exposure: float = 0.0) -> list[Pa
     else:
         paths = [Path(t) for t in target]
     for p in paths:
-        if p.suffix.lower() not in IMAGE_FORMATS:
-            raise RadiosityError(f"{p}: unsupported lightmap image type "
-                                 f"'{p.suffix or '(none)'}' (use .exr, .png or .hdr)")
-        check_image_path(p)                       # a missing OpenEXR fails before any write
+        check_image_path(p)             # type, and a missing OpenEXR, before any write
     # HDR files first, as documented
     paths.sort(key=lambda q: q.suffix.lower() == ".png")
     return [write_image(p, lightmap.image, exposure=exposure, tonemap="clamp") for p in paths]

@@ -500,3 +500,10 @@ def test_khronos_validator_accepts_lightmaps(baked, tmp_path):
         assert report["info"]["drawCallCount"] == len(mesh.surface_names)
         (image,) = [r for r in report["info"]["resources"] if r["pointer"] == "/images/0"]
         assert image["image"]["width"] == image["image"]["height"] == 256
+
+
+@pytest.mark.parametrize("exposure", [2000.0, float("inf"), float("nan")])
+def test_exposure_out_of_range_is_one_line(tmp_path, exposure):
+    with pytest.raises(RadiosityError, match="exposure .* out of range"):
+        write_gltf(tmp_path / "out.glb", *TRI, exposure=exposure)
+    assert list(tmp_path.iterdir()) == []

@@ -39,6 +39,10 @@ OUTSIDE_HINT = ("pass --allow-outside-files (Python: allow_outside_files=True) "
                 "if you trust the file")
 
 
+# the largest scene file (OBJ text, glTF JSON, GLB) read at all: 4 GiB
+MAX_SCENE_FILE_BYTES = 1 << 32
+
+
 class FileAccessError(SceneError):
     """A scene file's reference to another file was refused or cannot be read."""
 

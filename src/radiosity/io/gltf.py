@@ -146,7 +146,8 @@ from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
 from ..scene import Camera, Material, Scene, Surface
 from .atomic import atomic_write_bytes
-from .confine import FileAccessError, read_limited, read_whole, resolve_reference
+from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
+                      resolve_reference)
 
 __all__ = ["load_gltf", "parse_gltf", "parse_glb", "GLB_MAGIC", "write_gltf", "gltf_document",
            "check_export_path", "GltfTexture", "EXPORT_FORMATS", "UNLIT_MATERIAL",
@@ -168,7 +169,6 @@ _INDEX_TYPES = (5121, 5123, 5125)
 _ALLOC_FIXED = 1 << 26  # 64 MiB
 _ALLOC_PER_INPUT_BYTE = 32
 # the largest scene file read into memory (its buffers are read as declared)
-MAX_SCENE_FILE_BYTES = 1 << 32
 _URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 # Extensions whose absence of support cannot change the geometry or light we
 # read; a file that *requires* any other one cannot be read faithfully.
@@ -1063,8 +1063,12 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
     except (TypeError, ValueError):
         raise RadiosityError(f"glTF export: exposure must be a number, got {exposure!r}") \
             from None
-    if not math.isfinite(exposure):
-        raise RadiosityError(f"glTF export: exposure {exposure} is not finite")
+    try:
+        gain = 2.0 ** exposure
+    except OverflowError:
+        gain = math.inf
+    if not (math.isfinite(exposure) and math.isfinite(gain)):
+        raise RadiosityError(f"glTF export: exposure {exposure} is out of range")
     vertices, cells, radiance, cell_surface, names = _check_inputs(
         vertices, cells, vertex_radiance, cell_surface, surface_names)
     if np.abs(radiance).max() > np.finfo(np.float32).max:
@@ -1073,7 +1077,7 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
     # glTF requires float COLOR_0 in [0, 1]: the display value at this exposure,
     # clipped as a screen clips it; _RADIANCE keeps the unclipped radiance.
     with np.errstate(over="ignore"):
-        colours = np.minimum(radiance * 2.0 ** exposure, 1.0).astype(np.float32)
+        colours = np.minimum(radiance * gain, 1.0).astype(np.float32)
     hdr = radiance.astype(np.float32)
 
     buf = _Buffer()

@@ -57,7 +57,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Material, Scene, Surface
-from .confine import read_whole, resolve_reference
+from .confine import MAX_SCENE_FILE_BYTES, read_whole, resolve_reference
 
 __all__ = ["load_obj", "parse_obj", "parse_mtl", "DEFAULT_MATERIAL"]
 
@@ -481,10 +481,8 @@ def load_obj(path: str | Path, *, allow_outside_files: bool = False) -> Scene:
     """
     path = Path(path)
     try:
-        if not _stat_regular(path, str(path)):
-            raise SceneError(f"{path}: cannot read: No such file or directory")
-        data = path.read_bytes()
-    except OSError as exc:
-        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        data = read_whole(path, max_bytes=MAX_SCENE_FILE_BYTES, what="cannot read")
+    except SceneError as exc:
+        raise SceneError(f"{path}: {exc}") from None
     return parse_obj(_decode(data, str(path)), base_dir=path.parent, name=path.stem,
                      source=str(path), allow_outside_files=allow_outside_files)
