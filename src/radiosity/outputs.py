@@ -21,6 +21,7 @@ import numpy as np
 
 from .budget import OutOfMemory
 from .errors import RadiosityError
+from .io.atomic import atomic_write_bytes
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
 from .raster.image import display_png, write_image
@@ -124,8 +125,14 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
         try:
             lm = bake_lightmap(result.mesh, result.element_radiance,
                                resolution=lightmap_resolution, crease_angle_deg=crease_angle_deg)
-            written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm))
-            written += write_lightmap_images(lightmap_image_paths(path), lm, exposure=exposure)
+            # the display texture is encoded once: embedded, and written as the PNG atlas
+            texture = lightmap_texture(lm, exposure)
+            written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm,
+                                             texture=texture))
+            exr, png = lightmap_image_paths(path)
+            written.append(write_image(exr, lm.image))
+            atomic_write_bytes(png, texture.png)
+            written.append(png)
         except MemoryError:
             raise OutOfMemory(f"out of memory baking the {lightmap_resolution}x"
                               f"{lightmap_resolution} lightmap: use a lower "
@@ -164,7 +171,7 @@ def lightmap_texture(lightmap, exposure: float = 0.0) -> GltfTexture:
 
 def write_result_gltf(path, result, *, interpolation: str = "gouraud",
                       crease_angle_deg: float = 30.0, exposure: float = 0.0,
-                      lightmap=None) -> Path:
+                      lightmap=None, texture: GltfTexture | None = None) -> Path:
     """Export a solved :class:`radiosity.pipeline.Result` (radiance L = B / pi).
 
     ``gouraud`` (default) averages element radiance to the vertices, split at
@@ -175,7 +182,9 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
     With ``lightmap`` (baked from this result by
     :func:`radiosity.shading.lightmap.bake_lightmap`) the file carries the
     lightmap's geometry, UVs and texture; ``interpolation`` and
-    ``crease_angle_deg`` are then not used (the bake has its own).
+    ``crease_angle_deg`` are then not used (the bake has its own). ``texture``
+    is that lightmap's :func:`lightmap_texture` at ``exposure`` when the caller
+    already has it (None: made here).
     """
     mesh = result.mesh
     if lightmap is not None:
@@ -185,7 +194,7 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
                                      "radiosity.shading.lightmap.bake_lightmap (or None)")
         return write_gltf(path, lightmap.vertices, lightmap.cells, lightmap.vertex_radiance,
                           lightmap.cell_surface, mesh.surface_names, exposure=exposure,
-                          texture=lightmap_texture(lightmap, exposure))
+                          texture=texture or lightmap_texture(lightmap, exposure))
     from .shading import shade
 
     element_radiance = np.asarray(result.element_radiance)
