@@ -3,9 +3,11 @@
 - A planar convex quad becomes a grid of quads, sized so that no edge exceeds
   ``max_edge`` and cells stay close to square (aspect ratio <= 2 wherever the
   quad's short side is longer than ``max_edge``).
-- Any other polygon (triangles, n-gons, concave or warped polygons) is
-  triangulated by ear clipping, and the surface's triangles are refined together
-  by Rivara's longest-edge bisection until no edge exceeds ``max_edge``.
+- A convex n-gon becomes rings of triangles; a flat concave one a Delaunay
+  triangulation of its cut boundary and a lattice inside (or, with sharp
+  spikes, ear clipping made constrained-Delaunay by flips); the surface's
+  triangles are then refined together by Rivara's longest-edge bisection
+  until no edge exceeds ``max_edge``.
   Longest-edge bisection keeps the mesh conforming (no T-junctions) and bounds
   the smallest angle below by half the input's (Rivara 1984).
 - Patches are then split into ``element_split**2`` elements each, at the same
@@ -14,16 +16,19 @@
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import SceneError
 from ..scene import Scene, Surface
-from ..geometry import grid_cells, newell_area_vector, triangle_lattice
+from ..geometry import grid_cells, newell_area_vector, plane_frame, triangle_lattice
 from ..jit import njit
 from .mesh import Mesh
+from .triangles import bisect_longest_edges, delaunay_flips
 
 __all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
            "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad",
@@ -149,6 +154,25 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     return tris
 
 
+def _triangulate(p: np.ndarray) -> np.ndarray:
+    """Triangles (T, 3) of a simple polygon (n, 3): ear clipping, then Delaunay flips.
+
+    Ear clipping alone fans slivers across combs and stars; the flips
+    (:func:`radiosity.meshing.triangles.delaunay_flips`) make the triangulation
+    constrained-Delaunay in the polygon's plane, which bisection then refines
+    with a count near the polygon's area over the edge squared.
+    """
+    tris = np.asarray(_ear_clip(p), dtype=np.int64).reshape(-1, 3)
+    if len(tris) < 2:
+        return tris
+    n = newell_area_vector(p)
+    axis = int(np.argmax(np.abs(n)))
+    uv = np.delete(p, axis, axis=1)
+    if n[axis] < 0:
+        uv = uv[:, ::-1]
+    return delaunay_flips(uv, tris)
+
+
 def _ear_clip_indexed(uv: np.ndarray) -> np.ndarray:
     """Ear clipping of a counter-clockwise simple polygon, (n, 2), fast in practice.
 
@@ -256,6 +280,141 @@ def _is_convex(p: np.ndarray) -> bool:
     e = np.roll(p, -1, axis=0) - p
     turns = np.cross(e, np.roll(e, -1, axis=0)) @ n
     return bool(np.all(turns > -1e-12 * size ** 3))
+
+
+def _split_edges(p: np.ndarray, max_edge: float) -> np.ndarray:
+    """The polygon (n, 3) with each edge cut into equal pieces no longer than ``max_edge``.
+
+    A concave polygon's long edges would otherwise stay single edges of the
+    triangulation, and the slivers fanned from them cost bisection a count
+    quadratic in the edge's length. Equal pieces put the same points on an
+    edge from either side, so neighbouring polygons still conform.
+    """
+    q = np.roll(p, -1, axis=0)
+    m = np.maximum(1, np.ceil(np.linalg.norm(q - p, axis=1) / max_edge - 1e-9)).astype(np.int64)
+    if m.sum() > MAX_TRIANGLES:
+        raise SceneError(f"a {max_edge:.3g}-unit patch edge would cut one polygon's boundary "
+                         f"into more than {MAX_TRIANGLES:,} pieces: ask for fewer patches")
+    k = np.repeat(np.arange(len(p)), m)
+    t = (np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)) / m[k]
+    return p[k] + t[:, None] * (q[k] - p[k])
+
+
+def _inside(ex0, ey0, ex1, ey1, px, py) -> np.ndarray:
+    """Even-odd test of points (px, py) against closed edges (ex0, ey0) -> (ex1, ey1).
+
+    A horizontal ray to the left of each point, counted per distinct y: the
+    crossings of all edges with the rows are sorted once, then counted by
+    binary search, O((E + P) log) instead of E * P.
+    """
+    rows, inv = np.unique(py, return_inverse=True)
+    lo, hi = np.minimum(ey0, ey1), np.maximum(ey0, ey1)
+    r0 = np.searchsorted(rows, lo, side="left")      # half-open: lo <= y < hi
+    r1 = np.searchsorted(rows, hi, side="left")
+    cnt = np.maximum(r1 - r0, 0)
+    e = np.repeat(np.arange(len(ex0)), cnt)
+    r = np.repeat(r0, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    y = rows[r]
+    f = (y - ey0[e]) / (ey1[e] - ey0[e])
+    x = ex0[e] + f * (ex1[e] - ex0[e])
+    width = max(float(np.ptp(np.r_[ex0, px])), 1e-300) * 4.0
+    base = float(min(ex0.min(), px.min())) - width
+    key = np.sort(r * width + (x - base))            # (row, x) as one sortable number
+    left = np.searchsorted(key, inv * width + (px - base))
+    first = np.searchsorted(key, inv * width)
+    return (left - first) % 2 == 1
+
+
+def _lattice_triangulate(p: np.ndarray, max_edge: float):
+    """Quality triangles of a flat concave polygon (n, 3): points (V, 3), triangles (T, 3).
+
+    The boundary is cut into pieces of about ``0.8 * max_edge``, a triangular
+    lattice at that spacing fills the inside (kept clear of the boundary), and
+    the Delaunay triangulation of the lot (Qhull) keeps the triangles inside
+    (those not reachable from the hull without crossing the boundary).
+    Boundary pieces that Delaunay misses (a thin part of the polygon, the other
+    side closer than the spacing) are halved until all are edges. Returns None
+    when the polygon is not flat, or the pieces do not all appear within a few
+    rounds and twice the points (sharp spikes); the caller ear-clips then.
+    """
+    normal = newell_area_vector(p)
+    area = float(np.linalg.norm(normal))
+    size = float(np.ptp(p, axis=0).max())
+    if area <= 0 or size <= 0:
+        return None
+    normal = normal / area
+    origin = p.mean(axis=0)
+    if np.abs((p - origin) @ normal).max() > _PLANAR_TOL * size:
+        return None
+    e1, e2 = plane_frame(normal, p[1] - p[0])
+    h = 0.8 * max_edge
+    b = _split_edges(p, h)
+    uv = np.c_[(b - origin) @ e1, (b - origin) @ e2]
+    if area / (0.433 * h * h) > MAX_TRIANGLES:
+        raise SceneError(f"a {max_edge:.3g}-unit patch edge would need more than "
+                         f"{MAX_TRIANGLES:,} triangles on one polygon: ask for fewer patches")
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    rows = np.arange(lo[1] + 0.5 * h, hi[1], h * 0.8660254037844386)
+    cols = np.arange(lo[0] + 0.25 * h, hi[0], h)
+    gx, gy = np.meshgrid(cols, rows)
+    gx = gx + 0.5 * h * (np.arange(len(rows)) % 2)[:, None]
+    lat = np.c_[gx.ravel(), gy.ravel()]
+    nxt = np.roll(uv, -1, axis=0)
+    if len(lat):
+        lat = lat[_inside(uv[:, 0], uv[:, 1], nxt[:, 0], nxt[:, 1], lat[:, 0], lat[:, 1])]
+    if len(lat):
+        d, _ = cKDTree(uv).query(lat)
+        lat = lat[d > 0.6 * h]
+    ring, ring3 = uv, b
+    # sharp spikes need their sides halved again and again before Delaunay
+    # has them: past a few rounds or twice the points, ear clipping does better
+    for _ in range(4):
+        pts = np.r_[ring, lat]
+        try:
+            dt = Delaunay(pts)
+        except Exception:                  # Qhull refuses (all points on a line)
+            return None
+        tri = dt.simplices.astype(np.int64)
+        n = len(pts)
+        # edge opposite corner j of each triangle, as one integer key
+        ea, eb = tri[:, [1, 2, 0]], tri[:, [2, 0, 1]]
+        ekey = np.minimum(ea, eb) * n + np.maximum(ea, eb)
+        a = np.arange(len(ring))
+        c = (a + 1) % len(ring)
+        key = np.minimum(a, c) * n + np.maximum(a, c)
+        missing = ~np.isin(key, ekey)
+        if not missing.any():
+            break
+        if len(ring) + missing.sum() > 2 * len(uv) + 64:
+            return None
+        mid = 0.5 * (ring[missing] + ring[c[missing]])
+        # points inside a missing piece's diametral circle keep it out: drop them
+        if len(lat):
+            r = 0.5 * np.linalg.norm(ring[c[missing]] - ring[missing], axis=1)
+            near = cKDTree(lat).query_ball_point(mid, r * 1.0001)
+            drop = np.unique(np.concatenate([np.asarray(x, np.int64) for x in near]))
+            lat = np.delete(lat, drop, axis=0)
+        ins = np.flatnonzero(missing) + 1
+        ring = np.insert(ring, ins, mid, axis=0)
+        ring3 = np.insert(ring3, ins, 0.5 * (ring3[missing] + ring3[c[missing]]), axis=0)
+    else:
+        return None
+    # inside = not reachable from the hull without crossing the boundary
+    nb = dt.neighbors.astype(np.int64)
+    t = len(tri)
+    free = ~np.isin(ekey, key)
+    src = np.repeat(np.arange(t), 3).reshape(t, 3)
+    dst = np.where(nb >= 0, nb, t)               # t: the outside, beyond the hull
+    g = sp.coo_matrix((np.ones(free.sum()), (src[free], dst[free])), shape=(t + 1, t + 1))
+    _, label = connected_components(g, directed=False)
+    tri = tri[label[:t] != label[t]]
+    d = pts[tri]
+    signed = ((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
+              - (d[:, 1, 1] - d[:, 0, 1]) * (d[:, 2, 0] - d[:, 0, 0]))
+    tri[signed < 0] = tri[signed < 0][:, ::-1]
+    xyz = origin + pts[:, :1] * e1 + pts[:, 1:] * e2
+    xyz[:len(ring)] = ring3         # the boundary exactly, so neighbours still merge
+    return xyz, tri
 
 
 def _resample_loop(loop: np.ndarray, m: int) -> np.ndarray:
@@ -367,97 +526,17 @@ def _grid_quads(pool: VertexPool, p: np.ndarray, nu: int, nv: int) -> np.ndarray
     return grid_cells(pool.add(bilinear_points(p, s, t).reshape(-1, 3)).reshape(nu + 1, nv + 1))
 
 
-def _bisect_triangles(points: list, tris: list[list[int]], max_edge: float) -> list[list[int]]:
-    """Rivara longest-edge (LEPP) bisection until every edge is <= max_edge.
+# Triangles one surface's bisection may make: about 1 GB of working arrays.
+MAX_TRIANGLES = 10_000_000
 
-    ``points`` (a list of 3-sequences) is extended in place with the new
-    midpoints. Edges are ranked by squared length with the vertex pair as
-    tie-break, a total order shared by both triangles of an edge, so every
-    propagation path terminates. Plain Python floats: this runs once per
-    triangle and numpy's per-call overhead would dominate.
-    """
-    pts = [tuple(map(float, p)) for p in points]
 
-    def rank(a, b):
-        pa, pb = pts[a], pts[b]
-        dx, dy, dz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
-        return (dx * dx + dy * dy + dz * dz, a if a < b else b, b if a < b else a)
-
-    longest: list = []
-    edge_tris: dict[tuple[int, int], list[int]] = {}
-
-    def add_tri(tri):
-        t = len(tris_all)
-        tris_all.append(tri)
-        a, b, c = tri
-        longest.append(max((rank(a, b), 0), (rank(b, c), 1), (rank(c, a), 2)))
-        for u, v in ((a, b), (b, c), (c, a)):
-            edge_tris.setdefault((u, v) if u < v else (v, u), []).append(t)
-        alive.append(True)
-        return t
-
-    def remove_tri(t):
-        a, b, c = tris_all[t]
-        for u, v in ((a, b), (b, c), (c, a)):
-            key = (u, v) if u < v else (v, u)
-            lst = edge_tris[key]
-            lst.remove(t)
-            if not lst:
-                del edge_tris[key]
-        alive[t] = False
-
-    tris_all: list = []
-    alive: list = []
-    for tri in tris:
-        add_tri(list(tri))
-    limit = max_edge * max_edge * (1 + 1e-9)
-    heap = [(-longest[t][0][0], t) for t in range(len(tris_all))]
-    heapq.heapify(heap)
-    midpoint: dict[tuple[int, int], int] = {}
-
-    def split(t, k):
-        """Bisect triangle t across its edge k (corner k to corner k+1)."""
-        tri = tris_all[t]
-        a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
-        key = (a, b) if a < b else (b, a)
-        m = midpoint.get(key)
-        if m is None:
-            m = len(pts)
-            pa, pb = pts[a], pts[b]
-            pts.append(((pa[0] + pb[0]) * 0.5, (pa[1] + pb[1]) * 0.5, (pa[2] + pb[2]) * 0.5))
-            midpoint[key] = m
-        remove_tri(t)
-        return [add_tri([a, m, c]), add_tri([m, b, c])]
-
-    while heap:
-        neg, t = heapq.heappop(heap)
-        if not alive[t] or -neg <= limit:
-            continue
-        stack = [t]          # the longest-edge propagation path from t
-        while stack:
-            u = stack[-1]
-            if not alive[u]:
-                stack.pop()
-                continue
-            r, k = longest[u]
-            a, b = tris_all[u][k], tris_all[u][(k + 1) % 3]
-            others = [w for w in edge_tris[(a, b) if a < b else (b, a)] if w != u]
-            if not others:
-                new = split(u, k)
-            else:
-                w = others[0]
-                if longest[w][0] != r:
-                    stack.append(w)
-                    continue
-                new = split(u, k)
-                tw = tris_all[w]
-                kw = next(j for j in range(3) if {tw[j], tw[(j + 1) % 3]} == {a, b})
-                new += split(w, kw)
-            stack.pop()
-            for n in new:
-                heapq.heappush(heap, (-longest[n][0][0], n))
-    points[:] = [np.array(p) for p in pts]
-    return [tris_all[t] for t in range(len(tris_all)) if alive[t]]
+def _bisect(pts: np.ndarray, tris: np.ndarray, max_edge: float):
+    """Longest-edge bisection of merged triangles, refused past :data:`MAX_TRIANGLES`."""
+    out = bisect_longest_edges(pts, tris, max_edge, MAX_TRIANGLES)
+    if out is None:
+        raise SceneError(f"a {max_edge:.3g}-unit patch edge would need more than "
+                         f"{MAX_TRIANGLES:,} triangles on one surface: ask for fewer patches")
+    return out
 
 
 def split_cells(pool: VertexPool, verts: np.ndarray, cells: np.ndarray, s: int):
@@ -501,6 +580,20 @@ def split_cells(pool: VertexPool, verts: np.ndarray, cells: np.ndarray, s: int):
     return np.concatenate(out), np.concatenate(parent)
 
 
+def _uniform_split(pts: np.ndarray, tris: np.ndarray, max_edge: float) -> int:
+    """Divisions per edge of the uniform split that precedes bisection.
+
+    Sized to the triangle with the shortest longest edge, but never more than
+    four times the triangles that the area needs: an n-split of a sliver makes
+    n^2 slivers where bisection would make about n triangles.
+    """
+    e = pts[np.roll(tris, -1, axis=1)] - pts[tris]
+    n = max(1, math.ceil(np.linalg.norm(e, axis=2).max(axis=1).min() / max_edge - 1e-9))
+    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1).sum()
+    needed = area / (0.25 * math.sqrt(3.0) * max_edge * max_edge)
+    return max(1, min(n, math.isqrt(max(1, int(4 * needed / len(tris))))))
+
+
 def surface_cells(surface: Surface, max_edge: float):
     """Uniform patches of one surface, before its vertices are merged.
 
@@ -531,8 +624,17 @@ def surface_cells(surface: Surface, max_edge: float):
         elif len(p) > 4 and _is_convex(p):
             tris.extend([list(t) for t in _ring_triangulate(pool, p, max_edge)])
         else:
-            ids = pool.add(p)
-            tris.extend([[ids[a], ids[b], ids[c]] for a, b, c in _ear_clip(p)])
+            lattice = None
+            if len(p) > 3 and not _is_convex(p):
+                lattice = _lattice_triangulate(p, max_edge)
+                if lattice is None:
+                    p = _split_edges(p, max_edge)
+            if lattice is None:
+                ids = pool.add(p)
+                tris.extend(ids[_triangulate(p)].tolist())
+            else:
+                ids = pool.add(lattice[0])
+                tris.extend(ids[lattice[1]].tolist())
     cells = []
     if tris:
         # bisection needs shared corners merged first, or it cannot see neighbours
@@ -540,8 +642,7 @@ def surface_cells(surface: Surface, max_edge: float):
         tris = remap[np.asarray(tris, dtype=np.int64)]
         # a uniform n-split first, sized to the smallest triangle, gives counts that
         # grow smoothly as the edge shrinks; bisection then finishes larger ones
-        longest = np.linalg.norm(pts[tris] - pts[np.roll(tris, -1, axis=1)], axis=2).max(axis=1)
-        n = max(1, math.ceil(longest.min() / max_edge - 1e-9))
+        n = _uniform_split(pts, tris, max_edge)
         if n > 1:
             sub = VertexPool(scale)
             sub.add(pts)
@@ -549,11 +650,10 @@ def surface_cells(surface: Surface, max_edge: float):
             fine, _ = split_cells(sub, pts, cells3, n)
             pts, remap = sub.finish()
             tris = remap[fine[:, :3]]
-        tri_pts = list(pts)
-        tris = _bisect_triangles(tri_pts, tris.tolist(), max_edge)
+        pts, t = _bisect(pts, tris, max_edge)
         base = pool.n
-        pool.add(np.array(tri_pts))
-        t = np.asarray(tris, dtype=np.int64) + base
+        pool.add(pts)
+        t = t + base
         cells.append(np.concatenate([t, -np.ones((len(t), 1), np.int64)], axis=1))
     if quads:
         cells.insert(0, np.concatenate(quads))
@@ -706,27 +806,50 @@ def assemble_mesh(scene: Scene, parts) -> Mesh:
 def max_edge_for_patches(scene: Scene, target: int) -> float:
     """The edge length whose uniform mesh has about ``target`` patches.
 
-    Quad grids are counted exactly. Bisected triangles are counted once, at a
-    first guess of the edge, and scaled as 1 / L^2 (their count is a power-of-two
-    staircase in L, so an exact count would not help a search). The count is a
-    step function of L, falling as 1 / L^2: bisect log L and keep the best try.
+    Quad grids are counted exactly. Triangles (every polygon that is not a
+    convex quad) are meshed at a first guess of the edge L and the count
+    modelled from there: for triangles alone, the uniform n-split count where
+    it suffices, else the count at L scaled as 1 / x^2 (bisection's count is a
+    power-of-two staircase in x, so an exact count would not help a search);
+    with other polygons, a / x^2 + b / x (area and boundary terms) fitted to
+    the counts at L and 2 L, floored at the count without refinement. The
+    count is a step function of x, falling as it grows: bisect log x and keep
+    the best try.
     """
     length = math.sqrt(scene.total_area / target)
+    diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
     tri_polys = [p for s in scene.surfaces for p in _count_quads(s, length)[1]]
-    tri_longest = np.array([np.linalg.norm(t - np.roll(t, -1, axis=0), axis=1).max()
-                            for p in tri_polys for t in (p[list(c)] for c in _ear_clip(p))])
-    tri_density = 0.0
-    if tri_polys:
-        n_tri = len(surface_cells(Surface.from_polygons("t", "t", tri_polys), length)[1])
-        tri_density = n_tri * length * length
+    only_triangles = all(len(p) == 3 for p in tri_polys)
 
-    def count_triangles(x):
-        if not len(tri_longest):
+    def mesh_count(x):
+        return len(surface_cells(Surface.from_polygons("t", "t", tri_polys), x)[1])
+
+    if not tri_polys:
+        def count_triangles(x):
             return 0.0
-        n = max(1, math.ceil(tri_longest.min() / x - 1e-9))
-        if tri_longest.max() / n <= x * (1 + 1e-9):
-            return len(tri_longest) * n * n       # the uniform split alone suffices
-        return tri_density / (x * x)
+    elif only_triangles:
+        tri_longest = np.array([np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1).max()
+                                for p in tri_polys])
+        tri_density = mesh_count(length) * length * length
+
+        def count_triangles(x):
+            n = max(1, math.ceil(tri_longest.min() / x - 1e-9))
+            if tri_longest.max() / n <= x * (1 + 1e-9):
+                return len(tri_longest) * n * n       # the uniform split alone suffices
+            return tri_density / (x * x)
+    else:
+        # sample where the mesh is about the target's size: a long boundary
+        # (a star, a comb) needs perimeter / L triangles besides area / L^2
+        perim = sum(float(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum())
+                    for p in tri_polys)
+        q = perim / 0.8
+        length = (q + math.sqrt(q * q + 4 * target * scene.total_area / 0.433)) / (2 * target)
+        n1, n2, floor = mesh_count(length), mesh_count(2 * length), mesh_count(4 * diameter)
+        a = max(0.0, 2 * length * length * (n1 - 2 * n2))
+        b = max(0.0, length * (n1 - a / (length * length)))
+
+        def count_triangles(x):
+            return max(floor, a / (x * x) + b / x)
 
     def count(x):
         return sum(_count_quads(s, x)[0] for s in scene.surfaces) + count_triangles(x)
@@ -734,7 +857,6 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     lo = hi = length
     while count(lo) < target and lo > 1e-12 * length:
         lo *= 0.5
-    diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
     while count(hi) > target and hi < 4 * diameter:
         hi *= 2.0            # every polygon is at least one patch: the count has a floor
     best = min((abs(count(x) - target), x) for x in (lo, hi))
