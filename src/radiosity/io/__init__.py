@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import RadiosityError, SceneError
 from ..scene import Scene
-from .builtin import BUILTIN_SCENES
+from .builtin import BUILTIN_SCENES, builtin_scene
 
 __all__ = ["load_scene", "BUILTIN_SCENES"]
 
@@ -19,13 +19,16 @@ LOADERS = {".obj": "obj", ".gltf": "gltf", ".glb": "gltf"}
 
 
 def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
-    """Load a scene from a built-in name (``cornell-box``) or a file path.
+    """Load a scene from a built-in name (``cornell-box``, ``office:40``) or a file path.
 
     Parameters
     ----------
     spec : str or Path
-        A built-in scene's name (:data:`BUILTIN_SCENES`) or a ``.obj`` (with its
-        MTL libraries), ``.gltf`` or ``.glb`` file.
+        A built-in scene's name (:data:`BUILTIN_SCENES`: ``cornell-box``,
+        ``two-rooms``, ``office``), ``office:N`` for an office floor of N rooms
+        (1 to 10,000), or a ``.obj`` (with its MTL libraries), ``.gltf`` or
+        ``.glb`` file. A file that exists is read even when its name looks
+        like ``office:N``.
     allow_outside_files : bool
         Let the file refer to files outside its own folder (glTF buffers and
         images, OBJ ``mtllib`` and textures): for trusted files only. Without
@@ -39,14 +42,17 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
     Raises
     ------
     RadiosityError
-        One line: unknown name, unsupported type, missing or malformed file.
+        One line: unknown name, bad ``office:N``, unsupported type, missing or
+        malformed file.
     """
-    if isinstance(spec, str) and spec in BUILTIN_SCENES:
-        return BUILTIN_SCENES[spec]()
+    if isinstance(spec, str) and (spec in BUILTIN_SCENES or not Path(spec).exists()):
+        scene = builtin_scene(spec)
+        if scene is not None:
+            return scene
     path = Path(spec)
     ext = path.suffix.lower()
     if ext not in LOADERS:
-        known = ", ".join(sorted(BUILTIN_SCENES))
+        known = ", ".join(sorted(BUILTIN_SCENES)) + ", office:N"
         if not path.suffix and not path.exists():
             raise RadiosityError(f"unknown scene '{spec}': not a file and not a built-in ({known})")
         raise RadiosityError(

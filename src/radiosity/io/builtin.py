@@ -7,9 +7,11 @@ from importlib import resources
 
 import numpy as np
 
+from ..errors import SceneError
 from ..scene import Camera, Material, Scene, Surface
+from .procedural import OFFICE_MAX_ROOMS, office, two_rooms
 
-__all__ = ["BUILTIN_SCENES", "cornell_box"]
+__all__ = ["BUILTIN_SCENES", "BUILTIN_HELP", "builtin_scene", "cornell_box", "two_rooms", "office"]
 
 # Reflectances and emission as in Bitterli's and McGuire's RGB Cornell box.
 _CORNELL_MATERIALS = {
@@ -45,4 +47,34 @@ def cornell_box() -> Scene:
     return Scene(surfaces, dict(_CORNELL_MATERIALS), camera, name="cornell-box")
 
 
-BUILTIN_SCENES = {"cornell-box": cornell_box}
+BUILTIN_SCENES = {"cornell-box": cornell_box, "two-rooms": two_rooms, "office": office}
+"""Built-in scenes by name; each loader called with no argument gives the default scene."""
+
+SIZED_SCENES = {"office": office}
+"""Built-ins that take a size, spelt ``NAME:N`` (``office:40``)."""
+
+BUILTIN_HELP = "cornell-box, two-rooms, office or office:N for N rooms"
+"""The built-in names as help texts list them."""
+
+
+def builtin_scene(spec: str) -> Scene | None:
+    """The built-in scene a spec names (``cornell-box``, ``office``, ``office:40``), or None.
+
+    Raises
+    ------
+    SceneError
+        ``NAME:N`` for a built-in that takes no size, or a size that is not a
+        whole number in range: one line.
+    """
+    if spec in BUILTIN_SCENES:
+        return BUILTIN_SCENES[spec]()
+    name, sep, size = spec.partition(":")
+    if not sep or name not in BUILTIN_SCENES:
+        return None
+    if name not in SIZED_SCENES:
+        raise SceneError(f"scene '{spec}': the built-in '{name}' takes no size")
+    text = size.strip()
+    if not (text.isascii() and text.isdigit()) or not 1 <= int(text) <= OFFICE_MAX_ROOMS:
+        raise SceneError(f"scene '{spec}': N in {name}:N must be a whole number of rooms "
+                         f"from 1 to {OFFICE_MAX_ROOMS}, got '{size}'")
+    return SIZED_SCENES[name](int(text))
