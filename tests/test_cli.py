@@ -734,3 +734,12 @@ def test_an_exr_output_without_openexr_is_refused_before_the_scene_is_read(tmp_p
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.exr", "--quiet")
     assert r.exit_code == 1 and "OpenEXR" in r.stderr and "reached" not in r.stderr, r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+@pytest.mark.cli
+def test_builtin_office_size_is_checked(tmp_path):
+    line = _one_clean_error(run("render", "office:0", "-o", tmp_path / "a.png"))
+    assert "office:N" in line and "1 to 10000" in line
+    p = run("info", "office:3", "--max-edge", "2")
+    assert p.returncode == 0 and "office:3" in p.stdout, p.stderr

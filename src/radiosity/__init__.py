@@ -16,7 +16,8 @@ surface; everything is imported on first use, so ``import radiosity`` is fast.
 Verbs
 -----
 load(path_or_builtin) -> Scene
-    Read an OBJ/MTL, glTF or GLB file, or a built-in scene (``"cornell-box"``).
+    Read an OBJ/MTL, glTF or GLB file, or a built-in scene (``"cornell-box"``,
+    ``"two-rooms"``, ``"office"``, ``"office:N"`` for N rooms).
 mesh(scene, ...) -> Mesh
     Patches and elements (uniform, or cut along discontinuity lines).
 form_factors(mesh, method=...) -> (P, P) scipy.sparse.csr_matrix

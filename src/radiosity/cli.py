@@ -295,7 +295,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
 
 @app.command()
 def render(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
     output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
@@ -398,7 +398,7 @@ def render(
 
 @app.command()
 def info(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
@@ -442,7 +442,7 @@ def info(
 
 @app.command()
 def viewfactors(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box) or an OBJ, glTF or GLB file."),
+    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
     method: MethodChoice = typer.Option("hemicube", "--method", help="Form factor method."),

@@ -162,7 +162,7 @@ def two_rooms() -> Scene:
             # the legs stand on the floor and meet the underside of the top: no end faces
             table += _box((lx, 0.0, lz), (lx + leg, top[0], lz + leg), omit=("-y", "+y"))
     # a 0.5 m box on the floor, turned about y around its centre
-    c, h, ang = np.array([2.9, 0.0, 1.0]), 0.25, math.radians(25.0)
+    c, h, ang = np.array([3.05, 0.0, 2.1]), 0.25, math.radians(25.0)
     rot = np.array([[math.cos(ang), 0, math.sin(ang)], [0, 1, 0], [-math.sin(ang), 0, math.cos(ang)]])
     box = [(f - np.array([c[0], 0, c[2]])) @ rot.T + c
            for f in _box((c[0] - h, 0.0, c[2] - h), (c[0] + h, 2 * h, c[2] + h), omit=("-y",))]
@@ -190,6 +190,7 @@ _OFFICE_MATERIALS = {
     "ceiling": Material("ceiling", diffuse=(0.8, 0.8, 0.8)),
     "carpet": Material("carpet", diffuse=(0.35, 0.38, 0.45)),
     "desk": Material("desk", diffuse=(0.66, 0.52, 0.36)),
+    "computer": Material("computer", diffuse=(0.25, 0.25, 0.27)),
     "chair": Material("chair", diffuse=(0.5, 0.2, 0.15)),
     "cabinet": Material("cabinet", diffuse=(0.6, 0.62, 0.65)),
     "light": Material("light", diffuse=(0.8, 0.8, 0.8), emission=(9.0, 9.0, 8.0)),
@@ -201,28 +202,54 @@ _DOOR_A, _DOOR_H = (0.6, 1.5), 2.1          # doorway: along the wall from the l
 _LIGHT = 0.6                                # square ceiling panels
 
 
+def _chair(x: tuple[float, float], z: tuple[float, float], back_low_z: bool) -> list[np.ndarray]:
+    """A chair as one L-shaped solid (seat block and backrest, no overlapping faces), on the floor.
+
+    Nine quads facing out: front, seat top, backrest front and top, rear, and
+    each L-shaped side as two quads. The backrest is at the low-z end, or at the
+    high-z end (mirrored, corner order reversed to keep the fronts outside).
+    """
+    seat, top, back = 0.45, 0.9, 0.1
+    z0, z1 = 0.0, z[1] - z[0]
+    zb = z0 + back
+    faces = [_rect(2, z1, x, (0.0, seat), +1), _rect(1, seat, (zb, z1), x, +1),
+             _rect(2, zb, x, (seat, top), +1), _rect(1, top, (z0, zb), x, +1),
+             _rect(2, z0, x, (0.0, top), -1)]
+    for c, sign in ((x[0], -1), (x[1], +1)):
+        faces += [_rect(0, c, (0.0, top), (z0, zb), sign), _rect(0, c, (0.0, seat), (zb, z1), sign)]
+    out = []
+    for f in faces:
+        f = f.copy()
+        if back_low_z:
+            f[:, 2] += z[0]
+        else:
+            f[:, 2] = z[1] - f[:, 2]            # a mirror turns the faces inside out:
+            f = f[::-1].copy()                   # reverse the corners
+        out.append(f)
+    return out
+
+
 def _office_room_template() -> dict[str, np.ndarray]:
     """The parts every office room shares (floor, ceiling, lights, furniture), local coordinates."""
     lights = [((cx - _LIGHT / 2, cx + _LIGHT / 2), (cz - _LIGHT / 2, cz + _LIGHT / 2))
               for cz in (_D / 4, 3 * _D / 4) for cx in (_W / 6, _W / 2, 5 * _W / 6)]
     shell = _room_shell((0.0, 0.0, 0.0), (_W, _H, _D), lights=lights)
-    desks, chairs, cabinets = [], [], []
-    top = (0.72, 0.75)
-    for dz, cz in (((1.6, 2.3), (1.0, 1.45)), ((3.2, 3.9), (4.1, 4.55))):
+    desks, computers, chairs, cabinets = [], [], [], []
+    height = 0.75
+    for dz, cz, back_low in (((1.6, 2.3), (1.0, 1.5), True), ((3.2, 3.9), (4.0, 4.5), False)):
         for x0 in (1.7, 3.1, 4.5):
-            dx = (x0, x0 + 1.2)
-            # desk: a top on two end panels (the panels meet the floor and the top)
-            desks += _box((dx[0], top[0], dz[0]), (dx[1], top[1], dz[1]))
-            for px in (dx[0] + 0.02, dx[1] - 0.05):
-                desks += _box((px, 0.0, dz[0] + 0.05), (px + 0.03, top[0], dz[1] - 0.05),
-                              omit=("-y", "+y"))
-            # chair: a 0.45 m block, clear of the desk
-            chairs += _box((x0 + 0.375, 0.0, cz[0]), (x0 + 0.825, 0.45, cz[1]), omit=("-y",))
+            # a desk block, a computer on its far half, a chair clear of the desk
+            desks += _box((x0, 0.0, dz[0]), (x0 + 1.2, height, dz[1]), omit=("-y",))
+            pz = (dz[1] - 0.4, dz[1] - 0.05) if back_low else (dz[0] + 0.05, dz[0] + 0.4)
+            computers += _box((x0 + 0.75, height, pz[0]), (x0 + 1.1, height + 0.4, pz[1]),
+                              omit=("-y",))
+            chairs += _chair((x0 + 0.375, x0 + 0.825), cz, back_low)
     # a cabinet against the west wall (x = 0), clear of the west doorway
     cabinets += _box((0.0, 0.0, 2.6), (0.5, 1.2, 4.4), omit=("-y", "-x"))
     return {"floor": np.array(shell["floor"]), "ceiling": np.array(shell["ceiling"]),
             "lights": np.array(shell["lights"]), "desks": np.array(desks),
-            "chairs": np.array(chairs), "cabinets": np.array(cabinets)}
+            "computers": np.array(computers), "chairs": np.array(chairs),
+            "cabinets": np.array(cabinets)}
 
 
 def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
@@ -235,14 +262,17 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
     through every partition between two rooms, lined by its threshold, lintel
     and jambs, so the rooms' air joins into one closed space). The outer walls
     have no openings. Each room has six 0.6 m square ceiling lights (radiance
-    (9, 9, 8), W sr^-1 m^-2, filling holes in the ceiling), six desks (a top on
-    two end panels), six chairs (blocks) and a cabinet against its west wall.
+    (9, 9, 8), W sr^-1 m^-2, filling holes in the ceiling), six desks (blocks)
+    with a computer (a block) on each, six chairs (L-shaped solids: seat and
+    backrest) and a cabinet against its west wall.
     All faces are quads facing the air; furniture leaves out the faces flush
     with the floor or the wall, so no faces overlap. No randomness: the same
     ``rooms`` gives the same scene, face for face.
 
-    Input polygons: 185 for one room, about 180 a room beyond (1,808 for 10,
-    18,011 for 100, 180,069 for 1,000).
+    Input polygons (all quads): 142 for one room, 292 for two, then about 157
+    a room (1,524 for 10, 15,640 for 100, 157,488 for 1,000). No face is
+    thinner than 0.1 m, so a uniform mesh does not turn slivers into hundreds
+    of square patches.
 
     Parameters
     ----------
@@ -252,8 +282,9 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
     Returns
     -------
     Scene
-        Surfaces ``walls``, ``doorways``, ``floor``, ``ceiling``, ``lights``,
-        ``desks``, ``chairs``, ``cabinets``; the camera stands in the first room
+        Surfaces ``walls``, ``doorways`` (none for one room), ``floor``,
+        ``ceiling``, ``lights``, ``desks``, ``computers``, ``chairs``,
+        ``cabinets``; the camera stands in the first room
         (the grid's low corner) and looks towards its east doorway.
 
     Raises
@@ -306,6 +337,7 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
         _surface("ceiling", "ceiling", parts["ceiling"]),
         _surface("lights", "light", parts["lights"]),
         _surface("desks", "desk", parts["desks"]),
+        _surface("computers", "computer", parts["computers"]),
         _surface("chairs", "chair", parts["chairs"]),
         _surface("cabinets", "cabinet", parts["cabinets"]),
     ]
