@@ -176,6 +176,14 @@ def test_bad_office_size_is_one_line(spec):
     assert "\n" not in msg and "1 to 10000" in msg and spec in msg
 
 
+def test_office_function_checks_its_argument():
+    from radiosity.io.builtin import office
+    assert office(1).name == "office:1"
+    for bad in (0, 10001, True, 2.0, "3"):
+        with pytest.raises(SceneError, match="1 to 10000"):
+            office(bad)
+
+
 def test_other_builtins_take_no_size_and_unknown_names_fail():
     with pytest.raises(SceneError, match="takes no size"):
         load_scene("cornell-box:3")

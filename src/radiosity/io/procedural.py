@@ -270,9 +270,10 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
     ``rooms`` gives the same scene, face for face.
 
     Input polygons (all quads): 142 for one room, 292 for two, then about 157
-    a room (1,524 for 10, 15,640 for 100, 157,488 for 1,000). No face is
-    thinner than 0.1 m, so a uniform mesh does not turn slivers into hundreds
-    of square patches.
+    a room (1,524 for 10, 15,640 for 100, 157,488 for 1,000). The thinnest
+    faces are 0.1 m across (the doorway linings, the backrests' tops): the
+    uniform mesher keeps patches near square, so a thinner sliver would cost
+    dozens of patches.
 
     Parameters
     ----------
@@ -284,8 +285,9 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
     Scene
         Surfaces ``walls``, ``doorways`` (none for one room), ``floor``,
         ``ceiling``, ``lights``, ``desks``, ``computers``, ``chairs``,
-        ``cabinets``; the camera stands in the first room
-        (the grid's low corner) and looks towards its east doorway.
+        ``cabinets``; the camera (320 by 240, 70 degrees) stands in the first
+        room (the grid's low corner) and looks towards its east wall, where
+        the doorway to the next room is when there is one.
 
     Raises
     ------
