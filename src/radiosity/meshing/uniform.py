@@ -31,7 +31,7 @@ from .mesh import Mesh
 from .triangles import bisect_longest_edges, delaunay_flips
 
 __all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
-           "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad",
+           "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad", "planar_convex_quads",
            "assemble_mesh"]
 
 _PLANAR_TOL = 1e-6   # off-plane deviation, relative to the polygon's size
@@ -80,24 +80,36 @@ class VertexPool:
         return pts[first], inverse.reshape(-1)
 
 
-def is_planar_convex_quad(p: np.ndarray) -> bool:
-    """Whether a polygon, (n, 3), is a flat (1e-6 of its size), strictly convex quad.
+def planar_convex_quads(q: np.ndarray) -> np.ndarray:
+    """Which quads, (Q, 4, 3), are flat (1e-6 of their size) and strictly convex; (Q,) bool.
 
     Those are meshed as bilinear grids; every other polygon is triangulated.
     """
-    if len(p) != 4:
-        return False
-    n = newell_area_vector(p)
-    area = np.linalg.norm(n)
-    if area == 0:
-        return False
-    n = n / area
-    size = np.ptp(p, axis=0).max()
-    if np.abs((p - p.mean(axis=0)) @ n).max() > _PLANAR_TOL * size:
-        return False
-    e = np.roll(p, -1, axis=0) - p
-    turns = np.cross(e, np.roll(e, -1, axis=0)) @ n
-    return bool(np.all(turns > 1e-12 * size * size))
+    q = np.asarray(q, dtype=np.float64).reshape(-1, 4, 3)
+    n = newell_area_vector(q)
+    area = np.linalg.norm(n, axis=1)
+    n = n / np.maximum(area, 1e-300)[:, None]
+    size = np.ptp(q, axis=1).max(axis=1)
+    off = np.abs(np.einsum("qkd,qd->qk", q - q.mean(axis=1, keepdims=True), n)).max(axis=1)
+    e = np.roll(q, -1, axis=1) - q
+    turns = np.einsum("qkd,qd->qk", np.cross(e, np.roll(e, -1, axis=1)), n)
+    return (area > 0) & (off <= _PLANAR_TOL * size) & np.all(turns > 1e-12 * (size * size)[:, None], axis=1)
+
+
+def is_planar_convex_quad(p: np.ndarray) -> bool:
+    """Whether a polygon, (n, 3), is a flat, strictly convex quad (:func:`planar_convex_quads`)."""
+    return len(p) == 4 and bool(planar_convex_quads(p)[0])
+
+
+def _surface_quad_mask(surface: Surface) -> np.ndarray:
+    """(F,) bool: the surface's faces that :func:`planar_convex_quads` grids."""
+    counts = np.diff(surface.face_offsets)
+    mask = np.zeros(len(counts), bool)
+    four = np.flatnonzero(counts == 4)
+    if len(four):
+        idx = surface.face_offsets[four][:, None] + np.arange(4)
+        mask[four] = planar_convex_quads(surface.vertices[surface.face_vertices[idx]])
+    return mask
 
 
 # Polygons with more corners than this go to the compiled ear clipper.
@@ -617,9 +629,10 @@ def surface_cells(surface: Surface, max_edge: float):
     scale = float(np.ptp(surface.vertices, axis=0).max())
     pool = VertexPool(scale)
     quads, tris = [], []
+    is_quad = _surface_quad_mask(surface)
     for k in range(surface.n_faces):
         p = surface.face(k)
-        if is_planar_convex_quad(p):
+        if is_quad[k]:
             quads.append(_grid_quads(pool, p, *grid_counts(p, max_edge)))
         elif len(p) > 4 and _is_convex(p):
             tris.extend([list(t) for t in _ring_triangulate(pool, p, max_edge)])
@@ -660,17 +673,9 @@ def surface_cells(surface: Surface, max_edge: float):
     return pool, np.concatenate(cells)
 
 
-def _count_quads(surface: Surface, max_edge: float) -> tuple[int, list]:
-    """Quad-grid patch count of a surface, and the polygons that will be triangulated."""
-    n, others = 0, []
-    for k in range(surface.n_faces):
-        p = surface.face(k)
-        if is_planar_convex_quad(p):
-            nu, nv = grid_counts(p, max_edge)
-            n += nu * nv
-        else:
-            others.append(p)
-    return n, others
+def _other_polygons(surface: Surface) -> list:
+    """The surface's polygons that will be triangulated (not gridded quads)."""
+    return [surface.face(k) for k in np.flatnonzero(~_surface_quad_mask(surface))]
 
 
 def finish_surface(pool: VertexPool, patches: np.ndarray, element_split: int):
@@ -818,7 +823,7 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     """
     length = math.sqrt(scene.total_area / target)
     diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
-    tri_polys = [p for s in scene.surfaces for p in _count_quads(s, length)[1]]
+    tri_polys = [p for s in scene.surfaces for p in _other_polygons(s)]
     only_triangles = all(len(p) == 3 for p in tri_polys)
 
     def mesh_count(x):
@@ -851,8 +856,23 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
         def count_triangles(x):
             return max(floor, a / (x * x) + b / x)
 
+    # every quad's two side lengths once: the search below counts grids in numpy
+    q = [s.vertices[s.face_vertices[s.face_offsets[np.flatnonzero(m)][:, None] + np.arange(4)]]
+         for s in scene.surfaces for m in (_surface_quad_mask(s),)]
+    q = np.concatenate(q) if q else np.zeros((0, 4, 3))
+    side = np.linalg.norm(np.roll(q, -1, axis=1) - q, axis=2)      # edges 01, 12, 23, 30
+    lu, lv = np.maximum(side[:, 0], side[:, 2]), np.maximum(side[:, 3], side[:, 1])
+    short, long_ = np.minimum(lu, lv), np.maximum(lu, lv)
+
+    def count_quads(x):
+        # grid_counts, vectorised
+        n_short = np.maximum(1, np.ceil(short / x - 1e-9))
+        h = short / n_short
+        n_long = np.maximum(np.maximum(np.ceil(long_ / x - 1e-9), np.round(long_ / h)), 1)
+        return float((n_short * n_long).sum())
+
     def count(x):
-        return sum(_count_quads(s, x)[0] for s in scene.surfaces) + count_triangles(x)
+        return count_quads(x) + count_triangles(x)
 
     lo = hi = length
     while count(lo) < target and lo > 1e-12 * length:
