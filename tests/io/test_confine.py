@@ -115,3 +115,54 @@ def test_read_whole_bounds_the_size(scene_dir):
     assert read_whole(scene_dir / "buf.bin", max_bytes=10) == b"0123456789"
     with pytest.raises(FileAccessError, match="more than the 9"):
         read_whole(scene_dir / "buf.bin", max_bytes=9)
+
+
+def _swap_before_open(monkeypatch, target: Path, swap):
+    """Call ``swap()`` just before ``os.open`` opens ``target`` (a check-then-open race)."""
+    real_open = os.open
+    resolved = os.path.realpath(target)
+
+    def racing_open(path, flags, *args, **kwargs):
+        if os.fspath(path) == resolved:
+            swap()
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", racing_open)
+
+
+@pytest.mark.skipif(not hasattr(os, "O_NOFOLLOW"), reason="no O_NOFOLLOW here")
+@pytest.mark.parametrize("reader", [lambda p: read_limited(p, 5),
+                                    lambda p: read_whole(p, max_bytes=100)])
+def test_symlink_swapped_in_after_the_check_is_not_followed(scene_dir, monkeypatch, reader):
+    target = scene_dir / "buf.bin"
+    secret = scene_dir.parent / "secret.txt"
+
+    def swap():
+        target.unlink()
+        target.symlink_to(secret)
+
+    _swap_before_open(monkeypatch, target, swap)
+    with pytest.raises(FileAccessError, match="symbolic link") as info:
+        reader(target)
+    assert "\n" not in str(info.value) and "root:x" not in str(info.value)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_fifo_swapped_in_after_the_check_is_refused_on_the_descriptor(scene_dir, monkeypatch):
+    target = scene_dir / "buf.bin"
+
+    def swap():
+        target.unlink()
+        os.mkfifo(target)
+
+    _swap_before_open(monkeypatch, target, swap)
+    exc, seconds = _finishes(lambda: read_whole(target, max_bytes=100))
+    assert isinstance(exc, FileAccessError) and "FIFO" in str(exc)
+    assert seconds < 1
+
+
+def test_a_symlinked_scene_file_itself_is_still_read(scene_dir):
+    # the path handed in may be a link (the user's own choice): it is resolved, then opened
+    (scene_dir / "alias.bin").symlink_to(scene_dir / "buf.bin")
+    assert read_whole(scene_dir / "alias.bin", max_bytes=100) == b"0123456789"
+    assert read_limited(scene_dir / "alias.bin", 3) == b"012"

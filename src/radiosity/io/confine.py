@@ -13,8 +13,10 @@ below it):
   allow_outside_files=True)``). Absolute paths are refused the same way unless
   they lie inside the folder.
 - :func:`read_limited` and :func:`read_whole` read only *regular* files: a
-  FIFO, a device (``/dev/zero``), a socket or a folder is refused before it is
-  opened, so nothing blocks or streams without end. :func:`read_limited` reads
+  FIFO, a device (``/dev/zero``), a socket or a folder is refused, checked on
+  the opened descriptor (``fstat``; the path opened with ``O_NOFOLLOW``), so
+  nothing blocks or streams without end, even if the file is swapped between
+  the check and the open. :func:`read_limited` reads
   exactly the number of bytes the scene declares and refuses a shorter file;
   :func:`read_whole` refuses a file larger than its limit.
 
@@ -26,6 +28,7 @@ reference (``what``) but not the scene file: loaders put their own
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import urllib.parse
@@ -100,9 +103,18 @@ def resolve_reference(base_dir: str | Path, ref: str, *, allow_outside: bool = F
 
 
 def _open_regular(path: Path, what: str) -> tuple[int, int]:
-    """An fd open for reading on a regular file, and its size; nothing else is opened."""
+    """An fd open for reading on a regular file, and its size; nothing else is opened.
+
+    The path is resolved first (symbolic links followed once, here), then opened
+    with ``O_NOFOLLOW`` where the OS has it, so a file swapped for a symbolic
+    link between the resolution and the open is refused rather than followed;
+    the regular-file check that counts is the ``fstat`` of the opened
+    descriptor, so a FIFO or device swapped in after the first ``stat`` is
+    refused too (``O_NONBLOCK`` keeps the open itself from blocking on a FIFO).
+    """
     try:
-        st = os.stat(path)
+        real = os.path.realpath(path)
+        st = os.stat(real)
     except FileNotFoundError:
         raise FileAccessError(f"{what}: no such file {path}") from None
     except (OSError, ValueError) as exc:
@@ -111,16 +123,29 @@ def _open_regular(path: Path, what: str) -> tuple[int, int]:
     if not stat.S_ISREG(st.st_mode):
         raise FileAccessError(f"{what}: {path} is {_kind(st.st_mode)}, not a regular file; "
                               "refused")
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    flags = (os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+             | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0))
     try:
-        fd = os.open(path, flags)
+        fd = os.open(real, flags)
+    except FileNotFoundError:
+        raise FileAccessError(f"{what}: no such file {path} (it went away while "
+                              "being opened)") from None
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise FileAccessError(f"{what}: {path} became a symbolic link while being "
+                                  "opened; refused") from None
         raise FileAccessError(f"{what}: cannot read {path}: {exc.strerror or exc}") from None
-    st = os.fstat(fd)  # what was opened, should the path have changed since the stat
+    try:
+        st = os.fstat(fd)  # what was opened, whatever the path names now
+    except OSError as exc:
+        os.close(fd)
+        raise FileAccessError(f"{what}: cannot read {path}: {exc.strerror or exc}") from None
     if not stat.S_ISREG(st.st_mode):
         os.close(fd)
         raise FileAccessError(f"{what}: {path} is {_kind(st.st_mode)}, not a regular file; "
                               "refused")
+    if hasattr(os, "set_blocking"):
+        os.set_blocking(fd, True)
     return fd, st.st_size
 
 
