@@ -734,3 +734,74 @@ def test_an_exr_output_without_openexr_is_refused_before_the_scene_is_read(tmp_p
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.exr", "--quiet")
     assert r.exit_code == 1 and "OpenEXR" in r.stderr and "reached" not in r.stderr, r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def _gltf_with_external_files(folder, *, buffer_name="cornell_box.bin", image_name="tex.png"):
+    """The Cornell box glTF with its buffer under ``buffer_name`` and an image ``image_name``."""
+    doc = json.loads((DATA / "cornell_box.gltf").read_text())
+    doc["buffers"][0]["uri"] = buffer_name
+    doc["images"] = [{"uri": image_name}]
+    (folder / buffer_name).write_bytes((DATA / "cornell_box.bin").read_bytes())
+    Image.new("RGB", (2, 2)).save(folder / image_name)
+    scene = folder / "scene.gltf"
+    scene.write_text(json.dumps(doc))
+    return scene
+
+
+def test_an_output_onto_a_file_the_scene_reads_is_refused_before_work(tmp_path, monkeypatch):
+    import radiosity.meshing
+
+    def reached(*a, **k):
+        raise AssertionError("mesh_scene was reached")
+
+    monkeypatch.setattr(radiosity.meshing, "mesh_scene", reached)
+    scene = _gltf_with_external_files(tmp_path, buffer_name="buf.csv")
+    obj = _cornell_obj(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "tex_link.png").symlink_to(tmp_path / "tex.png")
+    cases = [
+        ("render", scene, "-o", tmp_path / "tex.png"),                   # a glTF image
+        ("render", scene, "-o", tmp_path / "tex_link.png"),              # ... through a link
+        ("render", scene, "-o", tmp_path / "a.png", "--stats", tmp_path / "buf.csv"),
+        ("render", scene, "-o", tmp_path / "a.png",
+         "--stats", tmp_path / "sub" / ".." / "buf.csv"),                 # a glTF buffer
+        ("viewfactors", scene, "-o", tmp_path / "buf.csv"),
+        ("render", obj, "-o", tmp_path / "a.png", "--stats", tmp_path / "cornell_box.mtl"),
+    ]
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    for args in cases:
+        r = _invoke(*args, "--quiet")
+        assert r.exit_code == 2, (args, r.stderr, r.exception)
+        assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
+        assert "a file the input scene reads" in r.stderr and "reached" not in r.stderr, r.stderr
+    after = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    assert after == before                                              # nothing written
+
+
+def test_load_records_the_files_a_scene_reads(tmp_path):
+    import radiosity
+
+    scene = _gltf_with_external_files(tmp_path)
+    files = radiosity.load(scene).source_files
+    assert files[0] == scene.resolve()                          # the scene file first
+    assert set(files[1:]) == {(tmp_path / "cornell_box.bin").resolve(),
+                              (tmp_path / "tex.png").resolve()}
+    obj = _cornell_obj(tmp_path)
+    assert radiosity.load(obj).source_files == (obj.resolve(),
+                                                (tmp_path / "cornell_box.mtl").resolve())
+    assert radiosity.load("cornell-box").source_files == ()
+
+
+def test_api_export_refuses_the_scenes_own_files(tmp_path):
+    from types import SimpleNamespace
+
+    import radiosity
+
+    scene = _gltf_with_external_files(tmp_path)
+    stub = SimpleNamespace(scene=radiosity.load(scene))     # refused before the result is used
+    before = (tmp_path / "cornell_box.bin").read_bytes()
+    with pytest.raises(radiosity.RadiosityError, match="a file the input scene reads"):
+        radiosity.export(stub, stats=tmp_path / "cornell_box.bin")
+    with pytest.raises(radiosity.RadiosityError, match="is the input scene"):
+        radiosity.export(stub, scene)
+    assert (tmp_path / "cornell_box.bin").read_bytes() == before

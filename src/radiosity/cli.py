@@ -9,7 +9,7 @@ write that fails, a run that would not fit the memory), reported as one
 ``error:`` line on stderr, never a traceback; 130 on Ctrl-C (during the solve
 the partial solution is still written, and said), 143 on SIGTERM, neither
 leaving a temporary file behind. When any requested output cannot be
-written, none is; no output may be the input scene file. Set
+written, none is; no output may be the input scene file or a file it reads. Set
 ``RADIOSITY_DEBUG=1`` to see the traceback of an unexpected error.
 """
 
@@ -206,30 +206,40 @@ def _check_file(label: str, path: Path) -> Path:
     return path
 
 
-def _same_file(a: Path, b: Path) -> bool:
-    """``a`` and ``b`` name one file: equal after resolving, or one inode (a hard link)."""
-    if a.resolve() == b.resolve():
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:                           # either one does not exist yet
-        return False
-
-
 def check_not_input(files, scene: Optional[str]) -> None:
     """Refuse (OptionsError, exit 2) an output that is the input scene file.
 
-    Writing over the scene would replace it with the output (an unlit export
-    without emitters, an image): the same file after resolving ``..`` and
-    symbolic links, or a hard link to it. ``files`` are ``(label, path)``.
+    Before the scene is read, only its own file is known; once it is loaded,
+    :func:`check_not_read` extends the rule to every file it read.
+    ``files`` are ``(label, path)``.
     """
     if scene is None or not Path(scene).is_file():
         return                                # a built-in scene, or none to protect
-    source = Path(scene)
-    for label, path in files:
-        if _same_file(Path(path), source):
-            raise OptionsError(f"{label} {path}: is the input scene; "
-                               "writing it would replace the scene")
+    from .outputs import check_not_sources
+    check_not_sources(files, [scene])
+
+
+def check_not_read(files, sc) -> None:
+    """Refuse (OptionsError, exit 2) an output onto any file the loaded scene ``sc`` read.
+
+    The scene file, its glTF buffers and images, its OBJ MTL libraries
+    (``Scene.source_files``): checked right after loading, before any work.
+    """
+    from .outputs import check_not_sources
+    check_not_sources(files, getattr(sc, "source_files", ()))
+
+
+def _output_files(image, export, stats, lightmap) -> list[tuple[str, Path]]:
+    """``(label, path)`` of every file ``render`` writes (already checked by check_outputs)."""
+    files = [("-o/--output", Path(image))]
+    if export is not None:
+        from .outputs import lightmap_image_paths
+        files.append(("--export", Path(export)))
+        if lightmap:
+            files += [("--lightmap", p) for p in lightmap_image_paths(export)]
+    if stats is not None:
+        files.append(("--stats", Path(stats)))
+    return files
 
 
 def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None,
@@ -362,6 +372,7 @@ def render(
         from .scene import Camera
 
         sc = _load(scene, allow_outside_files)
+        check_not_read(_output_files(output, export, stats, lightmap), sc)
         base = camera_for(sc)
         view = {k: getattr(base, k) if v is None else v for k, v in given.items()}
         view.update(width=base.width if width is None else width,
@@ -488,6 +499,7 @@ def viewfactors(
 
         method, resolution = ff.method, ff.resolution
         sc = _load(scene, allow_outside_files)
+        check_not_read([("-o/--output", out) for out in outputs], sc)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)

@@ -15,6 +15,7 @@ Radiance is L = B / pi, W sr^-1 m^-2 per channel, throughout.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +25,11 @@ from .errors import RadiosityError
 from .io.atomic import atomic_write_bytes
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
+from .options import OptionsError
 from .raster.image import display_png, write_image
 from .raster.tonemap import check_exposure
 
-__all__ = ["export", "check_export", "write_result_gltf", "write_lightmap_images",
+__all__ = ["export", "check_export", "check_not_sources", "same_file", "write_result_gltf", "write_lightmap_images",
            "lightmap_image_paths", "lightmap_texture", "run_stats", "write_stats",
            "LIGHTMAP_FORMATS"]
 
@@ -39,6 +41,37 @@ def _check_writable_dir(path: Path) -> None:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise RadiosityError(f"{path}: cannot write: directory {parent} does not exist")
+
+
+def same_file(a, b) -> bool:
+    """``a`` and ``b`` name one file: equal after resolving, or one inode (a hard link)."""
+    a, b = Path(a), Path(b)
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):             # either one does not exist yet
+        return False
+
+
+def check_not_sources(files, sources) -> None:
+    """Refuse (OptionsError, exit 2) an output that is one of the scene's own files.
+
+    ``files`` are ``(label, path)`` of the outputs; ``sources`` the scene's
+    :attr:`~radiosity.scene.Scene.source_files`, the scene file first, then
+    every file it refers to (glTF buffers and images, OBJ MTL libraries). An
+    output onto any of them (after resolving ``..`` and symbolic links, or a
+    hard link) would change the scene: one rule for every format.
+    """
+    sources = [Path(s) for s in sources or ()]
+    for label, path in files:
+        for k, source in enumerate(sources):
+            if same_file(path, source):
+                if k == 0:
+                    raise OptionsError(f"{label} {path}: is the input scene; "
+                                       "writing it would replace the scene")
+                raise OptionsError(f"{label} {path}: is {source}, a file the input scene "
+                                   "reads; writing it would change the scene")
 
 
 def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 1024,
@@ -115,6 +148,14 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     if stats is not None:
         stats = Path(stats)
         _check_writable_dir(stats)
+    planned = []
+    if path is not None:
+        planned.append(("export", path))
+        if lightmap:
+            planned += [("export lightmap", p) for p in lightmap_image_paths(path)]
+    if stats is not None:
+        planned.append(("export stats", stats))
+    check_not_sources(planned, getattr(getattr(result, "scene", None), "source_files", ()))
     written = []
     if path is not None and not lightmap:
         written.append(write_result_gltf(path, result, interpolation=interpolation,

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -301,6 +302,11 @@ class Scene:
         The file's camera; None: the pipeline frames the scene's bounds.
     name : str
         Shown in statistics and messages.
+    source_files : tuple of Path
+        The files the scene was read from, resolved: the scene file and every
+        file it refers to (buffers, images, MTL libraries); set by
+        :func:`radiosity.io.load_scene`, empty for a built-in or hand-made
+        scene. No output may overwrite one of them.
 
     Raises
     ------
@@ -312,6 +318,7 @@ class Scene:
     materials: dict[str, Material]
     camera: Camera | None = None
     name: str = "scene"
+    source_files: tuple[Path, ...] = ()
 
     def __post_init__(self):
         self.validate()

@@ -7,11 +7,13 @@ file and returns a :class:`~radiosity.scene.Scene`, or raises
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ..errors import RadiosityError, SceneError
 from ..scene import Scene
 from .builtin import BUILTIN_SCENES
+from .confine import recording_files
 
 __all__ = ["load_scene", "BUILTIN_SCENES"]
 
@@ -34,7 +36,9 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
     Returns
     -------
     Scene
-        Lengths in the file's units; emission as radiance, W sr^-1 m^-2.
+        Lengths in the file's units; emission as radiance, W sr^-1 m^-2. Its
+        ``source_files`` are the scene file and every file it referred to
+        (:func:`radiosity.io.confine.recording_files`), resolved.
 
     Raises
     ------
@@ -57,7 +61,11 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
         # a folder, FIFO or device: refused before anything opens it (a FIFO would block)
         raise SceneError(f"{path}: not a regular file")
     if LOADERS[ext] == "obj":
-        from .obj import load_obj
-        return load_obj(path, allow_outside_files=allow_outside_files)
-    from .gltf import load_gltf
-    return load_gltf(path, allow_outside_files=allow_outside_files)
+        from .obj import load_obj as loader
+    else:
+        from .gltf import load_gltf as loader
+    with recording_files() as read:
+        scene = loader(path, allow_outside_files=allow_outside_files)
+    main = Path(os.path.realpath(path))
+    scene.source_files = (main, *[p for p in read if p != main])
+    return scene

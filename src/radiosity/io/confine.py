@@ -20,6 +20,11 @@ below it):
   exactly the number of bytes the scene declares and refuses a shorter file;
   :func:`read_whole` refuses a file larger than its limit.
 
+Every path :func:`resolve_reference` returns and every file the readers open
+is noted while a :func:`recording_files` block is active: ``load_scene`` uses
+it to give a :class:`~radiosity.scene.Scene` its ``source_files`` (the scene
+file and every file it refers to), which no output may overwrite.
+
 Every refusal raises :class:`FileAccessError` (a
 :class:`~radiosity.errors.SceneError`) with one line that names the
 reference (``what``) but not the scene file: loaders put their own
@@ -32,11 +37,14 @@ import errno
 import os
 import stat
 import urllib.parse
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 from ..errors import SceneError
 
-__all__ = ["OUTSIDE_HINT", "FileAccessError", "read_limited", "read_whole", "resolve_reference"]
+__all__ = ["OUTSIDE_HINT", "FileAccessError", "read_limited", "read_whole", "recording_files",
+           "resolve_reference"]
 
 OUTSIDE_HINT = ("pass --allow-outside-files (Python: allow_outside_files=True) "
                 "if you trust the file")
@@ -48,6 +56,35 @@ MAX_SCENE_FILE_BYTES = 1 << 32
 
 class FileAccessError(SceneError):
     """A scene file's reference to another file was refused or cannot be read."""
+
+
+# the paths noted by the innermost recording_files() block, or None outside one
+_RECORD: ContextVar[list[Path] | None] = ContextVar("radiosity_confine_record", default=None)
+
+
+@contextmanager
+def recording_files():
+    """Collect, in a list yielded here, every path referred to or read in the block.
+
+    The paths are resolved (absolute, no links), each once, in the order met:
+    the references :func:`resolve_reference` resolved (read or not: a glTF
+    image, a missing ``mtllib``) and the files :func:`read_limited` and
+    :func:`read_whole` opened.
+    """
+    log: list[Path] = []
+    token = _RECORD.set(log)
+    try:
+        yield log
+    finally:
+        _RECORD.reset(token)
+
+
+def _note(path) -> None:
+    log = _RECORD.get()
+    if log is not None:
+        path = Path(path)
+        if path not in log:
+            log.append(path)
 
 
 def _show(ref: str, limit: int = 80) -> str:
@@ -99,6 +136,7 @@ def resolve_reference(base_dir: str | Path, ref: str, *, allow_outside: bool = F
     if not allow_outside and target != base and base not in target.parents:
         raise FileAccessError(f"{what} {_show(ref)} leads outside the scene's folder "
                               f"{base} (to {target}); refused: {OUTSIDE_HINT}")
+    _note(target)
     return target
 
 
@@ -114,6 +152,7 @@ def _open_regular(path: Path, what: str) -> tuple[int, int]:
     """
     try:
         real = os.path.realpath(path)
+        _note(real)
         st = os.stat(real)
     except FileNotFoundError:
         raise FileAccessError(f"{what}: no such file {path}") from None
