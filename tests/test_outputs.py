@@ -34,3 +34,33 @@ def test_export_refuses_before_writing_anything(solved, tmp_path):
     with pytest.raises(radiosity.RadiosityError, match="unsupported export type"):
         radiosity.export(solved, tmp_path / "box.obj", stats=tmp_path / "s.json")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_one_output_directory_check_everywhere(tmp_path):
+    """The CLI's option check, the export and stats writers and atomic writes: one rule, one line."""
+    from types import SimpleNamespace
+
+    from typer.testing import CliRunner
+
+    from radiosity.cli import app
+    from radiosity.io.atomic import atomic_write_bytes
+    from radiosity.outputs import check_export, write_stats
+
+    missing = tmp_path / "missing"
+    (tmp_path / "folder.glb").mkdir()
+    (tmp_path / "file").write_text("")
+    stub = SimpleNamespace(scene=None)
+    for target, words in ((missing / "x.glb", f"the directory {missing} does not exist"),
+                          (tmp_path / "file" / "x.glb",
+                           f"the directory {tmp_path / 'file'} is not a directory"),
+                          (tmp_path / "folder.glb", "is a directory")):
+        for refuse in (lambda: check_export(target), lambda: write_stats(target, stub),
+                       lambda: atomic_write_bytes(target, b"x"),
+                       lambda: radiosity.export(stub, stats=target)):
+            with pytest.raises(radiosity.RadiosityError) as info:
+                refuse()
+            assert str(info.value) == f"{target}: {words}"
+        r = CliRunner().invoke(app, ["render", "cornell-box", "-o", str(tmp_path / "a.png"),
+                                     "--export", str(target)])
+        assert r.exit_code == 2 and r.stderr == f"error: --export {target}: {words}\n", r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "folder.glb"]

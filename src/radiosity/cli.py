@@ -194,16 +194,8 @@ class _Progress:
 
 def _check_file(label: str, path: Path) -> Path:
     """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
-    path = Path(path)
-    parent = path.parent
-    if not parent.is_dir():
-        what = "is not a directory" if parent.exists() else "does not exist"
-        raise OptionsError(f"{label} {path}: the directory {parent} {what}")
-    if path.is_dir():
-        raise OptionsError(f"{label} {path}: is a directory")
-    if not os.access(parent, os.W_OK):
-        raise OptionsError(f"{label} {path}: the directory {parent} is not writable")
-    return path
+    from .io.atomic import check_output_path
+    return check_output_path(path, label, OptionsError)
 
 
 def check_not_input(files, scene: Optional[str]) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from .budget import OutOfMemory
 from .errors import RadiosityError
-from .io.atomic import atomic_write_bytes
+from .io.atomic import atomic_write_bytes, check_output_path
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
 from .options import OptionsError
@@ -35,12 +35,6 @@ __all__ = ["export", "check_export", "check_not_sources", "same_file", "write_re
 
 LIGHTMAP_FORMATS = (".exr", ".png")
 _TEXTURE_ENCODING = "sRGB 8-bit of min(radiance * 2**exposure, 1)"
-
-
-def _check_writable_dir(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise RadiosityError(f"{path}: cannot write: directory {parent} does not exist")
 
 
 def same_file(a, b) -> bool:
@@ -88,7 +82,7 @@ def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 102
         ``path`` as a Path.
     """
     path = check_export_path(path)
-    _check_writable_dir(path)
+    check_output_path(path)
     check_exposure(exposure)
     if lightmap:
         from .shading.lightmap import check_lightmap_setup
@@ -147,7 +141,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
                             exposure=exposure)
     if stats is not None:
         stats = Path(stats)
-        _check_writable_dir(stats)
+        check_output_path(stats)
     planned = []
     if path is not None:
         planned.append(("export", path))
@@ -345,6 +339,6 @@ def write_stats(path, result) -> Path:
     from .io.atomic import atomic_write_text
 
     path = Path(path)
-    _check_writable_dir(path)
+    check_output_path(path)
     atomic_write_text(path, json.dumps(run_stats(result), indent=2))
     return path

@@ -13,7 +13,41 @@ from pathlib import Path
 
 from ..errors import RadiosityError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_path"]
+
+
+def check_output_path(path: str | os.PathLike, label: str | None = None,
+                      error: type[RadiosityError] = RadiosityError) -> Path:
+    """Refuse, with one line, an output ``path`` that cannot be written where it is asked for.
+
+    The one output-directory check (the command line's option checks, the
+    export and statistics writers, :func:`atomic_path`): the folder must exist,
+    be a folder and be writable, and ``path`` itself must not be a folder.
+    Touches no file.
+
+    Parameters
+    ----------
+    label : str, optional
+        The option that named the file (``"--export"``), put before the path.
+    error : type
+        The exception raised: the command line passes its usage error (exit 2).
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+    """
+    path = Path(path)
+    prefix = f"{label} {path}" if label else str(path)
+    parent = path.parent                  # Path("x").parent is Path(".")
+    if not parent.is_dir():
+        what = "is not a directory" if parent.exists() else "does not exist"
+        raise error(f"{prefix}: the directory {parent} {what}")
+    if path.is_dir():
+        raise error(f"{prefix}: is a directory")
+    if not os.access(parent, os.W_OK):
+        raise error(f"{prefix}: the directory {parent} is not writable")
+    return path
 
 
 @contextmanager
@@ -28,12 +62,8 @@ def atomic_path(path: str | os.PathLike):
     exception too, so a terminated write leaves no temporary file either (a
     SIGKILL or a power cut can: the name ``.NAME.*.tmp.EXT`` says what it is).
     """
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise RadiosityError(f"{path}: directory '{directory}' does not exist")
-    if path.is_dir():
-        raise RadiosityError(f"{path}: is a directory")
+    path = check_output_path(path)
+    directory = path.parent
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix,
                                    dir=directory)
