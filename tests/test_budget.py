@@ -47,3 +47,51 @@ def test_available_memory_is_capped_by_the_address_space_limit(monkeypatch):
                         lambda what: (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
     free = budget.available_memory()
     assert free is None or free > 0
+
+
+def test_refinement_and_the_exact_method_are_counted():
+    plain = estimate(3000, 128)
+    refined = estimate(3000, 128, refine_rows=18000, emitter_patches=4)
+    assert refined.total > plain.total and refined["refine"] > 18000 * 16 * 100
+    # more emitting patches to gather exactly, more memory
+    assert estimate(3000, 128, refine_rows=18000, emitter_patches=40).total > refined.total
+    # the exact method's pair list and ray chunk weigh more than a hemicube matrix of as many
+    exact = estimate(3000, None)
+    assert exact["form_factors"] >= 41 * form_factor_nonzeros(3000, None)
+    assert exact["exact_rays"] >= 2 ** 20 * 37
+    assert "exact_rays" not in estimate(3000, 128) and "refine" not in plain
+    assert "exact_rays" not in estimate(0, None)      # no patches (the lightmap-only check)
+
+
+def test_check_memory_names_the_refinement_and_its_budget():
+    parts = estimate(1000, 128)
+    available = parts.total + 2 ** 28                   # fits without refinement
+    assert check_memory(1000, 128, available=available).total == parts.total
+    with pytest.raises(OutOfMemory) as e:
+        check_memory(1000, 128, available=available, refine_rows=10 ** 7, emitter_patches=4)
+    msg = str(e.value)
+    assert "for the h-refinement of up to 10000000 elements" in msg and "\n" not in msg
+    assert "--max-elements" in msg
+
+
+def test_a_run_whose_refinement_cannot_fit_is_refused_before_the_form_factors(
+        monkeypatch, tmp_path):
+    import radiosity.formfactors
+    from typer.testing import CliRunner
+
+    from radiosity.cli import app
+
+    def reached(*a, **k):
+        raise AssertionError("form_factors was reached")
+
+    monkeypatch.setattr(radiosity.formfactors, "form_factors", reached)
+    monkeypatch.setattr(budget, "available_memory", lambda: 2 * 2 ** 30)
+    args = ["render", "cornell-box", "-o", str(tmp_path / "a.png"), "--patches", "150",
+            "--quiet"]
+    r = CliRunner().invoke(app, args + ["--adaptive", "h", "--max-elements", "20000000"])
+    assert r.exit_code == 1, (r.stderr, r.exception)
+    line = r.stderr
+    assert line.count("\n") == 1 and line.startswith("error: not enough memory: the run needs "
+                                                     "about "), line
+    assert "h-refinement of up to 20000000 elements" in line and "2.0 GiB is available" in line
+    assert list(tmp_path.iterdir()) == []

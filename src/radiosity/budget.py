@@ -25,6 +25,21 @@ The model, bytes (``P`` patches, hemicube resolution ``r``):
   rasteriser's per-pixel buffers (taken as 64 B per pixel).
 * the lightmap: ``resolution^2`` texels, float32 RGB plus coverage and the
   8-bit display copy (taken as 40 B per texel).
+* the exact method (``resolution`` None) builds its pair list whole
+  (:mod:`radiosity.formfactors.exact`): per facing pair an int64 column, a
+  bool and a float64 value (17 B), then for the pairs that need rays (at most
+  half: one per unordered pair) four int64 indices (16 B per pair), then the
+  float32/int32 CSR copy (8 B): 41 B per nonzero, not 16; plus one chunk of
+  2^20 visibility rays (origin, direction, length, weight, hit flag: 37 B a ray).
+* h-refinement (``refine_rows`` > 0, :mod:`radiosity.refine.gather`): each
+  gather builds the element-to-patch rows it needs as a CSR matrix, with as
+  many nonzeros per row as a patch row (the same hemicube) and 16 B each while
+  assembled, for up to ``max_elements`` rows at once (the first gather takes
+  every element, the conforming closure up to the budget), while the patch
+  matrix is still held; gathering the emitting patches exactly (the default)
+  adds per element and emitting patch a float64 form factor, visibility and
+  mask and a (3,) float64 difference vector (56 B); and the element
+  quadtree, mesh and values (taken as 1024 B per element).
 
 Calibration, the Cornell box (a closed room, the densest case: every patch
 sees most of the others). Full matrices at the default resolution,
@@ -56,6 +71,10 @@ CHUNK_ROWS = 256            # rows of the dense chunk the matrix is assembled fr
 BYTES_PER_PIXEL = 64
 BYTES_PER_TEXEL = 40
 PER_PATCH = 2048            # mesh, solver vectors, shading: generous per patch
+BYTES_PER_EXACT_PAIR = 17 + 16 + 8   # exact: pair list, ray pairs, the CSR copy
+EXACT_RAY_CHUNK = (1 << 20) * 37     # exact: one chunk of visibility rays
+BYTES_PER_EMITTER_PAIR = 56          # h-refinement: element x emitting patch temporaries
+PER_ELEMENT = 1024                   # h-refinement: quadtree, element mesh, values
 GIB = 2 ** 30
 
 
@@ -84,20 +103,44 @@ def form_factor_nonzeros(n_patches: int, resolution: int | None) -> int:
     return int(n_patches * max(per_row, 1.0))
 
 
+def _row_nonzeros(n_patches: int, resolution: int | None) -> float:
+    """Nonzeros of one hemicube row over ``n_patches`` receivers (see the module notes)."""
+    visible = FILL * n_patches
+    if not resolution:
+        return max(visible, 1.0)
+    pixels = 3 * resolution ** 2
+    return max(PIXEL_FILL * visible * pixels / (visible + pixels), 1.0)
+
+
 def estimate(n_patches: int, resolution: int | None, *, matrix_free: bool = False,
              width: int = 256, height: int = 256, lightmap_resolution: int | None = None,
-             threads: int | None = None) -> MemoryEstimate:
-    """The largest allocations of a run, in bytes, by part."""
+             threads: int | None = None, refine_rows: int = 0,
+             emitter_patches: int = 0) -> MemoryEstimate:
+    """The largest allocations of a run, in bytes, by part.
+
+    ``resolution`` None: the exact method. ``refine_rows``: the most elements
+    an h-refinement gathers at once (its element budget; 0: no refinement),
+    ``emitter_patches`` the emitting patches it gathers exactly.
+    """
     threads = threads or os.cpu_count() or 1
     parts = MemoryEstimate()
+    exact = not resolution and n_patches > 0
+    per_nonzero = BYTES_PER_EXACT_PAIR if exact else BYTES_PER_NONZERO
     parts["form_factors"] = 0 if matrix_free else \
-        BYTES_PER_NONZERO * form_factor_nonzeros(n_patches, resolution)
+        per_nonzero * form_factor_nonzeros(n_patches, resolution)
+    if exact and not matrix_free:
+        parts["exact_rays"] = EXACT_RAY_CHUNK
     chunk = 0 if matrix_free else CHUNK_ROWS * n_patches * 4
     parts["hemicube"] = chunk + threads * 3 * (resolution or 0) ** 2 * 8
     parts["patches"] = PER_PATCH * n_patches
     parts["image"] = BYTES_PER_PIXEL * width * height
     if lightmap_resolution:
         parts["lightmap"] = BYTES_PER_TEXEL * lightmap_resolution ** 2
+    if refine_rows > 0:
+        # the element rows go through a hemicube (the exact method too: refine's own)
+        per_row = _row_nonzeros(n_patches, resolution or 256)
+        parts["refine"] = int(refine_rows * (BYTES_PER_NONZERO * per_row + PER_ELEMENT
+                                             + BYTES_PER_EMITTER_PAIR * emitter_patches))
     return parts
 
 
@@ -151,7 +194,8 @@ def _patches_that_fit(budget: float, **options) -> int:
 
 def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = False,
                  width: int = 256, height: int = 256, lightmap_resolution: int | None = None,
-                 available: int | None = None,
+                 available: int | None = None, refine_rows: int = 0,
+                 emitter_patches: int = 0,
                  suggest_matrix_free: bool = True) -> MemoryEstimate:
     """Refuse (OutOfMemory) a run whose estimate exceeds the available memory.
 
@@ -162,7 +206,8 @@ def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = 
     nothing). Returns the estimate.
     """
     options = dict(resolution=resolution, matrix_free=matrix_free, width=width, height=height,
-                   lightmap_resolution=lightmap_resolution)
+                   lightmap_resolution=lightmap_resolution, refine_rows=refine_rows,
+                   emitter_patches=emitter_patches)
     parts = estimate(n_patches, **options)
     if available is None:
         available = available_memory()
@@ -170,11 +215,20 @@ def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = 
         return parts
     biggest = max(parts, key=parts.get)
     what = {"form_factors": f"the form factors of {n_patches} patches",
+            "exact_rays": f"the visibility rays of the exact form factors of {n_patches} "
+                          "patches",
             "hemicube": f"the hemicube buffers of {n_patches} patches",
+            "refine": f"the h-refinement of up to {refine_rows} elements",
             "patches": f"the data of {n_patches} patches",
             "image": f"the {width}x{height} image",
             "lightmap": f"the {lightmap_resolution}x{lightmap_resolution} lightmap"}[biggest]
-    if biggest in ("form_factors", "hemicube", "patches"):
+    if biggest == "refine":
+        rest = parts.total - parts["refine"]
+        per = parts["refine"] / refine_rows
+        fit = int(max(available - rest, 0) / per)
+        advice = (f"a --max-elements of about {fit} would fit" if fit > n_patches else
+                  "fewer patches (--patches)") + ", or no --adaptive h"
+    elif biggest in ("form_factors", "exact_rays", "hemicube", "patches"):
         fit = _patches_that_fit(available, **options)
         advice = (f"about {fit} patches would fit (--patches)" if fit else "fewer patches") + \
             ("" if matrix_free or not suggest_matrix_free else

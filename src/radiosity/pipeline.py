@@ -255,8 +255,14 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     resolution = _resolution(settings, mesh)
     camera = camera_for(scene, settings.render.camera)
     # before the big allocations: refuse a run that cannot fit, with what would
+    refine_rows = emitter_patches = 0
+    if settings.refine.adaptive == "h":
+        # refine_h's default budget; its gathers hold up to that many element rows
+        refine_rows = settings.refine.max_elements or 6 * mesh.n_elements
+        emitter_patches = int(np.any(mesh.emitted_radiance > 0, axis=1)[mesh.patch_surface].sum())
     check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
-                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height)
+                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height,
+                 refine_rows=refine_rows, emitter_patches=emitter_patches)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
