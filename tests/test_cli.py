@@ -793,12 +793,11 @@ def test_load_records_the_files_a_scene_reads(tmp_path):
 
 
 def test_api_export_refuses_the_scenes_own_files(tmp_path):
-    from types import SimpleNamespace
-
     import radiosity
+    from radiosity.pipeline import Result
 
     scene = _gltf_with_external_files(tmp_path)
-    stub = SimpleNamespace(scene=radiosity.load(scene))     # refused before the result is used
+    stub = Result(radiosity.load(scene), None, None, None, None)   # refused before it is used
     before = (tmp_path / "cornell_box.bin").read_bytes()
     with pytest.raises(radiosity.RadiosityError, match="a file the input scene reads"):
         radiosity.export(stub, stats=tmp_path / "cornell_box.bin")

@@ -38,18 +38,17 @@ def test_export_refuses_before_writing_anything(solved, tmp_path):
 
 def test_one_output_directory_check_everywhere(tmp_path):
     """The CLI's option check, the export and stats writers and atomic writes: one rule, one line."""
-    from types import SimpleNamespace
-
     from typer.testing import CliRunner
 
     from radiosity.cli import app
     from radiosity.io.atomic import atomic_write_bytes
     from radiosity.outputs import check_export, write_stats
+    from radiosity.pipeline import Result
 
     missing = tmp_path / "missing"
     (tmp_path / "folder.glb").mkdir()
     (tmp_path / "file").write_text("")
-    stub = SimpleNamespace(scene=None)
+    stub = Result(None, None, None, None, None)          # refused before it is used
     for target, words in ((missing / "x.glb", f"the directory {missing} does not exist"),
                           (tmp_path / "file" / "x.glb",
                            f"the directory {tmp_path / 'file'} is not a directory"),

@@ -12,3 +12,12 @@ class RadiosityError(Exception):
 
 class SceneError(RadiosityError):
     """The scene is malformed: bad geometry, bad material, or nothing to light."""
+
+
+class ArgumentError(RadiosityError, TypeError):
+    """A Python API argument of the wrong type (a TypeError too, as Python's own would be)."""
+
+
+def type_name(value) -> str:
+    """``value``'s type, for a message: ``'int'``, ``'NoneType'``."""
+    return type(value).__name__

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from .budget import OutOfMemory
-from .errors import RadiosityError
-from .io.atomic import atomic_write_bytes, check_output_path
+from .errors import ArgumentError, RadiosityError, type_name
+from .io.atomic import as_path, atomic_write_bytes, check_output_path
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
-from .options import OptionsError
+from .options import OptionsError, RenderOptions
 from .raster.image import display_png, write_image
 from .raster.tonemap import check_exposure
 
@@ -132,6 +132,15 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     RadiosityError
         One line, before anything is written where the request itself is bad.
     """
+    from .pipeline import Result
+
+    if not isinstance(result, Result):
+        raise ArgumentError(f"result must be a radiosity Result (from radiosity.run), "
+                            f"got {type_name(result)}")
+    if not isinstance(lightmap, (bool, np.bool_)):
+        raise ArgumentError(f"lightmap must be True or False, got {type_name(lightmap)}")
+    # the render options' own checks: interpolation's name, a crease angle in [0, 180]
+    RenderOptions(interpolation=interpolation, crease_angle_deg=crease_angle_deg)
     if path is None and stats is None:
         raise RadiosityError("export: give a glTF path, a stats path, or both")
     if path is None and lightmap:
@@ -140,8 +149,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
         path = check_export(path, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                             exposure=exposure)
     if stats is not None:
-        stats = Path(stats)
-        check_output_path(stats)
+        stats = check_output_path(as_path(stats, "the stats path"))
     planned = []
     if path is not None:
         planned.append(("export", path))

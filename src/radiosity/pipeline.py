@@ -8,6 +8,7 @@ Each stage is timed; the command line and the library both call :func:`run`
 
 from __future__ import annotations
 
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .budget import OutOfMemory, check_memory
-from .errors import RadiosityError
+from .errors import ArgumentError, RadiosityError, type_name
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import Settings
@@ -169,6 +170,22 @@ def _warn_if_unconverged(sol) -> None:
                       stacklevel=3)
 
 
+def _progress(progress):
+    """``progress`` if callable (or None: a no-op), else the one-line ArgumentError."""
+    if progress is None:
+        return lambda *a, **k: None
+    if not callable(progress):
+        raise ArgumentError(f"progress must be a callable or None, got {type_name(progress)}")
+    return progress
+
+
+def _result(result) -> "Result":
+    if not isinstance(result, Result):
+        raise ArgumentError(f"result must be a radiosity Result (from radiosity.run), "
+                            f"got {type_name(result)}")
+    return result
+
+
 def _settings(settings: Settings | None) -> Settings:
     if settings is None:
         return Settings()
@@ -206,7 +223,10 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         budget below the mesh's element count, or a diverging solve).
     """
     settings = _settings(settings)
-    notify = progress or (lambda *a, **k: None)
+    notify = _progress(progress)
+    if not isinstance(scene, Scene):
+        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
+                            f"got {type_name(scene)}")
     timings: dict = {}
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
@@ -331,7 +351,7 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
-    image = _render(result, _settings(settings), result.timings)
+    image = _render(_result(result), _settings(settings), result.timings)
     result.image = image
     return image
 
@@ -368,7 +388,10 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
     >>> side = radiosity.Camera((0, 273, -500), (278, 273, 280), (0, 1, 0), 40, 320, 240)
     >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
     """
+    result = _result(result)
     settings = _settings(settings if settings is not None else result.settings)
+    if camera is not None and not isinstance(camera, Camera):
+        raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
     if camera is not None:
         render_options["camera"] = camera
     if render_options:
@@ -488,7 +511,11 @@ def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> 
     (256, 256, 3)
     """
     settings = _settings(settings)
+    _progress(progress)
     if not isinstance(scene, Scene):
+        if not isinstance(scene, (str, os.PathLike)):
+            raise ArgumentError(f"scene must be a radiosity Scene, a file path or a built-in "
+                                f"scene's name, got {type_name(scene)}")
         from .io import load_scene
         scene = load_scene(scene)
     result = solve_scene(scene, settings, progress)

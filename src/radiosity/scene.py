@@ -240,10 +240,22 @@ class Camera:
 
     def __post_init__(self):
         for name in ("position", "look_at", "up"):
-            v = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            try:
+                v = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                v = np.zeros(0)
             if v.size != 3 or not np.all(np.isfinite(v)):
                 raise SceneError(f"camera {name} must be three finite numbers")
             object.__setattr__(self, name, tuple(float(x) for x in v))
+        if isinstance(self.fov, (str, bytes, bool, np.bool_)) or \
+                not isinstance(self.fov, (int, float, np.integer, np.floating)):
+            raise SceneError(f"camera field of view must be a number of degrees, "
+                             f"got {type(self.fov).__name__}")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise SceneError(f"image {name} must be a whole number of pixels, "
+                                 f"got {value!r}")
         if not (0 < self.fov < 180):
             raise SceneError(f"camera field of view {self.fov} must lie in (0, 180) degrees")
         if self.width < 1 or self.height < 1:

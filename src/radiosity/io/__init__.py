@@ -10,8 +10,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import RadiosityError, SceneError
+import numpy as np
+
+from ..errors import ArgumentError, RadiosityError, SceneError, type_name
 from ..scene import Scene
+from .atomic import as_path
 from .builtin import BUILTIN_SCENES
 from .confine import recording_files
 
@@ -45,9 +48,12 @@ def load_scene(spec: str | Path, *, allow_outside_files: bool = False) -> Scene:
     RadiosityError
         One line: unknown name, unsupported type, missing or malformed file.
     """
+    if not isinstance(allow_outside_files, (bool, np.bool_)):
+        raise ArgumentError(f"allow_outside_files must be True or False, "
+                            f"got {type_name(allow_outside_files)}")
     if isinstance(spec, str) and spec in BUILTIN_SCENES:
         return BUILTIN_SCENES[spec]()
-    path = Path(spec)
+    path = as_path(spec, "the scene")
     ext = path.suffix.lower()
     if ext not in LOADERS:
         known = ", ".join(sorted(BUILTIN_SCENES))

@@ -11,9 +11,32 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..errors import RadiosityError
+from ..errors import ArgumentError, RadiosityError, type_name
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_path"]
+__all__ = ["as_path", "atomic_path", "atomic_write_bytes", "atomic_write_text",
+           "check_output_path"]
+
+
+def as_path(value, what: str = "path") -> Path:
+    """``value`` as a Path if it is one (str or os.PathLike naming a str), else one line.
+
+    Raises
+    ------
+    ArgumentError
+        Not a str or path-like (None, a number, bytes).
+    RadiosityError
+        Empty, or holding a NUL byte.
+    """
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    if not isinstance(value, str):
+        raise ArgumentError(f"{what} must be a file path (str or pathlib.Path), "
+                            f"got {type_name(value)}")
+    if not value:
+        raise RadiosityError(f"{what} must be a file path, got an empty string")
+    if "\0" in value:
+        raise RadiosityError(f"{what} {value!r} contains a NUL byte")
+    return Path(value)
 
 
 def check_output_path(path: str | os.PathLike, label: str | None = None,
@@ -37,7 +60,7 @@ def check_output_path(path: str | os.PathLike, label: str | None = None,
     Path
         ``path`` as a Path.
     """
-    path = Path(path)
+    path = as_path(path, label or "output path")
     prefix = f"{label} {path}" if label else str(path)
     parent = path.parent                  # Path("x").parent is Path(".")
     if not parent.is_dir():

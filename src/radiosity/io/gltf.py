@@ -145,7 +145,7 @@ import numpy as np
 from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
 from ..scene import Camera, Material, Scene, Surface
-from .atomic import atomic_write_bytes
+from .atomic import as_path, atomic_write_bytes
 from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
                       resolve_reference)
 
@@ -1159,7 +1159,7 @@ def check_export_path(path) -> Path:
 
     Lets a caller refuse a bad ``--export`` before a long solve.
     """
-    path = Path(path)
+    path = as_path(path, "the export path")
     if path.suffix.lower() not in EXPORT_FORMATS:
         raise RadiosityError(f"{path}: unsupported export type '{path.suffix or '(none)'}' "
                              "(use .glb or .gltf)")

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RadiosityError
-from .atomic import atomic_path
+from .atomic import as_path, atomic_path
 
 __all__ = ["write_pixels", "png_bytes", "require_openexr", "read_hdr", "read_exr",
            "encode_rgbe", "decode_rgbe", "check_image_path", "IMAGE_FORMATS"]
@@ -213,7 +213,7 @@ def check_image_path(path) -> tuple[Path, str]:
     Also checks, for ``.exr``, that OpenEXR is installed: a caller can refuse
     an output before any work.
     """
-    path = Path(path)
+    path = as_path(path, "the image path")
     fmt = IMAGE_FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise RadiosityError(f"{path}: unsupported image type '{path.suffix or '(none)'}' "

@@ -25,6 +25,8 @@ __all__ = ["tonemap", "check_exposure", "MAX_EXPOSURE", "TONEMAPS", "srgb_encode
 def check_exposure(exposure) -> float:
     """``exposure`` in stops as a float, or the one-line error (finite, |stops| <= 64)."""
     try:
+        if isinstance(exposure, (str, bytes, bool, np.bool_)):
+            raise TypeError
         value = float(exposure)
     except (TypeError, ValueError):
         raise RadiosityError(f"exposure must be a number of stops, got {exposure!r}") from None
