@@ -804,3 +804,14 @@ def test_api_export_refuses_the_scenes_own_files(tmp_path):
     with pytest.raises(radiosity.RadiosityError, match="is the input scene"):
         radiosity.export(stub, scene)
     assert (tmp_path / "cornell_box.bin").read_bytes() == before
+
+
+def test_progress_frames_may_not_overwrite_a_scene_texture(tmp_path):
+    scene = _gltf_with_external_files(tmp_path, image_name="frame_0000.png")
+    before = (tmp_path / "frame_0000.png").read_bytes()
+    r = _invoke("render", scene, "-o", tmp_path / "a.png", "--progress-frames", tmp_path,
+                "--patches", "20", "--quiet")
+    assert r.exit_code == 2, (r.stderr, r.exception)
+    assert r.stderr.count("\n") == 1 and "its frames would overwrite" in r.stderr, r.stderr
+    assert (tmp_path / "frame_0000.png").read_bytes() == before
+    assert not (tmp_path / "a.png").exists()

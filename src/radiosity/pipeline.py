@@ -9,6 +9,7 @@ Each stage is timed; the command line and the library both call :func:`run`
 from __future__ import annotations
 
 import os
+import re
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ from .budget import OutOfMemory, check_memory
 from .errors import ArgumentError, RadiosityError, type_name
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
-from .options import Settings
+from .options import OptionsError, Settings
 from .scene import Camera, Scene, check_scale
 
 if TYPE_CHECKING:
@@ -186,6 +187,24 @@ def _result(result) -> "Result":
     return result
 
 
+_FRAME_NAME = re.compile(r"frame_\d{4,}\.png")
+
+
+def _check_frames_spare_the_scene(scene: Scene, frames) -> None:
+    """Refuse (OptionsError) progress frames that would overwrite a file the scene reads.
+
+    Frames are ``frame_NNNN.png`` in their folder; a texture of that name
+    there (``Scene.source_files``) would be replaced.
+    """
+    if frames is None or not scene.source_files:
+        return
+    folder = os.path.realpath(frames)
+    for source in scene.source_files:
+        if os.path.dirname(source) == folder and _FRAME_NAME.fullmatch(os.path.basename(source)):
+            raise OptionsError(f"--progress-frames {frames}: its frames would overwrite "
+                               f"{source}, a file the input scene reads")
+
+
 def _settings(settings: Settings | None) -> Settings:
     if settings is None:
         return Settings()
@@ -230,6 +249,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     timings: dict = {}
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
+    _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
         if mo.discontinuities:
