@@ -9,7 +9,7 @@ write that fails, a run that would not fit the memory), reported as one
 ``error:`` line on stderr, never a traceback; 130 on Ctrl-C (during the solve
 the partial solution is still written, and said), 143 on SIGTERM, neither
 leaving a temporary file behind. When any requested output cannot be
-written, none is; no output may be the input scene file. Set
+written, none is; no output may be the input scene file or a file it reads. Set
 ``RADIOSITY_DEBUG=1`` to see the traceback of an unexpected error.
 """
 
@@ -194,42 +194,44 @@ class _Progress:
 
 def _check_file(label: str, path: Path) -> Path:
     """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
-    path = Path(path)
-    parent = path.parent
-    if not parent.is_dir():
-        what = "is not a directory" if parent.exists() else "does not exist"
-        raise OptionsError(f"{label} {path}: the directory {parent} {what}")
-    if path.is_dir():
-        raise OptionsError(f"{label} {path}: is a directory")
-    if not os.access(parent, os.W_OK):
-        raise OptionsError(f"{label} {path}: the directory {parent} is not writable")
-    return path
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """``a`` and ``b`` name one file: equal after resolving, or one inode (a hard link)."""
-    if a.resolve() == b.resolve():
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:                           # either one does not exist yet
-        return False
+    from .io.atomic import check_output_path
+    return check_output_path(path, label, OptionsError)
 
 
 def check_not_input(files, scene: Optional[str]) -> None:
     """Refuse (OptionsError, exit 2) an output that is the input scene file.
 
-    Writing over the scene would replace it with the output (an unlit export
-    without emitters, an image): the same file after resolving ``..`` and
-    symbolic links, or a hard link to it. ``files`` are ``(label, path)``.
+    Before the scene is read, only its own file is known; once it is loaded,
+    :func:`check_not_read` extends the rule to every file it read.
+    ``files`` are ``(label, path)``.
     """
     if scene is None or not Path(scene).is_file():
         return                                # a built-in scene, or none to protect
-    source = Path(scene)
-    for label, path in files:
-        if _same_file(Path(path), source):
-            raise OptionsError(f"{label} {path}: is the input scene; "
-                               "writing it would replace the scene")
+    from .outputs import check_not_sources
+    check_not_sources(files, [scene])
+
+
+def check_not_read(files, sc) -> None:
+    """Refuse (OptionsError, exit 2) an output onto any file the loaded scene ``sc`` read.
+
+    The scene file, its glTF buffers and images, its OBJ MTL libraries
+    (``Scene.source_files``): checked right after loading, before any work.
+    """
+    from .outputs import check_not_sources
+    check_not_sources(files, getattr(sc, "source_files", ()))
+
+
+def _output_files(image, export, stats, lightmap) -> list[tuple[str, Path]]:
+    """``(label, path)`` of every file ``render`` writes (already checked by check_outputs)."""
+    files = [("-o/--output", Path(image))]
+    if export is not None:
+        from .outputs import lightmap_image_paths
+        files.append(("--export", Path(export)))
+        if lightmap:
+            files += [("--lightmap", p) for p in lightmap_image_paths(export)]
+    if stats is not None:
+        files.append(("--stats", Path(stats)))
+    return files
 
 
 def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None,
@@ -362,6 +364,7 @@ def render(
         from .scene import Camera
 
         sc = _load(scene, allow_outside_files)
+        check_not_read(_output_files(output, export, stats, lightmap), sc)
         base = camera_for(sc)
         view = {k: getattr(base, k) if v is None else v for k, v in given.items()}
         view.update(width=base.width if width is None else width,
@@ -488,6 +491,7 @@ def viewfactors(
 
         method, resolution = ff.method, ff.resolution
         sc = _load(scene, allow_outside_files)
+        check_not_read([("-o/--output", out) for out in outputs], sc)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)

@@ -15,19 +15,21 @@ Radiance is L = B / pi, W sr^-1 m^-2 per channel, throughout.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
 from .budget import OutOfMemory
-from .errors import RadiosityError
-from .io.atomic import atomic_write_bytes
+from .errors import ArgumentError, RadiosityError, type_name
+from .io.atomic import as_path, atomic_write_bytes, check_output_path
 from .io.gltf import GltfTexture, check_export_path, write_gltf
 from .io.images import IMAGE_FORMATS, check_image_path
+from .options import OptionsError, RenderOptions
 from .raster.image import display_png, write_image
 from .raster.tonemap import check_exposure
 
-__all__ = ["export", "check_export", "write_result_gltf", "write_lightmap_images",
+__all__ = ["export", "check_export", "check_not_sources", "same_file", "write_result_gltf", "write_lightmap_images",
            "lightmap_image_paths", "lightmap_texture", "run_stats", "write_stats",
            "LIGHTMAP_FORMATS"]
 
@@ -35,10 +37,35 @@ LIGHTMAP_FORMATS = (".exr", ".png")
 _TEXTURE_ENCODING = "sRGB 8-bit of min(radiance * 2**exposure, 1)"
 
 
-def _check_writable_dir(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise RadiosityError(f"{path}: cannot write: directory {parent} does not exist")
+def same_file(a, b) -> bool:
+    """``a`` and ``b`` name one file: equal after resolving, or one inode (a hard link)."""
+    a, b = Path(a), Path(b)
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):             # either one does not exist yet
+        return False
+
+
+def check_not_sources(files, sources) -> None:
+    """Refuse (OptionsError, exit 2) an output that is one of the scene's own files.
+
+    ``files`` are ``(label, path)`` of the outputs; ``sources`` the scene's
+    :attr:`~radiosity.scene.Scene.source_files`, the scene file first, then
+    every file it refers to (glTF buffers and images, OBJ MTL libraries). An
+    output onto any of them (after resolving ``..`` and symbolic links, or a
+    hard link) would change the scene: one rule for every format.
+    """
+    sources = [Path(s) for s in sources or ()]
+    for label, path in files:
+        for k, source in enumerate(sources):
+            if same_file(path, source):
+                if k == 0:
+                    raise OptionsError(f"{label} {path}: is the input scene; "
+                                       "writing it would replace the scene")
+                raise OptionsError(f"{label} {path}: is {source}, a file the input scene "
+                                   "reads; writing it would change the scene")
 
 
 def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 1024,
@@ -55,7 +82,7 @@ def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 102
         ``path`` as a Path.
     """
     path = check_export_path(path)
-    _check_writable_dir(path)
+    check_output_path(path)
     check_exposure(exposure)
     if lightmap:
         from .shading.lightmap import check_lightmap_setup
@@ -105,6 +132,15 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     RadiosityError
         One line, before anything is written where the request itself is bad.
     """
+    from .pipeline import Result
+
+    if not isinstance(result, Result):
+        raise ArgumentError(f"result must be a radiosity Result (from radiosity.run), "
+                            f"got {type_name(result)}")
+    if not isinstance(lightmap, (bool, np.bool_)):
+        raise ArgumentError(f"lightmap must be True or False, got {type_name(lightmap)}")
+    # the render options' own checks: interpolation's name, a crease angle in [0, 180]
+    RenderOptions(interpolation=interpolation, crease_angle_deg=crease_angle_deg)
     if path is None and stats is None:
         raise RadiosityError("export: give a glTF path, a stats path, or both")
     if path is None and lightmap:
@@ -113,8 +149,15 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
         path = check_export(path, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                             exposure=exposure)
     if stats is not None:
-        stats = Path(stats)
-        _check_writable_dir(stats)
+        stats = check_output_path(as_path(stats, "the stats path"))
+    planned = []
+    if path is not None:
+        planned.append(("export", path))
+        if lightmap:
+            planned += [("export lightmap", p) for p in lightmap_image_paths(path)]
+    if stats is not None:
+        planned.append(("export stats", stats))
+    check_not_sources(planned, getattr(getattr(result, "scene", None), "source_files", ()))
     written = []
     if path is not None and not lightmap:
         written.append(write_result_gltf(path, result, interpolation=interpolation,
@@ -304,6 +347,6 @@ def write_stats(path, result) -> Path:
     from .io.atomic import atomic_write_text
 
     path = Path(path)
-    _check_writable_dir(path)
+    check_output_path(path)
     atomic_write_text(path, json.dumps(run_stats(result), indent=2))
     return path

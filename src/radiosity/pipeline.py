@@ -8,6 +8,8 @@ Each stage is timed; the command line and the library both call :func:`run`
 
 from __future__ import annotations
 
+import os
+import re
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -16,10 +18,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .budget import OutOfMemory, check_memory
-from .errors import RadiosityError
+from .errors import ArgumentError, RadiosityError, type_name
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
-from .options import Settings
+from .options import OptionsError, Settings
 from .scene import Camera, Scene, check_scale
 
 if TYPE_CHECKING:
@@ -169,6 +171,40 @@ def _warn_if_unconverged(sol) -> None:
                       stacklevel=3)
 
 
+def _progress(progress):
+    """``progress`` if callable (or None: a no-op), else the one-line ArgumentError."""
+    if progress is None:
+        return lambda *a, **k: None
+    if not callable(progress):
+        raise ArgumentError(f"progress must be a callable or None, got {type_name(progress)}")
+    return progress
+
+
+def _result(result) -> "Result":
+    if not isinstance(result, Result):
+        raise ArgumentError(f"result must be a radiosity Result (from radiosity.run), "
+                            f"got {type_name(result)}")
+    return result
+
+
+_FRAME_NAME = re.compile(r"frame_\d{4,}\.png")
+
+
+def _check_frames_spare_the_scene(scene: Scene, frames) -> None:
+    """Refuse (OptionsError) progress frames that would overwrite a file the scene reads.
+
+    Frames are ``frame_NNNN.png`` in their folder; a texture of that name
+    there (``Scene.source_files``) would be replaced.
+    """
+    if frames is None or not scene.source_files:
+        return
+    folder = os.path.realpath(frames)
+    for source in scene.source_files:
+        if os.path.dirname(source) == folder and _FRAME_NAME.fullmatch(os.path.basename(source)):
+            raise OptionsError(f"--progress-frames {frames}: its frames would overwrite "
+                               f"{source}, a file the input scene reads")
+
+
 def _settings(settings: Settings | None) -> Settings:
     if settings is None:
         return Settings()
@@ -206,10 +242,14 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         budget below the mesh's element count, or a diverging solve).
     """
     settings = _settings(settings)
-    notify = progress or (lambda *a, **k: None)
+    notify = _progress(progress)
+    if not isinstance(scene, Scene):
+        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
+                            f"got {type_name(scene)}")
     timings: dict = {}
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
+    _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
         if mo.discontinuities:
@@ -255,8 +295,14 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     resolution = _resolution(settings, mesh)
     camera = camera_for(scene, settings.render.camera)
     # before the big allocations: refuse a run that cannot fit, with what would
+    refine_rows = emitter_patches = 0
+    if settings.refine.adaptive == "h":
+        # refine_h's default budget; its gathers hold up to that many element rows
+        refine_rows = settings.refine.max_elements or 6 * mesh.n_elements
+        emitter_patches = int(np.any(mesh.emitted_radiance > 0, axis=1)[mesh.patch_surface].sum())
     check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
-                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height)
+                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height,
+                 refine_rows=refine_rows, emitter_patches=emitter_patches)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
@@ -325,7 +371,7 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
-    image = _render(result, _settings(settings), result.timings)
+    image = _render(_result(result), _settings(settings), result.timings)
     result.image = image
     return image
 
@@ -362,7 +408,10 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
     >>> side = radiosity.Camera((0, 273, -500), (278, 273, 280), (0, 1, 0), 40, 320, 240)
     >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
     """
+    result = _result(result)
     settings = _settings(settings if settings is not None else result.settings)
+    if camera is not None and not isinstance(camera, Camera):
+        raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
     if camera is not None:
         render_options["camera"] = camera
     if render_options:
@@ -482,7 +531,11 @@ def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> 
     (256, 256, 3)
     """
     settings = _settings(settings)
+    _progress(progress)
     if not isinstance(scene, Scene):
+        if not isinstance(scene, (str, os.PathLike)):
+            raise ArgumentError(f"scene must be a radiosity Scene, a file path or a built-in "
+                                f"scene's name, got {type_name(scene)}")
         from .io import load_scene
         scene = load_scene(scene)
     result = solve_scene(scene, settings, progress)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -239,10 +240,22 @@ class Camera:
 
     def __post_init__(self):
         for name in ("position", "look_at", "up"):
-            v = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            try:
+                v = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                v = np.zeros(0)
             if v.size != 3 or not np.all(np.isfinite(v)):
                 raise SceneError(f"camera {name} must be three finite numbers")
             object.__setattr__(self, name, tuple(float(x) for x in v))
+        if isinstance(self.fov, (str, bytes, bool, np.bool_)) or \
+                not isinstance(self.fov, (int, float, np.integer, np.floating)):
+            raise SceneError(f"camera field of view must be a number of degrees, "
+                             f"got {type(self.fov).__name__}")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise SceneError(f"image {name} must be a whole number of pixels, "
+                                 f"got {value!r}")
         if not (0 < self.fov < 180):
             raise SceneError(f"camera field of view {self.fov} must lie in (0, 180) degrees")
         if self.width < 1 or self.height < 1:
@@ -301,6 +314,11 @@ class Scene:
         The file's camera; None: the pipeline frames the scene's bounds.
     name : str
         Shown in statistics and messages.
+    source_files : tuple of Path
+        The files the scene was read from, resolved: the scene file and every
+        file it refers to (buffers, images, MTL libraries); set by
+        :func:`radiosity.io.load_scene`, empty for a built-in or hand-made
+        scene. No output may overwrite one of them.
 
     Raises
     ------
@@ -312,6 +330,7 @@ class Scene:
     materials: dict[str, Material]
     camera: Camera | None = None
     name: str = "scene"
+    source_files: tuple[Path, ...] = ()
 
     def __post_init__(self):
         self.validate()

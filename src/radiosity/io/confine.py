@@ -13,10 +13,17 @@ below it):
   allow_outside_files=True)``). Absolute paths are refused the same way unless
   they lie inside the folder.
 - :func:`read_limited` and :func:`read_whole` read only *regular* files: a
-  FIFO, a device (``/dev/zero``), a socket or a folder is refused before it is
-  opened, so nothing blocks or streams without end. :func:`read_limited` reads
+  FIFO, a device (``/dev/zero``), a socket or a folder is refused, checked on
+  the opened descriptor (``fstat``; the path opened with ``O_NOFOLLOW``), so
+  nothing blocks or streams without end, even if the file is swapped between
+  the check and the open. :func:`read_limited` reads
   exactly the number of bytes the scene declares and refuses a shorter file;
   :func:`read_whole` refuses a file larger than its limit.
+
+Every path :func:`resolve_reference` returns and every file the readers open
+is noted while a :func:`recording_files` block is active: ``load_scene`` uses
+it to give a :class:`~radiosity.scene.Scene` its ``source_files`` (the scene
+file and every file it refers to), which no output may overwrite.
 
 Every refusal raises :class:`FileAccessError` (a
 :class:`~radiosity.errors.SceneError`) with one line that names the
@@ -26,14 +33,18 @@ reference (``what``) but not the scene file: loaders put their own
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import urllib.parse
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 from ..errors import SceneError
 
-__all__ = ["OUTSIDE_HINT", "FileAccessError", "read_limited", "read_whole", "resolve_reference"]
+__all__ = ["OUTSIDE_HINT", "FileAccessError", "read_limited", "read_whole", "recording_files",
+           "resolve_reference"]
 
 OUTSIDE_HINT = ("pass --allow-outside-files (Python: allow_outside_files=True) "
                 "if you trust the file")
@@ -45,6 +56,35 @@ MAX_SCENE_FILE_BYTES = 1 << 32
 
 class FileAccessError(SceneError):
     """A scene file's reference to another file was refused or cannot be read."""
+
+
+# the paths noted by the innermost recording_files() block, or None outside one
+_RECORD: ContextVar[list[Path] | None] = ContextVar("radiosity_confine_record", default=None)
+
+
+@contextmanager
+def recording_files():
+    """Collect, in a list yielded here, every path referred to or read in the block.
+
+    The paths are resolved (absolute, no links), each once, in the order met:
+    the references :func:`resolve_reference` resolved (read or not: a glTF
+    image, a missing ``mtllib``) and the files :func:`read_limited` and
+    :func:`read_whole` opened.
+    """
+    log: list[Path] = []
+    token = _RECORD.set(log)
+    try:
+        yield log
+    finally:
+        _RECORD.reset(token)
+
+
+def _note(path) -> None:
+    log = _RECORD.get()
+    if log is not None:
+        path = Path(path)
+        if path not in log:
+            log.append(path)
 
 
 def _show(ref: str, limit: int = 80) -> str:
@@ -96,13 +136,24 @@ def resolve_reference(base_dir: str | Path, ref: str, *, allow_outside: bool = F
     if not allow_outside and target != base and base not in target.parents:
         raise FileAccessError(f"{what} {_show(ref)} leads outside the scene's folder "
                               f"{base} (to {target}); refused: {OUTSIDE_HINT}")
+    _note(target)
     return target
 
 
 def _open_regular(path: Path, what: str) -> tuple[int, int]:
-    """An fd open for reading on a regular file, and its size; nothing else is opened."""
+    """An fd open for reading on a regular file, and its size; nothing else is opened.
+
+    The path is resolved first (symbolic links followed once, here), then opened
+    with ``O_NOFOLLOW`` where the OS has it, so a file swapped for a symbolic
+    link between the resolution and the open is refused rather than followed;
+    the regular-file check that counts is the ``fstat`` of the opened
+    descriptor, so a FIFO or device swapped in after the first ``stat`` is
+    refused too (``O_NONBLOCK`` keeps the open itself from blocking on a FIFO).
+    """
     try:
-        st = os.stat(path)
+        real = os.path.realpath(path)
+        _note(real)
+        st = os.stat(real)
     except FileNotFoundError:
         raise FileAccessError(f"{what}: no such file {path}") from None
     except (OSError, ValueError) as exc:
@@ -111,16 +162,29 @@ def _open_regular(path: Path, what: str) -> tuple[int, int]:
     if not stat.S_ISREG(st.st_mode):
         raise FileAccessError(f"{what}: {path} is {_kind(st.st_mode)}, not a regular file; "
                               "refused")
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    flags = (os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+             | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0))
     try:
-        fd = os.open(path, flags)
+        fd = os.open(real, flags)
+    except FileNotFoundError:
+        raise FileAccessError(f"{what}: no such file {path} (it went away while "
+                              "being opened)") from None
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise FileAccessError(f"{what}: {path} became a symbolic link while being "
+                                  "opened; refused") from None
         raise FileAccessError(f"{what}: cannot read {path}: {exc.strerror or exc}") from None
-    st = os.fstat(fd)  # what was opened, should the path have changed since the stat
+    try:
+        st = os.fstat(fd)  # what was opened, whatever the path names now
+    except OSError as exc:
+        os.close(fd)
+        raise FileAccessError(f"{what}: cannot read {path}: {exc.strerror or exc}") from None
     if not stat.S_ISREG(st.st_mode):
         os.close(fd)
         raise FileAccessError(f"{what}: {path} is {_kind(st.st_mode)}, not a regular file; "
                               "refused")
+    if hasattr(os, "set_blocking"):
+        os.set_blocking(fd, True)
     return fd, st.st_size
 
 
