@@ -1,0 +1,441 @@
+"""Links of hierarchical radiosity with clustering: refinement by a BF oracle.
+
+A *link* carries light from a source node (an element or a cluster) to a
+receiving element; its coefficient is the form factor times the visible
+fraction. Refinement starts from every root element receiving from the root
+cluster and splits a candidate link while its estimated transfer
+
+    delta = A_r * rho_r * F_rs * B_s        (power, luminance-weighted)
+
+exceeds ``epsilon`` times the scene's emitted power, splitting the larger side
+(a cluster into its children; an element into four) until both sides are at
+the minimum area (Hanrahan, Salzman & Aupperle 1991; Smits, Arvo & Greenberg
+1994). Receivers are always elements, so a receiver's cosine is exact; sources
+may be clusters.
+
+- **Element source.** ``F`` is Lambert's exact point-to-polygon form factor
+  from the receiver's centroid (clipped to its front half-space), times the
+  visible fraction.
+- **Cluster source.** The cluster radiates by its directional exitance ``Q``
+  (per axis direction, the sum of ``B A max(0, +-n_axis)`` of its contents:
+  exact for axis-aligned surfaces); the link stores ``V cos_r / (pi d^2)``
+  and the direction, and the gather evaluates ``Q`` towards the receiver with
+  the current radiosity. A cluster closer than twice its radius, or whose
+  bounding sphere straddles the receiver's plane, is always split.
+- **Visibility.** ``rays`` jittered segments per candidate, from random points
+  of the receiver to random points of the source's actual surfaces (a
+  cluster's are drawn by area among its root elements, front-facing ones
+  preferred), through the one Embree scene of all root elements. Partial
+  visibility is a fraction; a partly visible link (or one whose rays were all
+  blocked) is judged by its unoccluded transfer, so shadow boundaries refine
+  and no shadow is darkened by chance; one small enough and wholly blocked is
+  dropped.
+
+Links live in flat arrays: element links 12 bytes (int32 receiver, int32
+source, float32 coefficient), cluster links 24 bytes (plus a float32
+direction).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..jit import njit
+from ..meshing.hierarchy import Hierarchy, subdivide
+from .lambert import _point_polygon
+
+__all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays"]
+
+#: Rec. 709 luminance weights: how the oracle weighs the RGB channels.
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+class Links:
+    """Element links and cluster links, flat arrays.
+
+    Attributes
+    ----------
+    recv, src : (L,) int32
+        Receiving element, source element.
+    coef : (L,) float32
+        Form factor times visible fraction, dimensionless.
+    c_recv, c_src : (K,) int32
+        Receiving element, source cluster.
+    c_coef : (K,) float32
+        ``V cos_r / (pi d^2)``, scene units^-2.
+    c_dir : (K, 3) float32
+        Unit direction from the cluster's centre to the receiver.
+    rays : int
+        Shadow rays cast so far.
+    """
+
+    def __init__(self):
+        self.recv = np.zeros(0, np.int32)
+        self.src = np.zeros(0, np.int32)
+        self.coef = np.zeros(0, np.float32)
+        self.c_recv = np.zeros(0, np.int32)
+        self.c_src = np.zeros(0, np.int32)
+        self.c_coef = np.zeros(0, np.float32)
+        self.c_dir = np.zeros((0, 3), np.float32)
+        self.rays = 0
+
+    @property
+    def n(self) -> int:
+        return len(self.recv) + len(self.c_recv)
+
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for a in (self.recv, self.src, self.coef, self.c_recv,
+                                          self.c_src, self.c_coef, self.c_dir)))
+
+
+# --- geometry of one candidate --------------------------------------------------
+
+@njit
+def _cluster_geometry(h_cent, h_norm, r, cl_lo, cl_hi, c):
+    """Centre distance d, receiver cosine, direction (cluster -> receiver) and radius."""
+    cx = 0.5 * (cl_lo[c, 0] + cl_hi[c, 0])
+    cy = 0.5 * (cl_lo[c, 1] + cl_hi[c, 1])
+    cz = 0.5 * (cl_lo[c, 2] + cl_hi[c, 2])
+    rad = 0.5 * math.sqrt((cl_hi[c, 0] - cl_lo[c, 0]) ** 2 + (cl_hi[c, 1] - cl_lo[c, 1]) ** 2
+                          + (cl_hi[c, 2] - cl_lo[c, 2]) ** 2)
+    dx, dy, dz = h_cent[r, 0] - cx, h_cent[r, 1] - cy, h_cent[r, 2] - cz
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    inv = 1.0 / max(d, 1e-300)
+    wx, wy, wz = dx * inv, dy * inv, dz * inv
+    # receiver cosine towards the cluster (the cluster lies along -w)
+    cos_r = -(h_norm[r, 0] * wx + h_norm[r, 1] * wy + h_norm[r, 2] * wz)
+    return d, cos_r, wx, wy, wz, rad
+
+
+@njit
+def _directional(Q, c, wx, wy, wz, ch):
+    """Exitance x projected area of cluster c towards unit direction w, channel ch."""
+    s = 0.0
+    s += Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
+    s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
+    s += Q[c, 4, ch] * wz if wz > 0 else -Q[c, 5, ch] * wz
+    return s
+
+
+@njit
+def _sample_element(corners, is_quad, e, u, v):
+    """A uniform random point of element e from two uniform numbers."""
+    p = np.empty(3)
+    if is_quad[e]:
+        for d in range(3):
+            p[d] = ((1 - u) * (1 - v) * corners[e, 0, d] + u * (1 - v) * corners[e, 1, d]
+                    + u * v * corners[e, 2, d] + (1 - u) * v * corners[e, 3, d])
+    else:
+        su = math.sqrt(u)
+        a, b = 1 - su, su * (1 - v)
+        for d in range(3):
+            p[d] = (a * corners[e, 0, d] + b * corners[e, 1, d]
+                    + (1 - a - b) * corners[e, 2, d])
+    return p
+
+
+@njit
+def _child_point(corners, is_quad, e, k):
+    """Centroid of element e's k-th child (of four, equal area for parallelograms)."""
+    if is_quad[e]:
+        u = 0.25 if k == 0 or k == 3 else 0.75
+        v = 0.25 if k <= 1 else 0.75
+        return _sample_element(corners, is_quad, e, u, v)
+    p = np.empty(3)
+    w = (0.0, 0.0, 0.0)
+    if k == 0:
+        w = (4.0, 1.0, 1.0)
+    elif k == 1:
+        w = (1.0, 4.0, 1.0)
+    elif k == 2:
+        w = (1.0, 1.0, 4.0)
+    else:
+        w = (2.0, 2.0, 2.0)
+    for d in range(3):
+        p[d] = (w[0] * corners[e, 0, d] + w[1] * corners[e, 1, d] + w[2] * corners[e, 2, d]) / 6.0
+    return p
+
+
+@njit
+def _pick_root(cum, first, last, x):
+    """Root element in [first, last) drawn by area from a uniform x."""
+    target = cum[first] + x * (cum[last] - cum[first])
+    lo, hi = first, last - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cum[mid + 1] <= target:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit
+def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
+             cl_last, cum, n_rays, eps, seed, F_out, kind, org, dirs, tfar):
+    """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
+
+    kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
+    cluster at once (too close, or straddling the receiver's plane).
+    """
+    np.random.seed(seed)
+    poly = np.empty((4, 3))
+    dist = np.empty(8)
+    buf = np.empty((8, 3))
+    for i in range(len(pr)):
+        r, s = pr[i], ps[i]
+        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
+        if s >= 0:
+            m = 4 if is_quad[s] else 3
+            for k in range(m):
+                for d in range(3):
+                    poly[k, d] = corners[s, k, d]
+            # the mean over the receiver's four child centroids: the form factor
+            # peaks at the receiver's edges next to its source (adjacent walls),
+            # and a centroid alone underestimates it there
+            F = 0.0
+            for k in range(4):
+                q = _child_point(corners, is_quad, r, k)
+                F += 0.25 * max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
+                                                    dist, buf))
+            F_out[i] = F
+            kind[i] = 1 if F > 0 else 0
+        else:
+            c = -s - 1
+            d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
+            h = cos_r * d          # height of the cluster's centre over the receiver's plane
+            if h <= -rad:
+                kind[i] = 0        # wholly behind the receiver
+                F_out[i] = 0.0
+                continue
+            if d < 2.0 * rad or h < rad:
+                kind[i] = 2
+                F_out[i] = 0.0
+                continue
+            F_out[i] = max(cos_r, 0.0) / (math.pi * d * d)
+            kind[i] = 1
+        # shadow rays: receiver point -> a point of the source's surfaces. Only
+        # pairs that face each other count: the form factor above already leaves
+        # out what lies behind either plane, and a segment into a surface's back
+        # would count as blocked (its own solid is in the way)
+        for k in range(n_rays):
+            j = i * n_rays + k
+            tfar[j] = -1.0                    # not traced, not counted
+            for _ in range(4):
+                q = _sample_element(corners, is_quad, r, np.random.random(), np.random.random())
+                if s >= 0:
+                    e = s
+                else:
+                    c = -s - 1
+                    e = _pick_root(cum, cl_first[c], cl_last[c], np.random.random())
+                t = _sample_element(corners, is_quad, e, np.random.random(), np.random.random())
+                dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
+                if (dx * nx + dy * ny + dz * nz <= 0.0
+                        or dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2] >= 0.0):
+                    continue
+                ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
+                dx = t[0] + eps * normal[e, 0] - ox
+                dy = t[1] + eps * normal[e, 1] - oy
+                dz = t[2] + eps * normal[e, 2] - oz
+                L = math.sqrt(dx * dx + dy * dy + dz * dz)
+                inv = 1.0 / max(L, 1e-300)
+                org[j, 0], org[j, 1], org[j, 2] = ox, oy, oz
+                dirs[j, 0], dirs[j, 1], dirs[j, 2] = dx * inv, dy * inv, dz * inv
+                tfar[j] = max(L - eps, 0.0)
+                break
+
+
+@njit
+def _decide(pr, ps, F, kind, vis, tfar, n_rays, h_arrays, n_elem, cl_left, cl_right, cl_first,
+            cl_last, cl_lo, cl_hi, cl_area, B, Q, refl, lum, eps_abs, min_area,
+            out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s):
+    """Accept or split each candidate; returns counts and the new element count."""
+    corners, is_quad, area, normal, centroid, parent, child, surface = h_arrays
+    n_l = n_c = n_new = 0
+    n = n_elem
+    for i in range(len(pr)):
+        r, s = pr[i], ps[i]
+        if kind[i] == 0:
+            continue
+        split_src = kind[i] == 2
+        V = 0.0
+        if not split_src:
+            hits = 0
+            valid = 0
+            for k in range(n_rays):
+                if tfar[i * n_rays + k] >= 0.0:
+                    valid += 1
+                    if vis[i * n_rays + k]:
+                        hits += 1
+            if valid == 0:
+                hits = valid = 1   # no facing pair found: trust the form factor
+            V = hits / valid
+            # a partly (or wholly) blocked candidate is judged by its unoccluded
+            # transfer: dropping one whose few rays all happened to be blocked
+            # would bias shadows dark (a link that is 20% visible shows as
+            # wholly blocked to four rays 41% of the time)
+            Vj = V if hits == valid else 1.0
+            sr = surface[r]
+            if s >= 0:
+                delta = 0.0
+                for ch in range(3):
+                    delta += lum[ch] * refl[sr, ch] * B[s, ch]
+                delta *= area[r] * F[i] * Vj
+            else:
+                c = -s - 1
+                d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
+                delta = 0.0
+                for ch in range(3):
+                    delta += lum[ch] * refl[sr, ch] * _directional(Q, c, wx, wy, wz, ch)
+                delta *= area[r] * F[i] * Vj
+            can_r = area[r] >= 4.0 * min_area
+            if s >= 0:
+                can_s = area[s] >= 4.0 * min_area
+                size_s = area[s]
+            else:
+                can_s = True
+                size_s = cl_area[-s - 1]
+            if delta <= eps_abs or not (can_r or can_s):
+                if hits == 0:
+                    continue      # small enough, and no ray got through: no link
+                if s >= 0:
+                    out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
+                    n_l += 1
+                else:
+                    c = -s - 1
+                    d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo,
+                                                                  cl_hi, c)
+                    out_cr[n_c], out_cs[n_c], out_ccoef[n_c] = r, c, F[i] * V
+                    out_cdir[n_c, 0], out_cdir[n_c, 1], out_cdir[n_c, 2] = wx, wy, wz
+                    n_c += 1
+                continue
+            split_src = can_s and (size_s >= area[r] or not can_r)
+        if split_src:
+            if s >= 0:
+                if child[s] < 0:
+                    n = subdivide(corners, is_quad, area, normal, centroid, parent, child,
+                                  surface, s, n)
+                for k in range(4):
+                    new_r[n_new], new_s[n_new] = r, child[s] + k
+                    n_new += 1
+            else:
+                c = -s - 1
+                if cl_left[c] >= 0:
+                    new_r[n_new], new_s[n_new] = r, -(cl_left[c] + 1)
+                    new_r[n_new + 1], new_s[n_new + 1] = r, -(cl_right[c] + 1)
+                    n_new += 2
+                else:
+                    for e in range(cl_first[c], cl_last[c]):
+                        new_r[n_new], new_s[n_new] = r, e
+                        n_new += 1
+        else:
+            if child[r] < 0:
+                n = subdivide(corners, is_quad, area, normal, centroid, parent, child,
+                              surface, r, n)
+            for k in range(4):
+                new_r[n_new], new_s[n_new] = child[r] + k, s
+                n_new += 1
+    return n_l, n_c, n_new, n
+
+
+def candidate_arrays(h: Hierarchy):
+    """The first candidates: every root element receiving from the root cluster."""
+    r = np.arange(h.n_roots, dtype=np.int64)
+    return r, np.full(h.n_roots, -1, np.int64)
+
+
+def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon_power: float,
+                 min_area: float, n_rays: int = 4, seed: int = 0, max_links: int | None = None,
+                 eps: float | None = None):
+    """Refine candidate links ``(pr[i] <- ps[i])`` until each is accepted or dropped.
+
+    Parameters
+    ----------
+    h : Hierarchy
+        Grows as elements are split.
+    links : Links
+        Accepted links are appended.
+    pr, ps : (N,) int64
+        Receiving elements; sources (element id, or ``-(cluster + 1)``).
+    B : (cap, 3) float64
+        Current radiosity of every element (internal ones: area means), W m^-2.
+    Q : (C, 6, 3) float64
+        Current directional exitance of the clusters.
+    ray_scene : radiosity.rays.RayScene
+    epsilon_power : float
+        Accept a link once its estimated transfer is at most this, W (luminance).
+    min_area : float
+        Elements are not split below this area, scene units^2.
+    n_rays : int
+        Shadow rays per candidate.
+    seed : int
+    max_links : int, optional
+        Stop splitting (accept what is pending) once this many links exist.
+
+    Returns
+    -------
+    B : (cap', 3) float64
+        ``B`` extended to new elements (a child starts with its parent's value).
+    capped : bool
+        Whether ``max_links`` stopped the refinement.
+    """
+    eps = ray_scene.eps if eps is None else eps
+    capped = False
+    rnd = 0
+    acc = [[links.recv], [links.src], [links.coef], [links.c_recv], [links.c_src],
+           [links.c_coef], [links.c_dir]]
+    n_links = links.n
+    while len(pr):
+        rnd += 1
+        m = len(pr)
+        F = np.zeros(m)
+        kind = np.zeros(m, np.int8)
+        org = np.zeros((m * n_rays, 3), np.float32)
+        dirs = np.zeros((m * n_rays, 3), np.float32)
+        tfar = np.zeros(m * n_rays, np.float32)
+        _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
+                 h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed * 7919 + rnd,
+                 F, kind, org, dirs, tfar)
+        traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
+        vis = np.ones(m * n_rays, bool)
+        if traced.any():
+            vis[traced] = ~ray_scene.occluded32(org[traced], dirs[traced], tfar[traced])
+            links.rays += int(traced.sum())
+        if max_links is not None and n_links >= max_links:
+            capped = True
+            min_area_now, eps_now = np.inf, np.inf        # accept everything pending
+        else:
+            min_area_now, eps_now = min_area, epsilon_power
+        fan = max(4, int(np.max(h.cl_last - h.cl_first)))
+        h.reserve(8 * m)
+        if len(B) < h.capacity:
+            B = np.concatenate([B, np.zeros((h.capacity - len(B), 3))])
+        out_r = np.empty(m, np.int32)
+        out_s = np.empty(m, np.int32)
+        out_coef = np.empty(m, np.float32)
+        out_cr = np.empty(m, np.int32)
+        out_cs = np.empty(m, np.int32)
+        out_ccoef = np.empty(m, np.float32)
+        out_cdir = np.empty((m, 3), np.float32)
+        new_r = np.empty(m * fan, np.int64)
+        new_s = np.empty(m * fan, np.int64)
+        n0 = h.n
+        arrays = (h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent, h.child, h.surface)
+        n_l, n_c, n_new, h.n = _decide(
+            pr, ps, F, kind, vis, tfar, n_rays, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
+            h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, B, Q, h.reflectance, LUMINANCE,
+            eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
+            new_r, new_s)
+        # new children start from their parent's radiosity (for the oracle's next look)
+        if h.n > n0:
+            B[n0:h.n] = B[h.parent[n0:h.n]]
+        for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir),
+                               (n_l, n_l, n_l, n_c, n_c, n_c, n_c)):
+            lst.append(arr[:k])
+        n_links += n_l + n_c
+        pr, ps = new_r[:n_new], new_s[:n_new]
+    links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir = (
+        np.concatenate(x) for x in acc)
+    return B, capped

@@ -1,0 +1,277 @@
+"""Hierarchical radiosity's solve: gather over links, push-pull, alternating with refinement.
+
+One *sweep* gathers every link's transfer into its receiver (``G_r += coef
+B_s``; a cluster source by its directional exitance towards the receiver),
+pushes each element's gathered irradiance down to the leaves (a leaf's
+radiosity is ``E + rho (G_leaf + sum of its ancestors' G)``), and pulls area
+means back up, to internal elements and clusters (Hanrahan, Salzman &
+Aupperle 1991). Sweeps repeat until the leaves change by less than ``tol``.
+
+The outer loop is multigridding: refine the links against the current
+radiosity (the first time against emission alone), solve, refine again, until
+a refinement adds nothing or the passes run out (Cohen & Wallace 1993, 7.4).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..formfactors.hierarchical import LUMINANCE, Links, candidate_arrays, refine_links
+from ..jit import njit
+from ..meshing.hierarchy import Hierarchy
+
+__all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep"]
+
+
+@njit
+def _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q):
+    for c in range(len(cl_first) - 1, -1, -1):
+        if cl_left[c] < 0:
+            Q[c] = 0.0
+            for e in range(cl_first[c], cl_last[c]):
+                for d in range(3):
+                    wp = area[e] * max(0.0, normal[e, d])
+                    wm = area[e] * max(0.0, -normal[e, d])
+                    for ch in range(3):
+                        Q[c, 2 * d, ch] += wp * B[e, ch]
+                        Q[c, 2 * d + 1, ch] += wm * B[e, ch]
+        else:
+            Q[c] = Q[cl_left[c]] + Q[cl_right[c]]
+
+
+@njit
+def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, B, Q, area, parent, child,
+           surface, refl, emis, G, down, cl_first, cl_last, cl_left, cl_right, normal):
+    """One gather + push-pull; returns the largest change of a leaf's radiosity and the
+    largest reflected radiosity (B - E) of a leaf, the scale the change is judged by."""
+    G[:n] = 0.0
+    for i in range(len(recv)):
+        r, s, f = recv[i], src[i], coef[i]
+        for ch in range(3):
+            G[r, ch] += f * B[s, ch]
+    for i in range(len(c_recv)):
+        r, c, f = c_recv[i], c_src[i], c_coef[i]
+        wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
+        for ch in range(3):
+            s = Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
+            s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
+            s += Q[c, 4, ch] * wz if wz > 0 else -Q[c, 5, ch] * wz
+            G[r, ch] += f * s
+    change = 0.0
+    reflected = 0.0
+    for e in range(n):            # parents before children
+        p = parent[e]
+        for ch in range(3):
+            down[e, ch] = 0.0 if p < 0 else down[p, ch] + G[p, ch]
+        if child[e] < 0:
+            sf = surface[e]
+            for ch in range(3):
+                b = emis[sf, ch] + refl[sf, ch] * (G[e, ch] + down[e, ch])
+                change = max(change, abs(b - B[e, ch]))
+                reflected = max(reflected, b - emis[sf, ch])
+                B[e, ch] = b
+    for e in range(n - 1, -1, -1):    # children before parents
+        c = child[e]
+        if c >= 0:
+            for ch in range(3):
+                B[e, ch] = (area[c] * B[c, ch] + area[c + 1] * B[c + 1, ch]
+                            + area[c + 2] * B[c + 2, ch] + area[c + 3] * B[c + 3, ch]) / area[e]
+    _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q)
+    return change, reflected
+
+
+def sweep(h: Hierarchy, links: Links, B, Q, G=None, down=None) -> tuple[float, float]:
+    """One gather and push-pull in place: the largest leaf change and the largest
+    reflected leaf radiosity, W m^-2."""
+    n = h.n
+    G = np.zeros((n, 3)) if G is None else G
+    down = np.zeros((n, 3)) if down is None else down
+    return _sweep(n, links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef,
+                  links.c_dir, B, Q, h.area, h.parent, h.child, h.surface, h.reflectance,
+                  h.emission, G, down, h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.normal)
+
+
+@njit
+def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
+    for e in range(n):
+        if child[e] < 0:
+            B[e] = emis[surface[e]] + refl[surface[e]] * ambient
+    for e in range(n - 1, -1, -1):
+        c = child[e]
+        if c >= 0:
+            for ch in range(3):
+                B[e, ch] = (area[c] * B[c, ch] + area[c + 1] * B[c + 1, ch]
+                            + area[c + 2] * B[c + 2, ch] + area[c + 3] * B[c + 3, ch]) / area[e]
+
+
+@njit
+def _stale_links(recv, src, coef, B, area, refl, surface, lum, eps_abs, min_area, child):
+    """Links whose transfer now exceeds the tolerance and that can still be split."""
+    out = np.zeros(len(recv), np.bool_)
+    for i in range(len(recv)):
+        r, s = recv[i], src[i]
+        can = area[r] >= 4.0 * min_area or area[s] >= 4.0 * min_area
+        if not can:
+            continue
+        d = 0.0
+        for ch in range(3):
+            d += lum[ch] * refl[surface[r], ch] * B[s, ch]
+        out[i] = d * coef[i] * area[r] > eps_abs
+    return out
+
+
+@njit
+def _stale_cluster_links(c_recv, c_src, c_coef, c_dir, Q, area, refl, surface, lum, eps_abs):
+    out = np.zeros(len(c_recv), np.bool_)
+    for i in range(len(c_recv)):
+        r, c = c_recv[i], c_src[i]
+        wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
+        d = 0.0
+        for ch in range(3):
+            s = Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
+            s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
+            s += Q[c, 4, ch] * wz if wz > 0 else -Q[c, 5, ch] * wz
+            d += lum[ch] * refl[surface[r], ch] * s
+        out[i] = d * c_coef[i] * area[r] > eps_abs
+    return out
+
+
+@dataclass
+class HierarchicalSolution:
+    """What :func:`solve_hierarchical` produced.
+
+    Attributes
+    ----------
+    hierarchy : Hierarchy
+    links : Links
+    radiosity : (n, 3) float64
+        Every element's radiosity (leaves solved, internal ones area means), W m^-2.
+    iterations : int
+        Sweeps over all passes.
+    passes : int
+        Refinement passes.
+    residual : float
+        Largest leaf change of the last sweep, relative to the largest radiosity.
+    converged : bool
+    capped : bool
+        Whether the link budget stopped refinement.
+    history : list of dict
+        Per pass: links, elements, rays, sweeps, seconds of refinement and solve.
+    """
+
+    hierarchy: Hierarchy
+    links: Links
+    radiosity: np.ndarray
+    iterations: int = 0
+    passes: int = 0
+    residual: float = np.inf
+    converged: bool = False
+    capped: bool = False
+    history: list = field(default_factory=list)
+    Q: np.ndarray | None = None
+
+
+def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
+                       min_area: float | None = None, tol: float = 1e-4,
+                       max_sweeps: int = 500, passes: int = 3, n_rays: int = 4, seed: int = 0,
+                       max_links: int | None = None, callback=None) -> HierarchicalSolution:
+    """Refine links and solve, alternating (multigridding).
+
+    Parameters
+    ----------
+    h : Hierarchy
+        Built by :func:`radiosity.meshing.hierarchy.build_hierarchy`; grows.
+    ray_scene : radiosity.rays.RayScene
+        Over the root elements.
+    epsilon : float
+        Link tolerance: a link is accepted once its transfer is at most
+        ``epsilon`` times the scene's emitted power (luminance-weighted).
+    min_area : float, optional
+        Smallest element, scene units^2; default 1e-5 of the scene's area.
+    tol : float
+        Sweeps stop when no leaf changes by more than ``tol`` times the largest
+        reflected radiosity (B - E) of a leaf.
+    max_sweeps : int
+        Per pass.
+    passes : int
+        Refinement passes (the first against emission only).
+    n_rays : int
+        Shadow rays per candidate link.
+    seed : int
+        Jitter of the shadow rays: same seed, same result.
+    max_links : int, optional
+        Link budget; refinement stops (and says so in ``capped``) when reached.
+    callback : callable, optional
+        ``callback(solution)`` after each pass.
+
+    Returns
+    -------
+    HierarchicalSolution
+    """
+    n = h.n_roots
+    total_area = float(h.area[:n].sum())
+    min_area = 1e-5 * total_area if min_area is None else float(min_area)
+    power = float((h.emission[h.surface[:n]] @ LUMINANCE * h.area[:n]).sum())
+    eps_abs = epsilon * max(power, 1e-300)
+    B = np.zeros((h.capacity, 3))
+    Q = np.zeros((len(h.cl_first), 6, 3))
+    # The first refinement cannot know the reflected light yet, and would link
+    # every unlit pair at the top level (and drop the ones its few rays miss,
+    # for good). It judges them by the ambient irradiance of a closed room
+    # instead: the emitted power spread over the area, raised by the mean
+    # reflectance's geometric series. The solve starts from there too.
+    rho = float(np.average(h.reflectance[h.surface[:n]] @ LUMINANCE, weights=h.area[:n]))
+    ambient = (h.emission[h.surface[:n]] * h.area[:n, None]).sum(axis=0) / total_area
+    ambient = ambient / max(1.0 - rho, 0.05)
+    _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance, ambient)
+    _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
+    links = Links()
+    sol = HierarchicalSolution(h, links, B)
+    pr, ps = candidate_arrays(h)
+    for p in range(passes):
+        t0 = time.perf_counter()
+        rays0 = links.rays
+        B, capped = refine_links(h, links, pr, ps, B, Q, ray_scene, epsilon_power=eps_abs,
+                                 min_area=min_area, n_rays=n_rays, seed=seed + 1000 * p,
+                                 max_links=max_links)
+        sol.capped |= capped
+        t1 = time.perf_counter()
+        G = np.zeros((h.n, 3))
+        down = np.zeros((h.n, 3))
+        sweeps = 0
+        scale = 1.0
+        while sweeps < max_sweeps:
+            change, reflected = sweep(h, links, B, Q, G, down)
+            sweeps += 1
+            scale = max(reflected, 1e-300)
+            if change <= tol * scale:
+                break
+        sol.iterations += sweeps
+        sol.residual = change / scale
+        sol.converged = sol.residual <= tol
+        sol.passes = p + 1
+        sol.radiosity, sol.Q = B, Q
+        sol.history.append(dict(links=links.n, elements=h.n, rays=links.rays - rays0,
+                                sweeps=sweeps, refine_s=t1 - t0,
+                                solve_s=time.perf_counter() - t1))
+        if callback is not None:
+            callback(sol)
+        if p + 1 == passes or sol.capped:
+            break
+        # multigridding: the links that the new radiosity makes too coarse
+        stale = _stale_links(links.recv, links.src, links.coef, B, h.area, h.reflectance,
+                             h.surface, LUMINANCE, eps_abs, min_area, h.child)
+        c_stale = _stale_cluster_links(links.c_recv, links.c_src, links.c_coef, links.c_dir, Q,
+                                       h.area, h.reflectance, h.surface, LUMINANCE, eps_abs)
+        if not stale.any() and not c_stale.any():
+            break
+        pr = np.concatenate([links.recv[stale], links.c_recv[c_stale]]).astype(np.int64)
+        ps = np.concatenate([links.src[stale], -(links.c_src[c_stale].astype(np.int64) + 1)])
+        keep, c_keep = ~stale, ~c_stale
+        links.recv, links.src, links.coef = links.recv[keep], links.src[keep], links.coef[keep]
+        links.c_recv, links.c_src = links.c_recv[c_keep], links.c_src[c_keep]
+        links.c_coef, links.c_dir = links.c_coef[c_keep], links.c_dir[c_keep]
+    return sol
