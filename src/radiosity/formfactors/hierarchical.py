@@ -137,24 +137,37 @@ def _sample_element(corners, is_quad, e, u, v):
 
 
 @njit
-def _child_point(corners, is_quad, e, k):
-    """Centroid of element e's k-th child (of four, equal area for parallelograms)."""
+def _quadrature_point(corners, is_quad, centroid, e, k, n):
+    """The k-th of n equal-area points of element e: n = 1 (its centroid), 4 or 16
+    (centroids of its children or grandchildren, for parallelograms and triangles)."""
+    if n == 1:
+        return centroid[e].copy()
+    side = 2 if n == 4 else 4
     if is_quad[e]:
-        u = 0.25 if k == 0 or k == 3 else 0.75
-        v = 0.25 if k <= 1 else 0.75
-        return _sample_element(corners, is_quad, e, u, v)
+        return _sample_element(corners, is_quad, e, (k % side + 0.5) / side,
+                               (k // side + 0.5) / side)
+    # triangles: the side x side lattice's upright cells, then its inverted ones
+    i = j = 0
+    up = True
+    m = k
+    for a in range(side):
+        for b in range(side - a):
+            if m == 0:
+                i, j = a, b
+            m -= 1
+    if m >= 0:
+        up = False
+        for a in range(side - 1):
+            for b in range(side - 1 - a):
+                if m == 0:
+                    i, j = a, b
+                m -= 1
+    off = 1.0 / 3.0 if up else 2.0 / 3.0
+    u, v = (i + off) / side, (j + off) / side
     p = np.empty(3)
-    w = (0.0, 0.0, 0.0)
-    if k == 0:
-        w = (4.0, 1.0, 1.0)
-    elif k == 1:
-        w = (1.0, 4.0, 1.0)
-    elif k == 2:
-        w = (1.0, 1.0, 4.0)
-    else:
-        w = (2.0, 2.0, 2.0)
     for d in range(3):
-        p[d] = (w[0] * corners[e, 0, d] + w[1] * corners[e, 1, d] + w[2] * corners[e, 2, d]) / 6.0
+        p[d] = (corners[e, 0, d] + u * (corners[e, 1, d] - corners[e, 0, d])
+                + v * (corners[e, 2, d] - corners[e, 0, d]))
     return p
 
 
@@ -192,14 +205,21 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
             for k in range(m):
                 for d in range(3):
                     poly[k, d] = corners[s, k, d]
-            # the mean over the receiver's four child centroids: the form factor
-            # peaks at the receiver's edges next to its source (adjacent walls),
-            # and a centroid alone underestimates it there
+            # the mean over equal-area points of the receiver: the form factor
+            # peaks along the receiver's edges next to its source (adjacent walls),
+            # where a centroid alone underestimates it; 16 points close by, 4 at
+            # a few sizes, the centroid far away
+            dx = centroid[s, 0] - centroid[r, 0]
+            dy = centroid[s, 1] - centroid[r, 1]
+            dz = centroid[s, 2] - centroid[r, 2]
+            ratio = math.sqrt(dx * dx + dy * dy + dz * dz) / math.sqrt(area[r] + area[s])
+            k_pts = 16 if ratio < 2.0 else (4 if ratio < 6.0 else 1)
             F = 0.0
-            for k in range(4):
-                q = _child_point(corners, is_quad, r, k)
-                F += 0.25 * max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
-                                                    dist, buf))
+            for k in range(k_pts):
+                q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
+                F += max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
+                                             dist, buf))
+            F /= k_pts
             F_out[i] = F
             kind[i] = 1 if F > 0 else 0
         else:
