@@ -26,10 +26,11 @@ may be clusters.
   of the receiver to random points of the source's actual surfaces (a
   cluster's are drawn by area among its root elements, front-facing ones
   preferred), through the one Embree scene of all root elements. Partial
-  visibility is a fraction; a partly visible link (or one whose rays were all
-  blocked) is judged by its unoccluded transfer, so shadow boundaries refine
-  and no shadow is darkened by chance; one small enough and wholly blocked is
-  dropped.
+  visibility is a fraction; a partly visible link is judged by its unoccluded
+  transfer, so shadow boundaries refine. A candidate whose rays are all
+  blocked gets a second look with four times the rays, and is dropped only if
+  those are all blocked too (four rays alone would drop a 20%-visible link 41%
+  of the time, and darken shadows).
 
 Links live in flat arrays: element links 12 bytes (int32 receiver, int32
 source, float32 coefficient), cluster links 24 bytes (plus a float32
@@ -142,7 +143,7 @@ def _quadrature_point(corners, is_quad, centroid, e, k, n):
     (centroids of its children or grandchildren, for parallelograms and triangles)."""
     if n == 1:
         return centroid[e].copy()
-    side = 2 if n == 4 else 4
+    side = int(math.sqrt(n) + 0.5)
     if is_quad[e]:
         return _sample_element(corners, is_quad, e, (k % side + 0.5) / side,
                                (k // side + 0.5) / side)
@@ -213,7 +214,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
             dy = centroid[s, 1] - centroid[r, 1]
             dz = centroid[s, 2] - centroid[r, 2]
             ratio = math.sqrt(dx * dx + dy * dy + dz * dz) / math.sqrt(area[r] + area[s])
-            k_pts = 16 if ratio < 2.0 else (4 if ratio < 6.0 else 1)
+            k_pts = 64 if ratio < 1.0 else (16 if ratio < 2.0 else (4 if ratio < 6.0 else 1))
             F = 0.0
             for k in range(k_pts):
                 q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
@@ -268,7 +269,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
 
 
 @njit
-def _decide(pr, ps, F, kind, vis, tfar, n_rays, h_arrays, n_elem, cl_left, cl_right, cl_first,
+def _decide(pr, ps, F, kind, n_hits, n_valid, h_arrays, n_elem, cl_left, cl_right, cl_first,
             cl_last, cl_lo, cl_hi, cl_area, B, Q, refl, lum, eps_abs, min_area,
             out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s):
     """Accept or split each candidate; returns counts and the new element count."""
@@ -282,20 +283,14 @@ def _decide(pr, ps, F, kind, vis, tfar, n_rays, h_arrays, n_elem, cl_left, cl_ri
         split_src = kind[i] == 2
         V = 0.0
         if not split_src:
-            hits = 0
-            valid = 0
-            for k in range(n_rays):
-                if tfar[i * n_rays + k] >= 0.0:
-                    valid += 1
-                    if vis[i * n_rays + k]:
-                        hits += 1
+            hits, valid = n_hits[i], n_valid[i]
             if valid == 0:
                 hits = valid = 1   # no facing pair found: trust the form factor
+            if hits == 0:
+                continue           # wholly blocked, after a second look with more rays
             V = hits / valid
-            # a partly (or wholly) blocked candidate is judged by its unoccluded
-            # transfer: dropping one whose few rays all happened to be blocked
-            # would bias shadows dark (a link that is 20% visible shows as
-            # wholly blocked to four rays 41% of the time)
+            # a partly blocked candidate is judged by its unoccluded transfer, so
+            # that shadow boundaries refine
             Vj = V if hits == valid else 1.0
             sr = surface[r]
             if s >= 0:
@@ -318,8 +313,6 @@ def _decide(pr, ps, F, kind, vis, tfar, n_rays, h_arrays, n_elem, cl_left, cl_ri
                 can_s = True
                 size_s = cl_area[-s - 1]
             if delta <= eps_abs or not (can_r or can_s):
-                if hits == 0:
-                    continue      # small enough, and no ray got through: no link
                 if s >= 0:
                     out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
                     n_l += 1
@@ -366,6 +359,28 @@ def candidate_arrays(h: Hierarchy):
     return r, np.full(h.n_roots, -1, np.int64)
 
 
+#: Candidates examined per batch (bounds the working arrays: ~100 bytes each).
+CHUNK = 1 << 20
+
+
+def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links):
+    """Form factors and kinds of candidates, and their shadow rays' (hits, valid) counts."""
+    m = len(pr)
+    org = np.zeros((m * n_rays, 3), np.float32)
+    dirs = np.zeros((m * n_rays, 3), np.float32)
+    tfar = np.zeros(m * n_rays, np.float32)
+    _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
+             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, F, kind, org, dirs, tfar)
+    traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
+    vis = np.zeros(m * n_rays, bool)
+    if traced.any():
+        vis[traced] = ~ray_scene.occluded32(org[traced], dirs[traced], tfar[traced])
+        links.rays += int(traced.sum())
+    valid = traced.reshape(m, n_rays).sum(axis=1).astype(np.int32)
+    hits = vis.reshape(m, n_rays).sum(axis=1).astype(np.int32)
+    return hits, valid
+
+
 def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon_power: float,
                  min_area: float, n_rays: int = 4, seed: int = 0, max_links: int | None = None,
                  eps: float | None = None):
@@ -407,29 +422,36 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     acc = [[links.recv], [links.src], [links.coef], [links.c_recv], [links.c_src],
            [links.c_coef], [links.c_dir]]
     n_links = links.n
-    while len(pr):
+    leaf = h.cl_left < 0
+    fan = max(4, int(np.max((h.cl_last - h.cl_first)[leaf])))   # new candidates per split
+    # a stack of candidate batches, at most CHUNK each: memory stays bounded by
+    # the links made, not by how wide the refinement fans out
+    work = [(np.asarray(pr, np.int64), np.asarray(ps, np.int64))]
+    while work:
+        pr, ps = work.pop()
+        if len(pr) > CHUNK:
+            work.append((pr[CHUNK:], ps[CHUNK:]))
+            pr, ps = pr[:CHUNK], ps[:CHUNK]
         rnd += 1
         m = len(pr)
         F = np.zeros(m)
         kind = np.zeros(m, np.int8)
-        org = np.zeros((m * n_rays, 3), np.float32)
-        dirs = np.zeros((m * n_rays, 3), np.float32)
-        tfar = np.zeros(m * n_rays, np.float32)
-        _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
-                 h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed * 7919 + rnd,
-                 F, kind, org, dirs, tfar)
-        traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
-        vis = np.ones(m * n_rays, bool)
-        if traced.any():
-            vis[traced] = ~ray_scene.occluded32(org[traced], dirs[traced], tfar[traced])
-            links.rays += int(traced.sum())
+        hits, valid = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind, links)
+        # a second look at the wholly blocked, with four times the rays: four
+        # rays all miss a link that is 20% visible 41% of the time
+        again = np.flatnonzero((kind == 1) & (hits == 0) & (valid > 0))
+        if len(again):
+            F2 = np.zeros(len(again))
+            k2 = np.zeros(len(again), np.int8)
+            h2, v2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
+                            seed * 7919 + rnd + 104729, F2, k2, links)
+            hits[again], valid[again] = h2, v2
         if max_links is not None and n_links >= max_links:
             capped = True
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
         else:
             min_area_now, eps_now = min_area, epsilon_power
-        fan = max(4, int(np.max(h.cl_last - h.cl_first)))
-        h.reserve(8 * m)
+        h.reserve(4 * m)
         if len(B) < h.capacity:
             B = np.concatenate([B, np.zeros((h.capacity - len(B), 3))])
         out_r = np.empty(m, np.int32)
@@ -444,7 +466,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         n0 = h.n
         arrays = (h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent, h.child, h.surface)
         n_l, n_c, n_new, h.n = _decide(
-            pr, ps, F, kind, vis, tfar, n_rays, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
+            pr, ps, F, kind, hits, valid, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
             h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, B, Q, h.reflectance, LUMINANCE,
             eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
             new_r, new_s)
@@ -453,9 +475,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             B[n0:h.n] = B[h.parent[n0:h.n]]
         for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir),
                                (n_l, n_l, n_l, n_c, n_c, n_c, n_c)):
-            lst.append(arr[:k])
+            lst.append(arr[:k].copy())
         n_links += n_l + n_c
-        pr, ps = new_r[:n_new], new_s[:n_new]
+        if n_new:
+            work.append((new_r[:n_new].copy(), new_s[:n_new].copy()))
     links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir = (
         np.concatenate(x) for x in acc)
     return B, capped
