@@ -120,29 +120,32 @@ def _directional(Q, c, wx, wy, wz, ch):
     return s
 
 
-@njit
+@njit(inline="always")
 def _sample_element(corners, is_quad, e, u, v):
-    """A uniform random point of element e from two uniform numbers."""
-    p = np.empty(3)
+    """A point (x, y, z) of element e: bilinear (u, v) on a quad, uniform from two
+    uniform numbers on a triangle."""
     if is_quad[e]:
-        for d in range(3):
-            p[d] = ((1 - u) * (1 - v) * corners[e, 0, d] + u * (1 - v) * corners[e, 1, d]
-                    + u * v * corners[e, 2, d] + (1 - u) * v * corners[e, 3, d])
-    else:
-        su = math.sqrt(u)
-        a, b = 1 - su, su * (1 - v)
-        for d in range(3):
-            p[d] = (a * corners[e, 0, d] + b * corners[e, 1, d]
-                    + (1 - a - b) * corners[e, 2, d])
-    return p
+        w0, w1, w2, w3 = (1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v
+        return (w0 * corners[e, 0, 0] + w1 * corners[e, 1, 0] + w2 * corners[e, 2, 0]
+                + w3 * corners[e, 3, 0],
+                w0 * corners[e, 0, 1] + w1 * corners[e, 1, 1] + w2 * corners[e, 2, 1]
+                + w3 * corners[e, 3, 1],
+                w0 * corners[e, 0, 2] + w1 * corners[e, 1, 2] + w2 * corners[e, 2, 2]
+                + w3 * corners[e, 3, 2])
+    su = math.sqrt(u)
+    a, b = 1 - su, su * (1 - v)
+    c = 1 - a - b
+    return (a * corners[e, 0, 0] + b * corners[e, 1, 0] + c * corners[e, 2, 0],
+            a * corners[e, 0, 1] + b * corners[e, 1, 1] + c * corners[e, 2, 1],
+            a * corners[e, 0, 2] + b * corners[e, 1, 2] + c * corners[e, 2, 2])
 
 
-@njit
+@njit(inline="always")
 def _quadrature_point(corners, is_quad, centroid, e, k, n):
-    """The k-th of n equal-area points of element e: n = 1 (its centroid), 4 or 16
-    (centroids of its children or grandchildren, for parallelograms and triangles)."""
+    """The k-th of n equal-area points (x, y, z) of element e: n = 1 (its centroid),
+    4, 16 or 64 (centroids of its descendants, for parallelograms and triangles)."""
     if n == 1:
-        return centroid[e].copy()
+        return centroid[e, 0], centroid[e, 1], centroid[e, 2]
     side = int(math.sqrt(n) + 0.5)
     if is_quad[e]:
         return _sample_element(corners, is_quad, e, (k % side + 0.5) / side,
@@ -165,11 +168,12 @@ def _quadrature_point(corners, is_quad, centroid, e, k, n):
                 m -= 1
     off = 1.0 / 3.0 if up else 2.0 / 3.0
     u, v = (i + off) / side, (j + off) / side
-    p = np.empty(3)
-    for d in range(3):
-        p[d] = (corners[e, 0, d] + u * (corners[e, 1, d] - corners[e, 0, d])
-                + v * (corners[e, 2, d] - corners[e, 0, d]))
-    return p
+    return (corners[e, 0, 0] + u * (corners[e, 1, 0] - corners[e, 0, 0])
+            + v * (corners[e, 2, 0] - corners[e, 0, 0]),
+            corners[e, 0, 1] + u * (corners[e, 1, 1] - corners[e, 0, 1])
+            + v * (corners[e, 2, 1] - corners[e, 0, 1]),
+            corners[e, 0, 2] + u * (corners[e, 1, 2] - corners[e, 0, 2])
+            + v * (corners[e, 2, 2] - corners[e, 0, 2]))
 
 
 @njit
@@ -188,7 +192,7 @@ def _pick_root(cum, first, last, x):
 
 @njit
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, F_out, kind, org, dirs, tfar):
+             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -201,7 +205,9 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
     for i in range(len(pr)):
         r, s = pr[i], ps[i]
         nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
-        if s >= 0:
+        if not need_F:
+            pass                   # a second look: only the rays
+        elif s >= 0:
             m = 4 if is_quad[s] else 3
             for k in range(m):
                 for d in range(3):
@@ -237,6 +243,10 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 continue
             F_out[i] = max(cos_r, 0.0) / (math.pi * d * d)
             kind[i] = 1
+        if kind[i] != 1:
+            for k in range(n_rays):
+                tfar[i * n_rays + k] = -1.0
+            continue
         # shadow rays: receiver point -> a point of the source's surfaces. Only
         # pairs that face each other count: the form factor above already leaves
         # out what lies behind either plane, and a segment into a surface's back
@@ -363,14 +373,15 @@ def candidate_arrays(h: Hierarchy):
 CHUNK = 1 << 20
 
 
-def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links):
+def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True):
     """Form factors and kinds of candidates, and their shadow rays' (hits, valid) counts."""
     m = len(pr)
     org = np.zeros((m * n_rays, 3), np.float32)
     dirs = np.zeros((m * n_rays, 3), np.float32)
     tfar = np.zeros(m * n_rays, np.float32)
     _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
-             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, F, kind, org, dirs, tfar)
+             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, F, kind, org, dirs,
+             tfar)
     traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
     vis = np.zeros(m * n_rays, bool)
     if traced.any():
@@ -441,10 +452,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         # rays all miss a link that is 20% visible 41% of the time
         again = np.flatnonzero((kind == 1) & (hits == 0) & (valid > 0))
         if len(again):
-            F2 = np.zeros(len(again))
-            k2 = np.zeros(len(again), np.int8)
+            F2 = F[again]
+            k2 = np.ones(len(again), np.int8)
             h2, v2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
-                            seed * 7919 + rnd + 104729, F2, k2, links)
+                            seed * 7919 + rnd + 104729, F2, k2, links, need_F=False)
             hits[again], valid[again] = h2, v2
         if max_links is not None and n_links >= max_links:
             capped = True
