@@ -49,6 +49,10 @@ from .lambert import _point_polygon
 
 __all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays"]
 
+#: A partly visible cluster link is accepted only below this fraction of the tolerance
+#: (none: it is split down to elements, whose own rays tell what is behind a wall).
+LEAK_FACTOR = 0.0
+
 #: Rec. 709 luminance weights: how the oracle weighs the RGB channels.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -294,14 +298,14 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, h_arrays, n_elem, cl_left, cl_righ
         V = 0.0
         if not split_src:
             hits, valid = n_hits[i], n_valid[i]
-            if valid == 0:
-                hits = valid = 1   # no facing pair found: trust the form factor
-            if hits == 0:
+            if valid > 0 and hits == 0:
                 continue           # wholly blocked, after a second look with more rays
-            V = hits / valid
+            # no facing pair found (a cluster whose sampled contents all faced
+            # away): nothing is known, so never trust it as visible; refine it
+            V = hits / valid if valid > 0 else 0.0
             # a partly blocked candidate is judged by its unoccluded transfer, so
             # that shadow boundaries refine
-            Vj = V if hits == valid else 1.0
+            Vj = V if (hits == valid and valid > 0) else 1.0
             sr = surface[r]
             if s >= 0:
                 delta = 0.0
@@ -322,7 +326,13 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, h_arrays, n_elem, cl_left, cl_righ
             else:
                 can_s = True
                 size_s = cl_area[-s - 1]
-            if delta <= eps_abs or not (can_r or can_s):
+            # a partly visible cluster link is where light leaks: its rays saw
+            # some of the contents, its exitance is all of them (a lit room
+            # behind a wall); it must be far below the tolerance to stay whole
+            tol = eps_abs if (s >= 0 or hits == valid) else LEAK_FACTOR * eps_abs
+            if delta <= tol or not (can_r or can_s):
+                if valid == 0:
+                    continue      # small, and not seen: no link
                 if s >= 0:
                     out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
                     n_l += 1

@@ -222,7 +222,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
     # every unlit pair at the top level (and drop the ones its few rays miss,
     # for good). It judges them by the ambient irradiance of a closed room
     # instead: the emitted power spread over the area, raised by the mean
-    # reflectance's geometric series. The solve starts from there too.
+    # reflectance's geometric series. The solve starts from emission alone: a
+    # closed dark room would keep what it was given to within the tolerance.
     rho = float(np.average(h.reflectance[h.surface[:n]] @ LUMINANCE, weights=h.area[:n]))
     ambient = (h.emission[h.surface[:n]] * h.area[:n, None]).sum(axis=0) / total_area
     ambient = ambient / max(1.0 - rho, 0.05)
@@ -238,6 +239,10 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
                                  min_area=min_area, n_rays=n_rays, seed=seed + 1000 * p,
                                  max_links=max_links)
         sol.capped |= capped
+        if p == 0:
+            _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance,
+                     np.zeros(3))
+            _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
         t1 = time.perf_counter()
         G = np.zeros((h.n, 3))
         down = np.zeros((h.n, 3))
