@@ -41,6 +41,17 @@ The model, bytes (``P`` patches, hemicube resolution ``r``):
   mask and a (3,) float64 difference vector (56 B); and the element
   quadtree, mesh and values (taken as 1024 B per element).
 
+Hierarchical radiosity (``method="hierarchical"``, :func:`check_hierarchical_memory`)
+stores no matrix: links in flat arrays (12 B an element link, 24 B a cluster
+link; taken as 24 B, with room for the refinement's candidate lists) up to
+its link budget ``max_links``, and per element its geometry, tree, radiosity
+and the solve's gather vectors (taken as 200 B); the elements are bounded by
+``4/3`` of the scene's area over the minimum element area, and by the links
+(an element is made only to receive or send a link), plus the root elements.
+The default budget (:func:`default_max_links`) is half the memory available
+at 64 B a link, so a run reaching it stops refining (and says so) well before
+the memory runs out.
+
 Calibration, the Cornell box (a closed room, the densest case: every patch
 sees most of the others). Full matrices at the default resolution,
 ``nnz / P^2``: 0.454 at 301 patches, 0.436 at 992, 0.395 at 3016 (3.59e6
@@ -62,6 +73,7 @@ import resource
 from .errors import RadiosityError
 
 __all__ = ["OutOfMemory", "MemoryEstimate", "estimate", "available_memory", "check_memory",
+           "estimate_hierarchical", "check_hierarchical_memory", "default_max_links",
            "FILL", "PIXEL_FILL"]
 
 FILL = 0.5                  # patches a row sees / P: Cornell box (closed room), measured
@@ -75,6 +87,9 @@ BYTES_PER_EXACT_PAIR = 17 + 16 + 8   # exact: pair list, ray pairs, the CSR copy
 EXACT_RAY_CHUNK = (1 << 20) * 37     # exact: one chunk of visibility rays
 BYTES_PER_EMITTER_PAIR = 56          # h-refinement: element x emitting patch temporaries
 PER_ELEMENT = 1024                   # h-refinement: quadtree, element mesh, values
+BYTES_PER_LINK = 24                  # hierarchical: a link (12 or 24 B) with candidates
+BYTES_PER_HIER_ELEMENT = 200         # hierarchical: geometry, tree, B, gather vectors
+DEFAULT_LINK_BYTES = 64              # hierarchical: the default budget's bytes a link
 GIB = 2 ** 30
 
 
@@ -237,6 +252,82 @@ def check_memory(n_patches: int, resolution: int | None, *, matrix_free: bool = 
         advice = "a smaller --width/--height would fit"
     else:
         side = int((max(available - (parts.total - parts[biggest]), 0) / BYTES_PER_TEXEL) ** 0.5)
+        advice = f"a --lightmap-resolution of {max(side // 16 * 16, 16)} or less would fit"
+    raise OutOfMemory(f"not enough memory: the run needs about {_gib(parts.total)} "
+                      f"({_gib(parts[biggest])} for {what}), {_gib(available)} is available; "
+                      f"{advice}")
+
+
+def default_max_links(available: int | None = None) -> int | None:
+    """The default link budget of hierarchical radiosity: half the memory at 64 B a link.
+
+    ``available`` None: :func:`available_memory`; None when that is unknown (no budget).
+    """
+    if available is None:
+        available = available_memory()
+    if available is None:
+        return None
+    return max(int(available * 0.5 / DEFAULT_LINK_BYTES), 1)
+
+
+def hierarchical_elements(n_roots: int, min_area_fraction: float, max_links: int | None) -> int:
+    """Most elements a hierarchical run can make (see the module notes)."""
+    by_area = int(min(4.0 / 3.0 / max(min_area_fraction, 1e-300), 1e15))
+    bound = by_area if max_links is None else min(by_area, int(max_links))
+    return int(n_roots) + bound
+
+
+def estimate_hierarchical(n_roots: int, min_area_fraction: float, max_links: int | None, *,
+                          width: int = 256, height: int = 256,
+                          lightmap_resolution: int | None = None) -> MemoryEstimate:
+    """The largest allocations of a hierarchical run, in bytes, by part.
+
+    ``max_links`` None: no budget; the links are then bounded like the elements
+    (each element receives a few), taken as 16 per element.
+    """
+    elements = hierarchical_elements(n_roots, min_area_fraction, max_links)
+    links = max_links if max_links is not None else 16 * elements
+    parts = MemoryEstimate()
+    parts["links"] = BYTES_PER_LINK * int(links)
+    parts["elements"] = BYTES_PER_HIER_ELEMENT * elements
+    parts["image"] = BYTES_PER_PIXEL * width * height
+    if lightmap_resolution:
+        parts["lightmap"] = BYTES_PER_TEXEL * lightmap_resolution ** 2
+    return parts
+
+
+def check_hierarchical_memory(n_roots: int, min_area_fraction: float, max_links: int | None, *,
+                              width: int = 256, height: int = 256,
+                              lightmap_resolution: int | None = None,
+                              available: int | None = None) -> MemoryEstimate:
+    """Refuse (OutOfMemory) a hierarchical run whose estimate exceeds the available memory.
+
+    ``available`` None: :func:`available_memory` (an unknown amount refuses
+    nothing). Returns the estimate.
+    """
+    parts = estimate_hierarchical(n_roots, min_area_fraction, max_links, width=width,
+                                  height=height, lightmap_resolution=lightmap_resolution)
+    if available is None:
+        available = available_memory()
+    if available is None or parts.total <= available:
+        return parts
+    biggest = max(parts, key=parts.get)
+    rest = parts.total - parts[biggest]
+    room = max(available - rest, 0)
+    if biggest == "links":
+        what = f"{max_links} links"
+        advice = f"a --max-links of about {int(room / BYTES_PER_LINK)} would fit"
+    elif biggest == "elements":
+        what = f"up to {hierarchical_elements(n_roots, min_area_fraction, max_links)} elements"
+        fit = room / BYTES_PER_HIER_ELEMENT - n_roots
+        advice = (f"a --min-area of about {4.0 / 3.0 / fit:.2g} would fit" if fit > 0 else
+                  "a simpler scene") + ", or a lower --max-links"
+    elif biggest == "image":
+        what = f"the {width}x{height} image"
+        advice = "a smaller --width/--height would fit"
+    else:
+        what = f"the {lightmap_resolution}x{lightmap_resolution} lightmap"
+        side = int((room / BYTES_PER_TEXEL) ** 0.5)
         advice = f"a --lightmap-resolution of {max(side // 16 * 16, 16)} or less would fit"
     raise OutOfMemory(f"not enough memory: the run needs about {_gib(parts.total)} "
                       f"({_gib(parts[biggest])} for {what}), {_gib(available)} is available; "

@@ -5,7 +5,8 @@ A :class:`Settings` is made of five groups, in the order the stages run:
 - ``settings.mesh`` (:class:`MeshOptions`): max_edge, patches, element_split,
   discontinuities;
 - ``settings.form_factors`` (:class:`FormFactorOptions`): method, resolution,
-  reciprocity, matrix_free;
+  reciprocity, matrix_free, and for ``method="hierarchical"`` epsilon,
+  min_area, link_rays, passes, max_links;
 - ``settings.solve`` (:class:`SolveOptions`): solver, tol, max_iterations;
 - ``settings.refine`` (:class:`RefineOptions`): adaptive, threshold,
   max_elements;
@@ -50,7 +51,7 @@ __all__ = ["Settings", "MeshOptions", "FormFactorOptions", "SolveOptions", "Refi
            "FormFactorMethod", "Reciprocity", "SolverName", "SolverAlias", "Adaptive",
            "Interpolation", "Tonemap", "MAX_EXPOSURE"]
 
-FormFactorMethod = Literal["hemicube", "raycast", "exact"]
+FormFactorMethod = Literal["hemicube", "raycast", "exact", "hierarchical"]
 Reciprocity = Literal["average", "upper"]
 SolverName = Literal["progressive", "gauss-seidel", "jacobi", "direct"]
 #: Other spellings :func:`radiosity.solvers.solve` takes, made canonical here.
@@ -58,6 +59,10 @@ SolverAlias = Literal["shooting", "gs", "gauss_seidel", "gaussseidel"]
 Adaptive = Literal["h", "r"]
 Interpolation = Literal["flat", "gouraud", "cubic"]
 Tonemap = Literal["clamp", "reinhard", "aces"]
+
+#: Most shadow rays per candidate link, and most refinement passes (hierarchical).
+MAX_LINK_RAYS = 64
+MAX_PASSES = 20
 
 
 class OptionsError(RadiosityError, ValueError):
@@ -204,6 +209,21 @@ class _Checker:
         none = " or None" if optional else ""
         self.problems.append(f"{name} must be a finite number{what}{bound}{none}, got {value!r}")
 
+    def positive(self, name, high=None):
+        """A finite number > 0 (and <= ``high`` if given)."""
+        value = getattr(self.obj, name)
+        x = math.nan
+        if not isinstance(value, bool):
+            try:
+                x = float(value)
+            except (TypeError, ValueError, OverflowError):
+                pass
+        if math.isfinite(x) and x > 0 and (high is None or x <= high):
+            self.set(name, x)
+            return
+        bound = f" in (0, {high:g}]" if high is not None else " > 0"
+        self.problems.append(f"{name} must be a finite number{bound}, got {value!r}")
+
     def flag(self, name):
         value = getattr(self.obj, name)
         if isinstance(value, bool) or (type(value).__module__ == "numpy"
@@ -299,12 +319,34 @@ class FormFactorOptions(_Options):
     matrix_free : bool, default False
         Compute hemicube rows on demand instead of storing the matrix, O(n)
         memory: needs ``method="hemicube"`` and the progressive solver.
+
+    The rest apply to ``method="hierarchical"`` only (hierarchical radiosity
+    with clustering, :mod:`radiosity.solvers.hierarchical`; the other methods
+    ignore them, and it ignores ``resolution``):
+
+    epsilon : float, default 1e-5
+        Link tolerance, > 0: a link is refined while the light it carries
+        exceeds ``epsilon`` times the scene's emitted power.
+    min_area : float, default 1e-6
+        Smallest element, as a fraction of the scene's total area, in (0, 1].
+    link_rays : int, default 4
+        Shadow rays per candidate link, 1..64.
+    passes : int, default 3
+        Refinement passes (refine, solve, refine ...), 1..20.
+    max_links : int, optional
+        Link budget, >= 1: refinement stops there (and says so). None: what
+        the memory available holds (:func:`radiosity.budget.default_max_links`).
     """
 
     method: FormFactorMethod = "hemicube"
     resolution: int | None = None
     reciprocity: Reciprocity | None = None
     matrix_free: bool = False
+    epsilon: float = 1e-5
+    min_area: float = 1e-6
+    link_rays: int = 4
+    passes: int = 3
+    max_links: int | None = None
 
     def _check(self, c):
         from .formfactors import hemicube_resolution
@@ -318,6 +360,14 @@ class FormFactorOptions(_Options):
         c.flag("matrix_free")
         if self.matrix_free is True and self.method != "hemicube":
             c.problems.append(f"matrix_free needs method 'hemicube', got {self.method!r}")
+        c.positive("epsilon")
+        c.positive("min_area", 1.0)
+        c.integer("link_rays", 1, MAX_LINK_RAYS)
+        c.integer("passes", 1, MAX_PASSES)
+        c.integer("max_links", 1, optional=True)
+        if self.method == "hierarchical" and self.reciprocity is not None:
+            c.problems.append("reciprocity does not apply with method 'hierarchical' (it "
+                              "stores links, not a form factor matrix)")
 
 
 @dataclass(frozen=True)
@@ -510,7 +560,9 @@ class Settings:
     mesh : MeshOptions, optional
         ``max_edge``, ``patches``, ``element_split``, ``discontinuities``.
     form_factors : FormFactorOptions, optional
-        ``method``, ``resolution``, ``reciprocity``, ``matrix_free``.
+        ``method``, ``resolution``, ``reciprocity``, ``matrix_free``;
+        hierarchical: ``epsilon``, ``min_area``, ``link_rays``, ``passes``,
+        ``max_links``.
     solve : SolveOptions, optional
         ``solver``, ``tol``, ``max_iterations``.
     refine : RefineOptions, optional
@@ -530,7 +582,9 @@ class Settings:
     OptionsError
         Every value that is out of its set or range, and every combination
         that cannot run (``matrix_free`` without the progressive solver,
-        ``adaptive="r"`` with ``discontinuities``), all in one message.
+        ``adaptive="r"`` with ``discontinuities``, ``method="hierarchical"``
+        with ``adaptive``, ``discontinuities`` or ``reciprocity``), all in one
+        message.
     """
 
     mesh: MeshOptions
@@ -585,6 +639,14 @@ def _combination_problems(g: dict) -> list[str]:
     ff, sv, mesh, refine = (g.get(k) for k in ("form_factors", "solve", "mesh", "refine"))
     if ff is not None and sv is not None and ff.matrix_free and sv.solver != "progressive":
         out.append(f"matrix_free needs solver 'progressive' (or 'shooting'), got {sv.solver!r}")
+    if ff is not None and ff.method == "hierarchical":
+        # the hierarchy refines itself: a-posteriori refinement and a-priori lines do not apply
+        if refine is not None and refine.adaptive is not None:
+            out.append(f"adaptive {refine.adaptive!r} does not apply with method "
+                       "'hierarchical' (it refines its own elements: use epsilon and min_area)")
+        if mesh is not None and mesh.discontinuities:
+            out.append("discontinuities do not apply with method 'hierarchical' (its elements "
+                       "are refined by the light, not meshed beforehand)")
     if refine is not None and mesh is not None and refine.adaptive == "r" and mesh.discontinuities:
         # r-refinement re-grids the surfaces uniformly and would drop the lines
         out.append("adaptive 'r' re-grids the surfaces and would drop the discontinuity "

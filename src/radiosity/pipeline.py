@@ -28,7 +28,9 @@ if TYPE_CHECKING:
     import scipy.sparse
 
     from .formfactors import HemicubeRows
+    from .formfactors.hierarchical import Links
     from .solvers import Solution
+    from .solvers.hierarchical import HierarchicalSolution
 
 __all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
            "camera_for", "default_camera"]
@@ -44,13 +46,18 @@ class Result:
         The scene as loaded.
     mesh : Mesh
         The mesh the solution lives on: ``P`` patches, ``E`` elements (after
-        refinement, if any, the refined mesh).
-    form_factors : scipy.sparse.csr_matrix or HemicubeRows
+        refinement, if any, the refined mesh). Hierarchical: the leaf
+        elements are the patches, and the elements are the leaves made
+        conforming (T-vertices split away), each inside its leaf.
+    form_factors : scipy.sparse.csr_matrix or HemicubeRows or Links
         ``(P, P)`` dimensionless form factors, row ``i`` from patch ``i``
         (float32 CSR); with ``matrix_free`` the row oracle that computed them
-        on demand instead.
-    solution : radiosity.solvers.Solution
-        The solver's full record (iterations, residual, history, ...).
+        on demand instead; hierarchical: the element and cluster links
+        (:class:`radiosity.formfactors.hierarchical.Links`).
+    solution : radiosity.solvers.Solution or HierarchicalSolution
+        The solver's full record (iterations, residual, history, ...);
+        hierarchical: :class:`radiosity.solvers.hierarchical.HierarchicalSolution`
+        (with its hierarchy, per-pass history, and ``stopped``: Ctrl-C).
     patch_radiosity : ndarray, (P, 3), float64
         Radiosity ``B`` per patch and RGB channel, W m^-2.
     timings : dict of str to float
@@ -64,17 +71,20 @@ class Result:
         shows its patch's value.
     settings : Settings, optional
         The settings the run used (None for a Result built by hand).
+    hierarchy_ids : ndarray, (P,), int64, optional
+        Hierarchical: the hierarchy element id of each patch (leaf); None otherwise.
     """
 
     scene: Scene
     mesh: Mesh
-    form_factors: scipy.sparse.csr_matrix | HemicubeRows
-    solution: Solution
+    form_factors: scipy.sparse.csr_matrix | HemicubeRows | Links
+    solution: Solution | HierarchicalSolution
     patch_radiosity: np.ndarray          # (P, 3) B
     timings: dict = field(default_factory=dict)
     image: np.ndarray | None = None      # (H, W, 3) radiance
     element_radiosity: np.ndarray | None = None   # (E, 3) B; None: each element shows its patch
     settings: Settings | None = None
+    hierarchy_ids: np.ndarray | None = None      # (P,) hierarchical: element id of each leaf
 
     @property
     def patch_radiance(self) -> np.ndarray:
@@ -250,6 +260,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
+    if settings.form_factors.method == "hierarchical":
+        return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
         if mo.discontinuities:
@@ -335,6 +347,124 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings, settings=settings)
+
+
+def _root_cells(h):
+    """Corner rows (4 per root element) and cells of the hierarchy's root elements."""
+    n = h.n_roots
+    cells = np.arange(4 * n).reshape(n, 4)
+    cells[~h.is_quad[:n], 3] = -1
+    return h.corners[:n].reshape(-1, 3), cells
+
+
+def _leaf_result_mesh(h, scene, leaves, radiosity):
+    """The conforming leaf mesh, the leaves' radiosity (P, 3), per element (E, 3), leaf ids."""
+    from .meshing.leaves import leaf_mesh
+    from .refine.topology import conforming
+
+    mesh, ids = leaf_mesh(h, scene, leaves)
+    patch_b = np.asarray(radiosity[ids], dtype=np.float64)
+    fine, element_b, _ = conforming(mesh, patch_b)
+    return fine, patch_b, np.asarray(element_b, dtype=np.float64), ids
+
+
+class _PassKeeper:
+    """Callback of the hierarchical solve: after each pass, keep what Ctrl-C would leave,
+    advance the progress bar and write a frame if asked.
+
+    What is kept is the leaves and their radiosity as that pass left them
+    (the hierarchy only grows: an element's corners never change, so the
+    leaves of an earlier pass still tile the surfaces).
+    """
+
+    def __init__(self, scene, settings, notify, frames):
+        self.scene, self.settings, self.notify, self.frames = scene, settings, notify, frames
+        self.solution = None
+        self.leaves = self.radiosity = None
+        self.record = None
+
+    def __call__(self, sol) -> None:
+        h = sol.hierarchy
+        self.solution = sol
+        self.leaves = h.leaves()
+        self.radiosity = np.array(sol.radiosity[:h.n], dtype=np.float64)
+        self.record = dict(iterations=sol.iterations, passes=sol.passes, residual=sol.residual,
+                           converged=sol.converged)
+        self.notify("solve", advance=1)
+        if self.frames is not None:
+            mesh, patch_b, element_b, _ = _leaf_result_mesh(h, self.scene, self.leaves,
+                                                            self.radiosity)
+            self.frames.write_mesh(mesh, patch_b, element_b)
+
+
+def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Result:
+    """Hierarchical radiosity with clustering: hierarchy, links and solve, the leaves as mesh."""
+    from .budget import check_hierarchical_memory, default_max_links
+    from .meshing.hierarchy import build_hierarchy
+    from .meshing.leaves import leaf_mesh
+    from .rays import RayScene
+    from .solvers.hierarchical import solve_hierarchical
+
+    ff, so, ro = settings.form_factors, settings.solve, settings.render
+    simpler = "use a larger --min-area or --epsilon, or a lower --max-links"
+    with _Stage(timings, "mesh", "building the element hierarchy: use a simpler scene"):
+        h = build_hierarchy(scene)
+        if h.n_roots == 0:
+            raise RadiosityError("the scene has no surface with an area: nothing to solve")
+        ray_scene = RayScene(*_root_cells(h))
+    roots, _ = leaf_mesh(h, scene, np.arange(h.n_roots))
+    _warn_if_silly(scene, roots, settings)
+    max_links = ff.max_links if ff.max_links is not None else default_max_links()
+    camera = camera_for(scene, ro.camera)
+    check_hierarchical_memory(h.n_roots, ff.min_area, max_links, width=camera.width,
+                              height=camera.height)
+    frames = None if ro.progress_frames is None else _FrameWriter(scene, roots, settings)
+    keeper = _PassKeeper(scene, settings, notify, frames)
+    total_area = float(h.area[:h.n_roots].sum())
+    options = {} if so.tol is None else {"tol": so.tol}
+    if so.max_iterations is not None:
+        options["max_sweeps"] = max(so.max_iterations, 1)
+    stopped = False
+    notify("solve", total=ff.passes)
+    t0 = time.perf_counter()
+    try:
+        sol = solve_hierarchical(h, ray_scene, epsilon=ff.epsilon,
+                                 min_area=ff.min_area * total_area, passes=ff.passes,
+                                 n_rays=ff.link_rays, seed=ro.seed, max_links=max_links,
+                                 callback=keeper, **options)
+        leaves, radiosity = h.leaves(), sol.radiosity
+    except KeyboardInterrupt:
+        if keeper.solution is None:          # not one pass done: nothing to keep
+            raise
+        # Ctrl-C: the last finished pass's leaves and radiosity, as its frame showed them
+        stopped = True
+        sol = keeper.solution
+        for k, v in keeper.record.items():
+            setattr(sol, k, v)
+        leaves, radiosity = keeper.leaves, keeper.radiosity
+    except MemoryError:
+        raise OutOfMemory(f"out of memory refining and solving the hierarchy: {simpler}") \
+            from None
+    elapsed = time.perf_counter() - t0
+    refine_s = sum(p["refine_s"] for p in sol.history)
+    solve_s = sum(p["solve_s"] for p in sol.history)
+    timings["form_factors"] = refine_s
+    timings["solve"] = solve_s if stopped else max(elapsed - refine_s, solve_s)
+    sol.stopped = stopped            # as the other solvers' Solution says it
+    if sol.capped:
+        warnings.warn(f"link budget reached: refinement stopped at {sol.links.n} links; raise "
+                      "--max-links or --epsilon", stacklevel=3)
+    elif not sol.converged and not stopped:
+        warnings.warn(f"the hierarchical solve stopped before converging, after "
+                      f"{sol.history[-1]['sweeps'] if sol.history else 0} sweeps in its last "
+                      f"pass (the limit, --max-iterations): residual {sol.residual:.2e}; the "
+                      "image is darker than the solution", stacklevel=3)
+    with _Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
+        mesh, patch_b, element_b, ids = _leaf_result_mesh(h, scene, leaves, radiosity)
+    if not (np.all(np.isfinite(patch_b)) and np.all(np.isfinite(element_b))):
+        raise RadiosityError("the solve produced non-finite radiosity")
+    return Result(scene, mesh, sol.links, sol, patch_b, timings, element_radiosity=element_b,
+                  settings=settings, hierarchy_ids=ids)
 
 
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
@@ -462,6 +592,16 @@ class _FrameWriter:
 
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
+        write_image(self.dir / f"frame_{self.count:04d}.png", image,
+                    exposure=self.settings.render.exposure, tonemap=self.settings.render.tonemap)
+        self.count += 1
+
+    def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
+        """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
+        from .raster.image import write_image
+
+        image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
+                                self.settings, np.asarray(element_radiosity) / np.pi)
         write_image(self.dir / f"frame_{self.count:04d}.png", image,
                     exposure=self.settings.render.exposure, tonemap=self.settings.render.tonemap)
         self.count += 1

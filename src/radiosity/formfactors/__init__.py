@@ -25,7 +25,9 @@ __all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_
            "auto_resolution", "hemicube_resolution",
            "METHODS", "surface_view_factors"]
 
-METHODS = ("hemicube", "raycast", "exact")
+#: ``hierarchical`` has no patch-to-patch matrix: it is solved with its links
+#: (:mod:`radiosity.solvers.hierarchical`, through :func:`radiosity.run`).
+METHODS = ("hemicube", "raycast", "exact", "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
@@ -59,6 +61,9 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
     elif method == "exact":
         from .exact import exact_form_factors
         F = exact_form_factors(mesh, progress=progress)
+    elif method == "hierarchical":
+        raise RadiosityError("method 'hierarchical' has no patch-to-patch form factor matrix: "
+                             "it links elements as it solves (radiosity.run or solve_scene)")
     else:
         raise RadiosityError(f"unknown form factor method '{method}' "
                              f"(choose from {', '.join(METHODS)})")
