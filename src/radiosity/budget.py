@@ -314,9 +314,16 @@ def check_hierarchical_memory(n_roots: int, min_area_fraction: float, max_links:
     biggest = max(parts, key=parts.get)
     rest = parts.total - parts[biggest]
     room = max(available - rest, 0)
-    if biggest == "links":
+    if biggest == "links" and max_links is not None:
         what = f"{max_links} links"
         advice = f"a --max-links of about {int(room / BYTES_PER_LINK)} would fit"
+    elif biggest == "links":
+        what = f"the links of up to {hierarchical_elements(n_roots, min_area_fraction, None)} " \
+               "elements"
+        fit = available / (BYTES_PER_HIER_ELEMENT + 16 * BYTES_PER_LINK) - n_roots
+        advice = (f"a --min-area of about {4.0 / 3.0 / fit:.2g} would fit" if fit > 0 else
+                  "a simpler scene") + \
+            f", or a --max-links of about {int(available * 0.5 / DEFAULT_LINK_BYTES)}"
     elif biggest == "elements":
         what = f"up to {hierarchical_elements(n_roots, min_area_fraction, max_links)} elements"
         fit = room / BYTES_PER_HIER_ELEMENT - n_roots

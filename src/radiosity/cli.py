@@ -305,6 +305,11 @@ def render(
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     matrix_free: bool = typer.Option(False, "--matrix-free", help="Progressive only: hemicube rows on demand, no stored matrix."),
+    epsilon: float = typer.Option(1e-5, "--epsilon", help="Hierarchical: link tolerance, a fraction of the emitted power (> 0)."),
+    min_area: float = typer.Option(1e-6, "--min-area", help="Hierarchical: smallest element, a fraction of the scene's area, in (0, 1]."),
+    link_rays: int = typer.Option(4, "--link-rays", help="Hierarchical: shadow rays per candidate link, 1..64."),
+    passes: int = typer.Option(3, "--passes", help="Hierarchical: refinement passes (refine, solve, refine ...), 1..20."),
+    max_links: Optional[int] = typer.Option(None, "--max-links", help="Hierarchical: link budget (default: half the memory available at 64 bytes a link)."),
     solver: SolverChoice = typer.Option("gauss-seidel", "--solver", case_sensitive=False, help="Solver (shooting is progressive; gs is gauss-seidel)."),
     tol: Optional[float] = typer.Option(None, "--tol", min=0.0, help="Stop when the solver's measure is below this (default: 1e-6 sweep change; 1e-4 unshot energy for progressive)."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", min=0, help="Sweeps (or shots) at most."),
@@ -344,7 +349,9 @@ def render(
         # every option, then every output, before the scene is read
         settings = Settings(max_edge=max_edge, patches=patches, method=_value(method),
                             resolution=resolution, reciprocity=_value(reciprocity),
-                            matrix_free=matrix_free, solver=_value(solver), tol=tol,
+                            matrix_free=matrix_free, epsilon=epsilon, min_area=min_area,
+                            link_rays=link_rays, passes=passes, max_links=max_links,
+                            solver=_value(solver), tol=tol,
                             max_iterations=max_iterations, interpolation=_value(interpolation),
                             spp=spp, progress_frames=progress_frames,
                             ambient=ambient, exposure=exposure, tonemap=_value(tonemap),
@@ -468,6 +475,9 @@ def viewfactors(
         checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
                            resolution=resolution, reciprocity=_value(reciprocity))
         mo, ff = checked.mesh, checked.form_factors
+        if ff.method == "hierarchical":
+            raise OptionsError("--method hierarchical has no patch-to-patch matrix: use "
+                               "hemicube, raycast or exact for view factors")
         ext = output.suffix.lower()
         if ext == "":
             outputs = [output.with_suffix(".json"), output.with_suffix(".csv")]

@@ -30,7 +30,8 @@ from .raster.image import display_png, write_image
 from .raster.tonemap import check_exposure
 
 __all__ = ["export", "check_export", "check_not_sources", "same_file", "write_result_gltf", "write_lightmap_images",
-           "lightmap_image_paths", "lightmap_texture", "run_stats", "write_stats",
+           "lightmap_image_paths", "lightmap_texture", "run_stats", "hierarchical_stats",
+           "write_stats",
            "LIGHTMAP_FORMATS"]
 
 LIGHTMAP_FORMATS = (".exr", ".png")
@@ -312,11 +313,14 @@ def run_stats(result) -> dict:
         from .formfactors import hemicube_resolution
 
         fo = settings.form_factors
+        hier = fo.method == "hierarchical"
         ff = {"method": fo.method,
-              "resolution": hemicube_resolution(fo.resolution, m.n_patches),
+              "resolution": None if hier else hemicube_resolution(fo.resolution, m.n_patches),
               "matrix_free": bool(fo.matrix_free)}
         F = result.form_factors
-        if hasattr(F, "nnz"):
+        if hier:
+            ff["hierarchical"] = hierarchical_stats(result)
+        elif hasattr(F, "nnz"):
             ff["nonzeros"] = int(F.nnz)
             ff["bytes"] = int(F.data.nbytes + F.indices.nbytes + F.indptr.nbytes)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -337,6 +341,42 @@ def run_stats(result) -> dict:
                    "material": m.surface_materials[s]}
             for s, name in enumerate(m.surface_names)
         },
+    }
+
+
+def hierarchical_stats(result) -> dict:
+    """What a hierarchical run refined and solved (the ``--stats`` block of that method).
+
+    Elements in the hierarchy and leaves among them (patches of the mesh),
+    links (element and cluster), shadow rays, bytes per link, passes, sweeps,
+    the options it ran with, and the per-pass history (links, elements, rays,
+    sweeps, seconds of refinement and of solving).
+    """
+    sol = result.solution
+    links = result.form_factors
+    fo = result.settings.form_factors
+    h = sol.hierarchy
+    n_links = int(links.n)
+    return {
+        "epsilon": fo.epsilon, "min_area": fo.min_area, "link_rays": fo.link_rays,
+        "max_links": getattr(sol, "max_links", fo.max_links),
+        "elements": int(h.n),
+        "root_elements": int(h.n_roots),
+        "leaves": int(result.mesh.n_patches),
+        "clusters": int(len(h.cl_first)),
+        "links": n_links,
+        "element_links": int(len(links.recv)),
+        "cluster_links": int(len(links.c_recv)),
+        "rays": int(links.rays),
+        "link_bytes": int(links.nbytes()),
+        "bytes_per_link": float(links.nbytes() / n_links) if n_links else None,
+        "passes": int(sol.passes),
+        "sweeps": int(sol.iterations),
+        "converged": bool(sol.converged),
+        "capped": bool(sol.capped),
+        "stopped": bool(getattr(sol, "stopped", False)),
+        "history": [{k: (round(v, 4) if isinstance(v, float) else int(v)) for k, v in p.items()}
+                    for p in sol.history],
     }
 
 

@@ -382,6 +382,7 @@ class _PassKeeper:
         self.solution = None
         self.leaves = self.radiosity = None
         self.record = None
+        self.frame_s = 0.0
 
     def __call__(self, sol) -> None:
         h = sol.hierarchy
@@ -392,9 +393,11 @@ class _PassKeeper:
                            converged=sol.converged)
         self.notify("solve", advance=1)
         if self.frames is not None:
+            t0 = time.perf_counter()
             mesh, patch_b, element_b, _ = _leaf_result_mesh(h, self.scene, self.leaves,
                                                             self.radiosity)
             self.frames.write_mesh(mesh, patch_b, element_b)
+            self.frame_s += time.perf_counter() - t0
 
 
 def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Result:
@@ -426,7 +429,6 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         options["max_sweeps"] = max(so.max_iterations, 1)
     stopped = False
     notify("solve", total=ff.passes)
-    t0 = time.perf_counter()
     try:
         sol = solve_hierarchical(h, ray_scene, epsilon=ff.epsilon,
                                  min_area=ff.min_area * total_area, passes=ff.passes,
@@ -445,12 +447,13 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
     except MemoryError:
         raise OutOfMemory(f"out of memory refining and solving the hierarchy: {simpler}") \
             from None
-    elapsed = time.perf_counter() - t0
-    refine_s = sum(p["refine_s"] for p in sol.history)
-    solve_s = sum(p["solve_s"] for p in sol.history)
-    timings["form_factors"] = refine_s
-    timings["solve"] = solve_s if stopped else max(elapsed - refine_s, solve_s)
-    sol.stopped = stopped            # as the other solvers' Solution says it
+    # the passes' own clocks: link refinement is the form factors, sweeps the solve
+    timings["form_factors"] = sum(p["refine_s"] for p in sol.history)
+    timings["solve"] = sum(p["solve_s"] for p in sol.history)
+    if frames is not None:
+        timings["frames"] = keeper.frame_s
+    # not fields of HierarchicalSolution (yet): what the other solvers' Solution says
+    sol.stopped, sol.max_links = stopped, max_links
     if sol.capped:
         warnings.warn(f"link budget reached: refinement stopped at {sol.links.n} links; raise "
                       "--max-links or --epsilon", stacklevel=3)
