@@ -196,7 +196,8 @@ def _pick_root(cum, first, last, x):
 
 @njit
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar):
+             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar,
+             wray):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -267,9 +268,14 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                     e = _pick_root(cum, cl_first[c], cl_last[c], np.random.random())
                 t = _sample_element(corners, is_quad, e, np.random.random(), np.random.random())
                 dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
-                if (dx * nx + dy * ny + dz * nz <= 0.0
-                        or dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2] >= 0.0):
+                cr = dx * nx + dy * ny + dz * nz
+                cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
+                if cr <= 0.0 or cs <= 0.0:
                     continue
+                d2 = dx * dx + dy * dy + dz * dz
+                # the kernel cos cos / r^2 weighs the ray: visibility where the
+                # transfer is (near pairs) counts for more than where it is not
+                wray[j] = cr * cs / (d2 * d2)
                 ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
                 dx = t[0] + eps * normal[e, 0] - ox
                 dy = t[1] + eps * normal[e, 1] - oy
@@ -283,7 +289,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
 
 
 @njit
-def _decide(pr, ps, F, kind, n_hits, n_valid, h_arrays, n_elem, cl_left, cl_right, cl_first,
+def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
             cl_last, cl_lo, cl_hi, cl_area, B, Q, refl, lum, eps_abs, min_area,
             out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s):
     """Accept or split each candidate; returns counts and the new element count."""
@@ -302,7 +308,7 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, h_arrays, n_elem, cl_left, cl_righ
                 continue           # wholly blocked, after a second look with more rays
             # no facing pair found (a cluster whose sampled contents all faced
             # away): nothing is known, so never trust it as visible; refine it
-            V = hits / valid if valid > 0 else 0.0
+            V = frac[i] if valid > 0 else 0.0
             # a partly blocked candidate is judged by its unoccluded transfer, so
             # that shadow boundaries refine
             Vj = V if (hits == valid and valid > 0) else 1.0
@@ -384,14 +390,16 @@ CHUNK = 1 << 20
 
 
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True):
-    """Form factors and kinds of candidates, and their shadow rays' (hits, valid) counts."""
+    """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
+    the kernel-weighted visible fraction."""
     m = len(pr)
     org = np.zeros((m * n_rays, 3), np.float32)
     dirs = np.zeros((m * n_rays, 3), np.float32)
     tfar = np.zeros(m * n_rays, np.float32)
+    wray = np.zeros(m * n_rays)
     _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
              h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, F, kind, org, dirs,
-             tfar)
+             tfar, wray)
     traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
     vis = np.zeros(m * n_rays, bool)
     if traced.any():
@@ -399,7 +407,11 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True)
         links.rays += int(traced.sum())
     valid = traced.reshape(m, n_rays).sum(axis=1).astype(np.int32)
     hits = vis.reshape(m, n_rays).sum(axis=1).astype(np.int32)
-    return hits, valid
+    w = np.where(traced, wray, 0.0).reshape(m, n_rays)
+    wsum = w.sum(axis=1)
+    frac = np.where(wsum > 0, (w * vis.reshape(m, n_rays)).sum(axis=1) / np.maximum(wsum, 1e-300),
+                    hits / np.maximum(valid, 1))
+    return hits, valid, frac
 
 
 def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon_power: float,
@@ -457,16 +469,17 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         m = len(pr)
         F = np.zeros(m)
         kind = np.zeros(m, np.int8)
-        hits, valid = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind, links)
+        hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
+                                   links)
         # a second look at the wholly blocked, with four times the rays: four
         # rays all miss a link that is 20% visible 41% of the time
         again = np.flatnonzero((kind == 1) & (hits == 0) & (valid > 0))
         if len(again):
             F2 = F[again]
             k2 = np.ones(len(again), np.int8)
-            h2, v2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
+            h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
                             seed * 7919 + rnd + 104729, F2, k2, links, need_F=False)
-            hits[again], valid[again] = h2, v2
+            hits[again], valid[again], frac[again] = h2, v2, f2
         if max_links is not None and n_links >= max_links:
             capped = True
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
@@ -487,7 +500,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         n0 = h.n
         arrays = (h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent, h.child, h.surface)
         n_l, n_c, n_new, h.n = _decide(
-            pr, ps, F, kind, hits, valid, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
+            pr, ps, F, kind, hits, valid, frac, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
             h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, B, Q, h.reflectance, LUMINANCE,
             eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
             new_r, new_s)
