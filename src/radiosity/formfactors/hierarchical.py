@@ -460,11 +460,18 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     # a stack of candidate batches, at most CHUNK each: memory stays bounded by
     # the links made, not by how wide the refinement fans out
     work = [(np.asarray(pr, np.int64), np.asarray(ps, np.int64))]
+    pending = len(pr)
     while work:
         pr, ps = work.pop()
-        if len(pr) > CHUNK:
-            work.append((pr[CHUNK:], ps[CHUNK:]))
-            pr, ps = pr[:CHUNK], ps[:CHUNK]
+        # under a link budget, batches small enough that one batch's children
+        # cannot overshoot it: pending candidates all become links once it is met
+        chunk = CHUNK
+        if max_links is not None and not capped:
+            chunk = max(64, min(CHUNK, (max_links - n_links - pending) // fan))
+        if len(pr) > chunk:
+            work.append((pr[chunk:], ps[chunk:]))
+            pr, ps = pr[:chunk], ps[:chunk]
+        pending -= len(pr)
         rnd += 1
         m = len(pr)
         F = np.zeros(m)
@@ -480,7 +487,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
                             seed * 7919 + rnd + 104729, F2, k2, links, need_F=False)
             hits[again], valid[again], frac[again] = h2, v2, f2
-        if max_links is not None and n_links >= max_links:
+        if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
         else:
@@ -513,6 +520,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         n_links += n_l + n_c
         if n_new:
             work.append((new_r[:n_new].copy(), new_s[:n_new].copy()))
+            pending += n_new
     links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir = (
         np.concatenate(x) for x in acc)
     return B, capped
