@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import prange
 
 from ..jit import njit
 from ..meshing.hierarchy import Hierarchy, subdivide
@@ -52,6 +53,10 @@ __all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays"]
 #: A partly visible cluster link is accepted only below this fraction of the tolerance
 #: (none: it is split down to elements, whose own rays tell what is behind a wall).
 LEAK_FACTOR = 0.0
+
+#: A wholly blocked candidate is dropped only when its unoccluded transfer is at most
+#: this many times the tolerance; a larger one is split, and its parts looked at again.
+DROP_FACTOR = 100.0
 
 #: Rec. 709 luminance weights: how the oracle weighs the RGB channels.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -194,7 +199,19 @@ def _pick_root(cum, first, last, x):
     return lo
 
 
-@njit
+@njit(inline="always")
+def _uniform(seed, i, k):
+    """A uniform number in [0, 1) from (seed, candidate, draw): SplitMix64 of a counter,
+    so that the draws do not depend on which thread takes which candidate."""
+    x = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(i) * np.uint64(0xD1B54A32D192ED03)
+         + np.uint64(k) * np.uint64(0x8CB92BA72F3D8DD7))
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    x = x ^ (x >> np.uint64(31))
+    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
              cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar,
              wray):
@@ -203,11 +220,10 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
     cluster at once (too close, or straddling the receiver's plane).
     """
-    np.random.seed(seed)
-    poly = np.empty((4, 3))
-    dist = np.empty(8)
-    buf = np.empty((8, 3))
-    for i in range(len(pr)):
+    for i in prange(len(pr)):
+        poly = np.empty((4, 3))
+        dist = np.empty(8)
+        buf = np.empty((8, 3))
         r, s = pr[i], ps[i]
         nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
         if not need_F:
@@ -259,14 +275,17 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
         for k in range(n_rays):
             j = i * n_rays + k
             tfar[j] = -1.0                    # not traced, not counted
-            for _ in range(4):
-                q = _sample_element(corners, is_quad, r, np.random.random(), np.random.random())
+            for attempt in range(4):
+                base = 8 * (4 * k + attempt)
+                q = _sample_element(corners, is_quad, r, _uniform(seed, i, base),
+                                    _uniform(seed, i, base + 1))
                 if s >= 0:
                     e = s
                 else:
                     c = -s - 1
-                    e = _pick_root(cum, cl_first[c], cl_last[c], np.random.random())
-                t = _sample_element(corners, is_quad, e, np.random.random(), np.random.random())
+                    e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, base + 2))
+                t = _sample_element(corners, is_quad, e, _uniform(seed, i, base + 3),
+                                    _uniform(seed, i, base + 4))
                 dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
                 cr = dx * nx + dy * ny + dz * nz
                 cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
@@ -291,7 +310,8 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
 @njit
 def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
             cl_last, cl_lo, cl_hi, cl_area, B, Q, refl, lum, eps_abs, min_area,
-            out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s):
+            out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s,
+            out_F, out_part, out_cF, out_cpart):
     """Accept or split each candidate; returns counts and the new element count."""
     corners, is_quad, area, normal, centroid, parent, child, surface = h_arrays
     n_l = n_c = n_new = 0
@@ -304,8 +324,6 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
         V = 0.0
         if not split_src:
             hits, valid = n_hits[i], n_valid[i]
-            if valid > 0 and hits == 0:
-                continue           # wholly blocked, after a second look with more rays
             # no facing pair found (a cluster whose sampled contents all faced
             # away): nothing is known, so never trust it as visible; refine it
             V = frac[i] if valid > 0 else 0.0
@@ -336,17 +354,26 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             # some of the contents, its exitance is all of them (a lit room
             # behind a wall); it must be far below the tolerance to stay whole
             tol = eps_abs if (s >= 0 or hits == valid) else LEAK_FACTOR * eps_abs
-            if delta <= tol or not (can_r or can_s):
+            if valid > 0 and hits == 0:
+                # wholly blocked, even to a second look with more rays: dropped when
+                # small, split when not (a quarter of a floor 25% visible is missed
+                # by twenty rays 0.3% of the time, and its whole subtree with it)
+                if delta <= DROP_FACTOR * eps_abs or not (can_r or can_s):
+                    continue
+            elif delta <= tol or not (can_r or can_s):
                 if valid == 0:
                     continue      # small, and not seen: no link
+                part = 0 < hits < valid
                 if s >= 0:
                     out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
+                    out_F[n_l], out_part[n_l] = F[i], part
                     n_l += 1
                 else:
                     c = -s - 1
                     d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo,
                                                                   cl_hi, c)
                     out_cr[n_c], out_cs[n_c], out_ccoef[n_c] = r, c, F[i] * V
+                    out_cF[n_c], out_cpart[n_c] = F[i], part
                     out_cdir[n_c, 0], out_cdir[n_c, 1], out_cdir[n_c, 2] = wx, wy, wz
                     n_c += 1
                 continue
@@ -407,10 +434,7 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True)
         links.rays += int(traced.sum())
     valid = traced.reshape(m, n_rays).sum(axis=1).astype(np.int32)
     hits = vis.reshape(m, n_rays).sum(axis=1).astype(np.int32)
-    w = np.where(traced, wray, 0.0).reshape(m, n_rays)
-    wsum = w.sum(axis=1)
-    frac = np.where(wsum > 0, (w * vis.reshape(m, n_rays)).sum(axis=1) / np.maximum(wsum, 1e-300),
-                    hits / np.maximum(valid, 1))
+    frac = hits / np.maximum(valid, 1)
     return hits, valid, frac
 
 
@@ -502,6 +526,8 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         out_cs = np.empty(m, np.int32)
         out_ccoef = np.empty(m, np.float32)
         out_cdir = np.empty((m, 3), np.float32)
+        out_F, out_cF = np.empty(m), np.empty(m)
+        out_part, out_cpart = np.empty(m, np.bool_), np.empty(m, np.bool_)
         new_r = np.empty(m * fan, np.int64)
         new_s = np.empty(m * fan, np.int64)
         n0 = h.n
@@ -510,7 +536,25 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             pr, ps, F, kind, hits, valid, frac, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
             h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, B, Q, h.reflectance, LUMINANCE,
             eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
-            new_r, new_s)
+            new_r, new_s, out_F, out_part, out_cF, out_cpart)
+        # more rays where they disagree: a partly visible link's fraction from
+        # five times the rays (it was accepted as small, but a shadow's edge
+        # is made of many of them)
+        for rr, ss, cc, FF, part, is_cluster in (
+                (out_r[:n_l], out_s[:n_l], out_coef[:n_l], out_F[:n_l], out_part[:n_l], False),
+                (out_cr[:n_c], out_cs[:n_c], out_ccoef[:n_c], out_cF[:n_c], out_cpart[:n_c], True)):
+            idx = np.flatnonzero(part)
+            if len(idx) == 0:
+                continue
+            src = -(ss[idx].astype(np.int64) + 1) if is_cluster else ss[idx].astype(np.int64)
+            Fi = FF[idx].copy()
+            h3, v3, f3 = _trace(h, rr[idx].astype(np.int64), src, ray_scene, 4 * n_rays, eps,
+                                seed * 7919 + rnd + 224737, Fi, np.ones(len(idx), np.int8),
+                                links, need_F=False)
+            v1 = n_rays
+            V1 = cc[idx] / np.maximum(FF[idx], 1e-300)
+            V = np.where(v3 > 0, (V1 * v1 + f3 * v3) / (v1 + v3), V1)
+            cc[idx] = FF[idx] * V
         # new children start from their parent's radiosity (for the oracle's next look)
         if h.n > n0:
             B[n0:h.n] = B[h.parent[n0:h.n]]
