@@ -213,8 +213,7 @@ def _uniform(seed, i, k):
 
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar,
-             wray):
+             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -291,10 +290,6 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
                 if cr <= 0.0 or cs <= 0.0:
                     continue
-                d2 = dx * dx + dy * dy + dz * dz
-                # the kernel cos cos / r^2 weighs the ray: visibility where the
-                # transfer is (near pairs) counts for more than where it is not
-                wray[j] = cr * cs / (d2 * d2)
                 ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
                 dx = t[0] + eps * normal[e, 0] - ox
                 dy = t[1] + eps * normal[e, 1] - oy
@@ -305,6 +300,36 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 dirs[j, 0], dirs[j, 1], dirs[j, 2] = dx * inv, dy * inv, dz * inv
                 tfar[j] = max(L - eps, 0.0)
                 break
+
+
+@njit(inline="always")
+def _unoccluded_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi, B, Q, refl,
+                         lum):
+    """The oracle's estimate A_r rho_r F B_s (luminance) of a candidate, ignoring occlusion."""
+    sr = surface[r]
+    delta = 0.0
+    if s >= 0:
+        for ch in range(3):
+            delta += lum[ch] * refl[sr, ch] * B[s, ch]
+    else:
+        c = -s - 1
+        d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
+        for ch in range(3):
+            delta += lum[ch] * refl[sr, ch] * _directional(Q, c, wx, wy, wz, ch)
+    return delta * area[r] * F
+
+
+@njit
+def _small_and_blocked(pr, ps, F, kind, hits, valid, area, surface, centroid, normal, cl_lo,
+                       cl_hi, B, Q, refl, lum, limit):
+    """Candidates whose rays all missed and that are small enough to be dropped for it:
+    the only ones a second look can change (larger ones are split regardless)."""
+    out = np.zeros(len(pr), np.bool_)
+    for i in range(len(pr)):
+        if kind[i] == 1 and hits[i] == 0 and valid[i] > 0:
+            out[i] = _unoccluded_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal,
+                                          cl_lo, cl_hi, B, Q, refl, lum) <= limit
+    return out
 
 
 @njit
@@ -330,19 +355,8 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             # a partly blocked candidate is judged by its unoccluded transfer, so
             # that shadow boundaries refine
             Vj = V if (hits == valid and valid > 0) else 1.0
-            sr = surface[r]
-            if s >= 0:
-                delta = 0.0
-                for ch in range(3):
-                    delta += lum[ch] * refl[sr, ch] * B[s, ch]
-                delta *= area[r] * F[i] * Vj
-            else:
-                c = -s - 1
-                d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
-                delta = 0.0
-                for ch in range(3):
-                    delta += lum[ch] * refl[sr, ch] * _directional(Q, c, wx, wy, wz, ch)
-                delta *= area[r] * F[i] * Vj
+            delta = _unoccluded_transfer(r, s, F[i], area, surface, centroid, normal, cl_lo,
+                                         cl_hi, B, Q, refl, lum) * Vj
             can_r = area[r] >= 4.0 * min_area
             if s >= 0:
                 can_s = area[s] >= 4.0 * min_area
@@ -416,24 +430,49 @@ def candidate_arrays(h: Hierarchy):
 CHUNK = 1 << 20
 
 
+@njit
+def _compact(kind, org, dirs, tfar, n_rays, out_o, out_d, out_t, owner):
+    """The rays to trace, packed: candidates of kind 1, pairs that face each other."""
+    k = 0
+    for i in range(len(kind)):
+        if kind[i] != 1:
+            continue
+        for j in range(i * n_rays, (i + 1) * n_rays):
+            if tfar[j] >= 0.0:
+                out_o[k] = org[j]
+                out_d[k] = dirs[j]
+                out_t[k] = tfar[j]
+                owner[k] = i
+                k += 1
+    return k
+
+
+@njit
+def _tally(owner, blocked, n, hits, valid):
+    for k in range(len(owner)):
+        valid[owner[k]] += 1
+        if not blocked[k]:
+            hits[owner[k]] += 1
+
+
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
-    the kernel-weighted visible fraction."""
+    the visible fraction."""
     m = len(pr)
-    org = np.zeros((m * n_rays, 3), np.float32)
-    dirs = np.zeros((m * n_rays, 3), np.float32)
-    tfar = np.zeros(m * n_rays, np.float32)
-    wray = np.zeros(m * n_rays)
+    org = np.empty((m * n_rays, 3), np.float32)
+    dirs = np.empty((m * n_rays, 3), np.float32)
+    tfar = np.empty(m * n_rays, np.float32)
     _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
              h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, F, kind, org, dirs,
-             tfar, wray)
-    traced = np.repeat(kind == 1, n_rays) & (tfar >= 0)
-    vis = np.zeros(m * n_rays, bool)
-    if traced.any():
-        vis[traced] = ~ray_scene.occluded32(org[traced], dirs[traced], tfar[traced])
-        links.rays += int(traced.sum())
-    valid = traced.reshape(m, n_rays).sum(axis=1).astype(np.int32)
-    hits = vis.reshape(m, n_rays).sum(axis=1).astype(np.int32)
+             tfar)
+    owner = np.empty(m * n_rays, np.int64)
+    n = _compact(kind, org, dirs, tfar, n_rays, org, dirs, tfar, owner)   # in place: k <= j
+    hits = np.zeros(m, np.int32)
+    valid = np.zeros(m, np.int32)
+    if n:
+        blocked = ray_scene.occluded32(org[:n], dirs[:n], tfar[:n])
+        links.rays += n
+        _tally(owner[:n], blocked, m, hits, valid)
     frac = hits / np.maximum(valid, 1)
     return hits, valid, frac
 
@@ -504,7 +543,9 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                                    links)
         # a second look at the wholly blocked, with four times the rays: four
         # rays all miss a link that is 20% visible 41% of the time
-        again = np.flatnonzero((kind == 1) & (hits == 0) & (valid > 0))
+        again = np.flatnonzero(_small_and_blocked(
+            pr, ps, F, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
+            h.cl_hi, B, Q, h.reflectance, LUMINANCE, DROP_FACTOR * epsilon_power))
         if len(again):
             F2 = F[again]
             k2 = np.ones(len(again), np.int8)
