@@ -8,18 +8,9 @@ from radiosity.meshing.uniform import _ear_clip, _lattice_triangulate, mesh_scen
 from radiosity.scene import Material, Scene, Surface
 
 
-def _comb(teeth):
-    pts = [(2 * teeth - 1, 0.0), (0.0, 0.0)]
-    for k in range(teeth):
-        x = 2.0 * k
-        pts += [(x, 1.0), (x, 10.0), (x + 1, 10.0), (x + 1, 1.0)]
-    return np.array(pts)[::-1]
-
-
-def _star(n, r_in=0.3):
-    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    r = np.where(np.arange(n) % 2 == 0, 1.0, r_in)
-    return np.c_[r * np.cos(t), r * np.sin(t)]
+def _shape(shapes, name):
+    return {"comb": lambda: shapes["comb"](6), "star": lambda: shapes["star"](40),
+            "L": lambda: np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3.0]])}[name]()
 
 
 def _signed_areas(uv, tris):
@@ -44,9 +35,9 @@ def _in_circle(p, a, b, c):
     return np.linalg.det(m)
 
 
-@pytest.mark.parametrize("uv", [_comb(6), _star(40), np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3.0]])],
-                         ids=["comb", "star", "L"])
-def test_flips_give_a_delaunay_triangulation_of_the_same_polygon(uv):
+@pytest.mark.parametrize("name", ["comb", "star", "L"])
+def test_flips_give_a_delaunay_triangulation_of_the_same_polygon(name, shapes):
+    uv = _shape(shapes, name)
     tris = delaunay_flips(uv, np.asarray(_ear_clip(np.c_[uv, np.zeros(len(uv))])))
     assert np.all(_signed_areas(uv, tris) > 0)
     assert _signed_areas(uv, tris).sum() == pytest.approx(_polygon_area(uv), rel=1e-12)
@@ -75,8 +66,8 @@ def _smallest_angle(uv, tris):
     return np.min(ang)
 
 
-def test_flips_raise_the_smallest_angle_of_a_comb_ear_clipping():
-    uv = _comb(40)          # right-angled corners: the boundary forces no sharp angle
+def test_flips_raise_the_smallest_angle_of_a_comb_ear_clipping(shapes):
+    uv = shapes["comb"](40)          # right-angled corners: the boundary forces no sharp angle
     tris = np.asarray(_ear_clip(np.c_[uv, np.zeros(len(uv))]))
     flipped = delaunay_flips(uv, tris)
     assert _smallest_angle(uv, flipped) > 1.5 * _smallest_angle(uv, tris)
@@ -95,8 +86,8 @@ def _assert_conforming(points, tris):
         assert not on.any()
 
 
-def test_bisection_bounds_every_edge_keeps_area_and_conforms():
-    uv = _star(12)
+def test_bisection_bounds_every_edge_keeps_area_and_conforms(shapes):
+    uv = shapes["star"](12)
     p = np.c_[uv, np.zeros(len(uv))]
     tris = np.asarray(_ear_clip(p))
     points, fine = bisect_longest_edges(p, tris, 0.2, 10**6)
@@ -112,8 +103,9 @@ def test_bisection_gives_up_past_its_triangle_budget():
     assert bisect_longest_edges(p, np.array([[0, 1, 2]]), 1e-3, 1000) is None
 
 
-@pytest.mark.parametrize("uv", [_comb(30), _star(200)], ids=["comb", "star"])
-def test_lattice_triangulation_covers_the_polygon_with_short_edges(uv):
+@pytest.mark.parametrize("name, size", [("comb", 30), ("star", 200)])
+def test_lattice_triangulation_covers_the_polygon_with_short_edges(name, size, shapes):
+    uv = shapes[name](size)
     p = np.c_[uv, np.zeros(len(uv))]
     size = np.ptp(uv, axis=0).max()
     points, tris = _lattice_triangulate(p, 0.02 * size)
@@ -126,10 +118,10 @@ def test_lattice_triangulation_covers_the_polygon_with_short_edges(uv):
 
 
 @pytest.mark.parametrize("shape", ["comb", "star"])
-def test_concave_polygon_patch_count_follows_area_and_boundary(shape):
+def test_concave_polygon_patch_count_follows_area_and_boundary(shape, shapes):
     # before Delaunay, ear-clipped fans made bisection's count grow with the
     # square of the longest edge (a 125-tooth comb: millions of triangles)
-    uv = {"comb": lambda: _comb(125), "star": lambda: _star(1000)}[shape]()
+    uv = shapes[shape](125 if shape == "comb" else 1000)
     size = np.ptp(uv, axis=0).max()
     p = np.c_[uv[:, 0], np.zeros(len(uv)), uv[:, 1]][::-1]     # floor, facing up
     scene = Scene([Surface.from_polygons("s", "m", [p])], {"m": Material("m", diffuse=(0.5,) * 3)})

@@ -157,21 +157,6 @@ def test_patch_target_below_the_polygon_count_gives_the_coarsest_mesh(cornell_sc
 
 # --- issue 12, item 5: triangulating big polygons -------------------------------
 
-def _comb(teeth):
-    """A comb, counter-clockwise: a base strip with ``teeth`` long thin teeth."""
-    pts = [(2 * teeth - 1, 0.0), (0.0, 0.0)]
-    for k in range(teeth):
-        x = 2.0 * k
-        pts += [(x, 1.0), (x, 10.0), (x + 1, 10.0), (x + 1, 1.0)]
-    return np.array(pts)[::-1]
-
-
-def _star(n, r_in=0.3):
-    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    r = np.where(np.arange(n) % 2 == 0, 1.0, r_in)
-    return np.c_[r * np.cos(t), r * np.sin(t)]
-
-
 def _check_triangulation(uv):
     from radiosity.meshing.uniform import _ear_clip
     p = np.c_[uv, np.zeros(len(uv))]
@@ -187,23 +172,24 @@ def _check_triangulation(uv):
 
 
 @pytest.mark.parametrize("shape", ["comb", "star", "star_cw"])
-def test_big_polygons_triangulate_with_their_area(shape):
+def test_big_polygons_triangulate_with_their_area(shape, shapes):
     # 20,000 corners: ear clipping that is quadratic takes minutes here
-    uv = {"comb": lambda: _comb(5000), "star": lambda: _star(20000),
-          "star_cw": lambda: _star(20000)[::-1]}[shape]()
+    comb, star = shapes["comb"], shapes["star"]
+    uv = {"comb": lambda: comb(5000), "star": lambda: star(20000),
+          "star_cw": lambda: star(20000)[::-1]}[shape]()
     if shape == "star_cw":        # clockwise: triangles follow the polygon's own side
         uv = uv[:, ::-1]
     _check_triangulation(uv)
 
 
-def test_small_concave_polygons_still_triangulate():
-    for uv in (_comb(3), _star(10), np.array([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2.0]])):
+def test_small_concave_polygons_still_triangulate(shapes):
+    for uv in (shapes["comb"](3), shapes["star"](10), np.array([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2.0]])):
         _check_triangulation(uv)
 
 
-def test_indexed_ear_clip_on_small_polygons():
+def test_indexed_ear_clip_on_small_polygons(shapes):
     from radiosity.meshing.uniform import _ear_clip_indexed
-    for uv in (_comb(3), _star(10), np.array([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2.0]]),
+    for uv in (shapes["comb"](3), shapes["star"](10), np.array([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2.0]]),
                np.array([[0, 0], [1, 0], [1, 1.0]])):
         tris = _ear_clip_indexed(uv)
         assert len(tris) == len(uv) - 2
