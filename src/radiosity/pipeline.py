@@ -452,8 +452,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
     timings["solve"] = sum(p["solve_s"] for p in sol.history)
     if frames is not None:
         timings["frames"] = keeper.frame_s
-    # not fields of HierarchicalSolution (yet): what the other solvers' Solution says
-    sol.stopped, sol.max_links = stopped, max_links
+    sol.stopped = stopped
     if sol.capped:
         warnings.warn(f"link budget reached: refinement stopped at {sol.links.n} links; raise "
                       "--max-links or --epsilon", stacklevel=3)

@@ -24,7 +24,7 @@ import numpy as np
 from ..geometry import newell_area_vector
 from ..jit import njit
 from ..scene import Scene
-from .uniform import _surface_quad_mask, _triangulate
+from .uniform import surface_quad_mask, triangulate_polygon
 
 __all__ = ["Hierarchy", "build_hierarchy", "CLUSTER_LEAF"]
 
@@ -176,7 +176,7 @@ def root_cells(scene: Scene):
 
     for si, s in enumerate(scene.surfaces):
         counts = np.diff(s.face_offsets)
-        is_q = _surface_quad_mask(s)
+        is_q = surface_quad_mask(s)
         q = np.flatnonzero(is_q)
         if len(q):
             add(s.vertices[s.face_vertices[s.face_offsets[q][:, None] + np.arange(4)]], True, si)
@@ -186,7 +186,7 @@ def root_cells(scene: Scene):
                 False, si)
         for k in np.flatnonzero(~is_q & (counts != 3)):
             p = s.face(int(k))
-            tris = _triangulate(p)
+            tris = triangulate_polygon(p)
             if len(tris):
                 add(p[tris[:, [0, 1, 2, 2]]], False, si)
     if not corners:

@@ -31,8 +31,8 @@ from .mesh import Mesh
 from .triangles import bisect_longest_edges, delaunay_flips
 
 __all__ = ["mesh_scene", "max_edge_for_patches", "VertexPool", "surface_cells", "split_cells",
-           "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad", "planar_convex_quads",
-           "assemble_mesh"]
+           "finish_surface", "grid_counts", "bilinear_points", "is_planar_convex_quad",
+           "planar_convex_quads", "surface_quad_mask", "triangulate_polygon", "assemble_mesh"]
 
 _PLANAR_TOL = 1e-6   # off-plane deviation, relative to the polygon's size
 
@@ -101,7 +101,7 @@ def is_planar_convex_quad(p: np.ndarray) -> bool:
     return len(p) == 4 and bool(planar_convex_quads(p)[0])
 
 
-def _surface_quad_mask(surface: Surface) -> np.ndarray:
+def surface_quad_mask(surface: Surface) -> np.ndarray:
     """(F,) bool: the surface's faces that :func:`planar_convex_quads` grids."""
     counts = np.diff(surface.face_offsets)
     mask = np.zeros(len(counts), bool)
@@ -166,7 +166,7 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     return tris
 
 
-def _triangulate(p: np.ndarray) -> np.ndarray:
+def triangulate_polygon(p: np.ndarray) -> np.ndarray:
     """Triangles (T, 3) of a simple polygon (n, 3): ear clipping, then Delaunay flips.
 
     Ear clipping alone fans slivers across combs and stars; the flips
@@ -629,7 +629,7 @@ def surface_cells(surface: Surface, max_edge: float):
     scale = float(np.ptp(surface.vertices, axis=0).max())
     pool = VertexPool(scale)
     quads, tris = [], []
-    is_quad = _surface_quad_mask(surface)
+    is_quad = surface_quad_mask(surface)
     for k in range(surface.n_faces):
         p = surface.face(k)
         if is_quad[k]:
@@ -644,7 +644,7 @@ def surface_cells(surface: Surface, max_edge: float):
                     p = _split_edges(p, max_edge)
             if lattice is None:
                 ids = pool.add(p)
-                tris.extend(ids[_triangulate(p)].tolist())
+                tris.extend(ids[triangulate_polygon(p)].tolist())
             else:
                 ids = pool.add(lattice[0])
                 tris.extend(ids[lattice[1]].tolist())
@@ -675,7 +675,7 @@ def surface_cells(surface: Surface, max_edge: float):
 
 def _other_polygons(surface: Surface) -> list:
     """The surface's polygons that will be triangulated (not gridded quads)."""
-    return [surface.face(k) for k in np.flatnonzero(~_surface_quad_mask(surface))]
+    return [surface.face(k) for k in np.flatnonzero(~surface_quad_mask(surface))]
 
 
 def finish_surface(pool: VertexPool, patches: np.ndarray, element_split: int):
@@ -858,7 +858,7 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
 
     # every quad's two side lengths once: the search below counts grids in numpy
     q = [s.vertices[s.face_vertices[s.face_offsets[np.flatnonzero(m)][:, None] + np.arange(4)]]
-         for s in scene.surfaces for m in (_surface_quad_mask(s),)]
+         for s in scene.surfaces for m in (surface_quad_mask(s),)]
     q = np.concatenate(q) if q else np.zeros((0, 4, 3))
     side = np.linalg.norm(np.roll(q, -1, axis=1) - q, axis=2)      # edges 01, 12, 23, 30
     lu, lv = np.maximum(side[:, 0], side[:, 2]), np.maximum(side[:, 3], side[:, 1])

@@ -108,7 +108,7 @@ def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
 
 
 @njit
-def _stale_links(recv, src, coef, B, area, refl, surface, lum, eps_abs, min_area, child):
+def _stale_links(recv, src, coef, B, area, refl, surface, lum, eps_abs, min_area):
     """Links whose transfer now exceeds the tolerance and that can still be split."""
     out = np.zeros(len(recv), np.bool_)
     for i in range(len(recv)):
@@ -160,6 +160,12 @@ class HierarchicalSolution:
         Whether the link budget stopped refinement.
     history : list of dict
         Per pass: links, elements, rays, sweeps, seconds of refinement and solve.
+    tol : float
+        The sweeps' tolerance (relative to the largest reflected radiosity).
+    max_links : int or None
+        The link budget the refinement ran under.
+    stopped : bool
+        Whether the run was interrupted (Ctrl-C) and this is the last finished pass.
     """
 
     hierarchy: Hierarchy
@@ -172,9 +178,12 @@ class HierarchicalSolution:
     capped: bool = False
     history: list = field(default_factory=list)
     Q: np.ndarray | None = None
+    tol: float = 1e-4
+    max_links: int | None = None
+    stopped: bool = False
 
 
-def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
+def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                        min_area: float | None = None, tol: float = 1e-4,
                        max_sweeps: int = 500, passes: int = 3, n_rays: int = 4, seed: int = 0,
                        max_links: int | None = None, callback=None) -> HierarchicalSolution:
@@ -190,7 +199,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
         Link tolerance: a link is accepted once its transfer is at most
         ``epsilon`` times the scene's emitted power (luminance-weighted).
     min_area : float, optional
-        Smallest element, scene units^2; default 1e-5 of the scene's area.
+        Smallest element, scene units^2; default 1e-6 of the scene's area (the
+        defaults are those of :class:`radiosity.options.FormFactorOptions`).
     tol : float
         Sweeps stop when no leaf changes by more than ``tol`` times the largest
         reflected radiosity (B - E) of a leaf.
@@ -213,7 +223,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
     """
     n = h.n_roots
     total_area = float(h.area[:n].sum())
-    min_area = 1e-5 * total_area if min_area is None else float(min_area)
+    min_area = 1e-6 * total_area if min_area is None else float(min_area)
     power = float((h.emission[h.surface[:n]] @ LUMINANCE * h.area[:n]).sum())
     eps_abs = epsilon * max(power, 1e-300)
     B = np.zeros((h.capacity, 3))
@@ -230,7 +240,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
     _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance, ambient)
     _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
     links = Links()
-    sol = HierarchicalSolution(h, links, B)
+    sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links)
     pr, ps = candidate_arrays(h)
     for p in range(passes):
         t0 = time.perf_counter()
@@ -268,7 +278,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-4,
             break
         # multigridding: the links that the new radiosity makes too coarse
         stale = _stale_links(links.recv, links.src, links.coef, B, h.area, h.reflectance,
-                             h.surface, LUMINANCE, eps_abs, min_area, h.child)
+                             h.surface, LUMINANCE, eps_abs, min_area)
         c_stale = _stale_cluster_links(links.c_recv, links.c_src, links.c_coef, links.c_dir, Q,
                                        h.area, h.reflectance, h.surface, LUMINANCE, eps_abs)
         if not stale.any() and not c_stale.any():
