@@ -360,11 +360,11 @@ def _root_cells(h):
 def _leaf_result_mesh(h, scene, leaves, radiosity):
     """The conforming leaf mesh, the leaves' radiosity (P, 3), per element (E, 3), leaf ids."""
     from .meshing.leaves import leaf_mesh
-    from .refine.topology import conforming
+    from .refine.topology import conforming_fans
 
     mesh, ids = leaf_mesh(h, scene, leaves)
     patch_b = np.asarray(radiosity[ids], dtype=np.float64)
-    fine, element_b, _ = conforming(mesh, patch_b)
+    fine, element_b, _ = conforming_fans(mesh, patch_b)
     return fine, patch_b, np.asarray(element_b, dtype=np.float64), ids
 
 

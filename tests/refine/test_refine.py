@@ -292,3 +292,42 @@ def test_exact_direct_gather_agrees_with_the_hemicube_and_sees_the_shadow(plate)
     Bx = gather_elements(mesh, B, floor, resolution=RES, direct="exact")
     assert np.allclose(Bx[lit], Bh[lit], rtol=0.04)
     assert np.all(Bx[umbra] == 0)
+
+
+def _quadtree_mesh(levels=3):
+    """A unit square whose corner quadrant is split ``levels`` times: T-vertices on every
+    coarse edge beside the finer cells (several per edge, and on two edges of a corner)."""
+    cells, verts = [], {}
+
+    def vid(x, y):
+        return verts.setdefault((round(x, 12), round(y, 12)), len(verts))
+
+    def add(x, y, s, depth):
+        if depth > 0 and x < 0.5 and y < 0.5:
+            h = s / 2
+            for dx, dy in ((0, 0), (h, 0), (h, h), (0, h)):
+                add(x + dx, y + dy, h, depth - 1)
+            return
+        cells.append([vid(x, y), vid(x + s, y), vid(x + s, y + s), vid(x, y + s)])
+
+    for dx, dy in ((0, 0), (0.5, 0), (0.5, 0.5), (0, 0.5)):
+        add(dx, dy, 0.5, levels)
+    V = np.array([[x, y, 0.0] for (x, y) in verts])
+    el = np.array(cells)
+    return Mesh(vertices=V, patches=el.copy(), patch_surface=np.zeros(len(el), np.int64),
+                elements=el, element_patch=np.arange(len(el)), surface_names=["s"],
+                surface_materials=["m"], reflectance=np.full((1, 3), 0.5),
+                emitted_radiance=np.zeros((1, 3)))
+
+
+def test_fan_conforming_removes_every_t_vertex_and_keeps_area_and_values():
+    from radiosity.refine.topology import conforming_fans
+    m = _quadtree_mesh()
+    assert len(hanging_vertices(m)[0]) > 0
+    vals = np.arange(m.n_elements, dtype=float)[:, None] * np.ones(3)
+    m2, v2, parent = conforming_fans(m, vals)
+    assert len(hanging_vertices(m2)[0]) == 0
+    assert np.isclose(m2.element_area.sum(), 1.0, rtol=1e-12)
+    assert np.all(m2.element_area > 0)                      # no flat fan triangle
+    np.testing.assert_allclose(np.bincount(parent, weights=m2.element_area), m.element_area)
+    assert np.all(v2 == vals[parent])

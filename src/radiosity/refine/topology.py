@@ -23,9 +23,11 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..geometry import cell_edges, split_convex
+from ..jit import njit
 from ..meshing.mesh import Mesh
 
-__all__ = ["mesh_from_cells", "element_groups", "hanging_vertices", "conforming"]
+__all__ = ["mesh_from_cells", "element_groups", "hanging_vertices", "conforming",
+           "conforming_fans"]
 
 _TOL_REL = 1e-7          # geometric tolerance, relative to a surface's size
 
@@ -270,3 +272,100 @@ def conforming(mesh: Mesh, element_values=None, *, tol: float = _TOL_REL, cache=
     vals = None if element_values is None else np.asarray(element_values)[parent]
     return out_mesh, vals, parent
 
+
+
+@njit
+def _fan_cells(cells, hc, hk, hv, n_vertices, vertices, out_cells, out_parent, extra):
+    """Cut every cell with hanging vertices into a fan of triangles through them.
+
+    The fan's apex is a corner neither of whose edges holds a hanging vertex
+    (then no triangle is flat); failing one, a new vertex at the cell's centre.
+    Returns the number of output cells and of new vertices.
+    """
+    n_out = 0
+    n_new = 0
+    poly = np.empty(4096, np.int64)     # a coarse leaf beside leaves 10 levels finer
+    corner_at = np.empty(4, np.int64)
+    h = 0
+    for c in range(len(cells)):
+        m = 4 if cells[c, 3] >= 0 else 3
+        if h >= len(hc) or hc[h] != c:
+            for j in range(4):
+                out_cells[n_out, j] = cells[c, j]
+            out_parent[n_out] = c
+            n_out += 1
+            continue
+        busy = np.zeros(4, np.bool_)
+        k = 0
+        for corner in range(m):
+            if k >= len(poly) - 1:
+                break
+            poly[k] = cells[c, corner]
+            corner_at[corner] = k
+            k += 1
+            while h < len(hc) and hc[h] == c and hk[h] == corner:
+                if k < len(poly) - 1:
+                    poly[k] = hv[h]
+                    k += 1
+                busy[corner] = True
+                h += 1
+        while h < len(hc) and hc[h] == c:
+            h += 1
+        apex = -1
+        for corner in range(m):
+            if not busy[corner] and not busy[(corner - 1) % m]:
+                apex = corner
+                break
+        if apex >= 0:
+            a = corner_at[apex]
+            for t in range(1, k - 1):
+                out_cells[n_out, 0] = poly[a]
+                out_cells[n_out, 1] = poly[(a + t) % k]
+                out_cells[n_out, 2] = poly[(a + t + 1) % k]
+                out_cells[n_out, 3] = -1
+                out_parent[n_out] = c
+                n_out += 1
+        else:
+            centre = n_vertices + n_new
+            for d in range(3):
+                s = 0.0
+                for corner in range(m):
+                    s += vertices[cells[c, corner], d]
+                extra[n_new, d] = s / m
+            n_new += 1
+            for t in range(k):
+                out_cells[n_out, 0] = centre
+                out_cells[n_out, 1] = poly[t]
+                out_cells[n_out, 2] = poly[(t + 1) % k]
+                out_cells[n_out, 3] = -1
+                out_parent[n_out] = c
+                n_out += 1
+    return n_out, n_new
+
+
+def conforming_fans(mesh: Mesh, element_values=None, *, tol: float = _TOL_REL):
+    """:func:`conforming` for meshes whose vertices are shared within each surface.
+
+    Each cell with hanging vertices becomes a fan of triangles through them
+    (compiled; linear in the cells), instead of :func:`split_convex`'s best-shaped
+    quads and triangles. For the leaf meshes of hierarchical radiosity, where
+    a quadtree's coarse leaves border fine ones everywhere: 50,000 leaves take
+    a fraction of a second instead of seconds. Same returns as :func:`conforming`.
+    """
+    cells = np.ascontiguousarray(mesh.elements, dtype=np.int64)
+    hc, hk, hv, _ = hanging_vertices(mesh, cells, tol)
+    if len(hc) == 0:
+        vals = None if element_values is None else np.asarray(element_values)
+        return mesh, vals, np.arange(len(cells))
+    per_cell = np.bincount(hc, minlength=len(cells))
+    cap = len(cells) + int((per_cell + 4 * (per_cell > 0)).sum())
+    out_cells = np.empty((cap, 4), np.int64)
+    out_parent = np.empty(cap, np.int64)
+    extra = np.empty((int((per_cell > 0).sum()), 3))
+    n_out, n_new = _fan_cells(cells, hc, hk, hv, len(mesh.vertices), mesh.vertices,
+                              out_cells, out_parent, extra)
+    parent = out_parent[:n_out].copy()
+    verts = np.concatenate([mesh.vertices, extra[:n_new]])
+    out_mesh = mesh_from_cells(mesh, verts, out_cells[:n_out].copy(), mesh.element_patch[parent])
+    vals = None if element_values is None else np.asarray(element_values)[parent]
+    return out_mesh, vals, parent
