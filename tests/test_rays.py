@@ -143,6 +143,22 @@ def test_chunking_and_repeat_are_deterministic():
     assert np.array_equal(big.occluded(o, d, 1.0), small.occluded(o, d, 1.0))
 
 
+def test_threaded_occlusion_answers_as_one_thread(monkeypatch):
+    import radiosity.rays as rays
+    v, cells = _two_plates()
+    rng = np.random.default_rng(5)
+    n = 3 * (1 << 16) + 17                 # enough for three threads
+    o = rng.uniform(-0.5, 1.5, size=(n, 3)).astype(np.float32)
+    d = rng.normal(size=(n, 3)).astype(np.float32)
+    t = np.full(n, 1.5, np.float32)
+    scene = RayScene(v, cells)
+    monkeypatch.setattr(rays, "THREADS", 1)
+    one = scene.occluded32(o, d, t)
+    monkeypatch.setattr(rays, "THREADS", 3)
+    three = scene.occluded32(o, d, t)
+    assert 0 < one.sum() < n and np.array_equal(one, three)
+
+
 def test_bad_input():
     v, cells = _two_plates()
     with pytest.raises(ValueError):

@@ -33,6 +33,9 @@ Conventions
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from embreex import rtcore_scene as rtcs
 from embreex.mesh_construction import TriangleMesh
@@ -42,6 +45,11 @@ from .geometry import cell_geometry, triangulate_cells
 __all__ = ["RayScene"]
 
 _EPS_REL = 1e-5
+
+#: Threads that trace one large batch of occlusion rays (the machine's cores).
+THREADS = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+              else (os.cpu_count() or 1))
+_RAYS_PER_THREAD = 1 << 16       # below this a batch stays on one thread
 
 
 class RayScene:
@@ -181,6 +189,10 @@ class RayScene:
     def occluded32(self, origins, directions, tfar) -> np.ndarray:
         """:meth:`occluded` for rays already in Embree's layout (no copies but per chunk).
 
+        A large batch is split between :data:`THREADS` threads (embreex lets go of
+        the interpreter lock while Embree traces: 4 M rays on the 2-core machine,
+        0.63 s on one thread, 0.38 s on two); the answers do not depend on it.
+
         Parameters
         ----------
         origins, directions : (N, 3) float32, C-contiguous
@@ -192,6 +204,21 @@ class RayScene:
         -------
         (N,) bool
         """
+        n = len(origins)
+        out = np.zeros(n, dtype=bool)
+        threads = min(THREADS, n // _RAYS_PER_THREAD)
+        if threads > 1:
+            bounds = np.linspace(0, n, threads + 1).astype(np.int64)
+            parts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+            with ThreadPoolExecutor(threads) as pool:
+                for sl, res in zip(parts, pool.map(
+                        lambda sl: self._occluded_serial(origins[sl], directions[sl], tfar[sl]),
+                        parts)):
+                    out[sl] = res
+            return out
+        return self._occluded_serial(origins, directions, tfar)
+
+    def _occluded_serial(self, origins, directions, tfar) -> np.ndarray:
         n = len(origins)
         out = np.zeros(n, dtype=bool)
         for sl in self._chunks(n):
