@@ -321,14 +321,15 @@ def _unoccluded_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi,
 
 @njit
 def _small_and_blocked(pr, ps, F, kind, hits, valid, area, surface, centroid, normal, cl_lo,
-                       cl_hi, B, Q, refl, lum, limit):
-    """Candidates whose rays all missed and that are small enough to be dropped for it:
-    the only ones a second look can change (larger ones are split regardless)."""
+                       cl_hi, B, Q, refl, lum, low, limit):
+    """Candidates whose rays all missed and whose unoccluded transfer is in (low, limit]:
+    small enough to be dropped for it (larger ones are split regardless)."""
     out = np.zeros(len(pr), np.bool_)
     for i in range(len(pr)):
         if kind[i] == 1 and hits[i] == 0 and valid[i] > 0:
-            out[i] = _unoccluded_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal,
-                                          cl_lo, cl_hi, B, Q, refl, lum) <= limit
+            d = _unoccluded_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal,
+                                     cl_lo, cl_hi, B, Q, refl, lum)
+            out[i] = low < d <= limit
     return out
 
 
@@ -541,17 +542,23 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         kind = np.zeros(m, np.int8)
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
                                    links)
-        # a second look at the wholly blocked, with four times the rays: four
-        # rays all miss a link that is 20% visible 41% of the time
-        again = np.flatnonzero(_small_and_blocked(
-            pr, ps, F, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
-            h.cl_hi, B, Q, h.reflectance, LUMINANCE, DROP_FACTOR * epsilon_power))
-        if len(again):
-            F2 = F[again]
-            k2 = np.ones(len(again), np.int8)
-            h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, 4 * n_rays, eps,
-                            seed * 7919 + rnd + 104729, F2, k2, links, need_F=False)
-            hits[again], valid[again], frac[again] = h2, v2, f2
+        # a second look at the wholly blocked that would be dropped for it. Dropping
+        # a candidate of unoccluded transfer T when its n rays all miss loses
+        # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
+        # sixteen times up to 10 epsilon, 32 times up to 100 epsilon (beyond,
+        # they are split anyway), so no drop risks more than ~epsilon / 4
+        for lo, hi, more in ((0.0, 1.0, 4), (1.0, 10.0, 16), (10.0, DROP_FACTOR, 32)):
+            again = np.flatnonzero(_small_and_blocked(
+                pr, ps, F, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
+                h.cl_hi, B, Q, h.reflectance, LUMINANCE, lo * epsilon_power,
+                hi * epsilon_power))
+            if len(again):
+                F2 = F[again]
+                k2 = np.ones(len(again), np.int8)
+                h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, more * n_rays, eps,
+                                    seed * 7919 + rnd + 104729 * more, F2, k2, links,
+                                    need_F=False)
+                hits[again], valid[again], frac[again] = h2, v2, f2
         if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
