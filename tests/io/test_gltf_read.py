@@ -632,10 +632,8 @@ def test_image_uri_outside_the_folder_is_refused(tmp_path):
     load_gltf(path)  # images inside the folder are not read at all: no complaint
 
 
-@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
-def test_fifo_buffer_is_refused_without_blocking(tmp_path):
-    path = _external_scene(tmp_path, "pipe.bin")
-    os.mkfifo(path.parent / "pipe.bin")
+def _load_without_blocking(path, seconds=5.0):
+    """load_gltf(path) in a thread: it must refuse within ``seconds``; the SceneError's text."""
     box = {}
 
     def run():
@@ -646,9 +644,17 @@ def test_fifo_buffer_is_refused_without_blocking(tmp_path):
 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
-    thread.join(5)
+    thread.join(seconds)
     assert not thread.is_alive(), "load_gltf blocked on a FIFO"
-    assert "FIFO" in box["msg"] and "\n" not in box["msg"]
+    return box["msg"]
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_fifo_buffer_is_refused_without_blocking(tmp_path):
+    path = _external_scene(tmp_path, "pipe.bin")
+    os.mkfifo(path.parent / "pipe.bin")
+    msg = _load_without_blocking(path)
+    assert "FIFO" in msg and "\n" not in msg
 
 
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
@@ -680,19 +686,7 @@ def test_scene_file_that_is_a_fifo_is_refused(tmp_path):
     if not hasattr(os, "mkfifo"):
         pytest.skip("no FIFOs here")
     os.mkfifo(tmp_path / "p.gltf")
-    box = {}
-
-    def run():
-        try:
-            load_gltf(tmp_path / "p.gltf")
-        except SceneError as exc:
-            box["msg"] = str(exc)
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    thread.join(5)
-    assert not thread.is_alive(), "load_gltf blocked on a FIFO"
-    assert "FIFO" in box["msg"]
+    assert "FIFO" in _load_without_blocking(tmp_path / "p.gltf")
     assert "not a regular file" in _one_line_fast(lambda: load_scene(tmp_path / "p.gltf"))
     (tmp_path / "d.gltf").mkdir()
     assert "not a regular file" in _one_line_fast(lambda: load_scene(tmp_path / "d.gltf"))

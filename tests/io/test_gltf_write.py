@@ -333,6 +333,14 @@ def test_write_result_unknown_interpolation(cornell, cornell_scene, tmp_path):
 
 # --- the Khronos validator ------------------------------------------------------
 
+def _assert_clean(path, report):
+    """No error and no warning in one file's Khronos validator report."""
+    issues = report["issues"]
+    messages = [(m["code"], m.get("pointer"), m["message"]) for m in issues["messages"]]
+    assert issues["numErrors"] == 0, (path, messages[:5])
+    assert issues["numWarnings"] == 0, (path, messages[:5])
+
+
 def validate(paths) -> dict:
     node = shutil.which("node")
     if node is None:
@@ -356,10 +364,7 @@ def test_khronos_validator_finds_no_errors(cornell, tmp_path):
     reports = validate(paths)
     assert len(reports) == len(paths)
     for path, report in reports.items():
-        issues = report["issues"]
-        messages = [(m["code"], m.get("pointer"), m["message"]) for m in issues["messages"]]
-        assert issues["numErrors"] == 0, (path, messages[:5])
-        assert issues["numWarnings"] == 0, (path, messages[:5])
+        _assert_clean(path, report)
         assert report["info"]["generator"] == "radiosity"
         assert report["info"]["drawCallCount"] == len(mesh.surface_names)
 
@@ -493,10 +498,7 @@ def test_khronos_validator_accepts_lightmaps(baked, tmp_path):
     reports = validate(paths)
     assert len(reports) == len(paths)
     for path, report in reports.items():
-        issues = report["issues"]
-        messages = [(m["code"], m.get("pointer"), m["message"]) for m in issues["messages"]]
-        assert issues["numErrors"] == 0, (path, messages[:5])
-        assert issues["numWarnings"] == 0, (path, messages[:5])
+        _assert_clean(path, report)
         assert report["info"]["drawCallCount"] == len(mesh.surface_names)
         (image,) = [r for r in report["info"]["resources"] if r["pointer"] == "/images/0"]
         assert image["image"]["width"] == image["image"]["height"] == 256
