@@ -30,7 +30,7 @@ import radiosity
 from radiosity.meshing.hierarchy import build_hierarchy
 from radiosity.meshing.leaves import leaf_mesh
 from radiosity.rays import RayScene
-from radiosity.refine.topology import conforming
+from radiosity.refine.topology import conforming_fans
 from radiosity.solvers.hierarchical import solve_hierarchical
 
 name, eps, min_area = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
@@ -45,7 +45,7 @@ t1 = time.perf_counter()
 sol = solve_hierarchical(h, rs, epsilon=eps, min_area=min_area * float(h.area[:n].sum()))
 t2 = time.perf_counter()
 mesh, ids = leaf_mesh(h, scene)
-fine, _, _ = conforming(mesh, sol.radiosity[ids])
+fine, _, _ = conforming_fans(mesh, sol.radiosity[ids])
 t3 = time.perf_counter()
 print(json.dumps(dict(
     polygons=int(sum(s.n_faces for s in scene.surfaces)), roots=int(n),

@@ -48,7 +48,7 @@ from ..jit import njit
 from ..meshing.hierarchy import Hierarchy, subdivide
 from .lambert import _point_polygon
 
-__all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays"]
+__all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays", "directional_exitance"]
 
 #: A partly visible cluster link is accepted only below this fraction of the tolerance
 #: (none: it is split down to elements, whose own rays tell what is behind a wall).
@@ -119,9 +119,13 @@ def _cluster_geometry(h_cent, h_norm, r, cl_lo, cl_hi, c):
     return d, cos_r, wx, wy, wz, rad
 
 
-@njit
-def _directional(Q, c, wx, wy, wz, ch):
-    """Exitance x projected area of cluster c towards unit direction w, channel ch."""
+@njit(inline="always")
+def directional_exitance(Q, c, wx, wy, wz, ch):
+    """Exitance x projected area of cluster c towards unit direction w, channel ch (numba).
+
+    ``Q`` (C, 6, 3) holds, per cluster, the sum of B A max(0, +-n_axis) of its
+    contents towards +x, -x, +y, -y, +z, -z; a direction weighs the three it faces.
+    """
     s = 0.0
     s += Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
     s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
@@ -315,7 +319,7 @@ def _unoccluded_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi,
         c = -s - 1
         d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
         for ch in range(3):
-            delta += lum[ch] * refl[sr, ch] * _directional(Q, c, wx, wy, wz, ch)
+            delta += lum[ch] * refl[sr, ch] * directional_exitance(Q, c, wx, wy, wz, ch)
     return delta * area[r] * F
 
 

@@ -116,6 +116,17 @@ def surface_quad_mask(surface: Surface) -> np.ndarray:
 _SMALL_POLYGON = 32
 
 
+def _plane_uv(p: np.ndarray) -> np.ndarray | None:
+    """The polygon (n, 3) projected on the axis plane its normal is closest to, (n, 2),
+    kept counter-clockwise; None for a polygon of zero area."""
+    n = newell_area_vector(p)
+    if np.linalg.norm(n) == 0:
+        return None
+    axis = int(np.argmax(np.abs(n)))
+    uv = np.delete(p, axis, axis=1)
+    return uv[:, ::-1] if n[axis] < 0 else uv
+
+
 def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     """Triangulate a simple polygon (convex or not) in its best-fit plane.
 
@@ -123,13 +134,9 @@ def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     corners); larger ones by :func:`_ear_clip_indexed`, which tests only the
     reflex corners near each candidate ear through a uniform grid.
     """
-    n = newell_area_vector(p)
-    if np.linalg.norm(n) == 0:
+    uv = _plane_uv(p)
+    if uv is None:
         return []
-    axis = int(np.argmax(np.abs(n)))
-    uv = np.delete(p, axis, axis=1)
-    if n[axis] < 0:            # keep counter-clockwise in the projection
-        uv = uv[:, ::-1]
     if len(p) > _SMALL_POLYGON:
         return [tuple(t) for t in _ear_clip_indexed(uv).tolist()]
     idx = list(range(len(p)))
@@ -177,12 +184,7 @@ def triangulate_polygon(p: np.ndarray) -> np.ndarray:
     tris = np.asarray(_ear_clip(p), dtype=np.int64).reshape(-1, 3)
     if len(tris) < 2:
         return tris
-    n = newell_area_vector(p)
-    axis = int(np.argmax(np.abs(n)))
-    uv = np.delete(p, axis, axis=1)
-    if n[axis] < 0:
-        uv = uv[:, ::-1]
-    return delaunay_flips(uv, tris)
+    return delaunay_flips(_plane_uv(p), tris)
 
 
 def _ear_clip_indexed(uv: np.ndarray) -> np.ndarray:
@@ -486,12 +488,7 @@ def _ring_triangulate(pool: VertexPool, p: np.ndarray, max_edge: float) -> list:
     max_edge = 0.7 * max_edge
     rings = max(1, math.ceil(radius / max_edge - 1e-9))
     # boundary ring: the polygon's corners and its edges split to max_edge
-    boundary = []
-    for k in range(len(p)):
-        a, b = p[k], p[(k + 1) % len(p)]
-        m = max(1, math.ceil(np.linalg.norm(b - a) / max_edge - 1e-9))
-        boundary.extend(a + (b - a) * (t / m) for t in range(m))
-    loops = [np.array(boundary)]
+    loops = [_split_edges(p, max_edge)]
     for r in range(rings - 1, 0, -1):
         scaled = centre + (p - centre) * (r / rings)
         perim = np.linalg.norm(np.roll(scaled, -1, axis=0) - scaled, axis=1).sum()
@@ -673,11 +670,6 @@ def surface_cells(surface: Surface, max_edge: float):
     return pool, np.concatenate(cells)
 
 
-def _other_polygons(surface: Surface) -> list:
-    """The surface's polygons that will be triangulated (not gridded quads)."""
-    return [surface.face(k) for k in np.flatnonzero(~surface_quad_mask(surface))]
-
-
 def finish_surface(pool: VertexPool, patches: np.ndarray, element_split: int):
     """Split one surface's patches into elements and merge its vertices.
 
@@ -823,7 +815,9 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     """
     length = math.sqrt(scene.total_area / target)
     diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
-    tri_polys = [p for s in scene.surfaces for p in _other_polygons(s)]
+    masks = [surface_quad_mask(s) for s in scene.surfaces]       # gridded quads, once
+    tri_polys = [s.face(int(k)) for s, m in zip(scene.surfaces, masks)
+                 for k in np.flatnonzero(~m)]
     only_triangles = all(len(p) == 3 for p in tri_polys)
 
     def mesh_count(x):
@@ -858,7 +852,7 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
 
     # every quad's two side lengths once: the search below counts grids in numpy
     q = [s.vertices[s.face_vertices[s.face_offsets[np.flatnonzero(m)][:, None] + np.arange(4)]]
-         for s in scene.surfaces for m in (surface_quad_mask(s),)]
+         for s, m in zip(scene.surfaces, masks)]
     q = np.concatenate(q) if q else np.zeros((0, 4, 3))
     side = np.linalg.norm(np.roll(q, -1, axis=1) - q, axis=2)      # edges 01, 12, 23, 30
     lu, lv = np.maximum(side[:, 0], side[:, 2]), np.maximum(side[:, 3], side[:, 1])

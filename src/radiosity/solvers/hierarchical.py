@@ -19,11 +19,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..formfactors.hierarchical import LUMINANCE, Links, candidate_arrays, refine_links
+from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays,
+                                        directional_exitance, refine_links)
 from ..jit import njit
 from ..meshing.hierarchy import Hierarchy
 
 __all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep"]
+
+
+@njit
+def _pull_elements(n, B, area, child):
+    """Internal elements' radiosity: the area mean of their four children (children first)."""
+    for e in range(n - 1, -1, -1):
+        c = child[e]
+        if c >= 0:
+            for ch in range(3):
+                B[e, ch] = (area[c] * B[c, ch] + area[c + 1] * B[c + 1, ch]
+                            + area[c + 2] * B[c + 2, ch] + area[c + 3] * B[c + 3, ch]) / area[e]
 
 
 @njit
@@ -56,10 +68,7 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, B, Q, area, parent,
         r, c, f = c_recv[i], c_src[i], c_coef[i]
         wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
         for ch in range(3):
-            s = Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
-            s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
-            s += Q[c, 4, ch] * wz if wz > 0 else -Q[c, 5, ch] * wz
-            G[r, ch] += f * s
+            G[r, ch] += f * directional_exitance(Q, c, wx, wy, wz, ch)
     change = 0.0
     reflected = 0.0
     for e in range(n):            # parents before children
@@ -73,12 +82,7 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, B, Q, area, parent,
                 change = max(change, abs(b - B[e, ch]))
                 reflected = max(reflected, b - emis[sf, ch])
                 B[e, ch] = b
-    for e in range(n - 1, -1, -1):    # children before parents
-        c = child[e]
-        if c >= 0:
-            for ch in range(3):
-                B[e, ch] = (area[c] * B[c, ch] + area[c + 1] * B[c + 1, ch]
-                            + area[c + 2] * B[c + 2, ch] + area[c + 3] * B[c + 3, ch]) / area[e]
+    _pull_elements(n, B, area, child)
     _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q)
     return change, reflected
 
@@ -99,12 +103,7 @@ def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
     for e in range(n):
         if child[e] < 0:
             B[e] = emis[surface[e]] + refl[surface[e]] * ambient
-    for e in range(n - 1, -1, -1):
-        c = child[e]
-        if c >= 0:
-            for ch in range(3):
-                B[e, ch] = (area[c] * B[c, ch] + area[c + 1] * B[c + 1, ch]
-                            + area[c + 2] * B[c + 2, ch] + area[c + 3] * B[c + 3, ch]) / area[e]
+    _pull_elements(n, B, area, child)
 
 
 @njit
@@ -131,10 +130,7 @@ def _stale_cluster_links(c_recv, c_src, c_coef, c_dir, Q, area, refl, surface, l
         wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
         d = 0.0
         for ch in range(3):
-            s = Q[c, 0, ch] * wx if wx > 0 else -Q[c, 1, ch] * wx
-            s += Q[c, 2, ch] * wy if wy > 0 else -Q[c, 3, ch] * wy
-            s += Q[c, 4, ch] * wz if wz > 0 else -Q[c, 5, ch] * wz
-            d += lum[ch] * refl[surface[r], ch] * s
+            d += lum[ch] * refl[surface[r], ch] * directional_exitance(Q, c, wx, wy, wz, ch)
         out[i] = d * c_coef[i] * area[r] > eps_abs
     return out
 
