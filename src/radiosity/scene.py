@@ -372,3 +372,10 @@ class Scene:
     @property
     def total_area(self) -> float:
         return sum(s.area for s in self.surfaces)
+
+    def surface_optics(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per surface, in ``surfaces`` order: diffuse reflectance (S, 3) and emitted
+        radiance (S, 3), W sr^-1 m^-2 (the materials' ``diffuse`` and ``emission``)."""
+        mats = [self.materials[s.material] for s in self.surfaces]
+        return (np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3),
+                np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3))

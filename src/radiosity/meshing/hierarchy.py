@@ -288,9 +288,8 @@ def build_hierarchy(scene: Scene) -> Hierarchy:
         (pi x the material's radiance) per surface.
     """
     corners, quad, surf = root_cells(scene)
-    mats = [scene.materials[s.material] for s in scene.surfaces]
-    refl = np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3)
-    emis = np.pi * np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3)
+    refl, radiance = scene.surface_optics()
+    emis = np.pi * radiance
     h = Hierarchy(corners, quad, surf, refl, emis)
     n = h.n
     lo_e, hi_e = corners.min(axis=1), corners.max(axis=1)

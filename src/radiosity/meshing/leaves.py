@@ -80,7 +80,7 @@ def leaf_mesh(h: Hierarchy, scene: Scene, leaves=None) -> tuple[Mesh, np.ndarray
         vertices = np.zeros((0, 3))
     cells = np.full((n, 4), -1, dtype=np.int64)
     cells[used] = inverse
-    mats = [scene.materials[s.material] for s in scene.surfaces]
+    reflectance, emitted_radiance = scene.surface_optics()
     mesh = Mesh(
         vertices=np.ascontiguousarray(vertices, dtype=np.float64),
         patches=cells,
@@ -89,7 +89,7 @@ def leaf_mesh(h: Hierarchy, scene: Scene, leaves=None) -> tuple[Mesh, np.ndarray
         element_patch=np.arange(n, dtype=np.int64),
         surface_names=[s.name for s in scene.surfaces],
         surface_materials=[s.material for s in scene.surfaces],
-        reflectance=np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3),
-        emitted_radiance=np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3),
+        reflectance=reflectance,
+        emitted_radiance=emitted_radiance,
     )
     return mesh, ids.astype(np.int64)

@@ -786,7 +786,7 @@ def assemble_mesh(scene: Scene, parts) -> Mesh:
         verts.append(v)
         nv += len(v)
         npch += len(p)
-    mats = [scene.materials[s.material] for s in scene.surfaces]
+    reflectance, emitted_radiance = scene.surface_optics()
     return Mesh(
         vertices=np.concatenate(verts),
         patches=np.concatenate(pats).astype(np.int64),
@@ -795,8 +795,8 @@ def assemble_mesh(scene: Scene, parts) -> Mesh:
         element_patch=np.concatenate(epatch).astype(np.int64),
         surface_names=[s.name for s in scene.surfaces],
         surface_materials=[s.material for s in scene.surfaces],
-        reflectance=np.array([m.diffuse for m in mats]),
-        emitted_radiance=np.array([m.emission for m in mats]),
+        reflectance=reflectance,
+        emitted_radiance=emitted_radiance,
     )
 
 
