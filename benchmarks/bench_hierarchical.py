@@ -38,9 +38,7 @@ scene = radiosity.load(name)
 t0 = time.perf_counter()
 h = build_hierarchy(scene)
 n = h.n_roots
-cells = np.arange(4 * n).reshape(n, 4)
-cells[~h.is_quad[:n], 3] = -1
-rs = RayScene(h.corners[:n].reshape(-1, 3), cells)
+rs = RayScene(*h.root_mesh())
 t1 = time.perf_counter()
 sol = solve_hierarchical(h, rs, epsilon=eps, min_area=min_area * float(h.area[:n].sum()))
 t2 = time.perf_counter()

@@ -215,7 +215,7 @@ def main(argv=None):
         record("discontinuity + h", f"dmh_{f}", with_h(dm_base, f))
 
     print()
-    print(f"| method | elements | patches | image error | time s |")
+    print("| method | elements | patches | image error | time s |")
     print("|---|---|---|---|---|")
     seen = set()
     for r in sorted(rows, key=lambda r: (r["method"], r["elements"])):

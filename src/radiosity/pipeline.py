@@ -349,14 +349,6 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     return Result(scene, mesh, F, sol, radiosity, timings, settings=settings)
 
 
-def _root_cells(h):
-    """Corner rows (4 per root element) and cells of the hierarchy's root elements."""
-    n = h.n_roots
-    cells = np.arange(4 * n).reshape(n, 4)
-    cells[~h.is_quad[:n], 3] = -1
-    return h.corners[:n].reshape(-1, 3), cells
-
-
 def _leaf_result_mesh(h, scene, leaves, radiosity):
     """The conforming leaf mesh, the leaves' radiosity (P, 3), per element (E, 3), leaf ids."""
     from .meshing.leaves import leaf_mesh
@@ -414,7 +406,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
-        ray_scene = RayScene(*_root_cells(h))
+        ray_scene = RayScene(*h.root_mesh())
     roots, _ = leaf_mesh(h, scene, np.arange(h.n_roots))
     _warn_if_silly(scene, roots, settings)
     max_links = ff.max_links if ff.max_links is not None else default_max_links()

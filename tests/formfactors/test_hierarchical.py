@@ -12,10 +12,7 @@ from radiosity.solvers.hierarchical import solve_hierarchical
 
 
 def _ray_scene(h):
-    n = h.n_roots
-    cells = np.arange(4 * n).reshape(n, 4)
-    cells[~h.is_quad[:n], 3] = -1
-    return RayScene(h.corners[:n].reshape(-1, 3), cells)
+    return RayScene(*h.root_mesh())
 
 
 def _solve(scene, **kw):

@@ -103,6 +103,14 @@ class Hierarchy:
             new[:self.n] = old[:self.n]
             setattr(self, name, new)
 
+    def root_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """The root elements as corner rows (4 R, 3) and cells (R, 4), -1 padding
+        triangles: the geometry a :class:`radiosity.rays.RayScene` is built on."""
+        n = self.n_roots
+        cells = np.arange(4 * n).reshape(n, 4)
+        cells[~self.is_quad[:n], 3] = -1
+        return self.corners[:n].reshape(-1, 3), cells
+
     def leaves(self) -> np.ndarray:
         """Ids of the elements without children, (L,) int64."""
         return np.flatnonzero(self.child[:self.n] < 0)
