@@ -207,7 +207,8 @@ def _pick_root(cum, first, last, x):
 def _uniform(seed, i, k):
     """A uniform number in [0, 1) from (seed, candidate, draw): SplitMix64 of a counter,
     so that the draws do not depend on which thread takes which candidate."""
-    x = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(i) * np.uint64(0xD1B54A32D192ED03)
+    x = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
+         + np.uint64(i) * np.uint64(0xD1B54A32D192ED03)
          + np.uint64(k) * np.uint64(0x8CB92BA72F3D8DD7))
     x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
@@ -223,87 +224,90 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
     cluster at once (too close, or straddling the receiver's plane).
     """
-    for i in prange(len(pr)):
+    # blocks of candidates, the scratch buffers allocated once per block
+    n_blocks = min(len(pr), 256)
+    for blk in prange(n_blocks):
         poly = np.empty((4, 3))
         dist = np.empty(8)
         buf = np.empty((8, 3))
-        r, s = pr[i], ps[i]
-        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
-        if not need_F:
-            pass                   # a second look: only the rays
-        elif s >= 0:
-            m = 4 if is_quad[s] else 3
-            for k in range(m):
-                for d in range(3):
-                    poly[k, d] = corners[s, k, d]
-            # the mean over equal-area points of the receiver: the form factor
-            # peaks along the receiver's edges next to its source (adjacent walls),
-            # where a centroid alone underestimates it; 16 points close by, 4 at
-            # a few sizes, the centroid far away
-            dx = centroid[s, 0] - centroid[r, 0]
-            dy = centroid[s, 1] - centroid[r, 1]
-            dz = centroid[s, 2] - centroid[r, 2]
-            ratio = math.sqrt(dx * dx + dy * dy + dz * dz) / math.sqrt(area[r] + area[s])
-            k_pts = 64 if ratio < 1.0 else (16 if ratio < 2.0 else (4 if ratio < 6.0 else 1))
-            F = 0.0
-            for k in range(k_pts):
-                q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
-                F += max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
-                                             dist, buf))
-            F /= k_pts
-            F_out[i] = F
-            kind[i] = 1 if F > 0 else 0
-        else:
-            c = -s - 1
-            d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
-            h = cos_r * d          # height of the cluster's centre over the receiver's plane
-            if h <= -rad:
-                kind[i] = 0        # wholly behind the receiver
-                F_out[i] = 0.0
-                continue
-            if d < 2.0 * rad or h < rad:
-                kind[i] = 2
-                F_out[i] = 0.0
-                continue
-            F_out[i] = max(cos_r, 0.0) / (math.pi * d * d)
-            kind[i] = 1
-        if kind[i] != 1:
-            for k in range(n_rays):
-                tfar[i * n_rays + k] = -1.0
-            continue
-        # shadow rays: receiver point -> a point of the source's surfaces. Only
-        # pairs that face each other count: the form factor above already leaves
-        # out what lies behind either plane, and a segment into a surface's back
-        # would count as blocked (its own solid is in the way)
-        for k in range(n_rays):
-            j = i * n_rays + k
-            tfar[j] = -1.0                    # not traced, not counted
-            for attempt in range(4):
-                base = 8 * (4 * k + attempt)
-                q = _sample_element(corners, is_quad, r, _uniform(seed, i, base),
-                                    _uniform(seed, i, base + 1))
-                if s >= 0:
-                    e = s
-                else:
-                    c = -s - 1
-                    e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, base + 2))
-                t = _sample_element(corners, is_quad, e, _uniform(seed, i, base + 3),
-                                    _uniform(seed, i, base + 4))
-                dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
-                cr = dx * nx + dy * ny + dz * nz
-                cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
-                if cr <= 0.0 or cs <= 0.0:
+        for i in range(blk * len(pr) // n_blocks, (blk + 1) * len(pr) // n_blocks):
+            r, s = pr[i], ps[i]
+            nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
+            if not need_F:
+                pass                   # a second look: only the rays
+            elif s >= 0:
+                m = 4 if is_quad[s] else 3
+                for k in range(m):
+                    for d in range(3):
+                        poly[k, d] = corners[s, k, d]
+                # the mean over equal-area points of the receiver: the form factor
+                # peaks along the receiver's edges next to its source (adjacent walls),
+                # where a centroid alone underestimates it; 16 points close by, 4 at
+                # a few sizes, the centroid far away
+                dx = centroid[s, 0] - centroid[r, 0]
+                dy = centroid[s, 1] - centroid[r, 1]
+                dz = centroid[s, 2] - centroid[r, 2]
+                ratio = math.sqrt(dx * dx + dy * dy + dz * dz) / math.sqrt(area[r] + area[s])
+                k_pts = 64 if ratio < 1.0 else (16 if ratio < 2.0 else (4 if ratio < 6.0 else 1))
+                F = 0.0
+                for k in range(k_pts):
+                    q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
+                    F += max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
+                                                 dist, buf))
+                F /= k_pts
+                F_out[i] = F
+                kind[i] = 1 if F > 0 else 0
+            else:
+                c = -s - 1
+                d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
+                h = cos_r * d          # height of the cluster's centre over the receiver's plane
+                if h <= -rad:
+                    kind[i] = 0        # wholly behind the receiver
+                    F_out[i] = 0.0
                     continue
-                ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
-                dx = t[0] + eps * normal[e, 0] - ox
-                dy = t[1] + eps * normal[e, 1] - oy
-                dz = t[2] + eps * normal[e, 2] - oz
-                L = math.sqrt(dx * dx + dy * dy + dz * dz)
-                inv = 1.0 / max(L, 1e-300)
-                org[j, 0], org[j, 1], org[j, 2] = ox, oy, oz
-                dirs[j, 0], dirs[j, 1], dirs[j, 2] = dx * inv, dy * inv, dz * inv
-                tfar[j] = max(L - eps, 0.0)
-                break
+                if d < 2.0 * rad or h < rad:
+                    kind[i] = 2
+                    F_out[i] = 0.0
+                    continue
+                F_out[i] = max(cos_r, 0.0) / (math.pi * d * d)
+                kind[i] = 1
+            if kind[i] != 1:
+                for k in range(n_rays):
+                    tfar[i * n_rays + k] = -1.0
+                continue
+            # shadow rays: receiver point -> a point of the source's surfaces. Only
+            # pairs that face each other count: the form factor above already leaves
+            # out what lies behind either plane, and a segment into a surface's back
+            # would count as blocked (its own solid is in the way)
+            for k in range(n_rays):
+                j = i * n_rays + k
+                tfar[j] = -1.0                    # not traced, not counted
+                for attempt in range(4):
+                    base = 8 * (4 * k + attempt)
+                    q = _sample_element(corners, is_quad, r, _uniform(seed, i, base),
+                                        _uniform(seed, i, base + 1))
+                    if s >= 0:
+                        e = s
+                    else:
+                        c = -s - 1
+                        e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, base + 2))
+                    t = _sample_element(corners, is_quad, e, _uniform(seed, i, base + 3),
+                                        _uniform(seed, i, base + 4))
+                    dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
+                    cr = dx * nx + dy * ny + dz * nz
+                    cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
+                    if cr <= 0.0 or cs <= 0.0:
+                        continue
+                    ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
+                    dx = t[0] + eps * normal[e, 0] - ox
+                    dy = t[1] + eps * normal[e, 1] - oy
+                    dz = t[2] + eps * normal[e, 2] - oz
+                    L = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    inv = 1.0 / max(L, 1e-300)
+                    org[j, 0], org[j, 1], org[j, 2] = ox, oy, oz
+                    dirs[j, 0], dirs[j, 1], dirs[j, 2] = dx * inv, dy * inv, dz * inv
+                    tfar[j] = max(L - eps, 0.0)
+                    break
 
 
 @njit(inline="always")
