@@ -48,7 +48,7 @@ t3 = time.perf_counter()
 print(json.dumps(dict(
     polygons=int(sum(s.n_faces for s in scene.surfaces)), roots=int(n),
     leaves=int(len(ids)), elements=int(h.n), links=int(sol.links.n),
-    cluster_links=int(len(sol.links.c_recv)), rays=int(sol.links.rays),
+    cluster_links=int(len(sol.links.c_recv) + len(sol.links.g_recv)), rays=int(sol.links.rays),
     bytes_per_link=sol.links.nbytes() / max(sol.links.n, 1),
     build_s=t1 - t0, refine_s=sum(p["refine_s"] for p in sol.history),
     solve_s=sum(p["solve_s"] for p in sol.history), leaf_mesh_s=t3 - t2,

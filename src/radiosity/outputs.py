@@ -367,6 +367,7 @@ def hierarchical_stats(result) -> dict:
         "links": n_links,
         "element_links": int(len(links.recv)),
         "cluster_links": int(len(links.c_recv)),
+        "cluster_receiver_links": int(len(links.g_recv)),
         "rays": int(links.rays),
         "link_bytes": int(links.nbytes()),
         "bytes_per_link": float(links.nbytes() / n_links) if n_links else None,

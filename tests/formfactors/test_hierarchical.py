@@ -47,6 +47,31 @@ def test_receiver_radiosity_matches_the_closed_form_factor(src, exact):
     assert _surface_mean(h, sol, leaves, 0)[0] / 0.5 == pytest.approx(exact, rel=0.01)
 
 
+def _tiles(z, n, up):
+    """The unit square at height z as n x n quads, facing +z when ``up``."""
+    out = []
+    for i in range(n):
+        for j in range(n):
+            x0, x1, y0, y1 = i / n, (i + 1) / n, j / n, (j + 1) / n
+            p = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])
+            out.append(p if up else p[::-1])
+    return out
+
+
+def test_far_tiled_plates_are_linked_cluster_to_cluster_and_match_the_closed_form():
+    # two unit squares 6 apart, each 256 tiles: an element-only receiver needs a
+    # link per receiving tile; clusters receiving need a handful, and the mean
+    # irradiance still matches the view factor
+    m = {"r": Material("r", diffuse=(0.5,) * 3),
+         "e": Material("e", diffuse=(0.0,) * 3, emission=(1 / np.pi,) * 3)}
+    scene = Scene([Surface.from_polygons("recv", "r", _tiles(0.0, 16, True)),
+                   Surface.from_polygons("src", "e", _tiles(6.0, 16, False))], m)
+    h, sol, leaves = _solve(scene, epsilon=1e-3, min_area=1e-6)
+    assert _surface_mean(h, sol, leaves, 0)[0] / 0.5 == pytest.approx(
+        parallel_rectangles(1, 1, 6), rel=0.015)
+    assert len(sol.links.g_recv) > 0 and sol.links.n < 256 / 4
+
+
 def _box(lo, hi, inward):
     x0, y0, z0 = lo
     x1, y1, z1 = hi

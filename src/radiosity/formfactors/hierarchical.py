@@ -1,17 +1,18 @@
 """Links of hierarchical radiosity with clustering: refinement by a BF oracle.
 
 A *link* carries light from a source node (an element or a cluster) to a
-receiving element; its coefficient is the form factor times the visible
-fraction. Refinement starts from every root element receiving from the root
-cluster and splits a candidate link while its estimated transfer
+receiving node (an element or a cluster); its coefficient is the form factor
+times the visible fraction. Refinement starts from the root cluster receiving
+from itself and splits a candidate link while its estimated transfer
 
     delta = A_r * rho_r * F_rs * B_s        (power, luminance-weighted)
 
 exceeds ``epsilon`` times the scene's emitted power, splitting the larger side
 (a cluster into its children; an element into four) until both sides are at
 the minimum area (Hanrahan, Salzman & Aupperle 1991; Smits, Arvo & Greenberg
-1994). Receivers are always elements, so a receiver's cosine is exact; sources
-may be clusters.
+1994). A cluster receives too, so that two groups far apart (or two rooms
+behind a wall) are settled by one link and one set of rays, not one per
+element: the links grow with the elements, not with their pairs.
 
 - **Element source.** ``F`` is Lambert's exact point-to-polygon form factor
   from the receiver's centroid (clipped to its front half-space), times the
@@ -22,8 +23,15 @@ may be clusters.
   and the direction, and the gather evaluates ``Q`` towards the receiver with
   the current radiosity. A cluster closer than twice its radius, or whose
   bounding sphere straddles the receiver's plane, is always split.
+- **Cluster receiver.** Both ends are points at their centres (at least twice
+  their radii apart, or the larger is split); the link stores ``V / (pi d^2)``
+  and the direction; the gather takes the source's exitance towards the
+  receiver and files it per axis direction, and each element inside takes it
+  by its own normal (exact for axis-aligned surfaces). Its transfer is judged
+  by the receiver's projected area towards the source and its largest
+  reflectance.
 - **Visibility.** ``rays`` jittered segments per candidate, from random points
-  of the receiver to random points of the source's actual surfaces (a
+  of the receiver's actual surfaces to random points of the source's (a
   cluster's are drawn by area among its root elements, front-facing ones
   preferred), through the one Embree scene of all root elements. Partial
   visibility is a fraction; a partly visible link is judged by its unoccluded
@@ -33,8 +41,8 @@ may be clusters.
   of the time, and darken shadows).
 
 Links live in flat arrays: element links 12 bytes (int32 receiver, int32
-source, float32 coefficient), cluster links 24 bytes (plus a float32
-direction).
+source, float32 coefficient), links with a cluster at either end 24 bytes (plus a
+float32 direction).
 """
 
 from __future__ import annotations
@@ -48,7 +56,8 @@ from ..jit import njit
 from ..meshing.hierarchy import Hierarchy, subdivide
 from .lambert import _point_polygon
 
-__all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays", "directional_exitance"]
+__all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays", "directional_exitance",
+           "node_exitance", "link_transfer", "cluster_reflectance"]
 
 #: A partly visible cluster link is accepted only below this fraction of the tolerance
 #: (none: it is split down to elements, whose own rays tell what is behind a wall).
@@ -77,6 +86,14 @@ class Links:
         ``V cos_r / (pi d^2)``, scene units^-2.
     c_dir : (K, 3) float32
         Unit direction from the cluster's centre to the receiver.
+    g_recv : (G,) int32
+        Receiving cluster.
+    g_src : (G,) int32
+        Source: element id, or ``-(cluster + 1)``.
+    g_coef : (G,) float32
+        ``V / (pi d^2)`` between the centres, scene units^-2.
+    g_dir : (G, 3) float32
+        Unit direction from the source's centre to the receiving cluster's.
     rays : int
         Shadow rays cast so far.
     """
@@ -89,15 +106,20 @@ class Links:
         self.c_src = np.zeros(0, np.int32)
         self.c_coef = np.zeros(0, np.float32)
         self.c_dir = np.zeros((0, 3), np.float32)
+        self.g_recv = np.zeros(0, np.int32)
+        self.g_src = np.zeros(0, np.int32)
+        self.g_coef = np.zeros(0, np.float32)
+        self.g_dir = np.zeros((0, 3), np.float32)
         self.rays = 0
 
     @property
     def n(self) -> int:
-        return len(self.recv) + len(self.c_recv)
+        return len(self.recv) + len(self.c_recv) + len(self.g_recv)
 
     def nbytes(self) -> int:
         return int(sum(a.nbytes for a in (self.recv, self.src, self.coef, self.c_recv,
-                                          self.c_src, self.c_coef, self.c_dir)))
+                                          self.c_src, self.c_coef, self.c_dir, self.g_recv,
+                                          self.g_src, self.g_coef, self.g_dir)))
 
 
 # --- geometry of one candidate --------------------------------------------------
@@ -216,13 +238,32 @@ def _uniform(seed, i, k):
     return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@njit(inline="always")
+def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
+    """Centre (x, y, z) and bounding radius of node x (element >= 0, cluster -(c+1))."""
+    if x >= 0:
+        cx, cy, cz = centroid[x, 0], centroid[x, 1], centroid[x, 2]
+        rad = 0.0
+        for k in range(4 if is_quad[x] else 3):
+            rad = max(rad, math.sqrt((corners[x, k, 0] - cx) ** 2 + (corners[x, k, 1] - cy) ** 2
+                                     + (corners[x, k, 2] - cz) ** 2))
+        return cx, cy, cz, rad
+    c = -x - 1
+    rad = 0.5 * math.sqrt((cl_hi[c, 0] - cl_lo[c, 0]) ** 2 + (cl_hi[c, 1] - cl_lo[c, 1]) ** 2
+                          + (cl_hi[c, 2] - cl_lo[c, 2]) ** 2)
+    return (0.5 * (cl_lo[c, 0] + cl_hi[c, 0]), 0.5 * (cl_lo[c, 1] + cl_hi[c, 1]),
+            0.5 * (cl_lo[c, 2] + cl_hi[c, 2]), rad)
+
+
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, F_out, kind, org, dirs, tfar):
+             cl_last, cum, n_rays, eps, seed, need_F, split_close, F_out, kind, org, dirs, tfar):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
-    cluster at once (too close, or straddling the receiver's plane).
+    at once, 3 split the receiving cluster at once (too close, or straddling a plane;
+    unless not ``split_close``: under a spent link budget, everything is traced as it is).
+    For a receiving cluster ``F_out`` is ``1 / (pi d^2)`` between the centres.
     """
     # blocks of candidates, the scratch buffers allocated once per block
     n_blocks = min(len(pr), 256)
@@ -232,10 +273,34 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
         buf = np.empty((8, 3))
         for i in range(blk * len(pr) // n_blocks, (blk + 1) * len(pr) // n_blocks):
             r, s = pr[i], ps[i]
-            nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
             if not need_F:
                 pass                   # a second look: only the rays
+            elif r < 0:
+                # a receiving cluster: both ends as points, apart by at least
+                # twice their radii, or the larger is split
+                rx, ry, rz, rr = _centre(corners, is_quad, centroid, cl_lo, cl_hi, r)
+                sx, sy, sz, rs = _centre(corners, is_quad, centroid, cl_lo, cl_hi, s)
+                dx, dy, dz = rx - sx, ry - sy, rz - sz
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                F_out[i] = 0.0
+                if s >= 0:
+                    hs = dx * normal[s, 0] + dy * normal[s, 1] + dz * normal[s, 2]
+                    if hs <= -rr:
+                        kind[i] = 0    # wholly behind the source
+                    elif hs < rr or d < 2.0 * (rr + rs):
+                        kind[i] = 3
+                    else:
+                        kind[i] = 1
+                elif d < 2.0 * (rr + rs):
+                    kind[i] = 3 if rr >= rs else 2
+                else:
+                    kind[i] = 1
+                if kind[i] > 1 and not split_close:
+                    kind[i] = 1
+                if kind[i] == 1:
+                    F_out[i] = 1.0 / (math.pi * max(d, rr + rs) ** 2)
             elif s >= 0:
+                nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
                 m = 4 if is_quad[s] else 3
                 for k in range(m):
                     for d in range(3):
@@ -265,17 +330,18 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                     kind[i] = 0        # wholly behind the receiver
                     F_out[i] = 0.0
                     continue
-                if d < 2.0 * rad or h < rad:
+                if (d < 2.0 * rad or h < rad) and split_close:
                     kind[i] = 2
                     F_out[i] = 0.0
                     continue
-                F_out[i] = max(cos_r, 0.0) / (math.pi * d * d)
+                F_out[i] = max(cos_r, 0.0) / (math.pi * max(d, rad) ** 2)
                 kind[i] = 1
             if kind[i] != 1:
                 for k in range(n_rays):
                     tfar[i * n_rays + k] = -1.0
                 continue
-            # shadow rays: receiver point -> a point of the source's surfaces. Only
+            # shadow rays: a point of the receiver's surfaces -> a point of the
+            # source's (a cluster's drawn by area among its root elements). Only
             # pairs that face each other count: the form factor above already leaves
             # out what lies behind either plane, and a segment into a surface's back
             # would count as blocked (its own solid is in the way)
@@ -284,7 +350,12 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 tfar[j] = -1.0                    # not traced, not counted
                 for attempt in range(4):
                     base = 8 * (4 * k + attempt)
-                    q = _sample_element(corners, is_quad, r, _uniform(seed, i, base),
+                    if r >= 0:
+                        er = r
+                    else:
+                        cr = -r - 1
+                        er = _pick_root(cum, cl_first[cr], cl_last[cr], _uniform(seed, i, base + 5))
+                    q = _sample_element(corners, is_quad, er, _uniform(seed, i, base),
                                         _uniform(seed, i, base + 1))
                     if s >= 0:
                         e = s
@@ -293,10 +364,11 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                         e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, base + 2))
                     t = _sample_element(corners, is_quad, e, _uniform(seed, i, base + 3),
                                         _uniform(seed, i, base + 4))
+                    nx, ny, nz = normal[er, 0], normal[er, 1], normal[er, 2]
                     dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
-                    cr = dx * nx + dy * ny + dz * nz
+                    cr_ = dx * nx + dy * ny + dz * nz
                     cs = -(dx * normal[e, 0] + dy * normal[e, 1] + dz * normal[e, 2])
-                    if cr <= 0.0 or cs <= 0.0:
+                    if cr_ <= 0.0 or cs <= 0.0:
                         continue
                     ox, oy, oz = q[0] + eps * nx, q[1] + eps * ny, q[2] + eps * nz
                     dx = t[0] + eps * normal[e, 0] - ox
@@ -311,11 +383,53 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
 
 
 @njit(inline="always")
-def _unoccluded_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi, B, Q, refl,
-                         lum):
-    """The oracle's estimate A_r rho_r F B_s (luminance) of a candidate, ignoring occlusion."""
-    sr = surface[r]
+def _point(centroid, cl_lo, cl_hi, x):
+    if x >= 0:
+        return centroid[x, 0], centroid[x, 1], centroid[x, 2]
+    c = -x - 1
+    return (0.5 * (cl_lo[c, 0] + cl_hi[c, 0]), 0.5 * (cl_lo[c, 1] + cl_hi[c, 1]),
+            0.5 * (cl_lo[c, 2] + cl_hi[c, 2]))
+
+
+@njit(inline="always")
+def cluster_link_direction(centroid, cl_lo, cl_hi, r, s):
+    """Unit direction (x, y, z) from source node s to receiving node r, centre to centre."""
+    rx, ry, rz = _point(centroid, cl_lo, cl_hi, r)
+    sx, sy, sz = _point(centroid, cl_lo, cl_hi, s)
+    dx, dy, dz = rx - sx, ry - sy, rz - sz
+    inv = 1.0 / max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-300)
+    return dx * inv, dy * inv, dz * inv
+
+
+@njit(inline="always")
+def node_exitance(B, Q, area, normal, s, wx, wy, wz, ch):
+    """Exitance x projected area of node s (element or cluster) towards unit w, channel ch:
+    an element by its own cosine, a cluster by :func:`directional_exitance`."""
+    if s >= 0:
+        return B[s, ch] * area[s] * max(0.0, normal[s, 0] * wx + normal[s, 1] * wy
+                                        + normal[s, 2] * wz)
+    return directional_exitance(Q, -s - 1, wx, wy, wz, ch)
+
+
+@njit(inline="always")
+def link_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi, cl_proj, cl_rho, B, Q,
+                  refl, lum):
+    """The oracle's estimate of a candidate's transfer (luminance, W), ignoring occlusion:
+    ``A_r rho_r F B_s`` for an element pair; through the source's directional exitance for
+    a source cluster; a receiving cluster by its projected area towards the source and its
+    largest reflectance, with ``F = 1 / (pi d^2)``."""
     delta = 0.0
+    if r < 0:
+        c = -r - 1
+        wx, wy, wz = cluster_link_direction(centroid, cl_lo, cl_hi, r, s)
+        for ch in range(3):
+            delta += lum[ch] * node_exitance(B, Q, area, normal, s, wx, wy, wz, ch)
+        # the receiver's contents that face the source (direction -w)
+        proj = (cl_proj[c, 1] * wx if wx > 0 else -cl_proj[c, 0] * wx)
+        proj += (cl_proj[c, 3] * wy if wy > 0 else -cl_proj[c, 2] * wy)
+        proj += (cl_proj[c, 5] * wz if wz > 0 else -cl_proj[c, 4] * wz)
+        return delta * cl_rho[c] * proj * F
+    sr = surface[r]
     if s >= 0:
         for ch in range(3):
             delta += lum[ch] * refl[sr, ch] * B[s, ch]
@@ -329,34 +443,50 @@ def _unoccluded_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi,
 
 @njit
 def _small_and_blocked(pr, ps, F, kind, hits, valid, area, surface, centroid, normal, cl_lo,
-                       cl_hi, B, Q, refl, lum, low, limit):
+                       cl_hi, cl_proj, cl_rho, B, Q, refl, lum, low, limit):
     """Candidates whose rays all missed and whose unoccluded transfer is in (low, limit]:
     small enough to be dropped for it (larger ones are split regardless)."""
     out = np.zeros(len(pr), np.bool_)
     for i in range(len(pr)):
         if kind[i] == 1 and hits[i] == 0 and valid[i] > 0:
-            d = _unoccluded_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal,
-                                     cl_lo, cl_hi, B, Q, refl, lum)
+            d = link_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal, cl_lo, cl_hi,
+                              cl_proj, cl_rho, B, Q, refl, lum)
             out[i] = low < d <= limit
     return out
 
 
 @njit
+def cluster_reflectance(refl, surface, lum, cl_first, cl_last, cl_left, cl_right):
+    """Largest luminance reflectance of each cluster's contents, (C,) (children before parents)."""
+    C = len(cl_first)
+    out = np.zeros(C)
+    for c in range(C - 1, -1, -1):
+        if cl_left[c] < 0:
+            for e in range(cl_first[c], cl_last[c]):
+                rho = 0.0
+                for ch in range(3):
+                    rho += lum[ch] * refl[surface[e], ch]
+                out[c] = max(out[c], rho)
+        else:
+            out[c] = max(out[cl_left[c]], out[cl_right[c]])
+    return out
+
+
+@njit
 def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
-            cl_last, cl_lo, cl_hi, cl_area, B, Q, refl, lum, eps_abs, min_area,
-            out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, new_r, new_s,
-            out_F, out_part, out_cF, out_cpart):
+            cl_last, cl_lo, cl_hi, cl_area, cl_proj, cl_rho, B, Q, refl, lum, eps_abs, min_area,
+            out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, out_gr, out_gs,
+            out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF, out_cpart):
     """Accept or split each candidate; returns counts and the new element count."""
     corners, is_quad, area, normal, centroid, parent, child, surface = h_arrays
-    n_l = n_c = n_new = 0
+    n_l = n_c = n_g = n_new = 0
     n = n_elem
     for i in range(len(pr)):
         r, s = pr[i], ps[i]
         if kind[i] == 0:
             continue
         split_src = kind[i] == 2
-        V = 0.0
-        if not split_src:
+        if kind[i] == 1:
             hits, valid = n_hits[i], n_valid[i]
             # no facing pair found (a cluster whose sampled contents all faced
             # away): nothing is known, so never trust it as visible; refine it
@@ -364,19 +494,27 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             # a partly blocked candidate is judged by its unoccluded transfer, so
             # that shadow boundaries refine
             Vj = V if (hits == valid and valid > 0) else 1.0
-            delta = _unoccluded_transfer(r, s, F[i], area, surface, centroid, normal, cl_lo,
-                                         cl_hi, B, Q, refl, lum) * Vj
-            can_r = area[r] >= 4.0 * min_area
+            delta = link_transfer(r, s, F[i], area, surface, centroid, normal, cl_lo, cl_hi,
+                                  cl_proj, cl_rho, B, Q, refl, lum) * Vj
+            if r >= 0:
+                can_r = area[r] >= 4.0 * min_area
+                size_r = area[r]
+            else:
+                can_r = True
+                size_r = cl_area[-r - 1]
             if s >= 0:
                 can_s = area[s] >= 4.0 * min_area
                 size_s = area[s]
             else:
                 can_s = True
                 size_s = cl_area[-s - 1]
-            # a partly visible cluster link is where light leaks: its rays saw
-            # some of the contents, its exitance is all of them (a lit room
-            # behind a wall); it must be far below the tolerance to stay whole
-            tol = eps_abs if (s >= 0 or hits == valid) else LEAK_FACTOR * eps_abs
+            # a partly visible link with a cluster at either end is where light
+            # leaks: its rays saw some of the contents, its exitance (or its
+            # receiving area) is all of them (a lit room behind a wall); it is
+            # split down to elements, whose own rays tell what is behind a wall
+            tol = eps_abs
+            if not ((s >= 0 and r >= 0) or hits == valid or eps_abs == np.inf):
+                tol = LEAK_FACTOR * eps_abs
             if valid > 0 and hits == 0:
                 # wholly blocked, even to a second look with more rays: dropped when
                 # small, split when not (a quarter of a floor 25% visible is missed
@@ -387,7 +525,12 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
                 if valid == 0:
                     continue      # small, and not seen: no link
                 part = 0 < hits < valid
-                if s >= 0:
+                if r < 0:
+                    wx, wy, wz = cluster_link_direction(centroid, cl_lo, cl_hi, r, s)
+                    out_gr[n_g], out_gs[n_g], out_gcoef[n_g] = -r - 1, s, F[i] * V
+                    out_gdir[n_g, 0], out_gdir[n_g, 1], out_gdir[n_g, 2] = wx, wy, wz
+                    n_g += 1
+                elif s >= 0:
                     out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
                     out_F[n_l], out_part[n_l] = F[i], part
                     n_l += 1
@@ -400,7 +543,7 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
                     out_cdir[n_c, 0], out_cdir[n_c, 1], out_cdir[n_c, 2] = wx, wy, wz
                     n_c += 1
                 continue
-            split_src = can_s and (size_s >= area[r] or not can_r)
+            split_src = can_s and (size_s >= size_r or not can_r)
         if split_src:
             if s >= 0:
                 if child[s] < 0:
@@ -419,6 +562,16 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
                     for e in range(cl_first[c], cl_last[c]):
                         new_r[n_new], new_s[n_new] = r, e
                         n_new += 1
+        elif r < 0:
+            c = -r - 1
+            if cl_left[c] >= 0:
+                new_r[n_new], new_s[n_new] = -(cl_left[c] + 1), s
+                new_r[n_new + 1], new_s[n_new + 1] = -(cl_right[c] + 1), s
+                n_new += 2
+            else:
+                for e in range(cl_first[c], cl_last[c]):
+                    new_r[n_new], new_s[n_new] = e, s
+                    n_new += 1
         else:
             if child[r] < 0:
                 n = subdivide(corners, is_quad, area, normal, centroid, parent, child,
@@ -426,13 +579,12 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             for k in range(4):
                 new_r[n_new], new_s[n_new] = child[r] + k, s
                 n_new += 1
-    return n_l, n_c, n_new, n
+    return n_l, n_c, n_g, n_new, n
 
 
 def candidate_arrays(h: Hierarchy):
-    """The first candidates: every root element receiving from the root cluster."""
-    r = np.arange(h.n_roots, dtype=np.int64)
-    return r, np.full(h.n_roots, -1, np.int64)
+    """The first candidate: the root cluster receiving from itself."""
+    return np.full(1, -1, np.int64), np.full(1, -1, np.int64)
 
 
 #: Candidates examined per batch (bounds the working arrays: ~100 bytes each).
@@ -464,7 +616,8 @@ def _tally(owner, blocked, n, hits, valid):
             hits[owner[k]] += 1
 
 
-def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True):
+def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
+           split_close=True):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
     the visible fraction."""
     m = len(pr)
@@ -472,8 +625,8 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True)
     dirs = np.empty((m * n_rays, 3), np.float32)
     tfar = np.empty(m * n_rays, np.float32)
     _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
-             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, F, kind, org, dirs,
-             tfar)
+             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, split_close, F,
+             kind, org, dirs, tfar)
     owner = np.empty(m * n_rays, np.int64)
     n = _compact(kind, org, dirs, tfar, n_rays, org, dirs, tfar, owner)   # in place: k <= j
     hits = np.zeros(m, np.int32)
@@ -525,7 +678,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     capped = False
     rnd = 0
     acc = [[links.recv], [links.src], [links.coef], [links.c_recv], [links.c_src],
-           [links.c_coef], [links.c_dir]]
+           [links.c_coef], [links.c_dir], [links.g_recv], [links.g_src], [links.g_coef],
+           [links.g_dir]]
+    cl_rho = cluster_reflectance(h.reflectance, h.surface, LUMINANCE, h.cl_first, h.cl_last,
+                                 h.cl_left, h.cl_right)
     n_links = links.n
     leaf = h.cl_left < 0
     fan = max(4, int(np.max((h.cl_last - h.cl_first)[leaf])))   # new candidates per split
@@ -548,8 +704,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         m = len(pr)
         F = np.zeros(m)
         kind = np.zeros(m, np.int8)
+        if max_links is not None and n_links + pending + len(pr) >= max_links:
+            capped = True
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
-                                   links)
+                                   links, split_close=not capped)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses
         # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
@@ -558,7 +716,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         for lo, hi, more in ((0.0, 1.0, 4), (1.0, 10.0, 16), (10.0, DROP_FACTOR, 32)):
             again = np.flatnonzero(_small_and_blocked(
                 pr, ps, F, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
-                h.cl_hi, B, Q, h.reflectance, LUMINANCE, lo * epsilon_power,
+                h.cl_hi, h.cl_proj, cl_rho, B, Q, h.reflectance, LUMINANCE, lo * epsilon_power,
                 hi * epsilon_power))
             if len(again):
                 F2 = F[again]
@@ -567,8 +725,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                                     seed * 7919 + rnd + 104729 * more, F2, k2, links,
                                     need_F=False)
                 hits[again], valid[again], frac[again] = h2, v2, f2
-        if max_links is not None and n_links + pending + len(pr) >= max_links:
-            capped = True
+        if capped:
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
         else:
             min_area_now, eps_now = min_area, epsilon_power
@@ -582,17 +739,22 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         out_cs = np.empty(m, np.int32)
         out_ccoef = np.empty(m, np.float32)
         out_cdir = np.empty((m, 3), np.float32)
+        out_gr = np.empty(m, np.int32)
+        out_gs = np.empty(m, np.int32)
+        out_gcoef = np.empty(m, np.float32)
+        out_gdir = np.empty((m, 3), np.float32)
         out_F, out_cF = np.empty(m), np.empty(m)
         out_part, out_cpart = np.empty(m, np.bool_), np.empty(m, np.bool_)
         new_r = np.empty(m * fan, np.int64)
         new_s = np.empty(m * fan, np.int64)
         n0 = h.n
         arrays = (h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent, h.child, h.surface)
-        n_l, n_c, n_new, h.n = _decide(
+        n_l, n_c, n_g, n_new, h.n = _decide(
             pr, ps, F, kind, hits, valid, frac, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
-            h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, B, Q, h.reflectance, LUMINANCE,
-            eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
-            new_r, new_s, out_F, out_part, out_cF, out_cpart)
+            h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, h.cl_proj, cl_rho, B, Q, h.reflectance,
+            LUMINANCE, eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef,
+            out_cdir, out_gr, out_gs, out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF,
+            out_cpart)
         # more rays where they disagree: a partly visible link's fraction from
         # five times the rays (it was accepted as small, but a shadow's edge
         # is made of many of them)
@@ -614,13 +776,14 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         # new children start from their parent's radiosity (for the oracle's next look)
         if h.n > n0:
             B[n0:h.n] = B[h.parent[n0:h.n]]
-        for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir),
-                               (n_l, n_l, n_l, n_c, n_c, n_c, n_c)):
+        for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
+                                     out_gr, out_gs, out_gcoef, out_gdir),
+                               (n_l, n_l, n_l, n_c, n_c, n_c, n_c, n_g, n_g, n_g, n_g)):
             lst.append(arr[:k].copy())
-        n_links += n_l + n_c
+        n_links += n_l + n_c + n_g
         if n_new:
             work.append((new_r[:n_new].copy(), new_s[:n_new].copy()))
             pending += n_new
-    links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir = (
-        np.concatenate(x) for x in acc)
+    (links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir,
+     links.g_recv, links.g_src, links.g_coef, links.g_dir) = (np.concatenate(x) for x in acc)
     return B, capped

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays,
-                                        directional_exitance, refine_links)
+from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, cluster_reflectance,
+                                        directional_exitance, link_transfer, node_exitance,
+                                        refine_links)
 from ..jit import njit
 from ..meshing.hierarchy import Hierarchy
 
@@ -55,8 +56,9 @@ def _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q):
 
 
 @njit
-def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, B, Q, area, parent, child,
-           surface, refl, emis, G, down, cl_first, cl_last, cl_left, cl_right, normal):
+def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_coef, g_dir, B, Q,
+           area, parent, child, surface, refl, emis, G, down, P, cl_first, cl_last, cl_left,
+           cl_right, cl_parent, normal):
     """One gather + push-pull; returns the largest change of a leaf's radiosity and the
     largest reflected radiosity (B - E) of a leaf, the scale the change is judged by."""
     G[:n] = 0.0
@@ -69,6 +71,30 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, B, Q, area, parent,
         wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
         for ch in range(3):
             G[r, ch] += f * directional_exitance(Q, c, wx, wy, wz, ch)
+    # a receiving cluster gathers irradiance per axis direction (towards the
+    # source, -w), the mirror of a source cluster's exitance; its contents take
+    # it by their own normals
+    P[:] = 0.0
+    for i in range(len(g_recv)):
+        c, s, f = g_recv[i], g_src[i], g_coef[i]
+        wx, wy, wz = g_dir[i, 0], g_dir[i, 1], g_dir[i, 2]
+        for ch in range(3):
+            x = f * node_exitance(B, Q, area, normal, s, wx, wy, wz, ch)
+            P[c, 0, ch] += x * max(0.0, -wx)
+            P[c, 1, ch] += x * max(0.0, wx)
+            P[c, 2, ch] += x * max(0.0, -wy)
+            P[c, 3, ch] += x * max(0.0, wy)
+            P[c, 4, ch] += x * max(0.0, -wz)
+            P[c, 5, ch] += x * max(0.0, wz)
+    if len(g_recv):
+        for c in range(1, len(cl_first)):      # parents before children
+            P[c] += P[cl_parent[c]]
+        for c in range(len(cl_first)):
+            if cl_left[c] < 0:
+                for e in range(cl_first[c], cl_last[c]):
+                    for ch in range(3):
+                        G[e, ch] += directional_exitance(P, c, normal[e, 0], normal[e, 1],
+                                                         normal[e, 2], ch)
     change = 0.0
     reflected = 0.0
     for e in range(n):            # parents before children
@@ -93,9 +119,11 @@ def sweep(h: Hierarchy, links: Links, B, Q, G=None, down=None) -> tuple[float, f
     n = h.n
     G = np.zeros((n, 3)) if G is None else G
     down = np.zeros((n, 3)) if down is None else down
+    P = np.zeros_like(Q)
     return _sweep(n, links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef,
-                  links.c_dir, B, Q, h.area, h.parent, h.child, h.surface, h.reflectance,
-                  h.emission, G, down, h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.normal)
+                  links.c_dir, links.g_recv, links.g_src, links.g_coef, links.g_dir, B, Q,
+                  h.area, h.parent, h.child, h.surface, h.reflectance, h.emission, G, down, P,
+                  h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.cl_parent, h.normal)
 
 
 @njit
@@ -107,31 +135,17 @@ def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
 
 
 @njit
-def _stale_links(recv, src, coef, B, area, refl, surface, lum, eps_abs, min_area):
-    """Links whose transfer now exceeds the tolerance and that can still be split."""
-    out = np.zeros(len(recv), np.bool_)
-    for i in range(len(recv)):
-        r, s = recv[i], src[i]
-        can = area[r] >= 4.0 * min_area or area[s] >= 4.0 * min_area
-        if not can:
+def _stale_links(pr, ps, coef, B, Q, area, surface, centroid, normal, cl_lo, cl_hi, cl_proj,
+                 cl_rho, refl, lum, eps_abs, min_area):
+    """Links (signed node ids, as candidates) whose transfer now exceeds the tolerance and
+    that can still be split."""
+    out = np.zeros(len(pr), np.bool_)
+    for i in range(len(pr)):
+        r, s = pr[i], ps[i]
+        if r >= 0 and s >= 0 and area[r] < 4.0 * min_area and area[s] < 4.0 * min_area:
             continue
-        d = 0.0
-        for ch in range(3):
-            d += lum[ch] * refl[surface[r], ch] * B[s, ch]
-        out[i] = d * coef[i] * area[r] > eps_abs
-    return out
-
-
-@njit
-def _stale_cluster_links(c_recv, c_src, c_coef, c_dir, Q, area, refl, surface, lum, eps_abs):
-    out = np.zeros(len(c_recv), np.bool_)
-    for i in range(len(c_recv)):
-        r, c = c_recv[i], c_src[i]
-        wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
-        d = 0.0
-        for ch in range(3):
-            d += lum[ch] * refl[surface[r], ch] * directional_exitance(Q, c, wx, wy, wz, ch)
-        out[i] = d * c_coef[i] * area[r] > eps_abs
+        out[i] = link_transfer(r, s, coef[i], area, surface, centroid, normal, cl_lo, cl_hi,
+                               cl_proj, cl_rho, B, Q, refl, lum) > eps_abs
     return out
 
 
@@ -235,6 +249,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     ambient = ambient / max(1.0 - rho, 0.05)
     _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance, ambient)
     _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
+    cl_rho = cluster_reflectance(h.reflectance, h.surface, LUMINANCE, h.cl_first, h.cl_last,
+                                 h.cl_left, h.cl_right)
     links = Links()
     sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links)
     pr, ps = candidate_arrays(h)
@@ -273,16 +289,22 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         if p + 1 == passes or sol.capped:
             break
         # multigridding: the links that the new radiosity makes too coarse
-        stale = _stale_links(links.recv, links.src, links.coef, B, h.area, h.reflectance,
-                             h.surface, LUMINANCE, eps_abs, min_area)
-        c_stale = _stale_cluster_links(links.c_recv, links.c_src, links.c_coef, links.c_dir, Q,
-                                       h.area, h.reflectance, h.surface, LUMINANCE, eps_abs)
-        if not stale.any() and not c_stale.any():
+        pr = np.concatenate([links.recv, links.c_recv, -(links.g_recv.astype(np.int64) + 1)])
+        ps = np.concatenate([links.src, -(links.c_src.astype(np.int64) + 1), links.g_src])
+        pr, ps = pr.astype(np.int64), ps.astype(np.int64)
+        coef = np.concatenate([links.coef, links.c_coef, links.g_coef]).astype(np.float64)
+        stale = _stale_links(pr, ps, coef, B, Q, h.area, h.surface, h.centroid, h.normal,
+                             h.cl_lo, h.cl_hi, h.cl_proj, cl_rho, h.reflectance, LUMINANCE,
+                             eps_abs, min_area)
+        if not stale.any():
             break
-        pr = np.concatenate([links.recv[stale], links.c_recv[c_stale]]).astype(np.int64)
-        ps = np.concatenate([links.src[stale], -(links.c_src[c_stale].astype(np.int64) + 1)])
-        keep, c_keep = ~stale, ~c_stale
-        links.recv, links.src, links.coef = links.recv[keep], links.src[keep], links.coef[keep]
-        links.c_recv, links.c_src = links.c_recv[c_keep], links.c_src[c_keep]
-        links.c_coef, links.c_dir = links.c_coef[c_keep], links.c_dir[c_keep]
+        pr, ps = pr[stale], ps[stale]
+        k1, k2 = len(links.recv), len(links.recv) + len(links.c_recv)
+        keep = ~stale
+        links.recv, links.src, links.coef = (x[keep[:k1]] for x in (links.recv, links.src,
+                                                                      links.coef))
+        links.c_recv, links.c_src, links.c_coef, links.c_dir = (
+            x[keep[k1:k2]] for x in (links.c_recv, links.c_src, links.c_coef, links.c_dir))
+        links.g_recv, links.g_src, links.g_coef, links.g_dir = (
+            x[keep[k2:]] for x in (links.g_recv, links.g_src, links.g_coef, links.g_dir))
     return sol
