@@ -1,6 +1,7 @@
 """Accuracy of the Cornell box against the converged path-traced reference.
 
     python benchmarks/bench_accuracy.py [--patches N ...] [--resolution R] [--image docs/images/accuracy.png]
+    python benchmarks/bench_accuracy.py --method hierarchical [--epsilon E ...] [--seed S]
 
 Prints, for each setting, every surface's mean radiance (reference, ours, relative
 difference per channel) and the image's relative L1 error (radiance clamped at 1),
@@ -34,16 +35,22 @@ def main():
     ap.add_argument("--patches", type=int, nargs="+", default=[None])
     ap.add_argument("--resolution", type=int, default=None)
     ap.add_argument("--interpolation", default="gouraud")
+    ap.add_argument("--method", default=None, help="form factor method (default: the program's)")
+    ap.add_argument("--epsilon", type=float, nargs="+", default=[None],
+                    help="hierarchical link tolerances to sweep")
+    ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--image", type=Path, default=None)
     args = ap.parse_args()
     meta = json.loads((REF / "cornell_reference.json").read_text())
     ref = np.load(REF / "cornell_reference.npy")
     scene = load_scene("cornell-box")
     last = None
-    print("| patches | resolution | time s | image rel. L1 | worst surface | worst channel error |")
+    print("| patches | resolution / epsilon | time s | image rel. L1 | worst surface | worst channel error |")
     print("|---|---|---|---|---|---|")
-    for n in args.patches:
-        s = Settings(patches=n, resolution=args.resolution, interpolation=args.interpolation)
+    for n, eps in ((n, e) for n in args.patches for e in args.epsilon):
+        kw = {k: v for k, v in dict(patches=n, resolution=args.resolution, method=args.method,
+                                     epsilon=eps, seed=args.seed).items() if v is not None}
+        s = Settings(interpolation=args.interpolation, **kw)
         t0 = time.perf_counter()
         res = run(scene, s)
         dt = time.perf_counter() - t0
@@ -59,7 +66,9 @@ def main():
             if k > abs(worst[1]):
                 worst = (name, float(rel[np.argmax(np.abs(rel))]))
         err = relative_l1(res.image, ref)
-        print(f"| {res.mesh.n_patches} | {s.form_factors.resolution or 'auto'} | {dt:.1f} | {err:.4f} | "
+        knob = s.form_factors.epsilon if s.form_factors.method == "hierarchical" else (
+            s.form_factors.resolution or "auto")
+        print(f"| {res.mesh.n_patches} | {knob} | {dt:.2f} | {err:.4f} | "
               f"{worst[0]} | {worst[1]:+.2%} |")
         last = (res, rows)
     res, rows = last

@@ -9,6 +9,11 @@ run first, which is not timed.
 
     python benchmarks/bench_hierarchical.py [--sizes cornell-box office:2 office:10 office:40]
                                             [--epsilon 1e-4] [--min-area 1e-6]
+    python benchmarks/bench_hierarchical.py --sizes office:16@2.5e-6 office:160@2.5e-7
+
+``scene@epsilon`` sets one size's tolerance: the tolerance is a fraction of the whole
+floor's emitted power, so a floor ten times larger needs one ten times smaller for the
+same accuracy in each room.
 
 Machine and load are printed with the table: compare rows from one run only.
 """
@@ -75,12 +80,13 @@ def main():
     run("cornell-box", 1e-3, 1e-4)            # compile or load the kernels
     cols = ["polygons", "leaves", "elements", "links", "cluster_links", "rays", "bytes_per_link",
             "build_s", "refine_s", "solve_s", "leaf_mesh_s", "total_s", "peak_mb"]
-    print(f"{'scene':12} " + " ".join(f"{c:>13}" for c in cols))
-    for name in args.sizes:
+    print(f"{'scene':12} " + " ".join(f"{c:>13}" for c in cols), flush=True)
+    for spec in args.sizes:
+        name, _, eps = spec.partition("@")
         t = time.perf_counter()
-        r = run(name, args.epsilon, args.min_area)
+        r = run(name, float(eps) if eps else args.epsilon, args.min_area)
         r["wall"] = time.perf_counter() - t
-        print(f"{name:12} " + " ".join(
+        print(f"{spec:12} " + " ".join(
             f"{r[c]:13.2f}" if isinstance(r[c], float) else f"{r[c]:13d}" for c in cols),
             flush=True)
 

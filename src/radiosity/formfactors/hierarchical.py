@@ -67,6 +67,21 @@ LEAK_FACTOR = 0.0
 #: this many times the tolerance; a larger one is split, and its parts looked at again.
 DROP_FACTOR = 100.0
 
+#: A wholly visible element link is judged by its transfer times its relative spread
+#: (of the form factor over the receiver, and the source's angular size), but never
+#: less than this fraction of its transfer.
+VAR_FLOOR = 0.1
+
+#: Rays (times the candidate's) of the second look at a link accepted for its spread.
+CONFIRM = 4
+
+#: The source's part of a link's spread: this times its size over its distance.
+SOURCE_SIZE = 2.0
+
+#: The 4-, 16- or 64-point mean's error is taken as this many times its distance from
+#: the centroid's value.
+CURVATURE = 3.0
+
 #: Rec. 709 luminance weights: how the oracle weighs the RGB channels.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -257,7 +272,8 @@ def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
 
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, split_close, F_out, kind, org, dirs, tfar):
+             cl_last, cum, n_rays, eps, seed, need_F, split_close, F_out, var_out, kind, org, dirs,
+             tfar):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -313,14 +329,27 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 dy = centroid[s, 1] - centroid[r, 1]
                 dz = centroid[s, 2] - centroid[r, 2]
                 ratio = math.sqrt(dx * dx + dy * dy + dz * dz) / math.sqrt(area[r] + area[s])
-                k_pts = 64 if ratio < 1.0 else (16 if ratio < 2.0 else (4 if ratio < 6.0 else 1))
+                k_pts = 64 if ratio < 1.0 else (16 if ratio < 2.0 else 4)
                 F = 0.0
+                f_lo, f_hi = np.inf, 0.0
                 for k in range(k_pts):
                     q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
-                    F += max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m,
-                                                 dist, buf))
+                    f = max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m, dist, buf))
+                    F += f
+                    f_lo, f_hi = min(f_lo, f), max(f_hi, f)
                 F /= k_pts
                 F_out[i] = F
+                # how far the link's one number is from the truth, relative: the
+                # form factor's spread over the receiver's points, and the source's
+                # angular size (its radiosity is taken as its mean)
+                # and the quadrature's own error, from the centroid's value (a
+                # bright spot under a lamp is flat across the receiver, not even)
+                fc = max(0.0, _point_polygon(centroid[r, 0], centroid[r, 1], centroid[r, 2],
+                                             nx, ny, nz, poly, m, dist, buf))
+                var_out[i] = max((f_hi - f_lo) / F if F > 0 else 1.0,
+                                 CURVATURE * abs(fc - F) / max(F, 1e-300),
+                                 min(1.0, SOURCE_SIZE * math.sqrt(area[s]) / max(ratio * math.sqrt(
+                                     area[r] + area[s]), 1e-300)))
                 kind[i] = 1 if F > 0 else 0
             else:
                 c = -s - 1
@@ -456,6 +485,21 @@ def _small_and_blocked(pr, ps, F, kind, hits, valid, area, surface, centroid, no
 
 
 @njit
+def _judged_by_spread(pr, ps, F, var, kind, hits, valid, area, surface, centroid, normal, cl_lo,
+                      cl_hi, cl_proj, cl_rho, B, Q, refl, lum, eps_abs):
+    """Wholly visible element pairs that only their small spread would accept (their
+    transfer exceeds the tolerance): a few rays can miss a shadow's edge, so these get
+    a second look before they are trusted."""
+    out = np.zeros(len(pr), np.bool_)
+    for i in range(len(pr)):
+        if kind[i] == 1 and pr[i] >= 0 and ps[i] >= 0 and hits[i] == valid[i] and valid[i] > 0:
+            d = link_transfer(pr[i], ps[i], F[i], area, surface, centroid, normal, cl_lo, cl_hi,
+                              cl_proj, cl_rho, B, Q, refl, lum)
+            out[i] = d > eps_abs and d * max(var[i], VAR_FLOOR) <= eps_abs
+    return out
+
+
+@njit
 def cluster_reflectance(refl, surface, lum, cl_first, cl_last, cl_left, cl_right):
     """Largest luminance reflectance of each cluster's contents, (C,) (children before parents)."""
     C = len(cl_first)
@@ -474,7 +518,8 @@ def cluster_reflectance(refl, surface, lum, cl_first, cl_last, cl_left, cl_right
 
 @njit
 def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
-            cl_last, cl_lo, cl_hi, cl_area, cl_proj, cl_rho, B, Q, refl, lum, eps_abs, min_area,
+            cl_last, cl_lo, cl_hi, cl_area, cl_proj, cl_rho, var, B, Q, refl, lum, eps_abs,
+            min_area,
             out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, out_gr, out_gs,
             out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF, out_cpart):
     """Accept or split each candidate; returns counts and the new element count."""
@@ -521,7 +566,8 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
                 # by twenty rays 0.3% of the time, and its whole subtree with it)
                 if delta <= DROP_FACTOR * eps_abs or not (can_r or can_s):
                     continue
-            elif delta <= tol or not (can_r or can_s):
+            elif (delta * (max(var[i], VAR_FLOOR) if (r >= 0 and s >= 0 and hits == valid)
+                           else 1.0) <= tol or not (can_r or can_s)):
                 if valid == 0:
                     continue      # small, and not seen: no link
                 part = 0 < hits < valid
@@ -617,16 +663,17 @@ def _tally(owner, blocked, n, hits, valid):
 
 
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
-           split_close=True):
+           split_close=True, var=None):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
     the visible fraction."""
     m = len(pr)
+    var = np.ones(m) if var is None else var
     org = np.empty((m * n_rays, 3), np.float32)
     dirs = np.empty((m * n_rays, 3), np.float32)
     tfar = np.empty(m * n_rays, np.float32)
     _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
              h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, split_close, F,
-             kind, org, dirs, tfar)
+             var, kind, org, dirs, tfar)
     owner = np.empty(m * n_rays, np.int64)
     n = _compact(kind, org, dirs, tfar, n_rays, org, dirs, tfar, owner)   # in place: k <= j
     hits = np.zeros(m, np.int32)
@@ -704,10 +751,11 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         m = len(pr)
         F = np.zeros(m)
         kind = np.zeros(m, np.int8)
+        var = np.ones(m)
         if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
-                                   links, split_close=not capped)
+                                   links, split_close=not capped, var=var)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses
         # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
@@ -725,6 +773,16 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                                     seed * 7919 + rnd + 104729 * more, F2, k2, links,
                                     need_F=False)
                 hits[again], valid[again], frac[again] = h2, v2, f2
+        again = np.flatnonzero(_judged_by_spread(
+            pr, ps, F, var, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
+            h.cl_hi, h.cl_proj, cl_rho, B, Q, h.reflectance, LUMINANCE, epsilon_power))
+        if len(again) and not capped:
+            h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, CONFIRM * n_rays, eps,
+                                seed * 7919 + rnd + 331337, F[again], np.ones(len(again), np.int8),
+                                links, need_F=False)
+            hits[again] += h2
+            valid[again] += v2
+            frac[again] = hits[again] / np.maximum(valid[again], 1)
         if capped:
             min_area_now, eps_now = np.inf, np.inf        # accept everything pending
         else:
@@ -751,7 +809,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         arrays = (h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent, h.child, h.surface)
         n_l, n_c, n_g, n_new, h.n = _decide(
             pr, ps, F, kind, hits, valid, frac, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
-            h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, h.cl_proj, cl_rho, B, Q, h.reflectance,
+            h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, h.cl_proj, cl_rho, var, B, Q, h.reflectance,
             LUMINANCE, eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef,
             out_cdir, out_gr, out_gs, out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF,
             out_cpart)
