@@ -3,7 +3,7 @@
 Prints, per scene: input polygons, root elements, leaves, elements, links (and
 cluster links), shadow rays, bytes per link, refinement and solve seconds,
 the leaf mesh (with T-vertices removed) seconds, and the process's peak
-resident memory after the run. Each size runs in a fresh process, so the peak
+resident memory after the solve and after the whole run. Each size runs in a fresh process, so the peak
 is that size's own; kernels are compiled (or loaded from the cache) by a warm-up
 run first, which is not timed.
 
@@ -47,6 +47,7 @@ rs = RayScene(*h.root_mesh())
 t1 = time.perf_counter()
 sol = solve_hierarchical(h, rs, epsilon=eps, min_area=min_area * float(h.area[:n].sum()))
 t2 = time.perf_counter()
+peak_solve = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 mesh, ids = leaf_mesh(h, scene)
 fine, _, _ = conforming_fans(mesh, sol.radiosity[ids])
 t3 = time.perf_counter()
@@ -57,7 +58,7 @@ print(json.dumps(dict(
     bytes_per_link=sol.links.nbytes() / max(sol.links.n, 1),
     build_s=t1 - t0, refine_s=sum(p["refine_s"] for p in sol.history),
     solve_s=sum(p["solve_s"] for p in sol.history), leaf_mesh_s=t3 - t2,
-    total_s=t3 - t0, peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
+    total_s=t3 - t0, solve_peak_mb=peak_solve, peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
 """
 
 
@@ -79,7 +80,7 @@ def main():
           f"epsilon {args.epsilon}, min_area {args.min_area} of the scene's area")
     run("cornell-box", 1e-3, 1e-4)            # compile or load the kernels
     cols = ["polygons", "leaves", "elements", "links", "cluster_links", "rays", "bytes_per_link",
-            "build_s", "refine_s", "solve_s", "leaf_mesh_s", "total_s", "peak_mb"]
+            "build_s", "refine_s", "solve_s", "leaf_mesh_s", "total_s", "solve_peak_mb", "peak_mb"]
     print(f"{'scene':12} " + " ".join(f"{c:>13}" for c in cols), flush=True)
     for spec in args.sizes:
         name, _, eps = spec.partition("@")

@@ -734,7 +734,8 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     fan = max(4, int(np.max((h.cl_last - h.cl_first)[leaf])))   # new candidates per split
     # a stack of candidate batches, at most CHUNK each: memory stays bounded by
     # the links made, not by how wide the refinement fans out
-    work = [(np.asarray(pr, np.int64), np.asarray(ps, np.int64))]
+    # (int32 while they wait: half the memory of a wide fan-out)
+    work = [(np.asarray(pr, np.int32), np.asarray(ps, np.int32))]
     pending = len(pr)
     while work:
         pr, ps = work.pop()
@@ -747,6 +748,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             work.append((pr[chunk:], ps[chunk:]))
             pr, ps = pr[:chunk], ps[:chunk]
         pending -= len(pr)
+        pr, ps = pr.astype(np.int64), ps.astype(np.int64)
         rnd += 1
         m = len(pr)
         F = np.zeros(m)
@@ -840,7 +842,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             lst.append(arr[:k].copy())
         n_links += n_l + n_c + n_g
         if n_new:
-            work.append((new_r[:n_new].copy(), new_s[:n_new].copy()))
+            work.append((new_r[:n_new].astype(np.int32), new_s[:n_new].astype(np.int32)))
             pending += n_new
     (links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef, links.c_dir,
      links.g_recv, links.g_src, links.g_coef, links.g_dir) = (np.concatenate(x) for x in acc)

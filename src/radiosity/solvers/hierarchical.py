@@ -135,15 +135,21 @@ def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
 
 
 @njit
-def _stale_links(pr, ps, coef, B, Q, area, surface, centroid, normal, cl_lo, cl_hi, cl_proj,
-                 cl_rho, refl, lum, eps_abs, min_area):
-    """Links (signed node ids, as candidates) whose transfer now exceeds the tolerance and
-    that can still be split."""
-    out = np.zeros(len(pr), np.bool_)
-    for i in range(len(pr)):
-        r, s = pr[i], ps[i]
-        if r >= 0 and s >= 0 and area[r] < 4.0 * min_area and area[s] < 4.0 * min_area:
-            continue
+def _stale_links(recv, src, mode, coef, B, Q, area, surface, centroid, normal, cl_lo, cl_hi,
+                 cl_proj, cl_rho, refl, lum, eps_abs, min_area):
+    """Links whose transfer now exceeds the tolerance and that can still be split. ``mode``
+    says what the ids are: 0 element <- element, 1 element <- cluster, 2 cluster <- node
+    (signed, as candidates)."""
+    out = np.zeros(len(recv), np.bool_)
+    for i in range(len(recv)):
+        r, s = np.int64(recv[i]), np.int64(src[i])
+        if mode == 0:
+            if area[r] < 4.0 * min_area and area[s] < 4.0 * min_area:
+                continue
+        elif mode == 1:
+            s = -s - 1
+        else:
+            r = -r - 1
         out[i] = link_transfer(r, s, coef[i], area, surface, centroid, normal, cl_lo, cl_hi,
                                cl_proj, cl_rho, B, Q, refl, lum) > eps_abs
     return out
@@ -288,23 +294,24 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
             callback(sol)
         if p + 1 == passes or sol.capped:
             break
-        # multigridding: the links that the new radiosity makes too coarse
-        pr = np.concatenate([links.recv, links.c_recv, -(links.g_recv.astype(np.int64) + 1)])
-        ps = np.concatenate([links.src, -(links.c_src.astype(np.int64) + 1), links.g_src])
-        pr, ps = pr.astype(np.int64), ps.astype(np.int64)
-        coef = np.concatenate([links.coef, links.c_coef, links.g_coef]).astype(np.float64)
-        stale = _stale_links(pr, ps, coef, B, Q, h.area, h.surface, h.centroid, h.normal,
-                             h.cl_lo, h.cl_hi, h.cl_proj, cl_rho, h.reflectance, LUMINANCE,
-                             eps_abs, min_area)
-        if not stale.any():
+        # multigridding: the links that the new radiosity makes too coarse, group by
+        # group (a concatenation of all links would double their memory)
+        groups = (("recv", "src", "coef", None), ("c_recv", "c_src", "c_coef", "c_dir"),
+                  ("g_recv", "g_src", "g_coef", "g_dir"))
+        stale = [_stale_links(getattr(links, r), getattr(links, s), mode, getattr(links, c), B,
+                              Q, h.area, h.surface, h.centroid, h.normal, h.cl_lo, h.cl_hi,
+                              h.cl_proj, cl_rho, h.reflectance, LUMINANCE, eps_abs, min_area)
+                 for mode, (r, s, c, _) in enumerate(groups)]
+        if not any(x.any() for x in stale):
             break
-        pr, ps = pr[stale], ps[stale]
-        k1, k2 = len(links.recv), len(links.recv) + len(links.c_recv)
-        keep = ~stale
-        links.recv, links.src, links.coef = (x[keep[:k1]] for x in (links.recv, links.src,
-                                                                      links.coef))
-        links.c_recv, links.c_src, links.c_coef, links.c_dir = (
-            x[keep[k1:k2]] for x in (links.c_recv, links.c_src, links.c_coef, links.c_dir))
-        links.g_recv, links.g_src, links.g_coef, links.g_dir = (
-            x[keep[k2:]] for x in (links.g_recv, links.g_src, links.g_coef, links.g_dir))
+        pr = np.concatenate([links.recv[stale[0]], links.c_recv[stale[1]],
+                             -(links.g_recv[stale[2]].astype(np.int64) + 1)]).astype(np.int64)
+        ps = np.concatenate([links.src[stale[0]], -(links.c_src[stale[1]].astype(np.int64) + 1),
+                             links.g_src[stale[2]]]).astype(np.int64)
+        for x, names in zip(stale, groups):
+            if x.any():
+                keep = ~x
+                for name in names:
+                    if name is not None:
+                        setattr(links, name, getattr(links, name)[keep])
     return sol
