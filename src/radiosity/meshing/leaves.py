@@ -65,16 +65,25 @@ def leaf_mesh(h: Hierarchy, scene: Scene, leaves=None) -> tuple[Mesh, np.ndarray
     n_surf = len(scene.surfaces)
     lo = np.full((max(n_surf, 1), 3), np.inf)
     hi = np.full((max(n_surf, 1), 3), -np.inf)
-    np.minimum.at(lo, psurf, pts)
-    np.maximum.at(hi, psurf, pts)
+    if len(pts):
+        # psurf is sorted: each surface's corners are one run
+        starts = np.flatnonzero(np.r_[True, psurf[1:] != psurf[:-1]])
+        lo[psurf[starts]] = np.minimum.reduceat(pts, starts, axis=0)
+        hi[psurf[starts]] = np.maximum.reduceat(pts, starts, axis=0)
     size = np.where(np.isfinite(hi - lo), hi - lo, 0.0).max(axis=1)
     step = MERGE_TOL * np.maximum(size, 1e-300)
     q = np.rint((pts - lo[psurf]) / step[psurf, None]).astype(np.int64)
-    keys = np.column_stack([psurf, q])
-    if len(keys):
-        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        inverse = inverse.ravel()
-        vertices = pts[first]
+    if len(q):
+        # equal (surface, quantised position) keys are one vertex, numbered in key
+        # order, each at its first corner's position (np.unique(axis=0) does the
+        # same, several times slower)
+        order = np.lexsort((q[:, 2], q[:, 1], q[:, 0], psurf))
+        ks, qs = psurf[order], q[order]
+        new = np.r_[True, (ks[1:] != ks[:-1]) | (qs[1:] != qs[:-1]).any(axis=1)]
+        group = np.cumsum(new) - 1
+        inverse = np.empty(len(q), np.int64)
+        inverse[order] = group
+        vertices = pts[order[new]]
     else:
         inverse = np.zeros(0, np.int64)
         vertices = np.zeros((0, 3))

@@ -112,6 +112,15 @@ def hanging_vertices(mesh: Mesh, cells: np.ndarray | None = None, tol: float = _
         surface = mesh.patch_surface if len(cells) == mesh.n_patches else mesh.element_surface
     verts = mesh.vertices
     c, k, a, b = cell_edges(cells)
+    # an edge whose reverse is another cell's edge is shared whole: no vertex lies
+    # inside it (the cells tile their surface). Only the others are searched: at
+    # a million leaves, four million ball queries were most of the time
+    n_v = max(len(verts), 1)
+    fwd, rev = a * n_v + b, b * n_v + a
+    srt = np.sort(fwd)
+    pos = np.minimum(np.searchsorted(srt, rev), len(srt) - 1)
+    open_ = srt[pos] != rev if len(srt) else np.zeros(0, bool)
+    c, k, a, b = c[open_], k[open_], a[open_], b[open_]
     out = []
     for s in np.unique(surface):
         sel = surface[c] == s
