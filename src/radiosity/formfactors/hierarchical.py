@@ -273,7 +273,7 @@ def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
              cl_last, cum, n_rays, eps, seed, need_F, split_close, F_out, var_out, kind, org, dirs,
-             tfar):
+             tfar, first=0):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -383,16 +383,16 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                         er = r
                     else:
                         cr = -r - 1
-                        er = _pick_root(cum, cl_first[cr], cl_last[cr], _uniform(seed, i, base + 5))
-                    q = _sample_element(corners, is_quad, er, _uniform(seed, i, base),
-                                        _uniform(seed, i, base + 1))
+                        er = _pick_root(cum, cl_first[cr], cl_last[cr], _uniform(seed, first + i, base + 5))
+                    q = _sample_element(corners, is_quad, er, _uniform(seed, first + i, base),
+                                        _uniform(seed, first + i, base + 1))
                     if s >= 0:
                         e = s
                     else:
                         c = -s - 1
-                        e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, base + 2))
-                    t = _sample_element(corners, is_quad, e, _uniform(seed, i, base + 3),
-                                        _uniform(seed, i, base + 4))
+                        e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, first + i, base + 2))
+                    t = _sample_element(corners, is_quad, e, _uniform(seed, first + i, base + 3),
+                                        _uniform(seed, first + i, base + 4))
                     nx, ny, nz = normal[er, 0], normal[er, 1], normal[er, 2]
                     dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
                     cr_ = dx * nx + dy * ny + dz * nz
@@ -634,7 +634,7 @@ def candidate_arrays(h: Hierarchy):
 
 
 #: Candidates examined per batch (bounds the working arrays: ~100 bytes each).
-CHUNK = 1 << 20
+CHUNK = 1 << 19
 
 
 @njit
@@ -662,26 +662,50 @@ def _tally(owner, blocked, n, hits, valid):
             hits[owner[k]] += 1
 
 
+#: Shadow rays held at once: candidates are traced in slices of at most this many rays,
+#: through buffers kept for the whole refinement (fresh pages are slow to fault in,
+#: several seconds a gigabyte on a virtual machine).
+RAY_BATCH = 1 << 22
+
+
+class _RayBuffers:
+    """Ray origin, direction, length and owner arrays, grown by doubling and reused."""
+
+    def __init__(self):
+        self.cap = 0
+
+    def get(self, n):
+        if n > self.cap:
+            self.cap = max(n, 2 * self.cap)
+            self.org = np.empty((self.cap, 3), np.float32)
+            self.dirs = np.empty((self.cap, 3), np.float32)
+            self.tfar = np.empty(self.cap, np.float32)
+            self.owner = np.empty(self.cap, np.int64)
+        return self.org[:n], self.dirs[:n], self.tfar[:n], self.owner[:n]
+
+
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
-           split_close=True, var=None):
+           split_close=True, var=None, buffers=None):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
     the visible fraction."""
     m = len(pr)
     var = np.ones(m) if var is None else var
-    org = np.empty((m * n_rays, 3), np.float32)
-    dirs = np.empty((m * n_rays, 3), np.float32)
-    tfar = np.empty(m * n_rays, np.float32)
-    _prepare(pr, ps, h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo, h.cl_hi,
-             h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed, need_F, split_close, F,
-             var, kind, org, dirs, tfar)
-    owner = np.empty(m * n_rays, np.int64)
-    n = _compact(kind, org, dirs, tfar, n_rays, org, dirs, tfar, owner)   # in place: k <= j
+    buffers = _RayBuffers() if buffers is None else buffers
     hits = np.zeros(m, np.int32)
     valid = np.zeros(m, np.int32)
-    if n:
-        blocked = ray_scene.occluded32(org[:n], dirs[:n], tfar[:n])
-        links.rays += n
-        _tally(owner[:n], blocked, m, hits, valid)
+    step = max(1, RAY_BATCH // n_rays)
+    for a in range(0, m, step):
+        b = min(m, a + step)
+        org, dirs, tfar, owner = buffers.get((b - a) * n_rays)
+        # the slice's draws are numbered as in one call: seeds per candidate index
+        _prepare(pr[a:b], ps[a:b], h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo,
+                 h.cl_hi, h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed,
+                 need_F, split_close, F[a:b], var[a:b], kind[a:b], org, dirs, tfar, a)
+        n = _compact(kind[a:b], org, dirs, tfar, n_rays, org, dirs, tfar, owner)  # k <= j
+        if n:
+            blocked = ray_scene.occluded32(org[:n], dirs[:n], tfar[:n])
+            links.rays += n
+            _tally(owner[:n], blocked, b - a, hits[a:b], valid[a:b])
     frac = hits / np.maximum(valid, 1)
     return hits, valid, frac
 
@@ -729,6 +753,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
            [links.g_dir]]
     cl_rho = cluster_reflectance(h.reflectance, h.surface, LUMINANCE, h.cl_first, h.cl_last,
                                  h.cl_left, h.cl_right)
+    buffers = _RayBuffers()
     n_links = links.n
     leaf = h.cl_left < 0
     fan = max(4, int(np.max((h.cl_last - h.cl_first)[leaf])))   # new candidates per split
@@ -757,7 +782,8 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
-                                   links, split_close=not capped, var=var)
+                                   links, split_close=not capped, var=var,
+                                   buffers=buffers)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses
         # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
@@ -773,7 +799,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                 k2 = np.ones(len(again), np.int8)
                 h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, more * n_rays, eps,
                                     seed * 7919 + rnd + 104729 * more, F2, k2, links,
-                                    need_F=False)
+                                    need_F=False, buffers=buffers)
                 hits[again], valid[again], frac[again] = h2, v2, f2
         again = np.flatnonzero(_judged_by_spread(
             pr, ps, F, var, kind, hits, valid, h.area, h.surface, h.centroid, h.normal, h.cl_lo,
@@ -781,7 +807,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         if len(again) and not capped:
             h2, v2, f2 = _trace(h, pr[again], ps[again], ray_scene, CONFIRM * n_rays, eps,
                                 seed * 7919 + rnd + 331337, F[again], np.ones(len(again), np.int8),
-                                links, need_F=False)
+                                links, need_F=False, buffers=buffers)
             hits[again] += h2
             valid[again] += v2
             frac[again] = hits[again] / np.maximum(valid[again], 1)
@@ -828,7 +854,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             Fi = FF[idx].copy()
             h3, v3, f3 = _trace(h, rr[idx].astype(np.int64), src, ray_scene, 4 * n_rays, eps,
                                 seed * 7919 + rnd + 224737, Fi, np.ones(len(idx), np.int8),
-                                links, need_F=False)
+                                links, need_F=False, buffers=buffers)
             v1 = n_rays
             V1 = cc[idx] / np.maximum(FF[idx], 1e-300)
             V = np.where(v3 > 0, (V1 * v1 + f3 * v3) / (v1 + v3), V1)
