@@ -516,6 +516,15 @@ def cluster_reflectance(refl, surface, lum, cl_first, cl_last, cl_left, cl_right
     return out
 
 
+@njit(inline="always")
+def _splittable(x, area, cl_area, min_area):
+    """Whether node x can be split (a cluster always; an element down to the minimum),
+    and its area."""
+    if x >= 0:
+        return area[x] >= 4.0 * min_area, area[x]
+    return True, cl_area[-x - 1]
+
+
 @njit
 def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
             cl_last, cl_lo, cl_hi, cl_area, cl_proj, cl_rho, var, B, Q, refl, lum, eps_abs,
@@ -541,18 +550,8 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             Vj = V if (hits == valid and valid > 0) else 1.0
             delta = link_transfer(r, s, F[i], area, surface, centroid, normal, cl_lo, cl_hi,
                                   cl_proj, cl_rho, B, Q, refl, lum) * Vj
-            if r >= 0:
-                can_r = area[r] >= 4.0 * min_area
-                size_r = area[r]
-            else:
-                can_r = True
-                size_r = cl_area[-r - 1]
-            if s >= 0:
-                can_s = area[s] >= 4.0 * min_area
-                size_s = area[s]
-            else:
-                can_s = True
-                size_s = cl_area[-s - 1]
+            can_r, size_r = _splittable(r, area, cl_area, min_area)
+            can_s, size_s = _splittable(s, area, cl_area, min_area)
             # a partly visible link with a cluster at either end is where light
             # leaks: its rays saw some of the contents, its exitance (or its
             # receiving area) is all of them (a lit room behind a wall); it is
