@@ -59,9 +59,11 @@ from .lambert import _point_polygon
 __all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays", "directional_exitance",
            "node_exitance", "link_transfer", "cluster_reflectance"]
 
-#: A partly visible cluster link is accepted only below this fraction of the tolerance
-#: (none: it is split down to elements, whose own rays tell what is behind a wall).
-LEAK_FACTOR = 0.0
+#: A partly visible link with a cluster at either end is accepted only below this
+#: fraction of the tolerance (else split down to elements, whose own rays tell what is
+#: behind a wall): none of them at all made a triangulated office 20% more links, and
+#: at a hundredth the sealed dark room of ``two-rooms`` still gets exactly nothing.
+LEAK_FACTOR = 0.01
 
 #: A wholly blocked candidate is dropped only when its unoccluded transfer is at most
 #: this many times the tolerance; a larger one is split, and its parts looked at again.
