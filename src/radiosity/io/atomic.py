@@ -92,12 +92,14 @@ def atomic_path(path: str | os.PathLike):
                                    dir=directory)
     except OSError as e:
         raise RadiosityError(f"{path}: cannot write here ({e.strerror})") from None
-    os.close(fd)
-    # mkstemp makes the file 0600; the output should get the usual permissions
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    # everything after mkstemp is inside the clean-up: a Ctrl-C between the two (a
+    # progress frame being written when it came) left the temporary file behind
     try:
+        os.close(fd)
+        # mkstemp makes the file 0600; the output should get the usual permissions
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         yield Path(tmp)
         _fsync(tmp)
         os.replace(tmp, path)
