@@ -723,7 +723,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     links : Links
         Accepted links are appended.
     pr, ps : (N,) int64
-        Receiving elements; sources (element id, or ``-(cluster + 1)``).
+        Receivers and sources: element id, or ``-(cluster + 1)``.
     B : (cap, 3) float64
         Current radiosity of every element (internal ones: area means), W m^-2.
     Q : (C, 6, 3) float64

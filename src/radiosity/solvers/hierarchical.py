@@ -1,11 +1,12 @@
 """Hierarchical radiosity's solve: gather over links, push-pull, alternating with refinement.
 
 One *sweep* gathers every link's transfer into its receiver (``G_r += coef
-B_s``; a cluster source by its directional exitance towards the receiver),
-pushes each element's gathered irradiance down to the leaves (a leaf's
-radiosity is ``E + rho (G_leaf + sum of its ancestors' G)``), and pulls area
-means back up, to internal elements and clusters (Hanrahan, Salzman &
-Aupperle 1991). Sweeps repeat until the leaves change by less than ``tol``.
+B_s``; a cluster source by its directional exitance towards the receiver; a
+receiving cluster per axis direction, pushed down its tree and taken by each
+root element's normal), pushes each element's gathered irradiance down to the
+leaves (a leaf's radiosity is ``E + rho (G_leaf + sum of its ancestors' G)``),
+and pulls area means back up, to internal elements and clusters (Hanrahan,
+Salzman & Aupperle 1991). Sweeps repeat until the leaves change by less than ``tol``.
 
 The outer loop is multigridding: refine the links against the current
 radiosity (the first time against emission alone), solve, refine again, until
