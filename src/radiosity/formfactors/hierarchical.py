@@ -36,9 +36,9 @@ element: the links grow with the elements, not with their pairs.
   preferred), through the one Embree scene of all root elements. Partial
   visibility is a fraction; a partly visible link is judged by its unoccluded
   transfer, so shadow boundaries refine. A candidate whose rays are all
-  blocked gets a second look with four times the rays, and is dropped only if
-  those are all blocked too (four rays alone would drop a 20%-visible link 41%
-  of the time, and darken shadows).
+  blocked gets a second look with 4, 16 or 32 times the rays, by what dropping
+  it could lose, and is dropped only if those are all blocked too (four rays
+  alone would drop a 20%-visible link 41% of the time, and darken shadows).
 
 Links live in flat arrays: element links 12 bytes (int32 receiver, int32
 source, float32 coefficient), links with a cluster at either end 24 bytes (plus a
@@ -256,10 +256,30 @@ def _uniform(seed, i, k):
 
 
 @njit(inline="always")
+def _sample_node(corners, is_quad, cum, cl_first, cl_last, x, seed, i, k_pick, k_u, k_v):
+    """A point of node x's surfaces: the element (x itself, or a cluster's root drawn by
+    area with draw ``k_pick``) and the point (x, y, z) on it from draws ``k_u, k_v``."""
+    e = x
+    if x < 0:
+        c = -x - 1
+        e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, i, k_pick))
+    return e, _sample_element(corners, is_quad, e, _uniform(seed, i, k_u), _uniform(seed, i, k_v))
+
+
+@njit(inline="always")
+def _point(centroid, cl_lo, cl_hi, x):
+    if x >= 0:
+        return centroid[x, 0], centroid[x, 1], centroid[x, 2]
+    c = -x - 1
+    return (0.5 * (cl_lo[c, 0] + cl_hi[c, 0]), 0.5 * (cl_lo[c, 1] + cl_hi[c, 1]),
+            0.5 * (cl_lo[c, 2] + cl_hi[c, 2]))
+
+
+@njit(inline="always")
 def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
     """Centre (x, y, z) and bounding radius of node x (element >= 0, cluster -(c+1))."""
+    cx, cy, cz = _point(centroid, cl_lo, cl_hi, x)
     if x >= 0:
-        cx, cy, cz = centroid[x, 0], centroid[x, 1], centroid[x, 2]
         rad = 0.0
         for k in range(4 if is_quad[x] else 3):
             rad = max(rad, math.sqrt((corners[x, k, 0] - cx) ** 2 + (corners[x, k, 1] - cy) ** 2
@@ -268,8 +288,7 @@ def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
     c = -x - 1
     rad = 0.5 * math.sqrt((cl_hi[c, 0] - cl_lo[c, 0]) ** 2 + (cl_hi[c, 1] - cl_lo[c, 1]) ** 2
                           + (cl_hi[c, 2] - cl_lo[c, 2]) ** 2)
-    return (0.5 * (cl_lo[c, 0] + cl_hi[c, 0]), 0.5 * (cl_lo[c, 1] + cl_hi[c, 1]),
-            0.5 * (cl_lo[c, 2] + cl_hi[c, 2]), rad)
+    return cx, cy, cz, rad
 
 
 @njit(parallel=True)
@@ -325,8 +344,8 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                         poly[k, d] = corners[s, k, d]
                 # the mean over equal-area points of the receiver: the form factor
                 # peaks along the receiver's edges next to its source (adjacent walls),
-                # where a centroid alone underestimates it; 16 points close by, 4 at
-                # a few sizes, the centroid far away
+                # where a centroid alone underestimates it; 64 points close by, 16 at
+                # one or two sizes, 4 beyond
                 dx = centroid[s, 0] - centroid[r, 0]
                 dy = centroid[s, 1] - centroid[r, 1]
                 dz = centroid[s, 2] - centroid[r, 2]
@@ -342,10 +361,10 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 F /= k_pts
                 F_out[i] = F
                 # how far the link's one number is from the truth, relative: the
-                # form factor's spread over the receiver's points, and the source's
-                # angular size (its radiosity is taken as its mean)
-                # and the quadrature's own error, from the centroid's value (a
-                # bright spot under a lamp is flat across the receiver, not even)
+                # form factor's spread over the receiver's points; the quadrature's
+                # own error, from the centroid's value (a bright spot under a lamp
+                # is flat across the receiver, not even); and the source's angular
+                # size (its radiosity is taken as its mean)
                 fc = max(0.0, _point_polygon(centroid[r, 0], centroid[r, 1], centroid[r, 2],
                                              nx, ny, nz, poly, m, dist, buf))
                 var_out[i] = max((f_hi - f_lo) / F if F > 0 else 1.0,
@@ -381,20 +400,10 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 tfar[j] = -1.0                    # not traced, not counted
                 for attempt in range(4):
                     base = 8 * (4 * k + attempt)
-                    if r >= 0:
-                        er = r
-                    else:
-                        cr = -r - 1
-                        er = _pick_root(cum, cl_first[cr], cl_last[cr], _uniform(seed, first + i, base + 5))
-                    q = _sample_element(corners, is_quad, er, _uniform(seed, first + i, base),
-                                        _uniform(seed, first + i, base + 1))
-                    if s >= 0:
-                        e = s
-                    else:
-                        c = -s - 1
-                        e = _pick_root(cum, cl_first[c], cl_last[c], _uniform(seed, first + i, base + 2))
-                    t = _sample_element(corners, is_quad, e, _uniform(seed, first + i, base + 3),
-                                        _uniform(seed, first + i, base + 4))
+                    er, q = _sample_node(corners, is_quad, cum, cl_first, cl_last, r, seed,
+                                         first + i, base + 5, base, base + 1)
+                    e, t = _sample_node(corners, is_quad, cum, cl_first, cl_last, s, seed,
+                                        first + i, base + 2, base + 3, base + 4)
                     nx, ny, nz = normal[er, 0], normal[er, 1], normal[er, 2]
                     dx, dy, dz = t[0] - q[0], t[1] - q[1], t[2] - q[2]
                     cr_ = dx * nx + dy * ny + dz * nz
@@ -411,15 +420,6 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                     dirs[j, 0], dirs[j, 1], dirs[j, 2] = dx * inv, dy * inv, dz * inv
                     tfar[j] = max(L - eps, 0.0)
                     break
-
-
-@njit(inline="always")
-def _point(centroid, cl_lo, cl_hi, x):
-    if x >= 0:
-        return centroid[x, 0], centroid[x, 1], centroid[x, 2]
-    c = -x - 1
-    return (0.5 * (cl_lo[c, 0] + cl_hi[c, 0]), 0.5 * (cl_lo[c, 1] + cl_hi[c, 1]),
-            0.5 * (cl_lo[c, 2] + cl_hi[c, 2]))
 
 
 @njit(inline="always")
@@ -843,7 +843,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             out_cdir, out_gr, out_gs, out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF,
             out_cpart)
         # more rays where they disagree: a partly visible link's fraction from
-        # five times the rays (it was accepted as small, but a shadow's edge
+        # four times more rays (it was accepted as small, but a shadow's edge
         # is made of many of them)
         for rr, ss, cc, FF, part, is_cluster in (
                 (out_r[:n_l], out_s[:n_l], out_coef[:n_l], out_F[:n_l], out_part[:n_l], False),
