@@ -58,3 +58,25 @@ def test_surface_radiance_within_2_percent(reference, result):
 def test_image_within_5_percent_l1(reference, result):
     _, ref = reference
     assert relative_l1(result.image, ref) < 0.05
+
+
+@pytest.fixture(scope="module")
+def hierarchical():
+    return run(load_scene("cornell-box"), Settings(method="hierarchical"))
+
+
+@pytest.mark.slow
+def test_hierarchical_defaults_surfaces_within_1_percent(reference, hierarchical):
+    meta, _ = reference
+    ours = hierarchical.surface_radiance()
+    for name, s in meta["surfaces"].items():
+        ref = np.array(s["radiance"])
+        scale = np.maximum(ref, 0.1 * ref.max())
+        assert np.all(np.abs(ours[name] - ref) <= 0.01 * scale), (name, ours[name].tolist(),
+                                                                 ref.tolist())
+
+
+@pytest.mark.slow
+def test_hierarchical_defaults_image_within_2_5_percent_l1(reference, hierarchical):
+    _, ref = reference
+    assert relative_l1(hierarchical.image, ref) < 0.025

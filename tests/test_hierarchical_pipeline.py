@@ -47,7 +47,7 @@ def cli(*args, cwd=None):
 def test_options_defaults_and_every_problem_at_once():
     ff = radiosity.Settings(method="hierarchical").form_factors
     assert (ff.epsilon, ff.min_area, ff.link_rays, ff.passes, ff.max_links) == \
-        (1e-5, 1e-6, 4, 3, None)
+        (2e-6, 1e-6, 4, 3, None)
     with pytest.raises(OptionsError) as e:
         radiosity.Settings(method="hierarchical", epsilon=0, min_area=-1, link_rays=0,
                            passes=21, max_links=0)

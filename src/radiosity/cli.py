@@ -305,7 +305,7 @@ def render(
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     matrix_free: bool = typer.Option(False, "--matrix-free", help="Progressive only: hemicube rows on demand, no stored matrix."),
-    epsilon: float = typer.Option(1e-5, "--epsilon", help="Hierarchical: link tolerance, a fraction of the emitted power (> 0)."),
+    epsilon: float = typer.Option(2e-6, "--epsilon", help="Hierarchical: link tolerance, a fraction of the emitted power (> 0)."),
     min_area: float = typer.Option(1e-6, "--min-area", help="Hierarchical: smallest element, a fraction of the scene's area, in (0, 1]."),
     link_rays: int = typer.Option(4, "--link-rays", help="Hierarchical: shadow rays per candidate link, 1..64."),
     passes: int = typer.Option(3, "--passes", help="Hierarchical: refinement passes (refine, solve, refine ...), 1..20."),

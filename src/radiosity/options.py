@@ -324,9 +324,11 @@ class FormFactorOptions(_Options):
     with clustering, :mod:`radiosity.solvers.hierarchical`; the other methods
     ignore them, and it ignores ``resolution``):
 
-    epsilon : float, default 1e-5
+    epsilon : float, default 2e-6
         Link tolerance, > 0: a link is refined while the light it carries
-        exceeds ``epsilon`` times the scene's emitted power.
+        exceeds ``epsilon`` times the scene's emitted power. The default is the
+        largest that keeps the Cornell box within 1% per surface and 2.5%
+        image L1 of the path-traced reference (docs/hierarchical.md).
     min_area : float, default 1e-6
         Smallest element, as a fraction of the scene's total area, in (0, 1].
     link_rays : int, default 4
@@ -342,7 +344,7 @@ class FormFactorOptions(_Options):
     resolution: int | None = None
     reciprocity: Reciprocity | None = None
     matrix_free: bool = False
-    epsilon: float = 1e-5
+    epsilon: float = 2e-6
     min_area: float = 1e-6
     link_rays: int = 4
     passes: int = 3
