@@ -396,7 +396,34 @@ def triangle_lattice(s: int):
 # numba module, so a kernel calling these from another file never runs stale code.
 
 __all__ += ["triangulate_cells", "newell_area_vector", "tangent_frames", "plane_distances",
-            "clip_polygon"]
+            "clip_polygon", "unique_rows"]
+
+
+def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Groups of equal integer rows: ``np.unique(keys, axis=0, return_index=True,
+    return_inverse=True)`` without the values, several times faster.
+
+    Parameters
+    ----------
+    keys : (N, K) int64
+
+    Returns
+    -------
+    first : (G,) int64
+        The first row of each group, groups in lexicographic order of their key.
+    inverse : (N,) int64
+        The group of each row.
+    """
+    keys = np.asarray(keys)
+    if len(keys) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    # a stable sort keeps each group's first row first, as np.unique does
+    order = np.lexsort(keys.T[::-1])
+    ks = keys[order]
+    new = np.r_[True, (ks[1:] != ks[:-1]).any(axis=1)]
+    inverse = np.empty(len(keys), np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return order[new], inverse
 
 
 def triangulate_cells(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import SceneError
 from ..scene import Scene, Surface
-from ..geometry import grid_cells, newell_area_vector, plane_frame, triangle_lattice
+from ..geometry import grid_cells, newell_area_vector, plane_frame, triangle_lattice, unique_rows
 from ..jit import njit
 from .mesh import Mesh
 from .triangles import bisect_longest_edges, delaunay_flips
@@ -75,9 +75,8 @@ class VertexPool:
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
         """Merged positions (V, 3) and the (n,) map from provisional to final ids."""
         pts = self.array()
-        keys = np.round(pts / self.q).astype(np.int64)
-        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        return pts[first], inverse.reshape(-1)
+        first, inverse = unique_rows(np.round(pts / self.q).astype(np.int64))
+        return pts[first], inverse
 
 
 def planar_convex_quads(q: np.ndarray) -> np.ndarray:
@@ -603,6 +602,15 @@ def _uniform_split(pts: np.ndarray, tris: np.ndarray, max_edge: float) -> int:
     return max(1, min(n, math.isqrt(max(1, int(4 * needed / len(tris))))))
 
 
+def _run_ends(flag: np.ndarray) -> np.ndarray:
+    """For each index, the end (exclusive) of the run of True values it starts or lies in."""
+    n = len(flag)
+    idx = np.arange(n)
+    # the next False at or after each index (n where none)
+    nxt = np.where(~flag, idx, n)
+    return np.minimum.accumulate(nxt[::-1])[::-1] if n else nxt
+
+
 def surface_cells(surface: Surface, max_edge: float):
     """Uniform patches of one surface, before its vertices are merged.
 
@@ -627,12 +635,27 @@ def surface_cells(surface: Surface, max_edge: float):
     pool = VertexPool(scale)
     quads, tris = [], []
     is_quad = surface_quad_mask(surface)
-    for k in range(surface.n_faces):
+    counts = np.diff(surface.face_offsets)
+    # runs of triangles are added whole: a per-face ear clip of a triangle gives it
+    # back as it is, at ~0.1 ms a face (a 250,000-triangle file spent a minute here)
+    tri_run_end = _run_ends(counts == 3)
+    k = 0
+    while k < surface.n_faces:
+        if counts[k] == 3:
+            end = tri_run_end[k]
+            corners = surface.vertices[surface.face_vertices[
+                surface.face_offsets[k]:surface.face_offsets[end]]].reshape(-1, 3, 3)
+            ids = pool.add(corners.reshape(-1, 3)).reshape(-1, 3)
+            # what _plane_uv drops: a triangle of exactly zero area
+            area = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+            tris.append(ids[np.any(area != 0, axis=1)])
+            k = end
+            continue
         p = surface.face(k)
         if is_quad[k]:
             quads.append(_grid_quads(pool, p, *grid_counts(p, max_edge)))
         elif len(p) > 4 and _is_convex(p):
-            tris.extend([list(t) for t in _ring_triangulate(pool, p, max_edge)])
+            tris.append(np.asarray(_ring_triangulate(pool, p, max_edge), np.int64).reshape(-1, 3))
         else:
             lattice = None
             if len(p) > 3 and not _is_convex(p):
@@ -641,15 +664,17 @@ def surface_cells(surface: Surface, max_edge: float):
                     p = _split_edges(p, max_edge)
             if lattice is None:
                 ids = pool.add(p)
-                tris.extend(ids[triangulate_polygon(p)].tolist())
+                tris.append(ids[triangulate_polygon(p)].reshape(-1, 3))
             else:
                 ids = pool.add(lattice[0])
-                tris.extend(ids[lattice[1]].tolist())
+                tris.append(np.asarray(ids[lattice[1]]).reshape(-1, 3))
+        k += 1
     cells = []
-    if tris:
+    tris = np.concatenate(tris).astype(np.int64) if tris else np.zeros((0, 3), np.int64)
+    if len(tris):
         # bisection needs shared corners merged first, or it cannot see neighbours
         pts, remap = pool.finish()
-        tris = remap[np.asarray(tris, dtype=np.int64)]
+        tris = remap[tris]
         # a uniform n-split first, sized to the smallest triangle, gives counts that
         # grow smoothly as the edge shrinks; bisection then finishes larger ones
         n = _uniform_split(pts, tris, max_edge)
@@ -800,6 +825,38 @@ def assemble_mesh(scene: Scene, parts) -> Mesh:
     )
 
 
+def _polygons_not_gridded(scene: Scene, masks: list[np.ndarray]) -> Surface | None:
+    """Every polygon of the scene that is not a gridded quad, as one surface of
+    unshared corners (as ``Surface.from_polygons`` builds it), in scene order;
+    ``masks`` are the surfaces' :func:`surface_quad_mask`."""
+    pts, counts = [], []
+    for s, m in zip(scene.surfaces, masks):
+        sel = np.flatnonzero(~m)
+        if not len(sel):
+            continue
+        c = np.diff(s.face_offsets)[sel]
+        start = s.face_offsets[sel]
+        corner = np.repeat(start - np.r_[0, np.cumsum(c)[:-1]], c) + np.arange(c.sum())
+        pts.append(s.vertices[s.face_vertices[corner]])
+        counts.append(c)
+    if not pts:
+        return None
+    counts = np.concatenate(counts)
+    verts = np.concatenate(pts)
+    return Surface("t", "t", verts, np.arange(len(verts)),
+                   np.r_[0, np.cumsum(counts)].astype(np.int64))
+
+
+def _edge_lengths(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+    """Length of every polygon edge (corner k to k + 1, cycling), (K,), and the
+    first corner of each polygon, (F,): for ``np.ufunc.reduceat`` per polygon."""
+    off = surface.face_offsets
+    nxt = np.arange(1, len(surface.face_vertices) + 1)
+    nxt[off[1:] - 1] = off[:-1]
+    p = surface.vertices[surface.face_vertices]
+    return np.linalg.norm(p[nxt] - p, axis=1), off[:-1]
+
+
 def max_edge_for_patches(scene: Scene, target: int) -> float:
     """The edge length whose uniform mesh has about ``target`` patches.
 
@@ -816,19 +873,19 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     length = math.sqrt(scene.total_area / target)
     diameter = float(np.linalg.norm(np.subtract(*scene.bounds)))
     masks = [surface_quad_mask(s) for s in scene.surfaces]       # gridded quads, once
-    tri_polys = [s.face(int(k)) for s, m in zip(scene.surfaces, masks)
-                 for k in np.flatnonzero(~m)]
-    only_triangles = all(len(p) == 3 for p in tri_polys)
+    others = _polygons_not_gridded(scene, masks)
+    n_others = others.n_faces if others is not None else 0
+    edge_len, first = _edge_lengths(others) if n_others else (None, None)
+    only_triangles = n_others and bool(np.all(np.diff(others.face_offsets) == 3))
 
     def mesh_count(x):
-        return len(surface_cells(Surface.from_polygons("t", "t", tri_polys), x)[1])
+        return len(surface_cells(others, x)[1])
 
-    if not tri_polys:
+    if not n_others:
         def count_triangles(x):
             return 0.0
     elif only_triangles:
-        tri_longest = np.array([np.linalg.norm(p - np.roll(p, -1, axis=0), axis=1).max()
-                                for p in tri_polys])
+        tri_longest = np.maximum.reduceat(edge_len, first)
         tri_density = mesh_count(length) * length * length
 
         def count_triangles(x):
@@ -839,8 +896,7 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     else:
         # sample where the mesh is about the target's size: a long boundary
         # (a star, a comb) needs perimeter / L triangles besides area / L^2
-        perim = sum(float(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum())
-                    for p in tri_polys)
+        perim = float(np.add.reduceat(edge_len, first).sum())
         q = perim / 0.8
         length = (q + math.sqrt(q * q + 4 * target * scene.total_area / 0.433)) / (2 * target)
         n1, n2, floor = mesh_count(length), mesh_count(2 * length), mesh_count(4 * diameter)
