@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import unique_rows
 from ..scene import Scene
 from .hierarchy import Hierarchy
 from .mesh import Mesh
@@ -73,20 +74,10 @@ def leaf_mesh(h: Hierarchy, scene: Scene, leaves=None) -> tuple[Mesh, np.ndarray
     size = np.where(np.isfinite(hi - lo), hi - lo, 0.0).max(axis=1)
     step = MERGE_TOL * np.maximum(size, 1e-300)
     q = np.rint((pts - lo[psurf]) / step[psurf, None]).astype(np.int64)
-    if len(q):
-        # equal (surface, quantised position) keys are one vertex, numbered in key
-        # order, each at its first corner's position (np.unique(axis=0) does the
-        # same, several times slower)
-        order = np.lexsort((q[:, 2], q[:, 1], q[:, 0], psurf))
-        ks, qs = psurf[order], q[order]
-        new = np.r_[True, (ks[1:] != ks[:-1]) | (qs[1:] != qs[:-1]).any(axis=1)]
-        group = np.cumsum(new) - 1
-        inverse = np.empty(len(q), np.int64)
-        inverse[order] = group
-        vertices = pts[order[new]]
-    else:
-        inverse = np.zeros(0, np.int64)
-        vertices = np.zeros((0, 3))
+    # equal (surface, quantised position) keys are one vertex, numbered in key
+    # order, each at its first corner's position
+    first, inverse = unique_rows(np.column_stack([psurf, q]))
+    vertices = pts[first] if len(q) else np.zeros((0, 3))
     cells = np.full((n, 4), -1, dtype=np.int64)
     cells[used] = inverse
     reflectance, emitted_radiance = scene.surface_optics()
