@@ -34,7 +34,7 @@ write_image(path, image, ...) -> Path
 
 Types
 -----
-Scene, Material, Camera, Mesh, Settings, Result, Solution, RadiosityError, SceneError.
+Scene, Material, Camera, PointLight, SpotLight, DirectionalLight, Mesh, Settings, Result, Solution, RadiosityError, SceneError.
 """
 
 from __future__ import annotations
@@ -56,6 +56,9 @@ _LAZY = {
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
+    "PointLight": ("radiosity.lights", "PointLight"),
+    "SpotLight": ("radiosity.lights", "SpotLight"),
+    "DirectionalLight": ("radiosity.lights", "DirectionalLight"),
     "Mesh": ("radiosity.meshing", "Mesh"),
     "Settings": ("radiosity.pipeline", "Settings"),
     "Result": ("radiosity.pipeline", "Result"),

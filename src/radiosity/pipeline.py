@@ -158,7 +158,7 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32) ->
 
 def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
     """One warning each for a run that would give a black or inside-out image."""
-    if not scene.emitters:
+    if not scene.emitters and not scene.lights:
         warnings.warn("the scene has no emitter (no material emits light): the image will be "
                       "black", stacklevel=3)
     try:
@@ -196,6 +196,11 @@ def _result(result) -> "Result":
                             f"got {type_name(result)}")
     return result
 
+
+#: Why a scene with point, spot or directional lights is refused hierarchically.
+HIERARCHICAL_LIGHTS = ("--method hierarchical does not take point, spot or sun lights yet "
+                       "(its links carry light from polygons only): use hemicube, raycast "
+                       "or exact")
 
 _FRAME_NAME = re.compile(r"frame_\d{4,}\.png")
 
@@ -261,6 +266,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     check_scale(scene)
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     if settings.form_factors.method == "hierarchical":
+        if scene.lights:
+            raise OptionsError(HIERARCHICAL_LIGHTS)
         return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
@@ -281,7 +288,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
                                        threshold=refine.threshold,
                                        max_elements=refine.max_elements,
                                        resolution=_resolution(settings, result.mesh),
-                                       crease_angle_deg=settings.render.crease_angle_deg)
+                                       crease_angle_deg=settings.render.crease_angle_deg,
+                                       irradiance=_light_irradiance(scene))
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
     elif refine.adaptive == "r":
         from .refine import refine_r
@@ -335,9 +343,10 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         callback = _FrameWriter(scene, mesh, settings)
         if so.solver == "progressive":           # canonical: "shooting" was made this
             options["callback_every"] = settings.render.frames_every or 1
+    emission, element_direct = _light_emission(scene, mesh, timings)
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
-        sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method=so.solver,
+        sol = solve(F, mesh.patch_reflectance, emission, method=so.solver,
                     tol=so.tol, max_iterations=so.max_iterations,
                     areas=mesh.patch_area, callback=callback, **options)
     if callback is not None:
@@ -346,7 +355,41 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
-    return Result(scene, mesh, F, sol, radiosity, timings, settings=settings)
+    return Result(scene, mesh, F, sol, radiosity, timings, settings=settings,
+                  element_radiosity=element_direct(radiosity))
+
+
+def _light_irradiance(scene):
+    """``irradiance(mesh, elements)`` of the scene's lights for h-refinement; None without."""
+    if not scene.lights:
+        return None
+    from .formfactors.direct_light import element_irradiance
+
+    return lambda mesh, elements: element_irradiance(mesh, scene.lights, elements)
+
+
+def _light_emission(scene, mesh, timings):
+    """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
+    function of the patch solution giving the element radiosity (None: the patches').
+
+    The elements show their own direct light on the patch's indirect light,
+    ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements.
+    """
+    if not scene.lights:
+        return mesh.patch_emitted_radiosity, lambda b: None
+    from .formfactors.direct_light import element_irradiance, patch_irradiance
+    from .rays import RayScene
+
+    with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
+                                         "patches (--patches)"):
+        h_e = element_irradiance(mesh, scene.lights, rays=RayScene(mesh.vertices, mesh.patches))
+        h_p = patch_irradiance(mesh, h_e)
+    emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
+    if mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
+                                                            np.arange(mesh.n_patches)):
+        return emission, lambda b: None
+    rho_e = mesh.reflectance[mesh.element_surface]
+    return emission, lambda b: b[mesh.element_patch] + rho_e * (h_e - h_p[mesh.element_patch])
 
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):

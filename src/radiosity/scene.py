@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError
+from .lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT"]
@@ -319,6 +320,10 @@ class Scene:
         file it refers to (buffers, images, MTL libraries); set by
         :func:`radiosity.io.load_scene`, empty for a built-in or hand-made
         scene. No output may overwrite one of them.
+    lights : tuple of PointLight, SpotLight or DirectionalLight
+        Lights that are not polygons (:mod:`radiosity.lights`): intensity
+        W sr^-1, irradiance W m^-2; a scene lit by them alone needs no
+        emissive material.
 
     Raises
     ------
@@ -331,6 +336,7 @@ class Scene:
     camera: Camera | None = None
     name: str = "scene"
     source_files: tuple[Path, ...] = ()
+    lights: tuple[PointLight | SpotLight | DirectionalLight, ...] = ()
 
     def __post_init__(self):
         self.validate()
@@ -353,6 +359,11 @@ class Scene:
         names = [s.name for s in self.surfaces]
         if len(set(names)) != len(names):
             raise SceneError("surface names must be unique")
+        self.lights = tuple(self.lights)
+        for light in self.lights:
+            if not isinstance(light, LIGHT_KINDS):
+                raise SceneError(f"a scene light must be a PointLight, SpotLight or "
+                                 f"DirectionalLight, got {type(light).__name__}")
 
     @property
     def emitters(self) -> list[Surface]:

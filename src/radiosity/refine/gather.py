@@ -136,7 +136,7 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
 
 def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | None = None,
                     rows=None, return_rows: bool = False, direct: str = "hemicube",
-                    direct_samples: int = 4):
+                    direct_samples: int = 4, irradiance=None):
     """Element radiosity ``B_e = E_e + rho_e sum_j F_ej B_j`` from a patch solution.
 
     Parameters
@@ -158,6 +158,10 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         ray-traced visibility), which does not alias the light.
     direct_samples : int
         Visibility samples per emitting patch and direction (``"exact"``).
+    irradiance : callable, optional
+        ``irradiance(mesh, elements) -> (n, 3)`` direct irradiance from lights
+        that are not patches (point, spot, sun; W per square unit), added to
+        what the element gathers: ``B_e = E_e + rho_e (H_e + sum_j F_ej B_j)``.
 
     Returns
     -------
@@ -186,6 +190,10 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         gathered = np.asarray(rows @ B2)
     else:
         raise ValueError(f"direct must be 'hemicube' or 'exact', not {direct!r}")
+    if irradiance is not None:
+        h = np.asarray(irradiance(mesh, elements), dtype=np.float64).reshape(len(elements), -1)
+        gathered = gathered + (h if h.shape[1] == gathered.shape[1]
+                               else h.mean(axis=1, keepdims=True))
     out = emit + rho * gathered
     if flat:
         out = out[:, 0]

@@ -257,7 +257,8 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
              absolute: float | None = None, max_elements: int | None = None,
              max_level: int = 3, resolution: int | None = None, element_radiosity=None,
              criterion: str = "span", boundary_weight: float = 2.0,
-             crease_angle_deg: float = 30.0, direct: str = "exact", progress=None):
+             crease_angle_deg: float = 30.0, direct: str = "exact", progress=None,
+             irradiance=None):
     """h-refinement of the elements by gathering from a patch solution.
 
     The mesh carries the materials, and elements gather through hemicubes of
@@ -304,6 +305,10 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
         other patch. All other patches are gathered through the hemicube.
     progress : callable, optional
         ``progress(stage, **info)`` after each pass.
+    irradiance : callable, optional
+        ``irradiance(mesh, elements) -> (n, 3)``: the direct irradiance of
+        lights that are not patches (point, spot, sun), which every gathered
+        element adds (:func:`radiosity.refine.gather.gather_elements`).
 
     Returns
     -------
@@ -329,7 +334,8 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
             # gathering would give back the solution (to the solver's tolerance)
             element_radiosity = B.copy()
         else:
-            element_radiosity = gather_elements(mesh, B, resolution=resolution, direct=direct)
+            element_radiosity = gather_elements(mesh, B, resolution=resolution, direct=direct,
+                                               irradiance=irradiance)
     ref = _Refiner(mesh, element_radiosity)
     emitting = np.any(mesh.emitted_radiance > 0, axis=1)
     y0 = luminance(ref.values)
@@ -370,7 +376,8 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
         n_split = k
         need = np.nonzero(ref.fresh)[0]
         if len(need):
-            vals = gather_elements(ref.mesh(), B, need, resolution=resolution, direct=direct)
+            vals = gather_elements(ref.mesh(), B, need, resolution=resolution, direct=direct,
+                                  irradiance=irradiance)
             ref.values[need] = vals.reshape(len(need), -1)
             ref.fresh[:] = False
         notify("refine", level=level, elements=len(ref.cells), split=n_split)
@@ -380,7 +387,8 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
     counts = np.bincount(parent, minlength=m.n_elements)
     redo = np.nonzero(counts[parent] > 1)[0]
     if len(redo):
-        vals[redo] = gather_elements(out, B, redo, resolution=resolution, direct=direct).reshape(len(redo), -1)
+        vals[redo] = gather_elements(out, B, redo, resolution=resolution, direct=direct,
+                                     irradiance=irradiance).reshape(len(redo), -1)
     out = _compact(out)
     return out, vals
 
