@@ -23,7 +23,7 @@ import warnings
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Optional, get_args
+from typing import List, Optional, get_args
 
 import typer
 
@@ -192,6 +192,26 @@ class _Progress:
             self.bar.update(self.tasks[stage], total=total)
 
 
+def parse_lights(lights=None, suns=None) -> list:
+    """The ``--light`` and ``--sun`` values as light objects; a bad one is an OptionsError (exit 2).
+
+    Spellings: :func:`radiosity.lights.parse_light` and :func:`radiosity.lights.parse_sun`.
+    """
+    from .errors import SceneError
+    from .lights import parse_light, parse_sun
+
+    out, problems = [], []
+    for flag, parse, values in (("--light", parse_light, lights), ("--sun", parse_sun, suns)):
+        for text in values or ():
+            try:
+                out.append(parse(text))
+            except SceneError as exc:
+                problems.append(f"{flag} {text}: {exc}")
+    if problems:
+        raise OptionsError(problems)
+    return out
+
+
 def _check_file(label: str, path: Path) -> Path:
     """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
     from .io.atomic import check_output_path
@@ -338,6 +358,8 @@ def render(
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sampled parts (glossy reflection)."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
+    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light (repeatable): point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I, I in W/sr (one number or r,g,b), cone half-angles in degrees."),
+    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -358,6 +380,10 @@ def render(
                             specular=not no_specular, seed=seed,
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements)
+        added = parse_lights(light, sun)
+        if added and settings.form_factors.method == "hierarchical":
+            from .lights import HIERARCHICAL_REFUSAL
+            raise OptionsError(HIERARCHICAL_REFUSAL)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
         if problems:
@@ -372,6 +398,7 @@ def render(
 
         sc = _load(scene, allow_outside_files)
         check_not_read(_output_files(output, export, stats, lightmap), sc)
+        sc.lights = (*sc.lights, *added)
         base = camera_for(sc)
         view = {k: getattr(base, k) if v is None else v for k, v in given.items()}
         view.update(width=base.width if width is None else width,
@@ -441,8 +468,11 @@ def info(
         for mname, mat in sc.materials.items():
             t.add_row(mname, _fmt(mat.diffuse), _fmt(mat.emission), _fmt(mat.specular))
         con.print(t)
-        em = ", ".join(s.name for s in sc.emitters) or "none (the image will be black)"
+        em = ", ".join(s.name for s in sc.emitters) or \
+            ("none" if sc.lights else "none (the image will be black)")
         con.print(f"emitters: {em}")
+        for lt in sc.lights:
+            con.print(f"light: {lt}", markup=False)
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
         if sc.camera:
             c = sc.camera

@@ -19,6 +19,7 @@ import numpy as np
 
 from .budget import OutOfMemory, check_memory
 from .errors import ArgumentError, RadiosityError, type_name
+from .lights import HIERARCHICAL_REFUSAL
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
@@ -197,11 +198,6 @@ def _result(result) -> "Result":
     return result
 
 
-#: Why a scene with point, spot or directional lights is refused hierarchically.
-HIERARCHICAL_LIGHTS = ("--method hierarchical does not take point, spot or sun lights yet "
-                       "(its links carry light from polygons only): use hemicube, raycast "
-                       "or exact")
-
 _FRAME_NAME = re.compile(r"frame_\d{4,}\.png")
 
 
@@ -267,7 +263,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     if settings.form_factors.method == "hierarchical":
         if scene.lights:
-            raise OptionsError(HIERARCHICAL_LIGHTS)
+            raise OptionsError(HIERARCHICAL_REFUSAL)
         return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):

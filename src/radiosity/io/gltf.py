@@ -24,6 +24,12 @@ What is read
   ``Scene.camera``: it looks down its node's -Z with +Y up, ``yfov`` is
   converted to degrees and the image is 256 pixels high, ``aspectRatio`` times
   that wide.
+- ``KHR_lights_punctual`` lights, on every node that names one, become
+  ``Scene.lights`` (:func:`radiosity.lights.light_from_gltf`): the light sits
+  at the node's world origin and shines down its -Z; ``color`` times
+  ``intensity`` is read with a unit factor, candela as W sr^-1 (point, spot)
+  and lux as W m^-2 (directional), as emission is read as radiance; spot cone
+  angles keep glTF's smooth falloff, and ``range`` its recommended window.
 
 Surfaces
 --------
@@ -144,6 +150,7 @@ import numpy as np
 
 from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
+from ..lights import light_from_gltf
 from ..scene import Camera, Material, Scene, Surface
 from .atomic import as_path, atomic_write_bytes
 from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
@@ -174,6 +181,7 @@ _URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 # read; a file that *requires* any other one cannot be read faithfully.
 _SUPPORTED_EXTENSIONS = frozenset({
     "KHR_materials_emissive_strength", "KHR_mesh_quantization", "KHR_texture_transform",
+    "KHR_lights_punctual",
 })
 
 
@@ -670,6 +678,7 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
     material_names: dict[str, int] = {}
     materials: dict = {}
     camera: Camera | None = None
+    lights: list = []
     meshes_cache: dict = {}
 
     reader.check_images()
@@ -687,6 +696,7 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
         stack.extend((c, world) for c in reversed(children))
         if "camera" in node and camera is None:
             camera = reader.camera(node["camera"], world)
+        lights.extend(_node_lights(reader, node, world, label))
         if "mesh" not in node:
             continue
         mesh = reader.item("meshes", node["mesh"], label)
@@ -724,7 +734,26 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
     used = {s.material for s in surfaces}
     try:
         return Scene(surfaces, {m.name: m for m in materials.values() if m.name in used},
-                     camera, name=name)
+                     camera, name=name, lights=tuple(lights))
+    except SceneError as exc:
+        raise reader.error(str(exc)) from None
+
+
+def _node_lights(reader: _Reader, node: dict, world: np.ndarray, label: str) -> list:
+    """The ``KHR_lights_punctual`` light a node carries, placed by its world transform."""
+    ext = node.get("extensions")
+    ref = ext.get("KHR_lights_punctual") if isinstance(ext, dict) else None
+    if ref is None:
+        return []
+    index = ref.get("light") if isinstance(ref, dict) else None
+    root = reader.doc.get("extensions")
+    table = root.get("KHR_lights_punctual") if isinstance(root, dict) else None
+    items = table.get("lights") if isinstance(table, dict) else None
+    if not isinstance(items, list) or not _is_int(index) or not 0 <= index < len(items):
+        raise reader.error(f"{label}: KHR_lights_punctual light {_short(index)} does not exist "
+                           f"(there are {len(items) if isinstance(items, list) else 0})")
+    try:
+        return [light_from_gltf(items[index], world, f"KHR_lights_punctual.lights[{index}]")]
     except SceneError as exc:
         raise reader.error(str(exc)) from None
 
