@@ -52,6 +52,10 @@ def test_a_scene_takes_lights_and_refuses_other_things_as_lights():
     assert isinstance(sc.lights, tuple) and len(sc.lights) == 1 and not sc.emitters
     with pytest.raises(SceneError):
         Scene([sq], mats, lights=[(0, 1, 0)])
+    sc.lights = (sc.lights[0], "sun")              # set after building: refused when run
+    from radiosity.pipeline import solve_scene
+    with pytest.raises(SceneError, match="got str"):
+        solve_scene(sc)
 
 
 # --------------------------------------------------------------------------- text

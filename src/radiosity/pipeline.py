@@ -260,6 +260,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     timings: dict = {}
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
+    scene.check_lights()                # they may have been set after the scene was built
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     if settings.form_factors.method == "hierarchical":
         if scene.lights:

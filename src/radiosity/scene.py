@@ -359,7 +359,15 @@ class Scene:
         names = [s.name for s in self.surfaces]
         if len(set(names)) != len(names):
             raise SceneError("surface names must be unique")
-        self.lights = tuple(self.lights)
+        self.check_lights()
+
+    def check_lights(self) -> None:
+        """Refuse (SceneError) anything in ``lights`` that is not a light; make it a tuple."""
+        try:
+            self.lights = tuple(self.lights)
+        except TypeError:
+            raise SceneError(f"scene lights must be a sequence of lights, got "
+                             f"{type(self.lights).__name__}") from None
         for light in self.lights:
             if not isinstance(light, LIGHT_KINDS):
                 raise SceneError(f"a scene light must be a PointLight, SpotLight or "
