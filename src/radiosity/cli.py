@@ -472,7 +472,7 @@ def info(
             ("none" if sc.lights else "none (the image will be black)")
         con.print(f"emitters: {em}")
         for lt in sc.lights:
-            con.print(f"light: {lt}", markup=False)
+            con.print(f"light: {lt}", markup=False, soft_wrap=True)
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
         if sc.camera:
             c = sc.camera

@@ -166,3 +166,17 @@ def test_a_shadow_edge_through_an_element_leaves_it_partly_lit():
     cut = on_floor & (z0 >= -1) & (z1 <= 1) & (((x0 < -1.1) & (x1 > -1.1)) | ((x0 < 0.9) & (x1 > 0.9)))
     assert cut.sum() == 16
     assert np.all((H[cut] > 0.2 * free[cut]) & (H[cut] < 0.8 * free[cut]))
+
+
+def test_a_light_with_a_range_lights_nothing_past_it():
+    mesh = _mesh([_floor(3.0)], 0.25)
+    light = PointLight((0, 1, 0), 2.0, range=2.0)
+    H = element_irradiance(mesh, [light])[:, 0]
+    corners = mesh.vertices[mesh.elements]
+    nearest = np.linalg.norm(corners - [0, 1, 0], axis=2).min(axis=1)
+    # a point of an element is at least its distance from the nearest corner, less its size
+    assert np.all(H[nearest > 2.0 + 0.25 * math.sqrt(2)] == 0) and np.all(H[nearest < 1.5] > 0)
+    assert np.any(nearest > 2.0 + 0.25 * math.sqrt(2))
+    # never more than without the range
+    free = element_irradiance(mesh, [PointLight((0, 1, 0), 2.0)])[:, 0]
+    assert np.all(H <= free)
