@@ -290,6 +290,175 @@ def _unique(name: str, taken: set[str]) -> str:
     return candidate
 
 
+# The bulk reader (_parse_bulk) takes files whose every line is a statement it
+# knows, and whose v and f lines are plain: single spaces or runs of them, no
+# comments after data, positive indices without leading zeros, numbers numpy
+# reads to the end. Anything else (line continuation, tabs, negative indices, a
+# malformed number) goes to the statement-by-statement reader, which gives the
+# same scene and the one-line messages with their line numbers.
+_BULK_SKIP = ("vt ", "vn ", "s ", "#")
+_BULK_CONTROL = frozenset({"o", "g", "usemtl", "mtllib"})
+_V_CHARS = np.zeros(256, bool)
+_V_CHARS[np.frombuffer(b"0123456789.eE+- v\n", np.uint8)] = True
+_F_CHARS = np.zeros(256, bool)
+_F_CHARS[np.frombuffer(b"0123456789/ f\n", np.uint8)] = True
+
+
+def _bulk_bytes(lines: list[str], allowed: np.ndarray):
+    """The lines as one ASCII byte array, where each token starts and each line's
+    token count; None when a byte is not allowed."""
+    block = ("\n".join(lines) + "\n").encode("ascii", "replace")
+    b = np.frombuffer(block, np.uint8)
+    if not allowed[b].all():
+        return None
+    gap = (b == 32) | (b == 10)
+    start = ~gap
+    start[1:] &= gap[:-1]
+    starts = np.flatnonzero(start)
+    ends = np.searchsorted(starts, np.flatnonzero(b == 10))
+    return block, b, starts, np.diff(ends, prepend=0)
+
+
+def _bulk_numbers(text: bytes, dtype) -> np.ndarray | None:
+    """Every number of ``text`` by numpy's reader; None unless it reads to the end."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            return np.fromstring(text, dtype=dtype, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+
+
+def _bulk_vertices(lines: list[str]) -> np.ndarray | None:
+    """(V, 3) positions of plain ``v`` lines, all with three values or all with six
+    (a colour, ignored); None otherwise."""
+    if not lines:
+        return np.zeros((0, 3))
+    got = _bulk_bytes(lines, _V_CHARS)
+    if got is None:
+        return None
+    block, _, _, counts = got
+    width = int(counts[0]) - 1
+    if width not in (3, 4, 6) or np.any(counts != width + 1):
+        return None
+    values = _bulk_numbers(block.replace(b"v", b" "), np.float64)
+    if values is None or len(values) != width * len(lines):
+        return None
+    values = values.reshape(-1, width)[:, :3]
+    return np.ascontiguousarray(values) if np.all(np.isfinite(values)) else None
+
+
+def _bulk_corners(lines: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Position indices (0-based) and corner counts of plain ``f`` lines; None when
+    one is not plain."""
+    got = _bulk_bytes(lines, _F_CHARS)
+    if got is None:
+        return None
+    block, b, starts, counts = got
+    counts = counts - 1
+    slash = np.flatnonzero(b == 47)
+    first = b[starts]
+    # every token but the keyword starts with a digit 1-9 (no empty position, no
+    # leading zero, no 0), the keyword is the line's first token only
+    is_f = first == 102
+    if is_f.sum() != len(lines) or np.any(counts < 3) or np.any((first < 49)[~is_f]):
+        return None
+    if len(slash):
+        # at most v/vt/vn, each index part non-zero without leading zeros
+        if np.bincount(np.searchsorted(starts, slash, side="right")).max() > 2:
+            return None
+        after = b[slash + 1]
+        if np.any(after == 48):
+            return None
+        block = re.sub(rb"/[0-9/]*", b"", block)
+    corners = _bulk_numbers(block.replace(b"f", b" "), np.int64)
+    if corners is None or len(corners) != counts.sum() or np.any(corners > 1 << 62):
+        return None
+    return corners - 1, counts
+
+
+def _bulk_drop_repeats(corners: np.ndarray, counts: np.ndarray):
+    """:func:`_drop_repeats` on every face at once: (corners, counts) of the kept ones."""
+    off = np.r_[0, np.cumsum(counts)]
+    prev = np.arange(-1, len(corners) - 1)
+    prev[off[:-1]] = off[1:] - 1
+    keep = corners != corners[prev]
+    if keep.all():
+        return corners, counts
+    kept = np.add.reduceat(keep.astype(np.int64), off[:-1])
+    keep[off[:-1][kept == 0]] = True            # all one corner: that corner
+    kept = np.maximum(kept, 1)
+    short = corners[keep]
+    if np.all(kept >= 3):
+        return short, kept
+    # pad a face left with one or two corners back to three with its last
+    out_counts = np.maximum(kept, 3)
+    koff = np.r_[0, np.cumsum(kept)]
+    start = np.repeat(np.r_[0, np.cumsum(out_counts)][:-1], out_counts)
+    pos = np.arange(out_counts.sum()) - start
+    src = np.repeat(koff[:-1], out_counts) + np.minimum(pos, np.repeat(kept - 1, out_counts))
+    return short[src], out_counts
+
+
+def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
+                allow_outside_files: bool):
+    """The OBJ's vertices and faces by group and material, read in bulk (numpy
+    parses the numbers), or None where the file needs the general reader."""
+    if "\\" in text or _BINARY_RE.search(text):
+        return None
+    vlines: list[str] = []
+    blocks: dict[str, dict[str | None, list[str]]] = {}
+    materials: dict[str, Material] = {}
+    group, material, cur = name, None, None
+    for number, line in enumerate(text.split("\n"), 1):
+        head = line[:2]
+        if head == "v ":
+            vlines.append(line)
+        elif head == "f ":
+            if cur is None:
+                cur = blocks.setdefault(group, {}).setdefault(material, [])
+            cur.append(line)
+        elif not line or line.isspace() or line.startswith(_BULK_SKIP):
+            continue
+        else:
+            tokens = line.split("#", 1)[0].split()
+            keyword = tokens[0] if tokens else ""
+            if keyword in _IGNORED_OBJ or not tokens:
+                continue
+            if keyword not in _BULK_CONTROL or not line.startswith(keyword):
+                return None
+            ctx.line = number
+            rest = line.split("#", 1)[0].strip()[len(keyword):].strip()
+            if keyword in ("o", "g"):
+                group, cur = rest or name, None
+            elif keyword == "usemtl":
+                material, cur = rest or None, None
+            else:
+                if not rest:
+                    raise ctx.error("'mtllib' without a file name")
+                if base is None:
+                    warnings.warn(f"{ctx.source}:{ctx.line}: no folder to resolve 'mtllib "
+                                  f"{rest}' against; its materials become grey", stacklevel=3)
+                    continue
+                for mat_name, mat in _read_mtllib(rest, base, ctx,
+                                                  allow_outside_files).items():
+                    materials.setdefault(mat_name, mat)
+    vertices = _bulk_vertices(vlines)
+    if vertices is None:
+        return None
+    groups = {}
+    for group_name, by_material in blocks.items():
+        for mat, lines in by_material.items():
+            parsed = _bulk_corners(lines)
+            if parsed is None:
+                return None
+            corners, counts = _bulk_drop_repeats(*parsed)
+            if len(corners) and corners.max() >= len(vertices):
+                return None
+            groups.setdefault(group_name, {})[mat] = (corners, counts)
+    return vertices, groups, materials, {}
+
+
 def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene",
               source: str | None = None, *, allow_outside_files: bool = False) -> Scene:
     """Parse OBJ text into a Scene.
@@ -321,7 +490,29 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
     """
     ctx = _Context(source or name)
     base = Path(base_dir) if base_dir is not None else None
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bulk = _parse_bulk(text, base, name, ctx, allow_outside_files)
+    if bulk is None:
+        # the general reader reads the libraries again and says what it says itself
+        vertices, groups, materials, unknown = _parse_statements(text, base, name, ctx,
+                                                                 allow_outside_files)
+    else:
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        vertices, groups, materials, unknown = bulk
+    if unknown:
+        listed = ", ".join(f"{_show(k)} (line {n})" for k, n in list(unknown.items())[:5])
+        more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+        warnings.warn(f"{ctx.source}: ignored unknown statements {listed}{more}", stacklevel=2)
+    if not groups:
+        raise SceneError(f"{ctx.source}: empty scene: the file has no faces")
+    return _scene(vertices, groups, materials, name, ctx)
 
+
+def _parse_statements(text, base, name, ctx, allow_outside_files):
+    """The general reader: statement by statement, every check with its line."""
     coords: list[list[float]] = []
     materials: dict[str, Material] = {}
     unknown: dict[str, int] = {}
@@ -364,15 +555,12 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
         ctx.line = max_index_line
         raise ctx.error(f"vertex index {max_index + 1} is out of range "
                         f"(the file has {len(coords)} vertices)")
-    if unknown:
-        listed = ", ".join(f"{_show(k)} (line {n})" for k, n in list(unknown.items())[:5])
-        more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
-        warnings.warn(f"{ctx.source}: ignored unknown statements {listed}{more}", stacklevel=2)
-    if not groups:
-        raise SceneError(f"{ctx.source}: empty scene: the file has no faces")
+    return np.asarray(coords, dtype=np.float64).reshape(-1, 3), groups, materials, unknown
 
+
+def _scene(vertices, groups, materials, name, ctx) -> Scene:
+    """One surface per group and material, each keeping only the vertices it uses."""
     used = _resolve_materials(groups, materials, ctx.source)
-    vertices = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
     taken = set(groups)
     surfaces = []
     for group_name, by_material in groups.items():

@@ -1,0 +1,93 @@
+"""The OBJ reader's bulk path (numpy reads the numbers) against its general
+statement-by-statement path: the same scene from every file either can read, and
+the general path's one-line messages for files the bulk path declines."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from radiosity.errors import SceneError
+from radiosity.io import obj
+
+
+def general(text, name="t"):
+    ctx = obj._Context(name)
+    v, groups, materials, _ = obj._parse_statements(text, None, name, ctx, False)
+    groups = {g: {m: (np.asarray(f, np.int64), np.asarray(c, np.int64)) for m, (f, c) in d.items()}
+              for g, d in groups.items()}
+    return obj._scene(np.asarray(v, dtype=np.float64).reshape(-1, 3), groups, materials, name, ctx)
+
+
+def same_scene(a, b):
+    assert [s.name for s in a.surfaces] == [s.name for s in b.surfaces]
+    for x, y in zip(a.surfaces, b.surfaces):
+        assert x.material == y.material
+        assert np.array_equal(x.vertices, y.vertices)
+        assert np.array_equal(x.face_vertices, y.face_vertices)
+        assert np.array_equal(x.face_offsets, y.face_offsets)
+
+
+@st.composite
+def obj_texts(draw):
+    n = draw(st.integers(4, 12))
+    coords = draw(st.lists(st.tuples(*[st.floats(-100, 100, allow_nan=False, width=32)] * 3),
+                           min_size=n, max_size=n))
+    colours = draw(st.booleans())
+    lines = []
+    for c in coords:
+        extra = " 0.5 0.25 1" if colours else ""
+        lines.append("v " + " ".join(repr(float(x)) for x in c) + extra)
+    form = draw(st.sampled_from(["{v}", "{v}/{v}", "{v}//{v}", "{v}/{v}/{v}"]))
+    for _ in range(draw(st.integers(1, 8))):
+        kind = draw(st.sampled_from(["face", "face", "face", "g", "o", "usemtl", "vt", "s"]))
+        if kind == "face":
+            k = draw(st.integers(3, 5))
+            # repeats on purpose: the readers must drop them alike
+            idx = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
+            lines.append("f " + " ".join(form.format(v=i) for i in idx))
+        elif kind in ("g", "o"):
+            lines.append(f"{kind} part{draw(st.integers(0, 2))}")
+        elif kind == "usemtl":
+            lines.append(f"usemtl m{draw(st.integers(0, 2))}")
+        elif kind == "vt":
+            lines.append("vt 0.5 0.5")
+        else:
+            lines.append("s off")
+    lines.append("f 1 2 3")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")   # undefined materials become grey
+@settings(max_examples=60, deadline=None)
+@given(obj_texts())
+def test_bulk_and_general_readers_give_the_same_scene(text):
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is not None  # plain
+    try:
+        expected = general(text)
+    except SceneError:
+        with pytest.raises(SceneError):
+            obj.parse_obj(text, name="t")
+        return
+    same_scene(obj.parse_obj(text, name="t"), expected)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("v 0 0 0\nv 1 0 0\nv 0 1\nf 1 2 3\n", "t:3: vertex needs three coordinates"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "t:4: vertex index 4 is out of range"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n", "t:4: vertex index 0 is invalid"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1e999 0\nf 1 2 3\n", "t:3: vertex coordinate '1e999' overflows"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1.2.3 0\nf 1 2 3\n", "t:3: cannot parse vertex coordinate"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3/1/1/1\n", "t:4: cannot parse face vertex"),
+])
+def test_files_the_bulk_path_declines_get_the_line_numbered_message(text, words):
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
+    with pytest.raises(SceneError, match=words.replace(".", r"\.")):
+        obj.parse_obj(text, name="t")
+
+
+def test_negative_indices_are_read_by_the_general_path_alike():
+    text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n"
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
+    scene = obj.parse_obj(text, name="t")
+    assert scene.surfaces[0].n_faces == 1
