@@ -513,13 +513,18 @@ def test_faces_turned_away_from_the_camera_warn_of_reversed_normals(tmp_path):
     assert r.exit_code == 0 and _warnings(r.stderr) == [], r.stderr
 
 
-def test_a_solve_cut_short_by_max_iterations_warns_with_its_residual(tmp_path):
+def test_a_solve_cut_short_by_max_iterations_warns_and_says_not_converged_on_its_own_measure(
+        tmp_path):
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *SMALL, "--max-iterations", "1")
     assert r.exit_code == 0, r.stderr
     (line,) = _warnings(r.stderr)
-    assert line.startswith("warning: the solve stopped before converging, after 1 iteration "
-                           "(the limit, --max-iterations): residual ")
-    assert "above the tolerance 1e-06" in line
+    head = ("warning: the solve stopped before converging, after 1 iteration "
+            "(the limit, --max-iterations): change per sweep ")
+    assert line.startswith(head) and "above the tolerance 1e-06" in line
+    # the value named is the measure the solver compared with the tolerance
+    assert float(line[len(head):].split()[0]) > 1e-6
+    summary = [x for x in r.stderr.splitlines() if x.startswith("wrote ")][0]
+    assert ", not converged (tol 1e-06)" in summary and "change per sweep" in summary
 
 
 def _interrupt_the_solve(monkeypatch):

@@ -158,6 +158,20 @@ def _vec3(text: Optional[str], name: str):
     return tuple(parts)
 
 
+def _exposure(text: Optional[str]):
+    """``--exposure``: None (not given), ``"auto"``, or stops within the range."""
+    if text is None or text.strip().lower() == "auto":
+        return None if text is None else "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise typer.BadParameter(f"expected a number of stops or 'auto', got '{text}'")
+    if not abs(value) <= MAX_EXPOSURE:
+        raise typer.BadParameter(f"{text} is not in the range {-MAX_EXPOSURE:g}<=x<="
+                                 f"{MAX_EXPOSURE:g}")
+    return value
+
+
 class _Progress:
     """Rich progress bars keyed by stage name, quiet when stderr is not a terminal."""
 
@@ -190,6 +204,91 @@ class _Progress:
             self.bar.advance(self.tasks[stage], advance)
         elif total is not None:
             self.bar.update(self.tasks[stage], total=total)
+
+
+class _LogProgress:
+    """Progress without a terminal (logs, CI): a plain line every ``period`` seconds.
+
+    Only for a stage that has run that long, so short runs (and tests) print
+    nothing. Rows of the form factors give a fraction done and the time left
+    at the rate so far; the solve (fed by :meth:`solve_state`) gives its
+    stopping measure, and the time left where the measure falls towards the
+    tolerance at a steady rate (geometrically, as the iterations converge).
+    """
+
+    def __init__(self, method: str = "gauss-seidel", period: float = 5.0, clock=None):
+        import time
+
+        self.method, self.period, self.clock = method, period, clock or time.monotonic
+        self.stages: dict[str, dict] = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+    def _stage(self, stage: str) -> dict:
+        now = self.clock()
+        return self.stages.setdefault(stage, {"t0": now, "last": now, "done": 0, "total": None,
+                                              "first": None, "measure": None})
+
+    def __call__(self, stage: str, total=None, advance=None):
+        st = self._stage(stage)
+        if total is not None:
+            st["total"] = total
+        if advance:
+            st["done"] += advance
+        self._report(stage, st)
+
+    def solve_state(self, state, tol: float) -> None:
+        """A solver's :class:`~radiosity.solvers.Progress`, and the tolerance it stops at."""
+        import math
+
+        st = self._stage("solve")
+        now = self.clock()
+        if state.residual > 0 and math.isfinite(state.residual):
+            point = (now, math.log(state.residual))
+            st["first"] = st["first"] or point
+            st["measure"] = (state.iteration, state.residual, tol, point)
+        self._report("solve", st)
+
+    def _report(self, stage: str, st: dict) -> None:
+        now = self.clock()
+        if now - st["last"] < self.period:
+            return
+        st["last"] = now
+        elapsed = now - st["t0"]
+        parts, left = [], None
+        if st["total"]:
+            frac = min(st["done"] / st["total"], 1.0)
+            parts.append(f"{st['done']}/{st['total']} ({frac:.0%})")
+            if frac > 0:
+                left = elapsed * (1 - frac) / frac
+        if st["measure"] is not None:
+            import math
+
+            from .solvers import MEASURES
+            k, value, tol, (t1, m1) = st["measure"]
+            parts.append(f"iteration {k}, {MEASURES.get(self.method, 'measure')} {value:.2e} "
+                         f"(tol {tol:.2g})")
+            t0, m0 = st["first"]
+            rate = (m1 - m0) / (t1 - t0) if t1 > t0 else 0.0
+            if rate < 0 and tol > 0:
+                left = max(0.0, (math.log(tol) - m1) / rate)
+        line = f"{stage.replace('_', ' ')}: {', '.join(parts + [f'{elapsed:.0f} s'])}"
+        if left is not None:
+            line += f", about {left:.0f} s left"
+        typer.echo(line, err=True)
+
+
+def _progress_for(quiet: bool, method: str = "gauss-seidel"):
+    """Bars on a terminal, log lines elsewhere, nothing with ``--quiet``."""
+    if sys.stderr.isatty():
+        return _Progress(not quiet)
+    if quiet:
+        return _Progress(False)
+    return _LogProgress(method)
 
 
 def _check_file(label: str, path: Path) -> Path:
@@ -321,7 +420,7 @@ def render(
     look_at: Optional[str] = typer.Option(None, "--look-at", help="x,y,z"),
     up: Optional[str] = typer.Option(None, "--up", help="x,y,z"),
     fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees, in (0, 180)."),
-    exposure: float = typer.Option(0.0, "--exposure", min=-MAX_EXPOSURE, max=MAX_EXPOSURE, help="Exposure in stops (PNG only)."),
+    exposure: Optional[str] = typer.Option(None, "--exposure", callback=_exposure, metavar="EV|auto", help="PNG only: exposure in stops, or auto (metered on the image; the default, but for the built-in scenes, shown at 0)."),
     tonemap: TonemapChoice = typer.Option("clamp", "--tonemap", help="Tone curve (PNG only)."),
     stats: Optional[Path] = typer.Option(None, "--stats", help="Write run statistics as JSON."),
     export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh: .glb or .gltf."),
@@ -366,7 +465,7 @@ def render(
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
                       progress_frames=settings.render.progress_frames, scene=scene)
 
-        from .pipeline import camera_for, render_result, solve_scene
+        from .pipeline import camera_for, display_exposure, render_result, solve_scene
         from .raster.image import write_image
         from .scene import Camera
 
@@ -381,11 +480,15 @@ def render(
             raise OptionsError(problems)
         camera = Camera(**view)
         settings = settings.replace(camera=camera)
-        with _Progress(not quiet and sys.stderr.isatty()) as progress:
+        method = "hierarchical" if settings.form_factors.method == "hierarchical" \
+            else settings.solve.solver
+        with _progress_for(quiet, method) as progress:
             result = solve_scene(sc, settings, progress)
             image = render_result(result, settings)
         ro = settings.render
-        write_image(output, image, exposure=ro.exposure, tonemap=ro.tonemap)
+        png = output.suffix.lower() == ".png"
+        stops, whose = display_exposure(sc, image, settings) if png else (0.0, "")
+        write_image(output, image, exposure=stops, tonemap=ro.tonemap)
         if export is not None:
             from .outputs import export as export_result
             export_result(result, export, interpolation=ro.interpolation,
@@ -395,8 +498,16 @@ def render(
             from .outputs import write_stats
             write_stats(stats, result)
         sol = result.solution
+        from .solvers import stopping_measure
+        measure, value, tol, reached = stopping_measure(sol)
+        stop = f"{measure} {value:.2e}"
+        if tol is not None:
+            stop += f" <= tol {tol:.2g}" if reached else f", not converged (tol {tol:.2g})"
+        elif not reached:
+            stop += ", not converged"
+        shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
-                   f"{sol.iterations} iterations, residual {sol.residual:.2e}, "
+                   f"{sol.iterations} iterations, {stop}{shown}, "
                    f"{sum(result.timings.values()):.1f} s)", err=True)
         if getattr(sol, "stopped", False):
             # the command's own callback never stops a solve: this was Ctrl-C
@@ -508,7 +619,7 @@ def viewfactors(
         from .budget import OutOfMemory, check_memory
         check_memory(mesh.n_patches, resolution if method != "exact" else None,
                      width=0, height=0, suggest_matrix_free=False)
-        with _Progress(not quiet and sys.stderr.isatty()) as progress:
+        with _progress_for(quiet) as progress:
             progress("form_factors", total=mesh.n_patches)
             try:
                 F = form_factors(mesh, method, resolution=resolution,

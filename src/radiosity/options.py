@@ -442,8 +442,12 @@ class RenderOptions(_Options):
         Add the ray-traced specular pass where a material has Ks > 0.
     seed : int, default 0
         Seed of the sampled parts (glossy reflection), >= 0.
-    exposure : float, default 0
-        Stops, |exposure| <= :data:`MAX_EXPOSURE`; display images only.
+    exposure : float or "auto", optional
+        Display images only. Stops, |exposure| <= :data:`MAX_EXPOSURE`;
+        ``"auto"``: metered on the image
+        (:func:`radiosity.raster.tonemap.auto_exposure`); None (default): the
+        scene's own (:attr:`radiosity.scene.Scene.exposure`, 0 for the
+        built-in scenes), else automatic.
     tonemap : {"clamp", "reinhard", "aces"}, default "clamp"
         Display images only.
     progress_frames : path, optional
@@ -460,7 +464,7 @@ class RenderOptions(_Options):
     camera: Camera | None = None
     specular: bool = True
     seed: int = 0
-    exposure: float = 0.0
+    exposure: float | Literal["auto"] | None = None
     tonemap: Tonemap = "clamp"
     progress_frames: Path | None = None
     frames_every: int | None = None
@@ -481,7 +485,13 @@ class RenderOptions(_Options):
                                                   self.camera.width, self.camera.height))
         c.flag("specular")
         c.integer("seed", 0)
-        c.number("exposure", -MAX_EXPOSURE, MAX_EXPOSURE, what=" of stops")
+        if isinstance(self.exposure, str) and self.exposure.strip().lower() == "auto":
+            c.set("exposure", "auto")
+        else:
+            before = len(c.problems)
+            c.number("exposure", -MAX_EXPOSURE, MAX_EXPOSURE, optional=True, what=" of stops")
+            if len(c.problems) > before:
+                c.problems[-1] = c.problems[-1].replace(" or None,", ", 'auto' or None,")
         c.choice("tonemap", tonemaps())
         if self.progress_frames is not None:
             if isinstance(self.progress_frames, (str, os.PathLike)) and str(self.progress_frames):

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from .solvers.hierarchical import HierarchicalSolution
 
 __all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
-           "camera_for", "default_camera"]
+           "camera_for", "default_camera", "framed_camera", "display_exposure"]
 
 
 @dataclass
@@ -174,10 +174,12 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
 def _warn_if_unconverged(sol) -> None:
     if not sol.converged and not sol.stopped:
         n = sol.iterations
+        from .solvers import stopping_measure
+        name, value, tol, _ = stopping_measure(sol)
+        above = f" above the tolerance {tol:.2g}" if tol is not None else ""
         warnings.warn(f"the solve stopped before converging, after {n} iteration"
-                      f"{'' if n == 1 else 's'} (the limit, --max-iterations): residual "
-                      f"{sol.residual:.2e} above the tolerance {sol.tol:.2g}; the image is "
-                      "darker than the solution",
+                      f"{'' if n == 1 else 's'} (the limit, --max-iterations): {name} "
+                      f"{value:.2e}{above}; the image is darker than the solution",
                       stacklevel=3)
 
 
@@ -236,7 +238,10 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     progress : callable, optional
         ``progress(stage, total=None, advance=None)``: ``total`` once when a
         stage starts (rows for ``form_factors``, None for ``solve``), then
-        ``advance`` with the rows finished.
+        ``advance`` with the rows finished. If it has a ``solve_state(state,
+        tol)`` method, that is called with each
+        :class:`radiosity.solvers.Progress` of the solve (each sweep, or
+        group of shots) and the tolerance the solver stops at.
 
     Returns
     -------
@@ -335,13 +340,23 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         callback = _FrameWriter(scene, mesh, settings)
         if so.solver == "progressive":           # canonical: "shooting" was made this
             options["callback_every"] = settings.render.frames_every or 1
+    frames = callback
+    watch = getattr(notify, "solve_state", None)
+    if watch is not None:
+        # a progress object that follows the solve: each state, with the tolerance
+        from .solvers import DEFAULT_TOL
+        tol = so.tol if so.tol is not None else DEFAULT_TOL[so.solver]
+
+        def callback(state):
+            watch(state, tol)
+            return True if frames is None else frames(state)
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
         sol = solve(F, mesh.patch_reflectance, mesh.patch_emitted_radiosity, method=so.solver,
                     tol=so.tol, max_iterations=so.max_iterations,
                     areas=mesh.patch_area, callback=callback, **options)
-    if callback is not None:
-        callback.final(sol)
+    if frames is not None:
+        frames.final(sol)
     _warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
@@ -451,7 +466,8 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
     elif not sol.converged and not stopped:
         warnings.warn(f"the hierarchical solve stopped before converging, after "
                       f"{sol.history[-1]['sweeps'] if sol.history else 0} sweeps in its last "
-                      f"pass (the limit, --max-iterations): residual {sol.residual:.2e}; the "
+                      f"pass (the limit, --max-iterations): change per sweep "
+                      f"{sol.residual:.2e} above the tolerance {sol.tol:.2g}; the "
                       "image is darker than the solution", stacklevel=3)
     with _Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
         mesh, patch_b, element_b, ids = _leaf_result_mesh(h, scene, leaves, radiosity)
@@ -587,7 +603,8 @@ class _FrameWriter:
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
         write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=self.settings.render.exposure, tonemap=self.settings.render.tonemap)
+                    exposure=display_exposure(self.scene, image, self.settings)[0],
+                    tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
@@ -597,7 +614,8 @@ class _FrameWriter:
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
                                 self.settings, np.asarray(element_radiosity) / np.pi)
         write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=self.settings.render.exposure, tonemap=self.settings.render.tonemap)
+                    exposure=display_exposure(self.scene, image, self.settings)[0],
+                    tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def __call__(self, state) -> bool:
@@ -616,18 +634,43 @@ class _FrameWriter:
 
 
 def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
-    """A camera looking at the scene's bounding box centre from its -z side.
+    """The camera chosen for a scene without one: :func:`radiosity.raster.camera.frame_scene`.
 
-    40 degrees vertical field of view, far enough back that the bounding
-    sphere fits with 10% to spare; ``width`` x ``height`` pixels.
+    From inside a scene that encloses its centre (a room: from near a corner,
+    towards the centre), else from the outside side that shows the most front
+    faces; ``width`` x ``height`` pixels. Framed once per scene and size
+    (kept on the scene, made again if its surfaces change).
     """
-    lo, hi = scene.bounds
-    centre = 0.5 * (lo + hi)
-    radius = 0.5 * float(np.linalg.norm(hi - lo))
-    fov = 40.0
-    dist = radius / np.tan(np.radians(fov / 2)) * 1.1
-    return Camera(tuple(centre - np.array([0, 0, dist])), tuple(centre), (0, 1, 0), fov,
-                  width, height)
+    return framed_camera(scene, width, height)[0]
+
+
+def framed_camera(scene: Scene, width: int = 256, height: int = 256) -> tuple[Camera, str]:
+    """:func:`default_camera` and how it was placed: ``"inside"`` or ``"outside"``."""
+    from .raster.camera import frame_scene
+
+    key = (width, height, len(scene.surfaces), sum(s.n_faces for s in scene.surfaces),
+           tuple(np.concatenate(scene.bounds).tolist()))
+    kept = getattr(scene, "_framing", None)
+    if kept is None or kept[0] != key:
+        kept = (key, frame_scene(scene, width, height))
+        scene._framing = kept
+    return kept[1]
+
+
+def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None = None
+                     ) -> tuple[float, str]:
+    """Stops a PNG of ``image`` is written with, and whose: ``"given"``, ``"the scene's"``, ``"auto"``.
+
+    The settings' exposure if a number; else the scene's own
+    (:attr:`Scene.exposure`, 0 for the built-ins) unless the settings say
+    ``"auto"``; else :func:`radiosity.raster.tonemap.auto_exposure` of the image
+    for the settings' tone curve. (Progress frames under auto exposure are
+    each metered on their own.)
+    """
+    from .raster.tonemap import resolve_exposure
+
+    ro = _settings(settings).render
+    return resolve_exposure(image, ro.exposure, ro.tonemap, getattr(scene, "exposure", None))
 
 
 def camera_for(scene: Scene, camera: Camera | None = None) -> Camera:

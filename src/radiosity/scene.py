@@ -319,6 +319,10 @@ class Scene:
         file it refers to (buffers, images, MTL libraries); set by
         :func:`radiosity.io.load_scene`, empty for a built-in or hand-made
         scene. No output may overwrite one of them.
+    exposure : float, optional
+        Stops the scene is meant to be shown at in display images, when the
+        run gives none; None: automatic exposure. The built-in scenes say 0
+        (their emission was chosen for it).
 
     Raises
     ------
@@ -331,6 +335,7 @@ class Scene:
     camera: Camera | None = None
     name: str = "scene"
     source_files: tuple[Path, ...] = ()
+    exposure: float | None = None
 
     def __post_init__(self):
         self.validate()

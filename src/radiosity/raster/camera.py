@@ -17,7 +17,7 @@ import numpy as np
 
 from ..scene import Camera
 
-__all__ = ["Projection", "project"]
+__all__ = ["Projection", "project", "frame_scene", "OUTSIDE_FOV", "INSIDE_FOV"]
 
 
 @dataclass(frozen=True)
@@ -93,3 +93,163 @@ def project(camera: Camera, points) -> tuple[np.ndarray, np.ndarray]:
     cam = proj.to_camera(points)
     with np.errstate(divide="ignore", invalid="ignore"):
         return proj.camera_to_pixels(cam), cam[:, 2]
+
+
+# --------------------------------------------------------------------------- framing
+# A scene without a camera is framed from its geometry: inside if it encloses
+# its centre (a room), else from the outside side that shows the most fronts.
+
+#: Vertical field of view, degrees: from outside (the bounding sphere fits with
+#: 10% to spare) and from inside a room (wide, as an interior photograph).
+OUTSIDE_FOV, INSIDE_FOV = 40.0, 60.0
+#: A probe point is inside when more than this fraction of the rays from it
+#: (uniform over the sphere) meets surfaces from the front.
+_INSIDE_FRONT = 0.5
+_PROBE_RAYS = 256
+_VIEW_RAYS = 24          # per image side, for scoring a view
+#: The eye stands this fraction of the room's width in from a corner, at this
+#: fraction of the floor-to-ceiling height (1.5 m in a 2.5 m room).
+_CORNER_INSET, _EYE_HEIGHT = 0.12, 0.6
+
+
+def _sphere_directions(n: int) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the sphere (Fibonacci lattice)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (3 - np.sqrt(5)) * k
+    s = np.sqrt(1 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+
+
+def _scene_triangles(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Every polygon of the scene fanned into triangles: vertices (V, 3), cells (T, 4)."""
+    verts, cells, base = [], [], 0
+    for s in scene.surfaces:
+        off = s.face_offsets
+        n = np.diff(off)
+        face = np.repeat(np.arange(len(n)), n - 2)
+        # the k-th fan triangle of a face: corners 0, k+1, k+2
+        k = np.arange(len(face)) - np.repeat(np.cumsum(n - 2) - (n - 2), n - 2)
+        first = off[face]
+        fv = s.face_vertices
+        tri = np.stack([fv[first], fv[first + k + 1], fv[first + k + 2]], axis=1) + base
+        cells.append(np.concatenate([tri, np.full((len(tri), 1), -1)], axis=1))
+        verts.append(s.vertices)
+        base += len(s.vertices)
+    return np.concatenate(verts), np.concatenate(cells)
+
+
+def _front_fraction(rays, points: np.ndarray) -> np.ndarray:
+    """(P,) fraction of the sphere of rays from each point that meets a front face."""
+    d = _sphere_directions(_PROBE_RAYS)
+    o = np.repeat(points, len(d), axis=0)
+    _, _, front = rays.intersect(o, np.tile(d, (len(points), 1)))
+    return front.reshape(len(points), -1).mean(axis=1)
+
+
+def _view_score(rays, camera: Camera) -> float:
+    """Of the surfaces a grid of the camera's rays meets, the fraction met from the front.
+
+    -1 when the rays meet almost nothing (under 5% of them: an edge-on view).
+    """
+    r, u, f = camera.basis()
+    half = np.tan(np.radians(camera.fov) / 2)
+    s = (np.arange(_VIEW_RAYS) + 0.5) / _VIEW_RAYS * 2 - 1
+    sx, sy = np.meshgrid(s * half * camera.width / camera.height, s * half)
+    d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+    cell, _, front = rays.intersect(np.broadcast_to(camera.position, d.shape), d)
+    hit = cell >= 0
+    if hit.sum() < 0.05 * len(d):
+        return -1.0
+    return float(front[hit].mean())
+
+
+def _first_best(scores) -> int:
+    """The first of the highest scores (the order of the candidates breaks ties)."""
+    scores = np.asarray(scores, dtype=np.float64)
+    return int(np.flatnonzero(scores >= scores.max() - 1e-9)[0])
+
+
+def _has_floor(scene: Scene, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether upward-facing polygons near the bottom cover a quarter of the footprint."""
+    size = hi - lo
+    covered = 0.0
+    for s in scene.surfaces:
+        if s.n_faces == 0:
+            continue
+        a = s.area_vectors
+        top = np.maximum.reduceat(s.vertices[s.face_vertices, 1], s.face_offsets[:-1])
+        up = (a[:, 1] > 0.9 * np.linalg.norm(a, axis=1)) & (top <= lo[1] + 0.05 * size[1])
+        covered += float(a[up, 1].sum())
+    return size[1] > 0 and covered >= 0.25 * size[0] * size[2]
+
+
+def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Camera, str]:
+    """A camera for a scene that has none, and how it was placed.
+
+    A scene that encloses points near its centre (more than half of the rays
+    from one of nine probe points, the bounding-box centre and the points half
+    way to its corners, meet front faces: a room, whose walls face inward) is
+    seen from inside: from a corner of the box, :data:`_CORNER_INSET` of its
+    width in, towards the centre, with a :data:`INSIDE_FOV` field of view; at
+    :data:`_EYE_HEIGHT` of the height above the floor when upward-facing
+    polygons cover the bottom (scene up is +y), else at the centre's height.
+    Of the four corners the first whose view meets surfaces from the front
+    most often is taken. Any other scene is seen from outside, from the -z,
+    +z, -x, +x, +y or -y side: the first whose view (meeting at least 5% of
+    its rays) meets surfaces from the front most often; far enough back that the bounding sphere
+    fits a :data:`OUTSIDE_FOV` field of view with 10% to spare.
+
+    Parameters
+    ----------
+    scene : Scene
+    width, height : int
+        Pixels of the camera made.
+
+    Returns
+    -------
+    camera : Camera
+    how : {"inside", "outside"}
+        Where it was placed; without a ray tracer (no embreex), "outside"
+        from -z, as before framing.
+    """
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in scene.bounds)
+    centre = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    dist = radius / np.tan(np.radians(OUTSIDE_FOV / 2)) * 1.1
+    y = np.array([0.0, 1.0, 0.0])
+    sides = [(np.array([0, 0, -1.0]), y), (np.array([0, 0, 1.0]), y),
+             (np.array([-1.0, 0, 0]), y), (np.array([1.0, 0, 0]), y),
+             (np.array([0, 1.0, 0]), np.array([0, 0, -1.0])),
+             (np.array([0, -1.0, 0]), np.array([0, 0, 1.0]))]
+    outside = [Camera(tuple(centre + dist * side), tuple(centre), tuple(up), OUTSIDE_FOV,
+                      width, height) for side, up in sides]
+    try:
+        from ..rays import RayScene
+        rays = RayScene(*_scene_triangles(scene))
+    except (ImportError, ValueError):
+        return outside[0], "outside"
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    probes = np.concatenate([centre[None], centre + 0.5 * (lo + corners * (hi - lo) - centre)])
+    if _front_fraction(rays, probes).max() > _INSIDE_FRONT:
+        size = hi - lo
+        floor = _has_floor(scene, lo, hi)
+        eye_y = lo[1] + _EYE_HEIGHT * size[1] if floor else centre[1]
+        target = centre.copy()
+        if floor:
+            target[1] = lo[1] + 0.5 * size[1]
+        views = []
+        for cx in (0, 1):
+            for cz in (0, 1):
+                eye = np.array([lo[0] + (_CORNER_INSET if cx == 0 else 1 - _CORNER_INSET) * size[0],
+                                eye_y,
+                                lo[2] + (_CORNER_INSET if cz == 0 else 1 - _CORNER_INSET) * size[2]])
+                if np.allclose(eye, target):
+                    continue
+                views.append(Camera(tuple(eye), tuple(target), (0.0, 1.0, 0.0), INSIDE_FOV,
+                                    width, height))
+        if views:
+            scores = [_view_score(rays, c) for c in views]
+            return views[_first_best(scores)], "inside"
+    scores = [_view_score(rays, c) for c in outside]
+    return outside[_first_best(scores)], "outside"

@@ -7,6 +7,11 @@ The chain for an 8-bit image is::
 
 Radiance is used as is: a white Lambertian surface with radiosity B = pi shows
 radiance 1, which maps to full white with ``exposure=0`` and ``clamp``.
+
+Automatic exposure (:func:`auto_exposure`) meters the image as a camera does:
+the log-average luminance of what it shows is brought to the tone curve's
+*key* (Reinhard et al. 2002), so the same scene with every emission scaled
+by any factor gives the same display image.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import numpy as np
 from ..errors import RadiosityError
 from . import MAX_EXPOSURE
 
-__all__ = ["tonemap", "check_exposure", "MAX_EXPOSURE", "TONEMAPS", "srgb_encode", "srgb_decode",
+__all__ = ["tonemap", "check_exposure", "auto_exposure", "resolve_exposure", "AUTO_KEYS", "MAX_EXPOSURE", "TONEMAPS", "srgb_encode", "srgb_decode",
            "quantize", "to_srgb8", "bayer_matrix"]
 
 
@@ -34,6 +39,80 @@ def check_exposure(exposure) -> float:
         raise RadiosityError(f"exposure must be a finite number of stops between "
                              f"-{MAX_EXPOSURE:g} and {MAX_EXPOSURE:g}, got {exposure}")
     return value
+
+
+#: What auto exposure maps the log-average luminance to, per tone curve.
+#: ``reinhard``, ``aces``: 0.18, Reinhard et al.'s (2002) key of a normal scene
+#: (middle grey), for curves that roll off the highlights. ``clamp`` clips at 1
+#: like a camera sensor saturating, so it takes the saturation-based exposure
+#: of photography (ISO 12232 speed with the reflected-light meter constant
+#: K = 12.5 and lens factor q = 0.65, Lagarde & de Rousiers 2014, "Moving
+#: Frostbite to PBR"): the clip level is L_max = 78 / (q K) L_avg = 9.6 L_avg,
+#: so the average sits 3.3 stops below white, where 0.18 would leave 2.5 stops
+#: and clip the lit walls beside a light.
+AUTO_KEYS = {"clamp": 1.0 / 9.6, "reinhard": 0.18, "aces": 0.18}
+_LUMA = np.array([0.2126, 0.7152, 0.0722])     # Rec. 709 / sRGB luminance weights
+
+
+def auto_exposure(image, method: str = "clamp") -> float:
+    """Stops that bring the image's log-average luminance to the curve's key.
+
+    ``log2(key / exp(mean(log Y)))`` over the pixels with luminance
+    ``Y > 0`` (Reinhard et al. 2002, eq. 1; black pixels are background the
+    camera missed, or unlit, and are not metered, which also keeps the
+    result exactly scale invariant: ``c * image`` gives ``log2(1/c)`` stops
+    less).
+
+    Parameters
+    ----------
+    image : (H, W, 3) or (H, W) array_like
+        Linear radiance, W m^-2 sr^-1; NaN and negative values are not metered.
+    method : {"clamp", "reinhard", "aces"}
+        The tone curve the exposure is for (its key: :data:`AUTO_KEYS`).
+
+    Returns
+    -------
+    float
+        Stops, within +-:data:`MAX_EXPOSURE`; 0 for an image with nothing lit.
+    """
+    if method not in AUTO_KEYS:
+        raise RadiosityError(f"unknown tone mapping '{method}' (use {', '.join(AUTO_KEYS)})")
+    x = np.asarray(image, dtype=np.float64)
+    y = x @ _LUMA if x.ndim == 3 and x.shape[-1] == 3 else x.reshape(x.shape[:2])
+    y = y[np.isfinite(y) & (y > 0)]
+    if y.size == 0:
+        return 0.0
+    stops = math.log2(AUTO_KEYS[method]) - float(np.mean(np.log2(y)))
+    return float(np.clip(stops, -MAX_EXPOSURE, MAX_EXPOSURE))
+
+
+def resolve_exposure(image, exposure=None, method: str = "clamp",
+                     preset: float | None = None) -> tuple[float, str]:
+    """The stops a display image is written with, and where they came from.
+
+    Parameters
+    ----------
+    image : (H, W, 3) array_like
+        Radiance, metered when the exposure is automatic.
+    exposure : float or "auto" or None
+        A number: those stops (``"given"``). ``"auto"``: :func:`auto_exposure`.
+        None: ``preset`` if there is one (``"the scene's"``), else automatic.
+    method : str
+        The tone curve.
+    preset : float, optional
+        The scene's own exposure (the built-in scenes': 0, what their light
+        levels were chosen for).
+
+    Returns
+    -------
+    stops : float
+    source : {"given", "the scene's", "auto"}
+    """
+    if exposure is not None and not (isinstance(exposure, str) and exposure == "auto"):
+        return check_exposure(exposure), "given"
+    if exposure is None and preset is not None:
+        return check_exposure(preset), "the scene's"
+    return auto_exposure(image, method), "auto"
 
 
 def _clamp(x):

@@ -36,6 +36,7 @@ __all__ = [
     "METHODS",
     "ALIASES",
     "DEFAULT_TOL",
+    "stopping_measure",
 ]
 
 METHODS = ("progressive", "gauss-seidel", "jacobi", "direct")
@@ -150,3 +151,42 @@ def solve(F, reflectance, emission, *, method="progressive", tol=None, max_itera
     if name == "progressive":
         return solve_progressive(problem, **common, **options)
     return solve_direct(problem, **common, **options)
+
+
+#: What each method stops on, as a summary line names it.
+MEASURES = {"jacobi": "change per sweep", "gauss-seidel": "change per sweep",
+            "progressive": "unshot energy", "direct": "residual",
+            "hierarchical": "change per sweep"}
+
+
+def stopping_measure(solution) -> tuple[str, float, float | None, bool]:
+    """What a solve stopped on: its name, last value, tolerance, and whether it was reached.
+
+    Parameters
+    ----------
+    solution : Solution or radiosity.solvers.hierarchical.HierarchicalSolution
+
+    Returns
+    -------
+    name : str
+        ``"change per sweep"`` (Jacobi, Gauss-Seidel: ``max|B_k - B_(k-1)| /
+        max|E|``; hierarchical: the leaves' change), ``"unshot energy"``
+        (progressive: the fraction of the emitted power not yet shot), or
+        ``"residual"`` (direct: ``max|E + R F B - B| / max|E|``).
+    value : float
+        Its last value, dimensionless (0 when nothing emits).
+    tol : float or None
+        The tolerance it was compared with; None for a direct solve, which
+        does not iterate to one (the dense and LU solves), or whose Krylov
+        solver's own tolerance is not this measure.
+    converged : bool
+    """
+    history = getattr(solution, "history", None) or []
+    last = history[-1] if history else None
+    if isinstance(last, Record):
+        value = float(last.residual)
+    else:                       # hierarchical (its history is per pass) or nothing emits
+        value = float(solution.residual) if history or not solution.converged else 0.0
+    method = getattr(solution, "method", "hierarchical")
+    tol = None if method == "direct" else float(solution.tol)
+    return MEASURES.get(method, "residual"), value, tol, bool(solution.converged)
