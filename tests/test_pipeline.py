@@ -116,7 +116,7 @@ def test_the_pipeline_warns_of_an_unconverged_solve_and_a_dark_scene(cornell_sce
     from radiosity.pipeline import solve_scene
 
     with pytest.warns(UserWarning, match=r"stopped before converging, after 1 iteration .*"
-                                         r"residual [0-9.e+-]+ above the tolerance 1e-06"):
+                                         r"change per sweep [0-9.e+-]+ above the tolerance 1e-06"):
         solve_scene(cornell_scene, _small(max_iterations=1))
     dark = dataclasses.replace(cornell_scene, materials={
         k: dataclasses.replace(m, emission=(0.0, 0.0, 0.0))

@@ -552,13 +552,35 @@ def info(
         for mname, mat in sc.materials.items():
             t.add_row(mname, _fmt(mat.diffuse), _fmt(mat.emission), _fmt(mat.specular))
         con.print(t)
-        em = ", ".join(s.name for s in sc.emitters) or "none (the image will be black)"
-        con.print(f"emitters: {em}")
+        if sc.emitters:
+            # a Lambertian emitter of radiance L over area A sends pi L A watts (per channel)
+            t = Table("emitter", "radiance L (W sr^-1 m^-2)", "area", "power pi L A (W)")
+            total = np.zeros(3)
+            for e in sc.emitters:
+                L = np.asarray(sc.materials[e.material].emission, dtype=np.float64)
+                total += np.pi * L * e.area
+                t.add_row(e.name, _fmt(L), f"{e.area:.6g}", _fmt(np.pi * L * e.area))
+            con.print(t)
+            con.print(f"emitted power: {_fmt(total)} (W when the scene units are metres)")
+        else:
+            con.print("emitters: none")
+            typer.echo("warning: the scene has no emitter (no material emits light): a render "
+                       "will be black", err=True)
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
+        from .pipeline import framed_camera
         if sc.camera:
-            c = sc.camera
-            con.print(f"camera: position {list(c.position)}, look-at {list(c.look_at)}, "
-                      f"up {list(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
+            c, whose = sc.camera, "the file's" if sc.source_files else "the scene's"
+        else:
+            c, how = framed_camera(sc)
+            whose = ("chosen (none in the file): from inside, near a corner, towards the centre"
+                     if how == "inside" else
+                     "chosen (none in the file): from outside, the side that shows the most "
+                     "front faces")
+        con.print(f"camera: {whose}; position {_fmt(c.position)}, look-at {_fmt(c.look_at)}, "
+                  f"up {_fmt(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
+        con.print("exposure (PNG): " + (f"{sc.exposure:+g} stops (the scene's)"
+                                        if sc.exposure is not None else
+                                        "automatic (metered on the image)"))
 
 
 @app.command()

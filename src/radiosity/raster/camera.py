@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import Camera
+from ..scene import Camera, Scene
 
 __all__ = ["Projection", "project", "frame_scene", "OUTSIDE_FOV", "INSIDE_FOV"]
 
