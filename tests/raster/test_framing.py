@@ -73,3 +73,15 @@ def test_a_room_with_one_wall_facing_out_is_still_seen_from_inside():
     cam, how = framed_camera(_scene(box_obj(inward=True, faces=faces)))
     assert how == "inside" and _inside(cam.position)
     assert np.isfinite(cam.position).all()
+
+
+def test_a_box_open_on_one_side_is_seen_from_outside_through_the_opening():
+    from pathlib import Path
+
+    from radiosity.io import load_scene
+
+    sc = load_scene(Path(__file__).parents[1] / "data" / "cornell_box.obj")   # open toward -z
+    assert sc.camera is None
+    cam, how = framed_camera(sc)
+    assert how == "outside" and cam.position[2] < sc.bounds[0][2]
+    assert back_face_fraction(sc, mesh_scene(sc, patches=100), cam) < 0.05

@@ -105,6 +105,9 @@ OUTSIDE_FOV, INSIDE_FOV = 40.0, 60.0
 #: A probe point is inside when more than this fraction of the rays from it
 #: (uniform over the sphere) meets surfaces from the front.
 _INSIDE_FRONT = 0.5
+#: ... and at most this fraction escapes: a room with a window is closed; a box
+#: open on one side (the Cornell box) is seen from outside, through the opening.
+_INSIDE_ESCAPE = 0.02
 _PROBE_RAYS = 256
 _VIEW_RAYS = 24          # per image side, for scoring a view
 #: The eye stands this fraction of the room's width in from a corner, at this
@@ -139,12 +142,13 @@ def _scene_triangles(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(verts), np.concatenate(cells)
 
 
-def _front_fraction(rays, points: np.ndarray) -> np.ndarray:
-    """(P,) fraction of the sphere of rays from each point that meets a front face."""
+def _sphere_hits(rays, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) fractions of a sphere of rays from each point: meeting a front face, escaping."""
     d = _sphere_directions(_PROBE_RAYS)
     o = np.repeat(points, len(d), axis=0)
-    _, _, front = rays.intersect(o, np.tile(d, (len(points), 1)))
-    return front.reshape(len(points), -1).mean(axis=1)
+    cell, _, front = rays.intersect(o, np.tile(d, (len(points), 1)))
+    return (front.reshape(len(points), -1).mean(axis=1),
+            (cell < 0).reshape(len(points), -1).mean(axis=1))
 
 
 def _view_score(rays, camera: Camera) -> float:
@@ -187,18 +191,19 @@ def _has_floor(scene: Scene, lo: np.ndarray, hi: np.ndarray) -> bool:
 def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Camera, str]:
     """A camera for a scene that has none, and how it was placed.
 
-    A scene that encloses points near its centre (more than half of the rays
-    from one of nine probe points, the bounding-box centre and the points half
-    way to its corners, meet front faces: a room, whose walls face inward) is
-    seen from inside: from a corner of the box, :data:`_CORNER_INSET` of its
+    A scene that encloses points near its centre (from one of nine probe
+    points, the bounding-box centre and the points half way to its corners,
+    more than half of the rays meet front faces and at most 2% escape: a
+    closed room, whose walls face inward) is seen from inside: from a corner of the box, :data:`_CORNER_INSET` of its
     width in, towards the centre, with a :data:`INSIDE_FOV` field of view; at
     :data:`_EYE_HEIGHT` of the height above the floor when upward-facing
     polygons cover the bottom (scene up is +y), else at the centre's height.
     Of the four corners the first whose view meets surfaces from the front
-    most often is taken. Any other scene is seen from outside, from the -z,
-    +z, -x, +x, +y or -y side: the first whose view (meeting at least 5% of
-    its rays) meets surfaces from the front most often; far enough back that the bounding sphere
-    fits a :data:`OUTSIDE_FOV` field of view with 10% to spare.
+    most often is taken. Any other scene (an object, or a box open on one
+    side, seen through the opening) is seen from outside, from the -z, +z,
+    -x, +x, +y or -y side: the first whose view (meeting at least 5% of its
+    rays) meets surfaces from the front most often; far enough back that the
+    bounding sphere fits a :data:`OUTSIDE_FOV` field of view with 10% to spare.
 
     Parameters
     ----------
@@ -231,7 +236,8 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
         return outside[0], "outside"
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
     probes = np.concatenate([centre[None], centre + 0.5 * (lo + corners * (hi - lo) - centre)])
-    if _front_fraction(rays, probes).max() > _INSIDE_FRONT:
+    front, escape = _sphere_hits(rays, probes)
+    if np.any((front > _INSIDE_FRONT) & (escape <= _INSIDE_ESCAPE)):
         size = hi - lo
         floor = _has_floor(scene, lo, hi)
         eye_y = lo[1] + _EYE_HEIGHT * size[1] if floor else centre[1]
