@@ -553,6 +553,7 @@ def info(
             t.add_row(mname, _fmt(mat.diffuse), _fmt(mat.emission), _fmt(mat.specular))
         con.print(t)
         if sc.emitters:
+            con.print(f"emitters: {', '.join(e.name for e in sc.emitters)}")
             # a Lambertian emitter of radiance L over area A sends pi L A watts (per channel)
             t = Table("emitter", "radiance L (W sr^-1 m^-2)", "area", "power pi L A (W)")
             total = np.zeros(3)
@@ -563,7 +564,7 @@ def info(
             con.print(t)
             con.print(f"emitted power: {_fmt(total)} (W when the scene units are metres)")
         else:
-            con.print("emitters: none")
+            con.print("emitters: none (the image will be black)")
             typer.echo("warning: the scene has no emitter (no material emits light): a render "
                        "will be black", err=True)
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
