@@ -324,6 +324,10 @@ class Scene:
         Lights that are not polygons (:mod:`radiosity.lights`): intensity
         W sr^-1, irradiance W m^-2; a scene lit by them alone needs no
         emissive material.
+    exposure : float, optional
+        Stops the scene is meant to be shown at in display images, when the
+        run gives none; None: automatic exposure. The built-in scenes say 0
+        (their emission was chosen for it).
 
     Raises
     ------
@@ -337,6 +341,7 @@ class Scene:
     name: str = "scene"
     source_files: tuple[Path, ...] = ()
     lights: tuple[PointLight | SpotLight | DirectionalLight, ...] = ()
+    exposure: float | None = None
 
     def __post_init__(self):
         self.validate()
