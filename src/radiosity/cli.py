@@ -332,6 +332,7 @@ def render(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
     discontinuities: bool = typer.Option(False, "--discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving."),
+    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
     adaptive: Optional[AdaptiveChoice] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
     threshold: float = typer.Option(0.05, "--threshold", min=0.0, help="h-refinement: relative radiosity span that splits an element."),
     max_elements: Optional[int] = typer.Option(None, "--max-elements", min=1, help="h-refinement element budget."),
@@ -357,7 +358,8 @@ def render(
                             ambient=ambient, exposure=exposure, tonemap=_value(tonemap),
                             specular=not no_specular, seed=seed,
                             discontinuities=discontinuities, adaptive=_value(adaptive),
-                            threshold=threshold, max_elements=max_elements)
+                            threshold=threshold, max_elements=max_elements,
+                            two_sided=two_sided)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
         if problems:
@@ -411,21 +413,25 @@ def info(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
         from .options import Settings
 
-        mo = Settings(max_edge=max_edge, patches=patches).mesh
+        mo = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided).mesh
 
         import numpy as np
         from rich.console import Console
         from rich.table import Table
 
         from .meshing import mesh_scene
+        from .scene import expand_two_sided
 
         sc = _load(scene, allow_outside_files)
+        away_camera, away_centre, n_faces = _facing_away(sc)
+        sc = expand_two_sided(sc, mo.two_sided, OptionsError)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
@@ -433,9 +439,10 @@ def info(
         con.print(f"[bold]{sc.name}[/bold]: {len(sc.surfaces)} surfaces, "
                   f"{sum(s.n_faces for s in sc.surfaces)} polygons, total area {sc.total_area:.6g}, "
                   f"bounds {np.round(lo, 4).tolist()} to {np.round(hi, 4).tolist()}")
-        t = Table("surface", "material", "polygons", "area", "patches")
+        t = Table("surface", "material", "polygons", "area", "patches", "sides")
         for s, n in zip(sc.surfaces, counts):
-            t.add_row(s.name, s.material, str(s.n_faces), f"{s.area:.6g}", str(int(n)))
+            sides = "back" if s.back_of is not None else "two" if s.two_sided else "front"
+            t.add_row(s.name, s.material, str(s.n_faces), f"{s.area:.6g}", str(int(n)), sides)
         con.print(t)
         t = Table("material", "diffuse", "emission (radiance)", "specular")
         for mname, mat in sc.materials.items():
@@ -444,6 +451,20 @@ def info(
         em = ", ".join(s.name for s in sc.emitters) or "none (the image will be black)"
         con.print(f"emitters: {em}")
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
+        two = [s.name for s in sc.surfaces if s.two_sided and s.back_of is None]
+        con.print(f"two-sided: {', '.join(two)} (each side its own patches)" if two else
+                  "two-sided: none (the back of every surface is black; --two-sided all "
+                  "lights both sides)", markup=False)
+        con.print(f"facing away: {away_camera} of {n_faces} polygons from the camera, "
+                  f"{away_centre} from the centre of the bounds (lit on their "
+                  "counter-clockwise side)", markup=False)
+        try:
+            from .pipeline import back_face_fraction, camera_for
+            seen = back_face_fraction(sc, mesh, camera_for(sc))
+            con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
+                      markup=False)
+        except (ValueError, ImportError):          # no cells, or no ray tracer: no check
+            pass
         if sc.camera:
             c = sc.camera
             con.print(f"camera: position {list(c.position)}, look-at {list(c.look_at)}, "
@@ -460,6 +481,7 @@ def viewfactors(
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
@@ -473,7 +495,8 @@ def viewfactors(
 
         # every option and output before the scene is read
         checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
-                           resolution=resolution, reciprocity=_value(reciprocity))
+                           resolution=resolution, reciprocity=_value(reciprocity),
+                           two_sided=two_sided)
         mo, ff = checked.mesh, checked.form_factors
         if ff.method == "hierarchical":
             raise OptionsError("--method hierarchical has no patch-to-patch matrix: use "
@@ -500,8 +523,11 @@ def viewfactors(
         from .meshing import mesh_scene
 
         method, resolution = ff.method, ff.resolution
+        from .scene import expand_two_sided
+
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", out) for out in outputs], sc)
+        sc = expand_two_sided(sc, mo.two_sided, OptionsError)     # each side its own row
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
@@ -575,6 +601,34 @@ def _load(scene: str, allow_outside_files: bool):
     from . import io
 
     return io.load_scene(scene, allow_outside_files=allow_outside_files)
+
+
+def _facing_away(sc) -> tuple[int, int, int]:
+    """Polygons whose front turns away from the camera, and from the bounds' centre; how many.
+
+    A polygon faces away from a point when the point lies behind its plane
+    (its own corners' mean on the plane); the camera is the run's
+    (the file's, else the default framing).
+    """
+    import numpy as np
+
+    from .pipeline import camera_for
+
+    eye = np.asarray(camera_for(sc).position, dtype=np.float64)
+    lo, hi = sc.bounds
+    centre = 0.5 * (lo + hi)
+    cam = ctr = total = 0
+    for s in sc.surfaces:
+        counts = np.diff(s.face_offsets)
+        face_of = np.repeat(np.arange(s.n_faces), counts)
+        mid = np.zeros((s.n_faces, 3))
+        np.add.at(mid, face_of, s.vertices[s.face_vertices])
+        mid /= counts[:, None]
+        av = s.area_vectors
+        cam += int((np.einsum("ij,ij->i", av, eye - mid) < 0).sum())
+        ctr += int((np.einsum("ij,ij->i", av, centre - mid) < 0).sum())
+        total += s.n_faces
+    return cam, ctr, total
 
 
 def _fmt(v) -> str:

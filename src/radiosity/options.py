@@ -3,7 +3,7 @@
 A :class:`Settings` is made of five groups, in the order the stages run:
 
 - ``settings.mesh`` (:class:`MeshOptions`): max_edge, patches, element_split,
-  discontinuities;
+  discontinuities, two_sided;
 - ``settings.form_factors`` (:class:`FormFactorOptions`): method, resolution,
   reciprocity, matrix_free, and for ``method="hierarchical"`` epsilon,
   min_area, link_rays, passes, max_links;
@@ -49,7 +49,7 @@ if TYPE_CHECKING:
 __all__ = ["Settings", "MeshOptions", "FormFactorOptions", "SolveOptions", "RefineOptions",
            "RenderOptions", "OptionsError", "UnknownOptionError", "camera_problems",
            "FormFactorMethod", "Reciprocity", "SolverName", "SolverAlias", "Adaptive",
-           "Interpolation", "Tonemap", "MAX_EXPOSURE"]
+           "Interpolation", "Tonemap", "MAX_EXPOSURE", "parse_two_sided"]
 
 FormFactorMethod = Literal["hemicube", "raycast", "exact", "hierarchical"]
 Reciprocity = Literal["average", "upper"]
@@ -274,12 +274,22 @@ class MeshOptions(_Options):
         Each patch is cut into ``element_split**2`` elements (>= 1) for shading.
     discontinuities : bool, default False
         A-priori mesh lines at contacts and shadow boundaries.
+    two_sided : None, bool, str or sequence of str, default None
+        Which surfaces are lit on both sides (each side its own patches and
+        radiosity, :func:`radiosity.scene.expand_two_sided`). None: those the
+        file marks (glTF ``doubleSided``); True (or ``"all"``): every
+        surface; False (or ``"none"``): none, whatever the file says; material
+        names (a sequence, or one string of comma-separated names): those the
+        file marks and every surface of those materials. Stored as None, a
+        bool or a tuple of names; the names are checked against the scene
+        when it is solved.
     """
 
     max_edge: float | None = None
     patches: int | None = None
     element_split: int = 1
     discontinuities: bool = False
+    two_sided: bool | tuple[str, ...] | None = None
 
     def _check(self, c):
         from .meshing import check_element_split, check_mesh_size
@@ -301,6 +311,40 @@ class MeshOptions(_Options):
         if _is_int(self.element_split):
             c.set("element_split", int(self.element_split))
         c.flag("discontinuities")
+        try:
+            c.set("two_sided", parse_two_sided(self.two_sided))
+        except OptionsError as e:
+            c.problems.extend(e.problems)
+
+
+def parse_two_sided(value) -> bool | tuple[str, ...] | None:
+    """``MeshOptions.two_sided`` made canonical: None, a bool, or a tuple of material names.
+
+    Takes None, a bool, ``"all"`` (True), ``"none"`` (False), a string of
+    comma-separated material names, or a sequence of names; refuses
+    anything else, and an empty name, with :class:`OptionsError`.
+    """
+    if value is None or isinstance(value, bool):
+        return value
+    if type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_"):
+        return bool(value)
+    if isinstance(value, str):
+        key = value.strip().lower()
+        if key in ("all", "none"):
+            return key == "all"
+        names = [n.strip() for n in value.split(",")]
+    elif isinstance(value, (list, tuple, set, frozenset)):
+        names = list(value)
+        if not all(isinstance(n, str) for n in names):
+            raise OptionsError(f"two_sided material names must be strings, got {value!r}")
+        names = [n.strip() for n in names]
+    else:
+        raise OptionsError(f"two_sided must be None, True, False, 'all', 'none' or material "
+                           f"names, got {value!r}")
+    if not names or not all(names):
+        raise OptionsError(f"two_sided: an empty material name in {value!r} (give 'all', "
+                           "'none' or comma-separated material names)")
+    return tuple(dict.fromkeys(names))
 
 
 @dataclass(frozen=True)
@@ -558,7 +602,8 @@ class Settings:
     Parameters
     ----------
     mesh : MeshOptions, optional
-        ``max_edge``, ``patches``, ``element_split``, ``discontinuities``.
+        ``max_edge``, ``patches``, ``element_split``, ``discontinuities``,
+        ``two_sided``.
     form_factors : FormFactorOptions, optional
         ``method``, ``resolution``, ``reciprocity``, ``matrix_free``;
         hierarchical: ``epsilon``, ``min_area``, ``link_rays``, ``passes``,

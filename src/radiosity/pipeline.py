@@ -22,7 +22,7 @@ from .errors import ArgumentError, RadiosityError, type_name
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
-from .scene import Camera, Scene, check_scale
+from .scene import Camera, Scene, check_scale, expand_two_sided
 
 if TYPE_CHECKING:
     import scipy.sparse
@@ -43,7 +43,9 @@ class Result:
     Attributes
     ----------
     scene : Scene
-        The scene as loaded.
+        The scene as solved: as loaded, with a back copy after each two-sided
+        surface (:func:`radiosity.scene.expand_two_sided`; the same object
+        when none is).
     mesh : Mesh
         The mesh the solution lives on: ``P`` patches, ``E`` elements (after
         refinement, if any, the refined mesh). Hierarchical: the leaf
@@ -167,8 +169,8 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
         return
     if back > 0.5:
         warnings.warn(f"{back:.0%} of the visible surfaces face away from the camera: are the "
-                      "normals reversed? (faces are lit on their counter-clockwise side)",
-                      stacklevel=3)
+                      "normals reversed? (faces are lit on their counter-clockwise side; "
+                      "--two-sided lights both)", stacklevel=3)
 
 
 def _warn_if_unconverged(sol) -> None:
@@ -260,6 +262,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     mo, refine = settings.mesh, settings.refine
     check_scale(scene)
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
+    # two-sided surfaces become two one-sided ones back to back, for every later stage
+    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method == "hierarchical":
         return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "

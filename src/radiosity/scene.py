@@ -6,11 +6,17 @@ Units are stated once here and kept everywhere:
 - ``Material.emission`` is emitted *radiance* L_e (W sr^-1 m^-2 per channel, as
   MTL ``Ke`` and glTF ``emissiveFactor * emissive_strength``, like pbrt and
   Mitsuba); the radiosity equation works in radiosity B = pi L;
-- ``Material.diffuse`` is the Lambertian reflectance rho in [0, 1) per RGB channel.
+- ``Material.diffuse`` is the Lambertian reflectance rho in [0, 1) per RGB channel
+  (a value of 1 or more is capped at :data:`MAX_REFLECTANCE`, with a warning).
 
-Surfaces are one-sided: the front is the side from which the polygon's vertices
-run counter-clockwise (the OBJ and glTF convention). The back of a surface is
-opaque and black: it blocks light and reflects none.
+Surfaces are one-sided unless marked two-sided: the front is the side from which
+the polygon's vertices run counter-clockwise (the OBJ and glTF convention). The
+back of a one-sided surface is opaque and black: it blocks light and reflects
+none. A two-sided surface (``Surface.two_sided``, glTF ``doubleSided``) is lit
+on both sides, each with its own radiosity: before meshing,
+:func:`expand_two_sided` gives it a back copy, named ``"<name> (back)"``, with
+the winding reversed and moved :func:`two_sided_offset` behind the front, so
+that every later stage sees two ordinary one-sided surfaces back to back.
 
 Polygons are stored struct-of-arrays, as in a CSR matrix: ``face_offsets[k]`` to
 ``face_offsets[k + 1]`` index ``face_vertices``, whose entries index
@@ -28,7 +34,19 @@ import numpy as np
 from .errors import SceneError
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
-           "MIN_EXTENT", "MAX_EXTENT"]
+           "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
+           "two_sided_offset", "BACK_SUFFIX"]
+
+#: The diffuse reflectance a material of reflectance 1 or more gets (glTF
+#: ``baseColorFactor`` [1, 1, 1], MTL ``Kd 1 1 1``: "white"). 1 is not physical
+#: (no real diffuse surface reflects all the light; white paint is 0.8-0.9,
+#: Spectralon 0.99) and makes a closed scene's radiosity equation singular. At
+#: 0.95 a closed room of it amplifies its light 1 / (1 - 0.95) = 20 times and
+#: a Jacobi sweep shrinks the error at least 0.95 times, so the solve reaches a
+#: relative change of 1e-6 within ln(1e-6) / ln(0.95) = 270 sweeps and the
+#: hierarchical solve's 1e-4 within 180, inside every solver's default limit
+#: (10,000 sweeps; 500 hierarchical); 0.99 would need 1,375 and 916.
+MAX_REFLECTANCE = 0.95
 
 
 def _rgb(value, what: str) -> np.ndarray:
@@ -50,7 +68,10 @@ class Material:
     ----------
     name : str
     diffuse : (3,) array_like
-        Diffuse reflectance rho per RGB channel, each in [0, 1).
+        Diffuse reflectance rho per RGB channel, each in [0, 1). Where a
+        channel is 1 or more (a "white" that reflects everything, which the
+        radiosity equation cannot take in a closed scene), every channel is
+        capped at :data:`MAX_REFLECTANCE`, with one warning.
     emission : (3,) array_like
         Emitted radiance L_e per RGB channel, >= 0.
     specular : (3,) array_like
@@ -72,11 +93,19 @@ class Material:
         d = _rgb(self.diffuse, f"material '{self.name}': diffuse reflectance")
         e = _rgb(self.emission, f"material '{self.name}': emission")
         s = _rgb(self.specular, f"material '{self.name}': specular reflectance")
-        if np.any(d < 0) or np.any(d >= 1):
+        if np.any(d < 0):
             raise SceneError(
-                f"material '{self.name}': diffuse reflectance {d.tolist()} must lie in [0, 1) "
-                "(a reflectance of 1 or more makes the radiosity equation diverge)"
+                f"material '{self.name}': diffuse reflectance {d.tolist()} is negative "
+                "(it must lie in [0, 1))"
             )
+        if np.any(d >= 1):
+            # clamping every channel (not only those >= 1) keeps their order
+            capped = np.minimum(d, MAX_REFLECTANCE)
+            warnings.warn(f"material '{self.name}': diffuse reflectance {d.tolist()} is 1 or "
+                          f"more (no diffuse surface reflects all the light): capped at "
+                          f"{capped.tolist()}, so that the radiosity equation converges",
+                          stacklevel=3)
+            d = capped
         if np.any(e < 0):
             raise SceneError(f"material '{self.name}': emission {e.tolist()} is negative")
         if np.any(s < 0) or np.any(s > 1):
@@ -136,6 +165,13 @@ class Surface:
         Polygon corners, indices into ``vertices``.
     face_offsets : (F + 1,) int64
         Polygon k has corners ``face_vertices[face_offsets[k]:face_offsets[k+1]]``.
+    two_sided : bool, default False
+        Lit on both sides (glTF ``doubleSided``): the pipeline gives it a back
+        copy before meshing (:func:`expand_two_sided`). False: the back is
+        opaque and black.
+    back_of : str, optional
+        Set by :func:`expand_two_sided` on a back copy: the name of the
+        surface it is the back of. None for every surface read from a file.
     """
 
     name: str
@@ -143,8 +179,14 @@ class Surface:
     vertices: np.ndarray
     face_vertices: np.ndarray
     face_offsets: np.ndarray
+    two_sided: bool = False
+    back_of: str | None = None
 
     def __post_init__(self):
+        if not isinstance(self.two_sided, (bool, np.bool_)):
+            raise SceneError(f"surface '{self.name}': two_sided must be True or False, "
+                             f"got {self.two_sided!r}")
+        self.two_sided = bool(self.two_sided)
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64).reshape(-1, 3)
         self.face_vertices = np.ascontiguousarray(self.face_vertices, dtype=np.int64).reshape(-1)
         self.face_offsets = np.ascontiguousarray(self.face_offsets, dtype=np.int64).reshape(-1)
@@ -159,19 +201,21 @@ class Surface:
             raise SceneError(f"surface '{self.name}': vertex index out of range")
 
     @classmethod
-    def from_polygons(cls, name: str, material: str, polygons) -> "Surface":
+    def from_polygons(cls, name: str, material: str, polygons, *,
+                      two_sided: bool = False) -> "Surface":
         """Build a surface from a list of (n_k, 3) vertex arrays, one per polygon."""
         polys = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in polygons]
         counts = [len(p) for p in polys]
         verts = np.concatenate(polys) if polys else np.zeros((0, 3))
         offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        return cls(name, material, verts, np.arange(len(verts)), offsets)
+        return cls(name, material, verts, np.arange(len(verts)), offsets, two_sided=two_sided)
 
     @classmethod
-    def from_triangles(cls, name: str, material: str, vertices, triangles) -> "Surface":
+    def from_triangles(cls, name: str, material: str, vertices, triangles, *,
+                       two_sided: bool = False) -> "Surface":
         tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         return cls(name, material, vertices, tri.reshape(-1),
-                   np.arange(0, 3 * len(tri) + 1, 3))
+                   np.arange(0, 3 * len(tri) + 1, 3), two_sided=two_sided)
 
     @property
     def n_faces(self) -> int:
@@ -308,7 +352,8 @@ class Scene:
         Planar polygons (scene units), counter-clockwise seen from their lit
         front; zero-area faces are dropped with one warning.
     materials : dict of str to Material
-        Every material a surface names: diffuse reflectance in [0, 1),
+        Every material a surface names: diffuse reflectance in [0, 1)
+        (:data:`MAX_REFLECTANCE` where it was 1 or more),
         emission as radiance (W sr^-1 m^-2 per RGB channel).
     camera : Camera, optional
         The file's camera; None: the pipeline frames the scene's bounds.
@@ -379,3 +424,128 @@ class Scene:
         mats = [self.materials[s.material] for s in self.surfaces]
         return (np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3),
                 np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3))
+
+
+# --------------------------------------------------------------------------- two-sided surfaces
+
+#: Appended to a two-sided surface's name to name its back copy.
+BACK_SUFFIX = " (back)"
+
+#: The back copy's distance behind the front, as a fraction of the scene's extent.
+_BACK_OFFSET_REL = 1e-6
+
+
+def two_sided_offset(scene: "Scene") -> float:
+    """How far behind its front a two-sided surface's back copy lies, scene units.
+
+    ``1e-6`` of the scene's extent as the ray tracer measures it
+    (:class:`radiosity.rays.RayScene`: the larger of the bounding-box diagonal
+    and the largest absolute coordinate). That is about 8 float32 ulps of the
+    farthest coordinate (an ulp is 2^-23 of it), so Embree, which holds
+    positions in float32, meets the two sides at definitely different
+    distances; the hemicube's and the rasterizer's depth buffers are float64.
+    It is a tenth of the offset by which rays leave surfaces
+    (``RayScene.eps``, ``1e-5`` of the same extent), so the slit between the
+    two sides at the rim of an open surface is narrower than the gaps that
+    offset already opens at every corner, and a ray lifted off one side
+    starts clear of the other. Far below any patch size, it changes no form
+    factor measurably.
+    """
+    lo, hi = scene.bounds
+    extent = max(float(np.linalg.norm(hi - lo)), float(np.abs(np.concatenate([lo, hi])).max()))
+    return _BACK_OFFSET_REL * extent
+
+
+def _back_copy(surface: Surface, offset: float, name: str) -> Surface:
+    """The back of ``surface``: winding reversed, moved ``offset`` behind it.
+
+    A vertex is moved along the area-weighted mean normal of the faces that
+    use it, so the copy stays connected (smooth shading stays smooth on the
+    back); each face then lies between half the offset and all of it behind
+    its front. Where a face's normal is more than 60 degrees from that mean
+    (a sharp crease or fold, where the mean would move it too little or to
+    the wrong side), that face's corner gets a vertex of its own, moved along
+    the face's normal.
+    """
+    fv, fo = surface.face_vertices, surface.face_offsets
+    nv, k = len(surface.vertices), len(fv)
+    face_of = np.repeat(np.arange(surface.n_faces), np.diff(fo))
+    av = surface.area_vectors
+    n_face = av / np.linalg.norm(av, axis=1, keepdims=True)   # zero-area faces were dropped
+    mean = np.zeros((nv, 3))
+    np.add.at(mean, fv, av[face_of])
+    mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
+    agree = np.einsum("ij,ij->i", mean[fv], n_face[face_of])
+    worst = np.full(nv, np.inf)
+    np.minimum.at(worst, fv, agree)
+    own = worst[fv] < 0.5                        # corners that get a vertex of their own
+    verts = np.concatenate([surface.vertices - offset * mean,
+                            surface.vertices[fv[own]] - offset * n_face[face_of[own]]])
+    corner = fv.copy()
+    corner[own] = nv + np.arange(int(own.sum()))
+    # reverse each polygon's corners: the back's counter-clockwise side faces the other way
+    reverse = fo[face_of] + fo[face_of + 1] - 1 - np.arange(k)
+    return Surface(name, surface.material, verts, corner[reverse], fo.copy(),
+                   two_sided=True, back_of=surface.name)
+
+
+def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene":
+    """The scene with a back copy after each two-sided surface.
+
+    Parameters
+    ----------
+    scene : Scene
+    two_sided : None, bool or collection of str
+        Which surfaces are two-sided. None: those marked
+        ``Surface.two_sided`` (glTF ``doubleSided``); True: every surface;
+        False: none, whatever the file says; material names: those marked
+        and those of the named materials.
+    error : type
+        The exception raised for a material name the scene does not have
+        (the pipeline passes :class:`~radiosity.options.OptionsError`).
+
+    Returns
+    -------
+    Scene
+        ``scene`` itself when no surface is two-sided (so a one-sided scene
+        runs exactly as before). Otherwise a new Scene (same materials,
+        camera, name and source files) where each two-sided surface is
+        followed by its back copy (:func:`_back_copy`), named
+        ``"<name> (back)"``, of the same material, lying
+        :func:`two_sided_offset` behind it; both are marked ``two_sided``,
+        the copy with ``back_of`` its front's name. A two-sided emitter emits
+        from both sides. Surfaces that already have a back copy (a scene
+        expanded before) are left as they are.
+    """
+    if two_sided is False:
+        return scene
+    names = set()
+    if two_sided is not None and two_sided is not True:
+        names = set(two_sided)
+        missing = sorted(names - set(scene.materials))
+        if missing:
+            raise error(f"two_sided names material{'s' if len(missing) > 1 else ''} "
+                        f"{', '.join(map(repr, missing))}, which the scene does not have "
+                        f"(its materials: {', '.join(scene.materials)})")
+    backed = {s.back_of for s in scene.surfaces if s.back_of is not None}
+    chosen = [s.back_of is None and s.name not in backed
+              and (two_sided is True or s.two_sided or s.material in names)
+              for s in scene.surfaces]
+    if not any(chosen):
+        return scene
+    offset = two_sided_offset(scene)
+    taken = {s.name for s in scene.surfaces}
+    surfaces = []
+    for s, two in zip(scene.surfaces, chosen):
+        if not two:
+            surfaces.append(s)
+            continue
+        name, k = s.name + BACK_SUFFIX, 2
+        while name in taken:
+            name, k = f"{s.name} (back {k})", k + 1
+        taken.add(name)
+        surfaces.append(Surface(s.name, s.material, s.vertices, s.face_vertices, s.face_offsets,
+                                two_sided=True))
+        surfaces.append(_back_copy(s, offset, name))
+    return Scene(surfaces, scene.materials, scene.camera, name=scene.name,
+                 source_files=scene.source_files)

@@ -400,10 +400,7 @@ GLTF_ERRORS = [
     (_set(["nodes", 0, "rotation"], [0, 0, 0, 0]), "quaternion is zero"),
     (_set(["nodes", 0, "children"], [0]), "cycle"),
     (_set(["scene"], 4), "does not exist"),
-    (_set(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"], [1, 1, 1, 1]),
-     "reflectance must be < 1"),
-    (_delete(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"]),
-     "default when baseColorFactor is absent"),
+    (_set(["materials", 0, "doubleSided"], "yes"), "'doubleSided' must be true or false"),
     (_set(["materials", 0, "emissiveFactor"], [-1, 0, 0]), "negative"),
     (_set(["extensionsRequired"], ["KHR_draco_mesh_compression"]), "unsupported extension"),
     (_set(["asset", "version"], "1.0"), "version"),
@@ -424,6 +421,35 @@ def test_bad_gltf_raises_one_line(edit, message):
     assert msg.startswith("f.gltf: ") and "\n" not in msg
     if message:
         assert message in msg
+
+
+@pytest.mark.parametrize("edit, what", [
+    (_set(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"], [1, 1, 1, 1]),
+     "baseColorFactor RGB [1.0, 1.0, 1.0]"),
+    (_delete(["materials", 0, "pbrMetallicRoughness", "baseColorFactor"]),
+     "default when baseColorFactor is absent"),
+])
+def test_a_reflectance_of_one_is_capped_with_one_warning(edit, what):
+    from radiosity.scene import MAX_REFLECTANCE
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = parse_gltf(_broken(edit), source="f.gltf")
+    (mat,) = scene.materials.values()
+    assert np.all(mat.diffuse == MAX_REFLECTANCE) and MAX_REFLECTANCE < 1
+    capped = [w for w in caught if "capped" in str(w.message)]
+    assert len(capped) == 1 and what in str(capped[0].message)
+
+
+def test_double_sided_material_makes_its_surfaces_two_sided():
+    g = Gltf()
+    g.material("one")
+    g.material("two")
+    g.doc["materials"][1]["doubleSided"] = True
+    g.node(name="a", mesh=g.mesh(g.primitive(material=0)))
+    g.node(name="b", mesh=g.mesh(g.primitive(material=1)))
+    scene = parse_gltf(g.finish())
+    assert {s.name: s.two_sided for s in scene.surfaces} == {"a": False, "b": True}
 
 
 def test_index_out_of_range():

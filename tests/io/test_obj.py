@@ -289,7 +289,6 @@ def test_binary_or_non_utf8_files(tmp_path, content):
 
 
 MTL_ERRORS = [
-    ("newmtl bright\nKd 1 0.5 0.5\n", "material 'bright'", "must lie in [0, 1)"),
     ("newmtl neg\nKd -0.1 0.5 0.5\n", "material 'neg'", "[0, 1)"),
     ("newmtl hot\nKd 0.5\nKe -1 0 0\n", "material 'hot'", "negative"),
     ("newmtl shiny\nKd 0.6\nKs 1.5\n", "material 'shiny'", "must lie in [0, 1]"),
@@ -315,6 +314,19 @@ def test_bad_mtl_raises_naming_file_and_material(tmp_path, mtl, where, message):
     assert msg.startswith(str(tmp_path / "m.mtl") + ":")
     assert where in msg and message in msg
     assert "\n" not in msg
+
+
+def test_mtl_reflectance_of_one_is_capped_with_one_warning_naming_the_file(tmp_path):
+    from radiosity.scene import MAX_REFLECTANCE
+
+    write(tmp_path, "m.mtl", "newmtl white\nKd 1 1 1\n")
+    path = write(tmp_path, "a.obj", "mtllib m.mtl\n" + SQUARE + "usemtl white\nf 1 2 3\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = load_obj(path)
+    assert np.all(scene.materials["white"].diffuse == MAX_REFLECTANCE)
+    capped = [str(w.message) for w in caught if "capped" in str(w.message)]
+    assert len(capped) == 1 and capped[0].startswith(str(tmp_path / "m.mtl") + ":1:")
 
 
 def test_non_utf8_mtl(tmp_path):

@@ -15,8 +15,12 @@ What is read
   Indices must be unsigned bytes, shorts or ints.
 - Materials: ``pbrMetallicRoughness.baseColorFactor`` RGB is the diffuse
   reflectance; ``emissiveFactor`` times ``KHR_materials_emissive_strength`` is
-  the emitted radiance. A reflectance of 1 or more is an error, also where it is
-  glTF's default of 1 for a material without ``baseColorFactor``. Textures,
+  the emitted radiance. A reflectance of 1 or more (also glTF's default of 1
+  for a material without ``baseColorFactor``) is capped at
+  :data:`radiosity.scene.MAX_REFLECTANCE` with one warning per material.
+  ``doubleSided: true`` makes the material's surfaces two-sided
+  (``Surface.two_sided``: lit on both sides, each with its own radiosity);
+  false or absent, one-sided (the back is black). Textures,
   ``metallicFactor`` and ``roughnessFactor`` are not used: the scene model's
   Material has no place for them yet. A primitive without a material gets a
   grey one (reflectance 0.5) with a warning, as glTF's default is white.
@@ -66,7 +70,9 @@ editors, ...). What is written:
   one triangle primitive (mode 4). Quads are split into the two triangles
   ``(a, b, c)`` and ``(a, c, d)``, which keeps the counter-clockwise winding,
   so glTF's back-face culling shows each surface from its front only (the
-  radiosity scene's surfaces are one-sided). A surface without cells gets no
+  radiosity scene's surfaces are one-sided; a two-sided one comes as two
+  surfaces, ``name`` and ``name (back)``, back to back, so each side shows its
+  own radiance). A surface without cells gets no
   node. Nodes carry no transform: positions are in scene units.
 - ``POSITION``: VEC3 float32 with ``min`` / ``max``, one vertex per vertex
   that the surface's cells use.
@@ -94,10 +100,9 @@ editors, ...). What is written:
 and the only kind of ``.gltf`` the built-in viewer can show, since it serves
 one file). Every file is written atomically (:mod:`radiosity.io.atomic`).
 
-Reading the file back: :func:`radiosity.io.gltf.load_gltf` refuses it as it
-stands, since it reads ``baseColorFactor`` as a diffuse reflectance and 1 is not
-a valid one (the radiosity equation would not converge); the export is a lit
-display mesh and carries no reflectances. With the material swapped for a
+Reading the file back: the export is a lit display mesh and carries no
+reflectances; :func:`radiosity.io.gltf.load_gltf` gives its unlit material the
+grey reflectance 0.5 with a warning. With the material swapped for a
 valid one, :func:`radiosity.io.gltf.parse_gltf` gives back the same surface
 names and geometry, to float32 rounding (``tests/test_gltf_export.py``).
 
@@ -144,7 +149,7 @@ import numpy as np
 
 from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
-from ..scene import Camera, Material, Scene, Surface
+from ..scene import MAX_REFLECTANCE, Camera, Material, Scene, Surface
 from .atomic import as_path, atomic_write_bytes
 from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
                       resolve_reference)
@@ -427,9 +432,12 @@ class _Reader:
         if np.any(base >= 1):
             absent = " (glTF's default when baseColorFactor is absent)" \
                 if "baseColorFactor" not in pbr else ""
-            raise self.error(f"{label}: baseColorFactor RGB {base.tolist()}{absent} is a "
-                             "diffuse reflectance of 1 or more; reflectance must be < 1 "
-                             "for the radiosity equation to converge")
+            warnings.warn(f"{self.source}: {label}: baseColorFactor RGB {base.tolist()}{absent} "
+                          f"is a diffuse reflectance of 1 or more (no diffuse surface reflects "
+                          f"all the light): capped at "
+                          f"{np.minimum(base, MAX_REFLECTANCE).tolist()}, so that the radiosity "
+                          "equation converges", stacklevel=4)
+            base = np.minimum(base, MAX_REFLECTANCE)
         emissive = self.number(mat, "emissiveFactor", [0.0, 0.0, 0.0], label, size=3)
         ext = mat.get("extensions", {})
         strength_ext = ext.get("KHR_materials_emissive_strength", {}) \
@@ -442,6 +450,16 @@ class _Reader:
         except SceneError as exc:
             raise self.error(str(exc)) from None
         return cache[index]
+
+    def double_sided(self, index) -> bool:
+        """The material's ``doubleSided`` (False when absent, or without a material)."""
+        if index is None:
+            return False
+        value = self.item("materials", index, "a primitive").get("doubleSided", False)
+        if not isinstance(value, bool):
+            raise self.error(f"materials[{index}]: 'doubleSided' must be true or false, "
+                             f"got {_short(value)}")
+        return value
 
     def camera(self, index, world: np.ndarray) -> Camera | None:
         cam = self.item("cameras", index, "a node")
@@ -715,8 +733,9 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
             if not np.all(np.isfinite(vertices)):
                 raise reader.error(f"{label}: vertex positions are NaN or infinite")
             try:
-                surfaces.append(Surface.from_triangles(surf_name, mat.name, vertices,
-                                                       np.concatenate(tris)))
+                surfaces.append(Surface.from_triangles(
+                    surf_name, mat.name, vertices, np.concatenate(tris),
+                    two_sided=reader.double_sided(mat_index)))
             except SceneError as exc:
                 raise reader.error(str(exc)) from None
     if not surfaces:

@@ -192,7 +192,8 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
     ------
     SceneError
         On an unparsable statement or a material the scene model rejects
-        (reflectance not in [0, 1), negative emission, ...).
+        (negative reflectance or emission, ...); a reflectance of 1 or more is
+        capped, with a warning (:class:`~radiosity.scene.Material`).
     """
     ctx = _Context(source)
     materials: dict[str, Material] = {}
@@ -208,9 +209,13 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
                           "keeping the first definition", stacklevel=4)
             return
         try:
-            materials[name] = Material(name, **current)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                materials[name] = Material(name, **current)
         except SceneError as exc:
             raise SceneError(f"{source}:{defined_at}: {exc}") from None
+        for w in caught:            # a capped reflectance: said once, naming the file
+            warnings.warn(f"{source}:{defined_at}: {w.message}", stacklevel=4)
 
     for keyword, tokens, rest in _statements(text, ctx):
         if keyword == "newmtl":
