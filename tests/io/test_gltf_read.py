@@ -950,3 +950,24 @@ def test_fuzz_buffer_uri_never_reads_outside(segments, absolute):
             assert "\n" not in str(exc)
         else:
             assert scene.surfaces[0].area == pytest.approx(1.0), uri
+
+
+def test_a_double_sided_plate_between_two_lamps_is_lit_on_each_side():
+    from radiosity.formfactors.closed_forms import parallel_rectangles
+    from radiosity.pipeline import Settings, solve_scene
+
+    g = Gltf()
+    g.material("grey", base=(0.6, 0.6, 0.6))
+    g.doc["materials"][0]["doubleSided"] = True
+    g.material("lamp_a", base=(0, 0, 0), emissive=(1, 1, 1), strength=2.0)
+    g.material("lamp_b", base=(0, 0, 0), emissive=(0.5, 0.5, 0.5))
+    g.node(name="plate", mesh=g.mesh(g.primitive(material=0)))
+    # the unit square, turned to face down at z = 0.5 and up at z = -0.5
+    g.node(name="top", mesh=g.mesh(g.primitive(material=1)),
+           translation=[0, 1, 0.5], rotation=[1, 0, 0, 0])
+    g.node(name="bottom", mesh=g.mesh(g.primitive(material=2)), translation=[0, 0, -0.5])
+    L = solve_scene(parse_gltf(g.finish()),
+                    Settings(method="exact", patches=32)).surface_radiance()
+    F = parallel_rectangles(1.0, 1.0, 0.5)
+    assert L["plate"] == pytest.approx(np.full(3, 0.6 * 2.0 * F), rel=2e-3)
+    assert L["plate (back)"] == pytest.approx(np.full(3, 0.6 * 0.5 * F), rel=2e-3)
