@@ -308,6 +308,8 @@ SETTINGS_REFUSE = [
     (["--export", "{d}/missing_dir/x.glb"], "--export {d}/missing_dir/x.glb: the directory"),
     (["--stats", "{d}/missing_dir/s.json"], "--stats {d}/missing_dir/s.json: the directory"),
     (["--stats", "{d}/a.png"], "the same file as -o/--output"),
+    (["--two-sided", "white,,red"], "two_sided: an empty material name"),
+    (["--two-sided", ""], "two_sided: an empty material name"),
     (["--export", "{d}/a.glb", "--lightmap", "--stats", "{d}/a_lightmap.png"], "the same file"),
     (["--progress-frames", "{d}/a.png"], "--progress-frames {d}/a.png: the same path as -o"),
     (["--export", "{d}/a.glb", "--lightmap", "--lightmap-resolution", "20000"],
@@ -824,3 +826,35 @@ def test_progress_frames_may_not_overwrite_a_scene_texture(tmp_path):
     assert r.stderr.count("\n") == 1 and "its frames would overwrite" in r.stderr, r.stderr
     assert (tmp_path / "frame_0000.png").read_bytes() == before
     assert not (tmp_path / "a.png").exists()
+
+
+def test_two_sided_lights_the_backs_and_names_them_in_stats_and_export(tmp_path):
+    out, stats, glb = tmp_path / "a.png", tmp_path / "s.json", tmp_path / "a.glb"
+    r = _invoke("render", "cornell-box", "-o", out, "--stats", stats, "--export", glb,
+                "--two-sided", "white", "--patches", "60", "--resolution", "16", "--width", "8",
+                "--height", "8", "--spp", "1", "--quiet")
+    assert r.exit_code == 0, r.stderr
+    surfaces = json.loads(stats.read_text())["surfaces"]
+    assert {"floor (back)", "tall_block (back)"} <= set(surfaces)
+    assert "red_wall (back)" not in surfaces and "left_wall (back)" not in surfaces
+    assert surfaces["floor (back)"]["radiance"] == [0.0, 0.0, 0.0]     # it faces the void
+    from radiosity.io.gltf import _split_glb
+    doc = json.loads(_split_glb(glb.read_bytes(), "a.glb")[0])
+    names = [n["name"] for n in doc["nodes"]]
+    assert "floor" in names and "floor (back)" in names
+
+
+def test_two_sided_naming_a_material_the_scene_lacks_exits_2(tmp_path):
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--two-sided", "marble",
+                "--quiet")
+    assert r.exit_code == 2 and r.stderr.startswith("error: two_sided names material 'marble'")
+    assert "Traceback" not in r.stderr and not (tmp_path / "a.png").exists()
+
+
+def test_info_reports_two_sided_surfaces_and_faces_facing_away():
+    r = _invoke("info", "cornell-box", "--patches", "40", "--two-sided", "red")
+    assert r.exit_code == 0, r.stderr
+    text = _plain(r.stdout)
+    assert "two-sided: left_wall" in text and "left_wall (back)" in text
+    # the blocks' hidden sides turn away from the camera: at least one polygon each
+    assert "facing away:" in text and "of 17 polygons from the camera" in text
