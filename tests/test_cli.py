@@ -113,14 +113,14 @@ BAD_OBJ = {
     "nan.obj": "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
     "inf.obj": "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n",
     "empty.obj": "# nothing here\n",
-    "bright.obj": "mtllib bright.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n",
+    "negative_kd.obj": "mtllib kd.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\n",
 }
 
 
 @pytest.mark.cli
 @pytest.mark.parametrize("name", sorted(BAD_OBJ))
 def test_bad_obj_one_clean_error(tmp_path, name):
-    (tmp_path / "bright.mtl").write_text("newmtl b\nKd 1.0 0.5 0.5\n")
+    (tmp_path / "kd.mtl").write_text("newmtl b\nKd -0.1 0.5 0.5\n")
     path = tmp_path / name
     path.write_text(BAD_OBJ[name])
     out = tmp_path / "out.png"
