@@ -23,7 +23,7 @@ from .lights import HIERARCHICAL_REFUSAL
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
-from .scene import Camera, Scene, check_scale
+from .scene import Camera, Scene, check_scale, expand_two_sided
 
 if TYPE_CHECKING:
     import scipy.sparse
@@ -44,7 +44,9 @@ class Result:
     Attributes
     ----------
     scene : Scene
-        The scene as loaded.
+        The scene as solved: as loaded, with a back copy after each two-sided
+        surface (:func:`radiosity.scene.expand_two_sided`; the same object
+        when none is).
     mesh : Mesh
         The mesh the solution lives on: ``P`` patches, ``E`` elements (after
         refinement, if any, the refined mesh). Hierarchical: the leaf
@@ -168,8 +170,8 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
         return
     if back > 0.5:
         warnings.warn(f"{back:.0%} of the visible surfaces face away from the camera: are the "
-                      "normals reversed? (faces are lit on their counter-clockwise side)",
-                      stacklevel=3)
+                      "normals reversed? (faces are lit on their counter-clockwise side; "
+                      "--two-sided lights both)", stacklevel=3)
 
 
 def _warn_if_unconverged(sol) -> None:
@@ -267,6 +269,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     check_scale(scene)
     scene.check_lights()                # they may have been set after the scene was built
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
+    # two-sided surfaces become two one-sided ones back to back, for every later stage
+    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method == "hierarchical":
         if scene.lights:
             raise OptionsError(HIERARCHICAL_REFUSAL)
