@@ -643,12 +643,17 @@ def surface_cells(surface: Surface, max_edge: float):
     while k < surface.n_faces:
         if counts[k] == 3:
             end = tri_run_end[k]
-            corners = surface.vertices[surface.face_vertices[
-                surface.face_offsets[k]:surface.face_offsets[end]]].reshape(-1, 3, 3)
-            ids = pool.add(corners.reshape(-1, 3)).reshape(-1, 3)
+            fv = surface.face_vertices[surface.face_offsets[k]:surface.face_offsets[end]]
+            # the run's vertices once each (not a copy per corner: the merge below
+            # then sorts a third as many points), in the surface's order
+            if k == 0 and end == surface.n_faces:
+                used, local = None, fv
+            else:
+                used, local = np.unique(fv, return_inverse=True)
+            pts = surface.vertices if used is None else surface.vertices[used]
+            ids = pool.add(pts)[local].reshape(-1, 3)
             # what _plane_uv drops: a triangle of exactly zero area
-            area = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-            tris.append(ids[np.any(area != 0, axis=1)])
+            tris.append(ids[_nonzero_triangles(pts, local.reshape(-1, 3))])
             k = end
             continue
         p = surface.face(k)
@@ -671,7 +676,12 @@ def surface_cells(surface: Surface, max_edge: float):
         k += 1
     cells = []
     tris = np.concatenate(tris).astype(np.int64) if tris else np.zeros((0, 3), np.int64)
-    if len(tris):
+    if len(tris) and _longest_edge2(pool.array(), tris) <= max_edge * max_edge * (1 - 1e-6):
+        # nothing to split (a fine input mesh): the triangles go on as they are,
+        # as the split and the bisection below would give them back; the margin
+        # keeps edges that merging corners could move across the limit out of it
+        cells.append(np.concatenate([tris, -np.ones((len(tris), 1), np.int64)], axis=1))
+    elif len(tris):
         # bisection needs shared corners merged first, or it cannot see neighbours
         pts, remap = pool.finish()
         tris = remap[tris]
@@ -847,14 +857,49 @@ def _polygons_not_gridded(scene: Scene, masks: list[np.ndarray]) -> Surface | No
                    np.r_[0, np.cumsum(counts)].astype(np.int64))
 
 
-def _edge_lengths(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
-    """Length of every polygon edge (corner k to k + 1, cycling), (K,), and the
-    first corner of each polygon, (F,): for ``np.ufunc.reduceat`` per polygon."""
-    off = surface.face_offsets
-    nxt = np.arange(1, len(surface.face_vertices) + 1)
-    nxt[off[1:] - 1] = off[:-1]
-    p = surface.vertices[surface.face_vertices]
-    return np.linalg.norm(p[nxt] - p, axis=1), off[:-1]
+@njit
+def _nonzero_triangles(pts, tri):
+    """(T,) bool: the triangles whose corners' cross product is not exactly zero."""
+    out = np.empty(tri.shape[0], np.bool_)
+    for t in range(tri.shape[0]):
+        a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+        ux, uy, uz = pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1], pts[b, 2] - pts[a, 2]
+        vx, vy, vz = pts[c, 0] - pts[a, 0], pts[c, 1] - pts[a, 1], pts[c, 2] - pts[a, 2]
+        out[t] = (uy * vz - uz * vy != 0) or (uz * vx - ux * vz != 0) or (ux * vy - uy * vx != 0)
+    return out
+
+
+@njit
+def _longest_edge2(pts, tri):
+    """The largest squared edge length of the triangles (T, 3) over ``pts``."""
+    best = 0.0
+    for t in range(tri.shape[0]):
+        for k in range(3):
+            a, b = tri[t, k], tri[t, (k + 1) % 3]
+            d = ((pts[b, 0] - pts[a, 0]) ** 2 + (pts[b, 1] - pts[a, 1]) ** 2
+                 + (pts[b, 2] - pts[a, 2]) ** 2)
+            best = max(best, d)
+    return best
+
+
+@njit
+def _polygon_edges(vertices, face_vertices, face_offsets):
+    """Longest edge and perimeter of each polygon, (F,) each, in one pass (numpy's
+    gathers and differences of every corner cost more in fresh memory than the sums)."""
+    nf = face_offsets.shape[0] - 1
+    longest = np.zeros(nf)
+    perimeter = np.zeros(nf)
+    for f in range(nf):
+        lo, hi = face_offsets[f], face_offsets[f + 1]
+        for k in range(lo, hi):
+            a = face_vertices[k]
+            b = face_vertices[k + 1] if k + 1 < hi else face_vertices[lo]
+            d = math.sqrt((vertices[b, 0] - vertices[a, 0]) ** 2
+                          + (vertices[b, 1] - vertices[a, 1]) ** 2
+                          + (vertices[b, 2] - vertices[a, 2]) ** 2)
+            longest[f] = max(longest[f], d)
+            perimeter[f] += d
+    return longest, perimeter
 
 
 def max_edge_for_patches(scene: Scene, target: int) -> float:
@@ -875,7 +920,9 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
     masks = [surface_quad_mask(s) for s in scene.surfaces]       # gridded quads, once
     others = _polygons_not_gridded(scene, masks)
     n_others = others.n_faces if others is not None else 0
-    edge_len, first = _edge_lengths(others) if n_others else (None, None)
+    if n_others:
+        tri_longest, perimeters = _polygon_edges(others.vertices, others.face_vertices,
+                                                 others.face_offsets)
     only_triangles = n_others and bool(np.all(np.diff(others.face_offsets) == 3))
 
     def mesh_count(x):
@@ -885,18 +932,19 @@ def max_edge_for_patches(scene: Scene, target: int) -> float:
         def count_triangles(x):
             return 0.0
     elif only_triangles:
-        tri_longest = np.maximum.reduceat(edge_len, first)
-        tri_density = mesh_count(length) * length * length
+        density = []           # measured once, and only if a count needs it
 
         def count_triangles(x):
             n = max(1, math.ceil(tri_longest.min() / x - 1e-9))
             if tri_longest.max() / n <= x * (1 + 1e-9):
                 return len(tri_longest) * n * n       # the uniform split alone suffices
-            return tri_density / (x * x)
+            if not density:
+                density.append(mesh_count(length) * length * length)
+            return density[0] / (x * x)
     else:
         # sample where the mesh is about the target's size: a long boundary
         # (a star, a comb) needs perimeter / L triangles besides area / L^2
-        perim = float(np.add.reduceat(edge_len, first).sum())
+        perim = float(perimeters.sum())
         q = perim / 0.8
         length = (q + math.sqrt(q * q + 4 * target * scene.total_area / 0.433)) / (2 * target)
         n1, n2, floor = mesh_count(length), mesh_count(2 * length), mesh_count(4 * diameter)
