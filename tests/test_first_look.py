@@ -187,3 +187,40 @@ def test_log_progress_extrapolates_a_geometrically_falling_measure_to_the_tolera
     log.solve_state(State(7, 1e-3), 1e-6)              # a decade in 6 s: 3 more decades, 18 s
     err = capsys.readouterr().err
     assert "change per sweep 1.00e-03 (tol 1e-06)" in err and "about 18 s left" in err
+
+
+class _Plans:
+    def __init__(self):
+        self.lines = []
+
+    def plan(self, text):
+        self.lines.append(text)
+
+    def __call__(self, stage, total=None, advance=None):
+        pass
+
+
+def test_a_long_run_announces_its_timed_form_factor_cost_before_it_starts(monkeypatch):
+    import radiosity
+    from radiosity import pipeline
+
+    monkeypatch.setattr(pipeline, "ANNOUNCE_SECONDS", 0.0)
+    plans = _Plans()
+    result = pipeline.solve_scene(radiosity.load("cornell-box"), radiosity.Settings(patches=300),
+                                  progress=plans)
+    assert len(plans.lines) == 1
+    n = result.mesh.n_patches
+    assert f"{n:,} patches" in plans.lines[0] and "MB" in plans.lines[0]
+    seconds = float(plans.lines[0].split("about ")[1].split(" s")[0])
+    # the estimate extrapolates a timed sample: it is of the order of the real stage
+    assert seconds <= 10 * max(result.timings["form_factors"], 0.5)
+
+
+def test_a_short_run_announces_nothing():
+    import radiosity
+    from radiosity import pipeline
+
+    plans = _Plans()
+    pipeline.solve_scene(radiosity.load("cornell-box"), radiosity.Settings(patches=300),
+                         progress=plans)
+    assert plans.lines == []

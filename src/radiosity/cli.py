@@ -184,16 +184,22 @@ class _Progress:
         if self.enabled:
             from rich.console import Console
             from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                       TimeElapsedColumn)
+                                       TimeElapsedColumn, TimeRemainingColumn)
             self.bar = Progress(TextColumn("{task.description:<14}"), BarColumn(),
                                 MofNCompleteColumn(), TimeElapsedColumn(),
-                                console=Console(stderr=True), transient=False)
+                                TimeRemainingColumn(), console=Console(stderr=True),
+                                transient=False)
             self.bar.__enter__()
         return self
 
     def __exit__(self, *exc):
         if self.bar is not None:
             self.bar.__exit__(*exc)
+
+    def plan(self, text: str) -> None:
+        """What the run will cost, said once before it starts."""
+        if self.bar is not None:
+            self.bar.console.print(text, markup=False, soft_wrap=True)
 
     def __call__(self, stage: str, total=None, advance=None):
         if self.bar is None:
@@ -260,6 +266,10 @@ class _LogProgress:
         if advance:
             st["done"] += advance
         self._report(stage, st)
+
+    def plan(self, text: str) -> None:
+        """What the run will cost, said once before it starts."""
+        typer.echo(text, err=True)
 
     def solve_state(self, state, tol: float) -> None:
         """A solver's :class:`~radiosity.solvers.Progress`, and the tolerance it stops at."""

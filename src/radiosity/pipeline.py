@@ -329,6 +329,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
                  matrix_free=ff.matrix_free, width=camera.width, height=camera.height,
                  refine_rows=refine_rows, emitter_patches=emitter_patches)
+    _announce_cost(notify, mesh, settings, resolution, camera)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
@@ -406,6 +407,44 @@ def _light_emission(scene, mesh, timings):
         return emission, lambda b: None
     rho_e = mesh.reflectance[mesh.element_surface]
     return emission, lambda b: b[mesh.element_patch] + rho_e * (h_e - h_p[mesh.element_patch])
+
+
+#: A run whose form factors are estimated to take longer than this says so first.
+ANNOUNCE_SECONDS = 10.0
+#: Hemicube rows timed for that estimate (spread over the patches).
+SAMPLE_ROWS = 16
+
+
+def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
+    """Tell a progress object that has ``plan`` what a long run will cost, before it starts.
+
+    The time is measured, not modelled: ``SAMPLE_ROWS`` hemicubes spread over
+    the patches are timed (a fraction of a percent of the work of any run long
+    enough to be announced), and the memory is the estimate the memory check
+    made (:func:`radiosity.budget.estimate`).
+    """
+    plan = getattr(notify, "plan", None)
+    ff = settings.form_factors
+    if plan is None or ff.method != "hemicube" or ff.matrix_free or mesh.n_patches < 2:
+        return
+    import time
+
+    from .budget import estimate
+    from .formfactors import HemicubeRows
+
+    n = mesh.n_patches
+    sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_ROWS)).astype(np.int64))
+    rows = HemicubeRows(mesh, resolution)
+    rows.rows_dense(sample[:2])          # loads the compiled kernel: not part of the rate
+    t0 = time.perf_counter()
+    rows.rows_dense(sample)
+    seconds = (time.perf_counter() - t0) * n / len(sample)
+    if seconds < ANNOUNCE_SECONDS:
+        return
+    memory = estimate(n, resolution, width=camera.width, height=camera.height).total
+    plan(f"{n:,} patches: the form factors will take about {seconds:.0f} s "
+         f"({len(sample)} of {n:,} hemicubes timed) and about {memory / 2**20:,.0f} MB; "
+         "fewer patches (--patches) or --method hierarchical for a quicker run")
 
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):
