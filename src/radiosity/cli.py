@@ -482,9 +482,6 @@ def render(
                             threshold=threshold, max_elements=max_elements,
                             two_sided=two_sided)
         added = parse_lights(light, sun)
-        if added and settings.form_factors.method == "hierarchical":
-            from .lights import HIERARCHICAL_REFUSAL
-            raise OptionsError(HIERARCHICAL_REFUSAL)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
         if problems:

@@ -55,14 +55,8 @@ import numpy as np
 
 from .errors import SceneError
 
-__all__ = ["HIERARCHICAL_REFUSAL", "PointLight", "SpotLight", "DirectionalLight", "Light", "LIGHT_KINDS",
+__all__ = ["PointLight", "SpotLight", "DirectionalLight", "Light", "LIGHT_KINDS",
            "parse_light", "parse_sun", "sun_direction", "light_from_gltf", "light_power"]
-
-#: Why ``method="hierarchical"`` refuses a scene with these lights (before any work).
-HIERARCHICAL_REFUSAL = ("--method hierarchical does not take point, spot or sun lights yet "
-                        "(its links carry light from polygons only): use hemicube, raycast "
-                        "or exact")
-
 
 def _vector(value, what: str, *, unit: bool = False) -> tuple[float, float, float]:
     try:

@@ -19,7 +19,6 @@ import numpy as np
 
 from .budget import OutOfMemory, check_memory
 from .errors import ArgumentError, RadiosityError, type_name
-from .lights import HIERARCHICAL_REFUSAL
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
@@ -272,8 +271,6 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     # two-sided surfaces become two one-sided ones back to back, for every later stage
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method == "hierarchical":
-        if scene.lights:
-            raise OptionsError(HIERARCHICAL_REFUSAL)
         return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
@@ -484,7 +481,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         sol = solve_hierarchical(h, ray_scene, epsilon=ff.epsilon,
                                  min_area=ff.min_area * total_area, passes=ff.passes,
                                  n_rays=ff.link_rays, seed=ro.seed, max_links=max_links,
-                                 callback=keeper, **options)
+                                 callback=keeper, lights=scene.lights, **options)
         leaves, radiosity = h.leaves(), sol.radiosity
     except KeyboardInterrupt:
         if keeper.solution is None:          # not one pass done: nothing to keep

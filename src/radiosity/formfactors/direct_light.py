@@ -39,8 +39,8 @@ import numpy as np
 
 from ..lights import DirectionalLight, SpotLight
 
-__all__ = ["cell_samples", "point_irradiance", "cell_irradiance", "element_irradiance",
-           "patch_irradiance", "DEFAULT_SAMPLES"]
+__all__ = ["cell_samples", "point_irradiance", "cell_irradiance", "cell_irradiance_spread",
+           "element_irradiance", "patch_irradiance", "DEFAULT_SAMPLES"]
 
 #: Grid points along each side of a cell (samples**2 points per cell and light).
 DEFAULT_SAMPLES = 3
@@ -170,6 +170,51 @@ def cell_irradiance(vertices, cells, normals, lights, rays, *,
         h = point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
         out[sl] = np.einsum("ek,ekc->ec", w, h)
     return out
+
+
+def cell_irradiance_spread(vertices, cells, normals, lights, rays, *,
+                           samples: int = DEFAULT_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """Area-mean direct irradiance over tri/quad cells and its spread over the same points.
+
+    The mean is :func:`cell_irradiance`'s (the same points, weights and shadow
+    rays, so the same numbers); the spread, the largest minus the smallest of
+    the ``samples**2`` point values, says how far the light varies inside a
+    cell: a shadow edge across it, or a light close by. Hierarchical radiosity
+    splits a cell while its reflected spread times its area is above its
+    tolerance.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float64
+    cells : (N, 4) int64
+        ``-1`` in the last column for a triangle.
+    normals : (N, 3) float64
+        Unit front normals.
+    lights : sequence of PointLight, SpotLight, DirectionalLight
+    rays : RayScene
+    samples : int
+
+    Returns
+    -------
+    mean, spread : (N, 3) float64
+        W per square scene unit, per RGB channel.
+    """
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 4)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    mean = np.zeros((len(cells), 3))
+    spread = np.zeros((len(cells), 3))
+    if not lights or len(cells) == 0:
+        return mean, spread
+    k = samples * samples
+    step = max(1, _BATCH // k)
+    for s in range(0, len(cells), step):
+        sl = slice(s, min(len(cells), s + step))
+        pts, w = cell_samples(vertices, cells[sl], samples)
+        n = np.repeat(normals[sl], k, axis=0)
+        h = point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
+        mean[sl] = np.einsum("ek,ekc->ec", w, h)
+        spread[sl] = h.max(axis=1) - h.min(axis=1)
+    return mean, spread
 
 
 def _ray_scene(mesh):

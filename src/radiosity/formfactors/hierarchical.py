@@ -713,7 +713,7 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
 
 def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon_power: float,
                  min_area: float, n_rays: int = 4, seed: int = 0, max_links: int | None = None,
-                 eps: float | None = None):
+                 eps: float | None = None, direct=None):
     """Refine candidate links ``(pr[i] <- ps[i])`` until each is accepted or dropped.
 
     Parameters
@@ -738,6 +738,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     seed : int
     max_links : int, optional
         Stop splitting (accept what is pending) once this many links exist.
+    direct : callable, optional
+        ``direct(lo, hi)`` fills ``h.direct`` of the new elements ``lo .. hi - 1``
+        (a scene with point, spot or directional lights); their ``B`` then starts
+        from their parent's plus ``rho`` times the difference of direct light.
 
     Returns
     -------
@@ -863,6 +867,11 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         # new children start from their parent's radiosity (for the oracle's next look)
         if h.n > n0:
             B[n0:h.n] = B[h.parent[n0:h.n]]
+            if direct is not None:
+                # and their own direct light in place of their parent's
+                direct(n0, h.n)
+                up = h.parent[n0:h.n]
+                B[n0:h.n] += h.reflectance[h.surface[n0:h.n]] * (h.direct[n0:h.n] - h.direct[up])
         for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
                                      out_gr, out_gs, out_gcoef, out_gdir),
                                (n_l, n_l, n_l, n_c, n_c, n_c, n_c, n_g, n_g, n_g, n_g)):

@@ -26,7 +26,7 @@ from ..jit import njit
 from ..scene import Scene
 from .uniform import surface_quad_mask, triangulate_polygon
 
-__all__ = ["Hierarchy", "build_hierarchy", "CLUSTER_LEAF"]
+__all__ = ["Hierarchy", "build_hierarchy", "subdivide_all", "CLUSTER_LEAF"]
 
 #: Root elements per leaf cluster at most.
 CLUSTER_LEAF = 4
@@ -63,6 +63,15 @@ class Hierarchy:
         over the contents; exact for axis-aligned surfaces, an upper bound otherwise.
     root_cumarea : (n_roots + 1,) float64
         Running area of the root elements, for sampling a cluster by area.
+    direct : (cap, 3) float64 or None
+        Direct irradiance of each element from the scene's point, spot and
+        directional lights, W per square scene unit (an internal element: the
+        area mean of its children's); None for a scene without them
+        (:meth:`enable_direct`).
+    direct_spread : (cap,) float64 or None
+        The luminance of ``rho x`` the spread of the direct irradiance over the
+        element's quadrature points, W per square scene unit: what an element
+        that carries one value misses of it.
     """
 
     def __init__(self, corners, is_quad, surface, reflectance, emission):
@@ -83,6 +92,13 @@ class Hierarchy:
         self.emission = np.ascontiguousarray(emission, dtype=np.float64)
         c = self.corners[:self.n]
         _element_geometry(c, self.area[:self.n], self.normal[:self.n], self.centroid[:self.n])
+        self.direct = self.direct_spread = None
+
+    def enable_direct(self) -> None:
+        """Allocate :attr:`direct` and :attr:`direct_spread` (zeros), grown with the elements."""
+        if self.direct is None:
+            self.direct = np.zeros((self.capacity, 3))
+            self.direct_spread = np.zeros(self.capacity)
 
     @property
     def capacity(self) -> int:
@@ -95,8 +111,10 @@ class Hierarchy:
             return
         cap = max(need, 2 * self.capacity)
         for name in ("corners", "is_quad", "area", "normal", "centroid", "parent", "child",
-                     "surface"):
+                     "surface", "direct", "direct_spread"):
             old = getattr(self, name)
+            if old is None:
+                continue
             new = np.zeros((cap,) + old.shape[1:], old.dtype)
             if name in ("parent", "child"):
                 new[:] = -1
@@ -110,6 +128,14 @@ class Hierarchy:
         cells = np.arange(4 * n).reshape(n, 4)
         cells[~self.is_quad[:n], 3] = -1
         return self.corners[:n].reshape(-1, 3), cells
+
+    def cells(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """Elements ``lo .. hi - 1`` as corner rows (4 m, 3) and cells (m, 4), -1 padding
+        triangles (the form :func:`radiosity.formfactors.direct_light.cell_samples` reads)."""
+        m = hi - lo
+        cells = np.arange(4 * m).reshape(m, 4)
+        cells[~self.is_quad[lo:hi], 3] = -1
+        return self.corners[lo:hi].reshape(-1, 3), cells
 
     def leaves(self) -> np.ndarray:
         """Ids of the elements without children, (L,) int64."""
@@ -166,6 +192,15 @@ def subdivide(corners, is_quad, area, normal, centroid, parent, child, surface, 
         surface[n + k] = surface[e]
     child[e] = n
     return n + 4
+
+
+@njit
+def subdivide_all(corners, is_quad, area, normal, centroid, parent, child, surface, elements, n):
+    """:func:`subdivide` each of ``elements`` (leaves, capacity reserved for 4 each), children
+    numbered from ``n`` in their order; returns the new element count."""
+    for e in elements:
+        n = subdivide(corners, is_quad, area, normal, centroid, parent, child, surface, e, n)
+    return n
 
 
 def root_cells(scene: Scene):

@@ -11,6 +11,19 @@ Salzman & Aupperle 1991). Sweeps repeat until the leaves change by less than ``t
 The outer loop is multigridding: refine the links against the current
 radiosity (the first time against emission alone), solve, refine again, until
 a refinement adds nothing or the passes run out (Cohen & Wallace 1993, 7.4).
+
+Point, spot and directional lights (:mod:`radiosity.lights`) have no area and
+so no links. Each element's direct irradiance ``H`` from them is computed when
+the element is made (the 3 x 3 quadrature and shadow rays of
+:mod:`radiosity.formfactors.direct_light`) and is a fixed source term of the
+gather, ``B = E + rho (H + gathered)``; an internal element's ``H`` is the area
+mean of its children's, as its radiosity is. The lights' power joins the
+emitters' in the links' tolerance, and the light an element reflects of them
+is part of its radiosity, so links from it refine by the usual oracle. An
+element whose direct light varies across it (a shadow's edge, a light close
+by) by more than the tolerance allows is split: while ``rho`` times the spread
+of its quadrature points times its area exceeds the tolerance, down to the
+minimum area (an adaptive discontinuity meshing for point lights).
 """
 
 from __future__ import annotations
@@ -23,8 +36,10 @@ import numpy as np
 from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, cluster_reflectance,
                                         directional_exitance, link_transfer, node_exitance,
                                         refine_links)
+from ..formfactors.direct_light import cell_irradiance, cell_irradiance_spread
 from ..jit import njit
-from ..meshing.hierarchy import Hierarchy
+from ..lights import DirectionalLight, light_power
+from ..meshing.hierarchy import Hierarchy, subdivide_all
 
 __all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep"]
 
@@ -59,7 +74,7 @@ def _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q):
 @njit
 def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_coef, g_dir, B, Q,
            area, parent, child, surface, refl, emis, G, down, P, cl_first, cl_last, cl_left,
-           cl_right, cl_parent, normal):
+           cl_right, cl_parent, normal, H):
     """One gather + push-pull; returns the largest change of a leaf's radiosity and the
     largest reflected radiosity (B - E) of a leaf, the scale the change is judged by."""
     G[:n] = 0.0
@@ -105,7 +120,7 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_co
         if child[e] < 0:
             sf = surface[e]
             for ch in range(3):
-                b = emis[sf, ch] + refl[sf, ch] * (G[e, ch] + down[e, ch])
+                b = emis[sf, ch] + refl[sf, ch] * (G[e, ch] + down[e, ch] + H[e, ch])
                 change = max(change, abs(b - B[e, ch]))
                 reflected = max(reflected, b - emis[sf, ch])
                 B[e, ch] = b
@@ -116,23 +131,95 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_co
 
 def sweep(h: Hierarchy, links: Links, B, Q, G=None, down=None) -> tuple[float, float]:
     """One gather and push-pull in place: the largest leaf change and the largest
-    reflected leaf radiosity, W m^-2."""
+    reflected leaf radiosity, W m^-2. A leaf's direct irradiance ``h.direct`` (lights)
+    is a fixed source: ``B = E + rho (H + gathered)``."""
     n = h.n
     G = np.zeros((n, 3)) if G is None else G
     down = np.zeros((n, 3)) if down is None else down
+    H = h.direct if h.direct is not None else np.zeros((n, 3))
     P = np.zeros_like(Q)
     return _sweep(n, links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef,
                   links.c_dir, links.g_recv, links.g_src, links.g_coef, links.g_dir, B, Q,
                   h.area, h.parent, h.child, h.surface, h.reflectance, h.emission, G, down, P,
-                  h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.cl_parent, h.normal)
+                  h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.cl_parent, h.normal, H)
 
 
 @njit
-def _initial(n, B, area, parent, child, surface, emis, refl, ambient):
+def _initial(n, B, area, parent, child, surface, emis, refl, ambient, H):
     for e in range(n):
         if child[e] < 0:
-            B[e] = emis[surface[e]] + refl[surface[e]] * ambient
+            B[e] = emis[surface[e]] + refl[surface[e]] * (ambient + H[e])
     _pull_elements(n, B, area, child)
+
+
+class _Direct:
+    """The lights' direct irradiance at the hierarchy's elements, as they are made.
+
+    ``direct(lo, hi)`` fills ``h.direct`` (the area mean over the element, by
+    :func:`radiosity.formfactors.direct_light.cell_irradiance_spread`) and
+    ``h.direct_spread`` (the luminance of rho x its spread over the quadrature
+    points) of elements ``lo .. hi - 1``; ``points`` counts the quadrature
+    points traced, each one shadow ray per light that faces it.
+    """
+
+    def __init__(self, h: Hierarchy, lights, rays, samples: int = 3):
+        self.h, self.lights, self.rays, self.samples = h, tuple(lights), rays, samples
+        self.points = 0
+        h.enable_direct()
+
+    def __call__(self, lo: int, hi: int) -> None:
+        h = self.h
+        if hi <= lo:
+            return
+        vertices, cells = h.cells(lo, hi)
+        mean, spread = cell_irradiance_spread(vertices, cells, h.normal[lo:hi], self.lights,
+                                              self.rays, samples=self.samples)
+        h.direct[lo:hi] = mean
+        h.direct_spread[lo:hi] = (h.reflectance[h.surface[lo:hi]] * spread) @ LUMINANCE
+        self.points += (hi - lo) * self.samples ** 2
+
+    def power(self) -> np.ndarray:
+        """(3,) W: the point and spot lights' emitted power, and what the directional
+        lights deliver to the root elements (a sun's own power is infinite)."""
+        h, n = self.h, self.h.n_roots
+        total = np.zeros(3)
+        suns = [x for x in self.lights if isinstance(x, DirectionalLight)]
+        for x in self.lights:
+            if not isinstance(x, DirectionalLight):
+                total += light_power(x)
+        if suns:
+            vertices, cells = h.cells(0, n)
+            e = cell_irradiance(vertices, cells, h.normal[:n], suns, self.rays,
+                                samples=self.samples)
+            total += (e * h.area[:n, None]).sum(axis=0)
+        return total
+
+
+def _refine_direct(h: Hierarchy, direct: _Direct, eps_abs: float, min_area: float, B=None):
+    """Split every leaf whose reflected direct light varies across it by more than the
+    tolerance (``direct_spread x area > eps_abs``) and that is above the minimum
+    area, and its children again, until none is; ``B`` (if given) extended to the
+    new elements, each its parent's plus rho times the difference of direct light.
+    Returns B and the number of elements split."""
+    splits = 0
+    while True:
+        leaves = h.leaves()
+        a = h.area[leaves]
+        todo = leaves[(h.direct_spread[leaves] * a > eps_abs) & (a >= 4.0 * min_area)]
+        if len(todo) == 0:
+            return B, splits
+        h.reserve(4 * len(todo))
+        n0 = h.n
+        h.n = subdivide_all(h.corners, h.is_quad, h.area, h.normal, h.centroid, h.parent,
+                            h.child, h.surface, todo, h.n)
+        direct(n0, h.n)
+        splits += len(todo)
+        if B is not None:
+            if len(B) < h.capacity:
+                B = np.concatenate([B, np.zeros((h.capacity - len(B), 3))])
+            up = h.parent[n0:h.n]
+            B[n0:h.n] = B[up] + h.reflectance[h.surface[n0:h.n]] * (h.direct[n0:h.n]
+                                                                    - h.direct[up])
 
 
 @njit
@@ -183,6 +270,12 @@ class HierarchicalSolution:
         The link budget the refinement ran under.
     stopped : bool
         Whether the run was interrupted (Ctrl-C) and this is the last finished pass.
+    light_power : (3,) float64
+        The lights' power in the tolerance, W (zeros without lights).
+    direct_splits : int
+        Elements split because their direct light varied across them.
+    direct_points : int
+        Quadrature points of the direct light traced (one shadow ray per light each).
     """
 
     hierarchy: Hierarchy
@@ -198,12 +291,16 @@ class HierarchicalSolution:
     tol: float = 1e-4
     max_links: int | None = None
     stopped: bool = False
+    light_power: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    direct_splits: int = 0
+    direct_points: int = 0
 
 
 def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                        min_area: float | None = None, tol: float = 1e-4,
                        max_sweeps: int = 500, passes: int = 3, n_rays: int = 4, seed: int = 0,
-                       max_links: int | None = None, callback=None) -> HierarchicalSolution:
+                       max_links: int | None = None, callback=None,
+                       lights=()) -> HierarchicalSolution:
     """Refine links and solve, alternating (multigridding).
 
     Parameters
@@ -233,6 +330,11 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         Link budget; refinement stops (and says so in ``capped``) when reached.
     callback : callable, optional
         ``callback(solution)`` after each pass.
+    lights : sequence of PointLight, SpotLight, DirectionalLight
+        The scene's punctual lights: each element's direct irradiance from them
+        (shadow rays through ``ray_scene``) is a fixed source of the gather,
+        their power joins the tolerance, and elements across which it varies
+        too much are split (module notes).
 
     Returns
     -------
@@ -242,7 +344,20 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     total_area = float(h.area[:n].sum())
     min_area = 1e-6 * total_area if min_area is None else float(min_area)
     power = float((h.emission[h.surface[:n]] @ LUMINANCE * h.area[:n]).sum())
+    direct = None
+    lights_power = np.zeros(3)
+    if lights:
+        direct = _Direct(h, lights, ray_scene)
+        direct(0, h.n)
+        lights_power = direct.power()
+        power += float(lights_power @ LUMINANCE)
     eps_abs = epsilon * max(power, 1e-300)
+    direct_splits = 0
+    if direct is not None:
+        _, direct_splits = _refine_direct(h, direct, eps_abs, min_area)
+        H = h.direct
+    else:
+        H = np.zeros((h.capacity, 3))
     B = np.zeros((h.capacity, 3))
     Q = np.zeros((len(h.cl_first), 6, 3))
     # The first refinement cannot know the reflected light yet, and would link
@@ -254,23 +369,38 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     rho = float(np.average(h.reflectance[h.surface[:n]] @ LUMINANCE, weights=h.area[:n]))
     ambient = (h.emission[h.surface[:n]] * h.area[:n, None]).sum(axis=0) / total_area
     ambient = ambient / max(1.0 - rho, 0.05)
-    _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance, ambient)
+    if direct is not None:
+        # the lights' reflected light, spread the same way (their direct part is H)
+        received = (h.direct[:n] * h.area[:n, None]).sum(axis=0) / total_area
+        ambient = ambient + received * rho / max(1.0 - rho, 0.05)
+        _pull_elements(h.n, h.direct, h.area, h.child)
+    _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance, ambient, H)
     _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
     cl_rho = cluster_reflectance(h.reflectance, h.surface, LUMINANCE, h.cl_first, h.cl_last,
                                  h.cl_left, h.cl_right)
     links = Links()
-    sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links)
+    sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links,
+                               light_power=lights_power, direct_splits=direct_splits)
     pr, ps = candidate_arrays(h)
     for p in range(passes):
         t0 = time.perf_counter()
         rays0 = links.rays
         B, capped = refine_links(h, links, pr, ps, B, Q, ray_scene, epsilon_power=eps_abs,
                                  min_area=min_area, n_rays=n_rays, seed=seed + 1000 * p,
-                                 max_links=max_links)
+                                 max_links=max_links, direct=direct)
         sol.capped |= capped
+        if direct is not None:
+            # link refinement's new leaves may see a shadow edge their parent's points missed
+            B, k = _refine_direct(h, direct, eps_abs, min_area, B)
+            sol.direct_splits += k
+            _pull_elements(h.n, h.direct, h.area, h.child)
+            H = h.direct
+            sol.direct_points = direct.points
         if p == 0:
+            if len(H) < h.capacity:
+                H = np.zeros((h.capacity, 3))
             _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance,
-                     np.zeros(3))
+                     np.zeros(3), H)
             _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
         t1 = time.perf_counter()
         G = np.zeros((h.n, 3))
