@@ -8,7 +8,6 @@ import pytest
 from radiosity.errors import SceneError
 from radiosity.lights import (DirectionalLight, PointLight, SpotLight, light_power, parse_light,
                               parse_sun, sun_direction)
-from radiosity.options import OptionsError
 from radiosity.scene import Camera, Material, Scene, Surface
 
 
@@ -121,7 +120,6 @@ def tripwires(monkeypatch):
     (["--light", "point:1,2:3"], "--light point:1,2:3"),
     (["--light", "spot:0,1,0:0,-1,0:30,20:5"], "inner < outer"),
     (["--sun", "10,100:3"], "elevation must lie in [-90, 90]"),
-    (["--light", "point:0,1,0:1", "--method", "hierarchical"], "does not take point, spot"),
 ])
 def test_bad_light_options_exit_2_before_the_scene_is_read(tmp_path, tripwires, extra, words):
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *extra, "--quiet")
@@ -199,19 +197,6 @@ def test_a_scene_lit_only_by_a_light_is_not_refused_nor_warned_as_without_emitte
     r = solve_scene(sc, Settings(patches=60, method="exact"))
     assert np.all(r.patch_radiosity == 0)                     # the roof shades the sun
     assert not [w for w in recwarn if "no emitter" in str(w.message)]
-
-
-def test_hierarchical_refuses_a_scene_with_lights_before_any_work(monkeypatch):
-    import radiosity.meshing.hierarchy
-    from radiosity.pipeline import Settings, solve_scene
-
-    def reached(*a, **k):
-        raise AssertionError("the hierarchy was built")
-
-    monkeypatch.setattr(radiosity.meshing.hierarchy, "build_hierarchy", reached)
-    with pytest.raises(OptionsError, match="hierarchical does not take"):
-        solve_scene(_box_scene(0.5, PointLight((0.5, 0.5, 0.5), 1.0)),
-                    Settings(method="hierarchical"))
 
 
 def test_h_refinement_gathers_the_lights_direct_part():
