@@ -2,6 +2,7 @@
 hierarchy's elements, in the gather, the tolerance and the refinement."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -157,10 +158,15 @@ def test_cli_renders_cornell_box_with_a_light_and_a_sun_hierarchically(tmp_path)
 
     from radiosity.cli import app
 
-    out = tmp_path / "a.png"
-    r = CliRunner().invoke(app, ["render", "cornell-box", "-o", str(out), "--light",
+    out, stats = tmp_path / "a.png", tmp_path / "s.json"
+    r = CliRunner().invoke(app, ["render", "cornell-box", "-o", str(out), "--stats", str(stats),
+                                 "--light",
                                  "point:278,400,280:1000", "--sun", "45,60:2", "--method",
                                  "hierarchical", "--epsilon", "1e-4", "--min-area", "1e-5",
                                  "--width", "32", "--height", "32", "--spp", "1", "--quiet"])
     assert r.exit_code == 0, (r.stderr, r.exception)
     assert out.stat().st_size > 0
+    block = json.loads(stats.read_text())["form_factors"]["hierarchical"]
+    # the point light's 4 pi I, plus what the sun delivers through the open side
+    assert np.all(np.array(block["light_power"]) > 4 * math.pi * 1000)
+    assert block["direct_points"] == 9 * block["elements"]        # each element once, 3 x 3

@@ -350,13 +350,22 @@ def hierarchical_stats(result) -> dict:
     Elements in the hierarchy and leaves among them (patches of the mesh),
     links (element and cluster), shadow rays, bytes per link, passes, sweeps,
     the options it ran with, and the per-pass history (links, elements, rays,
-    sweeps, seconds of refinement and of solving).
+    sweeps, seconds of refinement and of solving); with point, spot or
+    directional lights also ``light_power`` (W, RGB), ``direct_splits`` and
+    ``direct_points``.
     """
     sol = result.solution
     links = result.form_factors
     fo = result.settings.form_factors
     h = sol.hierarchy
     n_links = int(links.n)
+    lit = {}
+    if getattr(h, "direct", None) is not None:
+        # point, spot and directional lights: their power in the tolerance, the elements
+        # split where their direct light varies, the quadrature points traced for it
+        lit = {"light_power": [float(x) for x in sol.light_power],
+               "direct_splits": int(sol.direct_splits),
+               "direct_points": int(sol.direct_points)}
     return {
         "epsilon": fo.epsilon, "min_area": fo.min_area, "link_rays": fo.link_rays,
         "max_links": getattr(sol, "max_links", fo.max_links),
@@ -378,6 +387,7 @@ def hierarchical_stats(result) -> dict:
         "stopped": bool(getattr(sol, "stopped", False)),
         "history": [{k: (round(v, 4) if isinstance(v, float) else int(v)) for k, v in p.items()}
                     for p in sol.history],
+        **lit,
     }
 
 
