@@ -247,3 +247,46 @@ def test_large_scenes_fall_back_to_uniform(monkeypatch):
     monkeypatch.setattr(S, "_MAX_EVENTS", 10)
     with pytest.warns(UserWarning, match="shadow lines skipped"):
         assert S.shadow_lines(sc) == []
+
+
+def _lit_by(lights, occluder_size=0.2):
+    floor = Surface.from_polygons("floor", "white", [[(-2, 0, -2), (-2, 0, 2), (2, 0, 2), (2, 0, -2)]])
+    h = occluder_size
+    occ = Surface.from_polygons("plate", "white",
+                                [[(-h, 0.5, -h), (-h, 0.5, h), (h, 0.5, h), (h, 0.5, -h)]])
+    mats = {"white": Material("white", diffuse=(0.5, 0.5, 0.5))}
+    sc = Scene([floor, occ], mats)
+    sc.lights = tuple(lights)
+    return sc
+
+
+def test_a_point_lights_shadow_lines_are_the_plate_projected_from_it():
+    from radiosity.lights import PointLight
+    # light at (0.1, 2, 0): the plate at height 0.5 projects onto the floor scaled by
+    # 2 / 1.5 about the light's foot, its corners at +-0.2 -> foot + (+-0.2 - foot) 4/3
+    sc = _lit_by([PointLight(position=(0.1, 2.0, 0.0), intensity=1.0)])
+    lines = [ln for ln in shadow_lines(sc) if ln.surface == 0]
+    assert len(lines) == 4
+    xs = sorted({round(0.1 + (x - 0.1) * 4 / 3, 9) for x in (-0.2, 0.2)})
+    zs = sorted({round(z * 4 / 3, 9) for z in (-0.2, 0.2)})
+    total = 0.0
+    for ln in lines:
+        a, b = np.array(ln.a), np.array(ln.b)
+        on_x = any(abs(a[0] - x) < 1e-6 and abs(b[0] - x) < 1e-6 for x in xs)
+        on_z = any(abs(a[2] - z) < 1e-6 and abs(b[2] - z) < 1e-6 for z in zs)
+        assert on_x or on_z
+        total += ln.length
+    assert total == pytest.approx(4 * 0.4 * 4 / 3, rel=1e-6)
+
+
+def test_a_suns_shadow_lines_are_the_plate_shifted_along_its_light():
+    from radiosity.lights import DirectionalLight
+    # light travelling along (1, -2, 0) / |.|: the plate at height 0.5 casts its
+    # outline shifted by +0.25 in x, the same size
+    sc = _lit_by([DirectionalLight(direction=(1.0, -2.0, 0.0), irradiance=1.0)])
+    lines = [ln for ln in shadow_lines(sc) if ln.surface == 0]
+    assert len(lines) == 4
+    ends = np.array([p for ln in lines for p in (ln.a, ln.b)])
+    assert ends[:, 0].min() == pytest.approx(-0.2 + 0.25, abs=1e-5)
+    assert ends[:, 0].max() == pytest.approx(0.2 + 0.25, abs=1e-5)
+    assert sum(ln.length for ln in lines) == pytest.approx(1.6, rel=1e-5)

@@ -1,10 +1,13 @@
-"""Shadow lines (D1, D2): umbra and penumbra boundaries of polygonal emitters.
+"""Shadow lines (D1, D2): umbra and penumbra boundaries of polygonal emitters,
+and the sharp shadow boundaries of point, spot and directional lights.
 
 For polygonal emitters and occluders, the umbra and penumbra edges are the
 critical surfaces of the visual events between the emitter's vertices and
 edges and the occluders' silhouette edges and vertices: a light corner v and
 a silhouette edge e cast the segment "e projected from v" (VE); a light edge
 and a silhouette vertex w cast "the light edge projected through w" (EV).
+A punctual light is a light of one corner (a sun's lies far along its light),
+so only VE events: the lecture's D0 lines of its sharp shadows.
 Each candidate segment is projected onto every receiver face in front of
 both and then *traced*: rays from points along it to the light corner (or
 edge point), passing the occluder at its edge, keep only the parts where the
@@ -73,30 +76,41 @@ def _candidates(scene: Scene, faces: list[Face], ext: float):
     receivers = [f for f in faces if not f.emitter]
     eps = 1e-7 * ext
     cands = []
+    occluders = [t for si, t in topo.items()
+                 if not scene.materials[scene.surfaces[si].material].is_emitter]
+
+    def vertex_events(v, edges):
+        """VE: light point v x the silhouette edges (seen from v) of one occluder x every
+        receiver."""
+        for (ka, kb), (a, b, adj) in edges.items():
+            side = [f.normal @ (v - a) > eps for f in adj]
+            if len(adj) == 2 and side[0] == side[1]:
+                continue
+            for R in receivers:
+                hv = R.height(v)
+                if hv <= eps:
+                    continue
+                ha, hb = R.height(a), R.height(b)
+                if abs(ha) <= eps and abs(hb) <= eps:
+                    continue              # the edge lies on the receiver
+                # x(t) = a + t (b - a) with 0 <= h(x) <= hv (1 - margin)
+                iv = _interval(ha, hb - ha, 0.0, hv * 0.98)
+                if iv is None:
+                    continue
+                cands.append(("VE", R, iv, v, a, b))
+
+    # a point or spot light is a light with one corner: its shadows are all VE
+    # events, and sharp (the umbra is the whole shadow); a sun is a corner far
+    # away along its light (FAR_LIGHT extents: 1e-6 of the extent of parallax)
+    for v in _light_points(scene, ext):
+        for edges, _, _ in occluders:
+            vertex_events(v, edges)
     for L in emit_faces:
         lv = L.pts
         nl = len(lv)
-        for si, (edges, nbrs, pos) in topo.items():
-            if scene.materials[scene.surfaces[si].material].is_emitter:
-                continue
-            # VE: light corner x silhouette edge
+        for edges, nbrs, pos in occluders:
             for v in lv:
-                for (ka, kb), (a, b, adj) in edges.items():
-                    side = [f.normal @ (v - a) > eps for f in adj]
-                    if len(adj) == 2 and side[0] == side[1]:
-                        continue
-                    for R in receivers:
-                        hv = R.height(v)
-                        if hv <= eps:
-                            continue
-                        ha, hb = R.height(a), R.height(b)
-                        if abs(ha) <= eps and abs(hb) <= eps:
-                            continue              # the edge lies on the receiver
-                        # x(t) = a + t (b - a) with 0 <= h(x) <= hv (1 - margin)
-                        iv = _interval(ha, hb - ha, 0.0, hv * 0.98)
-                        if iv is None:
-                            continue
-                        cands.append(("VE", R, iv, v, a, b))
+                vertex_events(v, edges)
             # EV: light edge x silhouette vertex
             for kw, w in pos.items():
                 nb = [pos[k] for k in nbrs[kw]]
@@ -121,6 +135,24 @@ def _candidates(scene: Scene, faces: list[Face], ext: float):
                             continue
                         cands.append(("EV", R, iv, w, v1, v2))
     return cands
+
+
+#: How far a sun's stand-in point lies, in scene extents.
+FAR_LIGHT = 1e6
+
+
+def _light_points(scene: Scene, ext: float) -> list[np.ndarray]:
+    """The points the scene's punctual lights shine from (a sun's: far along its light)."""
+    lo, hi = scene.bounds
+    centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
+    out = []
+    for light in getattr(scene, "lights", ()):
+        if hasattr(light, "position"):
+            out.append(np.asarray(light.position, dtype=np.float64))
+        elif hasattr(light, "direction"):
+            d = np.asarray(light.direction, dtype=np.float64)
+            out.append(centre - FAR_LIGHT * ext * d / np.linalg.norm(d))
+    return out
 
 
 def _eval(c, t):
@@ -205,7 +237,7 @@ def shadow_lines(scene: Scene, *, samples: int = 48, trace: bool = True,
     faces = scene_faces(scene)
     ext = scene_extent(scene)
     min_length = 1e-3 * ext if min_length is None else float(min_length)
-    n_light = sum(len(f.pts) for f in faces if f.emitter)
+    n_light = sum(len(f.pts) for f in faces if f.emitter) + len(getattr(scene, "lights", ()))
     n_edges = sum(len(f.pts) for f in faces if not f.emitter)
     n_recv = sum(1 for f in faces if not f.emitter)
     if 2 * n_light * n_edges * n_recv > _MAX_EVENTS:
