@@ -59,6 +59,7 @@ _LAZY = {
     "PointLight": ("radiosity.lights", "PointLight"),
     "SpotLight": ("radiosity.lights", "SpotLight"),
     "DirectionalLight": ("radiosity.lights", "DirectionalLight"),
+    "Sky": ("radiosity.sky", "Sky"),
     "Mesh": ("radiosity.meshing", "Mesh"),
     "Settings": ("radiosity.pipeline", "Settings"),
     "Result": ("radiosity.pipeline", "Result"),

@@ -206,16 +206,20 @@ class _Progress:
             self.bar.update(self.tasks[stage], total=total)
 
 
-def parse_lights(lights=None, suns=None) -> list:
-    """The ``--light`` and ``--sun`` values as light objects; a bad one is an OptionsError (exit 2).
+def parse_lights(lights=None, suns=None, sky=None) -> list:
+    """The ``--light``, ``--sun`` and ``--sky`` values as light objects; a bad one is an
+    OptionsError (exit 2).
 
-    Spellings: :func:`radiosity.lights.parse_light` and :func:`radiosity.lights.parse_sun`.
+    Spellings: :func:`radiosity.lights.parse_light`, :func:`radiosity.lights.parse_sun`
+    and :func:`radiosity.sky.parse_sky`.
     """
     from .errors import SceneError
     from .lights import parse_light, parse_sun
+    from .sky import parse_sky
 
     out, problems = [], []
-    for flag, parse, values in (("--light", parse_light, lights), ("--sun", parse_sun, suns)):
+    for flag, parse, values in (("--light", parse_light, lights), ("--sun", parse_sun, suns),
+                                ("--sky", parse_sky, [sky] if sky is not None else [])):
         for text in values or ():
             try:
                 out.append(parse(text))
@@ -460,6 +464,7 @@ def render(
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
     light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light (repeatable): point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I, I in W/sr (one number or r,g,b), cone half-angles in degrees."),
     sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
+    sky: Optional[str] = typer.Option(None, "--sky", help="Light through the openings by a sky (+y up): uniform:L, overcast:Lz or clear:azimuth,elevation:Lz, radiance in W/(sr m^2) or E=Eh the horizontal irradiance in W/m^2; then optional :sun=E :ground=rho :rays=N (per element)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -481,7 +486,10 @@ def render(
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements,
                             two_sided=two_sided)
-        added = parse_lights(light, sun)
+        added = parse_lights(light, sun, sky)
+        if sky is not None and settings.form_factors.method == "hierarchical":
+            from .sky import SKY_HIERARCHICAL_REFUSAL
+            raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         if added and settings.form_factors.method == "hierarchical":
             from .lights import HIERARCHICAL_REFUSAL
             raise OptionsError(HIERARCHICAL_REFUSAL)

@@ -20,6 +20,7 @@ import numpy as np
 from .budget import OutOfMemory, check_memory
 from .errors import ArgumentError, RadiosityError, type_name
 from .lights import HIERARCHICAL_REFUSAL
+from .sky import SKY_HIERARCHICAL_REFUSAL
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
@@ -272,6 +273,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     # two-sided surfaces become two one-sided ones back to back, for every later stage
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method == "hierarchical":
+        if scene.sky is not None:
+            raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         if scene.lights:
             raise OptionsError(HIERARCHICAL_REFUSAL)
         return _solve_hierarchical(scene, settings, notify, timings)
@@ -609,6 +612,14 @@ def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     with _Stage(timings, "render", advice):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
+    sky = result.scene.sky
+    if sky is not None:
+        # camera rays that leave the scene see the sky (the raster leaves them black)
+        from .raster.background import sky_background
+        with _Stage(timings, "sky", advice):
+            image = image + sky_background(camera_for(result.scene, ro.camera),
+                                           result.mesh.vertices, result.mesh.patches, sky,
+                                           spp=ro.spp)
     from .raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):

@@ -34,6 +34,7 @@ import numpy as np
 
 from .errors import SceneError
 from .lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
+from .sky import Sky
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
@@ -366,10 +367,11 @@ class Scene:
         file it refers to (buffers, images, MTL libraries); set by
         :func:`radiosity.io.load_scene`, empty for a built-in or hand-made
         scene. No output may overwrite one of them.
-    lights : tuple of PointLight, SpotLight or DirectionalLight
+    lights : tuple of PointLight, SpotLight, DirectionalLight or Sky
         Lights that are not polygons (:mod:`radiosity.lights`): intensity
         W sr^-1, irradiance W m^-2; a scene lit by them alone needs no
-        emissive material.
+        emissive material. At most one :class:`radiosity.sky.Sky`
+        (:mod:`radiosity.sky`), seen through the scene's openings.
     exposure : float, optional
         Stops the scene is meant to be shown at in display images, when the
         run gives none; None: automatic exposure. The built-in scenes say 0
@@ -386,7 +388,7 @@ class Scene:
     camera: Camera | None = None
     name: str = "scene"
     source_files: tuple[Path, ...] = ()
-    lights: tuple[PointLight | SpotLight | DirectionalLight, ...] = ()
+    lights: tuple[PointLight | SpotLight | DirectionalLight | Sky, ...] = ()
     exposure: float | None = None
 
     def __post_init__(self):
@@ -420,9 +422,16 @@ class Scene:
             raise SceneError(f"scene lights must be a sequence of lights, got "
                              f"{type(self.lights).__name__}") from None
         for light in self.lights:
-            if not isinstance(light, LIGHT_KINDS):
-                raise SceneError(f"a scene light must be a PointLight, SpotLight or "
-                                 f"DirectionalLight, got {type(light).__name__}")
+            if not isinstance(light, (*LIGHT_KINDS, Sky)):
+                raise SceneError(f"a scene light must be a PointLight, SpotLight, "
+                                 f"DirectionalLight or Sky, got {type(light).__name__}")
+        if sum(isinstance(light, Sky) for light in self.lights) > 1:
+            raise SceneError("a scene has one sky at most")
+
+    @property
+    def sky(self) -> Sky | None:
+        """The :class:`radiosity.sky.Sky` among ``lights``, or None."""
+        return next((light for light in self.lights if isinstance(light, Sky)), None)
 
     @property
     def emitters(self) -> list[Surface]:

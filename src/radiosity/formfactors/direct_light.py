@@ -29,6 +29,10 @@ cell makes it partly lit (a fraction of its points in shadow) rather than all
 or nothing as with the centroid alone, and the vertex averages Gouraud
 shading draws show where the edge runs to within a cell. The smooth part is
 integrated with error O(h^2) in the cell size h.
+
+A :class:`radiosity.sky.Sky` among the lights is sampled at the same points
+by :mod:`radiosity.formfactors.sky_light` (its sun, if it has one, is a
+directional light here), so every function below takes it too.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ import math
 import numpy as np
 
 from ..lights import DirectionalLight, SpotLight
+from ..sky import Sky
+from .sky_light import sky_cell_irradiance, sky_point_irradiance
 
 __all__ = ["cell_samples", "point_irradiance", "cell_irradiance", "element_irradiance",
            "patch_irradiance", "DEFAULT_SAMPLES"]
@@ -110,6 +116,19 @@ def _unoccluded(points, normals, light):
     return factor, p, None
 
 
+def _split(lights):
+    """The punctual lights (a sky's sun among them) and the skies of ``lights``."""
+    punctual, skies = [], []
+    for light in lights:
+        if isinstance(light, Sky):
+            skies.append(light)
+            if light.sun is not None:
+                punctual.append(light.sun_light())
+        else:
+            punctual.append(light)
+    return punctual, skies
+
+
 def point_irradiance(points, normals, lights, rays) -> np.ndarray:
     """Direct irradiance from ``lights`` at surface points, shadows included.
 
@@ -119,7 +138,8 @@ def point_irradiance(points, normals, lights, rays) -> np.ndarray:
         Receiver points on the scene's surfaces, scene units.
     normals : (N, 3) array_like
         Their unit front normals.
-    lights : sequence of PointLight, SpotLight, DirectionalLight
+    lights : sequence of PointLight, SpotLight, DirectionalLight, Sky
+        A sky is sampled with ``Sky.rays`` directions at each point.
     rays : RayScene
         The scene's occluders; shadow rays are lifted off the receiver by
         ``rays.eps`` along its normal (:meth:`RayScene.visible`).
@@ -132,7 +152,10 @@ def point_irradiance(points, normals, lights, rays) -> np.ndarray:
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    lights, skies = _split(lights)
     out = np.zeros((len(points), 3))
+    for sky in skies:
+        out += sky_point_irradiance(points, normals, sky, rays)
     for light in lights:
         factor, position, towards = _unoccluded(points, normals, light)
         lit = np.nonzero(factor > 0)[0]
@@ -161,6 +184,11 @@ def cell_irradiance(vertices, cells, normals, lights, rays, *,
     out = np.zeros((len(cells), 3))
     if not lights or len(cells) == 0:
         return out
+    lights, skies = _split(lights)
+    for sky in skies:
+        out += sky_cell_irradiance(vertices, cells, normals, sky, rays, samples=samples)
+    if not lights:
+        return out
     k = samples * samples
     step = max(1, _BATCH // k)
     for s in range(0, len(cells), step):
@@ -168,7 +196,7 @@ def cell_irradiance(vertices, cells, normals, lights, rays, *,
         pts, w = cell_samples(vertices, cells[sl], samples)
         n = np.repeat(normals[sl], k, axis=0)
         h = point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
-        out[sl] = np.einsum("ek,ekc->ec", w, h)
+        out[sl] += np.einsum("ek,ekc->ec", w, h)
     return out
 
 
@@ -184,7 +212,7 @@ def element_irradiance(mesh, lights, elements=None, *, rays=None,
     Parameters
     ----------
     mesh : Mesh
-    lights : sequence of PointLight, SpotLight, DirectionalLight
+    lights : sequence of PointLight, SpotLight, DirectionalLight, Sky
     elements : (n,) int array_like, optional
         Which elements (default all).
     rays : RayScene, optional
