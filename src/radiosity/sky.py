@@ -73,8 +73,9 @@ __all__ = ["Sky", "SKY_MODELS", "SKY_HIERARCHICAL_REFUSAL", "DEFAULT_RAYS", "DEF
 
 SKY_MODELS = ("uniform", "overcast", "clear")
 
-#: Shadow rays per element for the sky (each element point gets its share).
-DEFAULT_RAYS = 576
+#: Shadow rays per element for the sky (each element point gets its share;
+#: with 3 x 3 points, 9 x 11^2 = 1089 are traced).
+DEFAULT_RAYS = 1024
 #: Sky shadow rays in one run, all elements together: above it the rays per
 #: element are lowered (with a warning) so the work stays bounded.
 DEFAULT_MAX_RAYS = 1 << 25

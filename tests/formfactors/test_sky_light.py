@@ -73,7 +73,7 @@ def test_the_clear_sky_on_an_open_plane_integrates_to_the_irradiance_it_is_scale
     m = _mesh([_plane()], 0.5)
     H = element_irradiance(m, [Sky.clear(az, el, irradiance=E)])
     # the sampler against the quadrature the sky was scaled by; near the sun's
-    # cusp one element's 576 rays scatter by up to 0.7% (measured)
+    # cusp one element's 1089 rays scatter by 0.4% (measured; worst of 64 elements 1.2%)
     assert np.abs(H.mean(axis=0) / E - 1).max() < 0.005
     assert np.abs(H / E - 1).max() < 0.03
 
