@@ -147,6 +147,10 @@ def _light_points(scene: Scene, ext: float) -> list[np.ndarray]:
     centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
     out = []
     for light in getattr(scene, "lights", ()):
+        if hasattr(light, "sun_light"):         # a sky: its sun's beam, if it has one
+            light = light.sun_light()
+            if light is None:
+                continue
         if hasattr(light, "position"):
             out.append(np.asarray(light.position, dtype=np.float64))
         elif hasattr(light, "direction"):
