@@ -34,10 +34,11 @@ import numpy as np
 
 from .errors import SceneError
 from .lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
+from .texture import check_texture, sample_bilinear, samples_per_side, triangle_points
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
-           "two_sided_offset", "BACK_SUFFIX"]
+           "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo"]
 
 #: The diffuse reflectance a material of reflectance 1 or more gets (glTF
 #: ``baseColorFactor`` [1, 1, 1], MTL ``Kd 1 1 1``: "white"). 1 is not physical
@@ -82,6 +83,16 @@ class Material:
         Phong exponent (MTL ``Ns``).
     illum : int or None
         MTL illumination model, kept as read.
+    texture : (H, W, 3) array_like, optional
+        A diffuse-reflectance map, *linear* RGB in [0, 1], row 0 at the top
+        (MTL ``map_Kd``, glTF ``baseColorTexture``, decoded from sRGB by the
+        readers: :func:`radiosity.texture.srgb_to_linear`). The reflectance at
+        texture coordinate ``uv`` is ``diffuse * texture(uv)``, capped at
+        :data:`MAX_REFLECTANCE` (:attr:`albedo_texture`): ``diffuse`` is the
+        factor that multiplies the map (glTF ``baseColorFactor``, MTL ``Kd``),
+        in [0, 1] (a factor of 1 is not capped: only the product is), and the
+        colour a surface without texture coordinates gets. A surface of this
+        material needs ``Surface.uv`` to show the map.
     """
 
     name: str
@@ -90,9 +101,21 @@ class Material:
     specular: np.ndarray = field(default_factory=lambda: np.zeros(3))
     shininess: float = 0.0
     illum: int | None = None
+    texture: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         d = _rgb(self.diffuse, f"material '{self.name}': diffuse reflectance")
+        if self.texture is not None:
+            tex = check_texture(self.texture, f"material '{self.name}'")
+            object.__setattr__(self, "texture", tex)
+            if np.any(d > 1):
+                raise SceneError(f"material '{self.name}': the factor {d.tolist()} that "
+                                 "multiplies its texture must lie in [0, 1]")
+            # the factor multiplies the map; the product is what is capped
+            albedo = np.minimum(tex * d.astype(np.float32), np.float32(MAX_REFLECTANCE))
+            albedo.setflags(write=False)
+            object.__setattr__(self, "_albedo", albedo)
+            d = np.minimum(d, MAX_REFLECTANCE)
         e = _rgb(self.emission, f"material '{self.name}': emission")
         s = _rgb(self.specular, f"material '{self.name}': specular reflectance")
         if np.any(d < 0):
@@ -126,6 +149,12 @@ class Material:
     @property
     def is_emitter(self) -> bool:
         return bool(np.any(self.emission > 0))
+
+    @property
+    def albedo_texture(self) -> np.ndarray | None:
+        """(H, W, 3) float32 reflectance map ``min(diffuse * texture, MAX_REFLECTANCE)``,
+        or None without a texture."""
+        return getattr(self, "_albedo", None)
 
 
 def polygon_area_vectors(vertices: np.ndarray, face_vertices: np.ndarray,
@@ -174,6 +203,12 @@ class Surface:
     back_of : str, optional
         Set by :func:`expand_two_sided` on a back copy: the name of the
         surface it is the back of. None for every surface read from a file.
+    uv : (K, 2) float64, optional
+        Texture coordinates of each polygon corner (one row per entry of
+        ``face_vertices``: OBJ's ``v/vt`` corners index positions and
+        coordinates separately), ``u`` right and ``v`` up
+        (:mod:`radiosity.texture`); interpolated linearly over each triangle of
+        a polygon's fan. None: the surface shows its material's plain colour.
     """
 
     name: str
@@ -183,6 +218,7 @@ class Surface:
     face_offsets: np.ndarray
     two_sided: bool = False
     back_of: str | None = None
+    uv: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.two_sided, (bool, np.bool_)):
@@ -201,6 +237,16 @@ class Surface:
         if len(self.face_vertices) and (self.face_vertices.min() < 0
                                         or self.face_vertices.max() >= len(self.vertices)):
             raise SceneError(f"surface '{self.name}': vertex index out of range")
+        if self.uv is not None:
+            uv = np.asarray(self.uv, dtype=np.float64)
+            if uv.shape != (len(self.face_vertices), 2):
+                raise SceneError(f"surface '{self.name}': texture coordinates must have shape "
+                                 f"({len(self.face_vertices)}, 2), one row per polygon corner; "
+                                 f"got {uv.shape}")
+            if not np.all(np.isfinite(uv)):
+                raise SceneError(f"surface '{self.name}': texture coordinates are NaN or "
+                                 "infinite")
+            self.uv = np.ascontiguousarray(uv)
 
     @classmethod
     def from_polygons(cls, name: str, material: str, polygons, *,
@@ -249,8 +295,11 @@ class Surface:
         n_drop = int((~keep).sum())
         if n_drop:
             starts, ends = self.face_offsets[:-1][keep], self.face_offsets[1:][keep]
-            idx = [self.face_vertices[s:e] for s, e in zip(starts, ends)]
-            self.face_vertices = np.concatenate(idx) if idx else np.zeros(0, np.int64)
+            idx = [np.arange(s, e) for s, e in zip(starts, ends)]
+            idx = np.concatenate(idx) if idx else np.zeros(0, np.int64)
+            self.face_vertices = self.face_vertices[idx]
+            if self.uv is not None:
+                self.uv = self.uv[idx]
             self.face_offsets = np.concatenate([[0], np.cumsum(ends - starts)]).astype(np.int64)
         return n_drop
 
@@ -445,10 +494,63 @@ class Scene:
 
     def surface_optics(self) -> tuple[np.ndarray, np.ndarray]:
         """Per surface, in ``surfaces`` order: diffuse reflectance (S, 3) and emitted
-        radiance (S, 3), W sr^-1 m^-2 (the materials' ``diffuse`` and ``emission``)."""
+        radiance (S, 3), W sr^-1 m^-2 (the materials' ``diffuse`` and ``emission``;
+        a textured surface's reflectance is its map's mean over its area,
+        :func:`surface_mean_albedo`)."""
         mats = [self.materials[s.material] for s in self.surfaces]
-        return (np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3),
-                np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3))
+        rho = np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3)
+        for k, (s, m) in enumerate(zip(self.surfaces, mats)):
+            if m.albedo_texture is not None and s.uv is not None:
+                rho[k] = surface_mean_albedo(s, m)
+        return rho, np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3)
+
+    @property
+    def textured(self) -> bool:
+        """Whether any surface shows a texture (has ``uv`` and a textured material)."""
+        return any(s.uv is not None and self.materials[s.material].albedo_texture is not None
+                   for s in self.surfaces)
+
+
+def fan_triangles(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+    """Each polygon's fan from its first corner: (T, 3) corner positions into
+    ``face_vertices`` (so also rows of ``uv``) and the (T,) polygon of each.
+
+    The triangles texture coordinates are interpolated over (as in glTF, where
+    every polygon is a triangle, and in OBJ renderers, which fan polygons).
+    """
+    counts = np.diff(surface.face_offsets)
+    n_tri = counts - 2
+    face = np.repeat(np.arange(surface.n_faces), n_tri)
+    start = surface.face_offsets[:-1][face]
+    k = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    return np.stack([start, start + k + 1, start + k + 2], axis=1), face
+
+
+def surface_mean_albedo(surface: Surface, material: Material) -> np.ndarray:
+    """(3,) area-weighted mean of the material's reflectance map over the surface.
+
+    Each fan triangle (:func:`fan_triangles`) is sampled at the centroids of
+    n^2 equal sub-triangles, n from its size in texels
+    (:func:`radiosity.texture.samples_per_side`), so the mean is the texel
+    mean over the surface to within a fraction of a texel at the edges.
+    """
+    tex = material.albedo_texture
+    corners, _ = fan_triangles(surface)
+    p = surface.vertices[surface.face_vertices[corners]]
+    uv = surface.uv[corners]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    n = samples_per_side(np.sqrt(uv_area * tex.shape[0] * tex.shape[1]), hi=32)
+    total, weight = np.zeros(3), 0.0
+    for m in np.unique(n):
+        sel = np.flatnonzero(n == m)
+        bary = triangle_points(int(m))
+        pts = np.einsum("sk,tkd->tsd", bary, uv[sel]).reshape(-1, 2)
+        samples = sample_bilinear(tex, pts).reshape(len(sel), len(bary), 3).mean(axis=1)
+        total += (samples * area[sel, None]).sum(axis=0)
+        weight += area[sel].sum()
+    return total / weight if weight > 0 else np.asarray(material.diffuse, dtype=np.float64)
 
 
 # --------------------------------------------------------------------------- two-sided surfaces
@@ -511,7 +613,8 @@ def _back_copy(surface: Surface, offset: float, name: str) -> Surface:
     # reverse each polygon's corners: the back's counter-clockwise side faces the other way
     reverse = fo[face_of] + fo[face_of + 1] - 1 - np.arange(k)
     return Surface(name, surface.material, verts, corner[reverse], fo.copy(),
-                   two_sided=True, back_of=surface.name)
+                   two_sided=True, back_of=surface.name,
+                   uv=None if surface.uv is None else surface.uv[reverse])
 
 
 def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene":
@@ -570,7 +673,7 @@ def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene
             name, k = f"{s.name} (back {k})", k + 1
         taken.add(name)
         surfaces.append(Surface(s.name, s.material, s.vertices, s.face_vertices, s.face_offsets,
-                                two_sided=True))
+                                two_sided=True, uv=s.uv))
         surfaces.append(_back_copy(s, offset, name))
     # every other field (camera, lights, exposure, ...) goes on as it is
     return dataclasses.replace(scene, surfaces=surfaces)

@@ -13,10 +13,12 @@ from radiosity.io import obj
 
 def general(text, name="t"):
     ctx = obj._Context(name)
-    v, groups, materials, _ = obj._parse_statements(text, None, name, ctx, False)
-    groups = {g: {m: (np.asarray(f, np.int64), np.asarray(c, np.int64)) for m, (f, c) in d.items()}
+    v, groups, materials, _, texcoords = obj._parse_statements(text, None, name, ctx, False)
+    groups = {g: {m: (np.asarray(f, np.int64), np.asarray(c, np.int64), np.asarray(t, np.int64))
+                  for m, (f, c, t) in d.items()}
               for g, d in groups.items()}
-    return obj._scene(np.asarray(v, dtype=np.float64).reshape(-1, 3), groups, materials, name, ctx)
+    return obj._scene(np.asarray(v, dtype=np.float64).reshape(-1, 3), groups, materials, name, ctx,
+                      texcoords)
 
 
 def same_scene(a, b):
@@ -26,6 +28,9 @@ def same_scene(a, b):
         assert np.array_equal(x.vertices, y.vertices)
         assert np.array_equal(x.face_vertices, y.face_vertices)
         assert np.array_equal(x.face_offsets, y.face_offsets)
+        assert (x.uv is None) == (y.uv is None)
+        if x.uv is not None:
+            assert np.array_equal(x.uv, y.uv)
 
 
 @st.composite
@@ -38,23 +43,30 @@ def obj_texts(draw):
     for c in coords:
         extra = " 0.5 0.25 1" if colours else ""
         lines.append("v " + " ".join(repr(float(x)) for x in c) + extra)
-    form = draw(st.sampled_from(["{v}", "{v}/{v}", "{v}//{v}", "{v}/{v}/{v}"]))
+    # texture coordinates: as many as vertices, one, two or three values each
+    width = draw(st.integers(1, 3))
+    uvs = draw(st.lists(st.tuples(*[st.floats(-4, 4, allow_nan=False, width=32)] * width),
+                        min_size=n, max_size=n))
+    for t in uvs:
+        lines.append("vt " + " ".join(repr(float(x)) for x in t))
+    form = draw(st.sampled_from(["{v}", "{v}/{t}", "{v}//{v}", "{v}/{t}/{v}"]))
     for _ in range(draw(st.integers(1, 8))):
         kind = draw(st.sampled_from(["face", "face", "face", "g", "o", "usemtl", "vt", "s"]))
         if kind == "face":
             k = draw(st.integers(3, 5))
             # repeats on purpose: the readers must drop them alike
             idx = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
-            lines.append("f " + " ".join(form.format(v=i) for i in idx))
+            tc = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
+            lines.append("f " + " ".join(form.format(v=i, t=j) for i, j in zip(idx, tc)))
         elif kind in ("g", "o"):
             lines.append(f"{kind} part{draw(st.integers(0, 2))}")
         elif kind == "usemtl":
             lines.append(f"usemtl m{draw(st.integers(0, 2))}")
         elif kind == "vt":
-            lines.append("vt 0.5 0.5")
+            lines.append("vt " + " ".join(["0.5"] * width))
         else:
             lines.append("s off")
-    lines.append("f 1 2 3")
+    lines.append("f " + " ".join(form.format(v=i, t=4 - i) for i in (1, 2, 3)))
     return "\n".join(lines) + "\n"
 
 
@@ -91,3 +103,31 @@ def test_negative_indices_are_read_by_the_general_path_alike():
     assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
     scene = obj.parse_obj(text, name="t")
     assert scene.surfaces[0].n_faces == 1
+
+
+def test_texture_coordinates_are_read_per_corner_by_both_paths_alike():
+    text = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+            "vt 0 0\nvt 0.5 0\nvt 0.5 0.25\nvt 0 0.25\n"
+            "f 1/1 2/2 3/3 4/4\nf 1/4 3/2 4/1\n")
+    bulk = obj.parse_obj(text, name="t")
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is not None
+    same_scene(bulk, general(text))
+    uv = bulk.surfaces[0].uv
+    # corner k of the file's faces carries the vt its corner names
+    assert np.allclose(uv, [[0, 0], [0.5, 0], [0.5, 0.25], [0, 0.25],
+                            [0, 0.25], [0.5, 0], [0, 0]])
+
+
+def test_a_surface_with_texture_coordinates_on_only_some_corners_gets_none_by_both_paths():
+    text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf 1 3 2\n"
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
+    with pytest.warns(UserWarning, match="no texture coordinates"):
+        scene = obj.parse_obj(text, name="t")
+    assert scene.surfaces[0].uv is None
+
+
+def test_a_texture_index_out_of_range_is_a_line_numbered_error():
+    text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/2 3/1\n"
+    assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
+    with pytest.raises(SceneError, match="t:5: texture coordinate index 2 is out of range"):
+        obj.parse_obj(text, name="t")

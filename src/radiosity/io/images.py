@@ -24,7 +24,7 @@ from ..errors import RadiosityError
 from .atomic import as_path, atomic_path
 
 __all__ = ["write_pixels", "png_bytes", "require_openexr", "read_hdr", "read_exr",
-           "encode_rgbe", "decode_rgbe", "check_image_path", "IMAGE_FORMATS"]
+           "encode_rgbe", "decode_rgbe", "check_image_path", "IMAGE_FORMATS", "decode_texture"]
 
 IMAGE_FORMATS = {".png": "png", ".exr": "exr", ".hdr": "hdr"}
 
@@ -181,6 +181,62 @@ def _write_png(tmp: str, srgb8: np.ndarray) -> None:
     from PIL import Image
 
     Image.fromarray(srgb8).save(tmp, format="PNG")
+
+
+# --------------------------------------------------------------------------- textures
+
+def decode_texture(data: bytes, what: str) -> np.ndarray:
+    """An albedo texture from PNG or JPEG file bytes: (H, W, 3) float32 *linear* RGB.
+
+    The file's 8-bit (or 16-bit) values are taken as sRGB-encoded and decoded
+    (:func:`radiosity.texture.srgb_to_linear`); grey and palette images become
+    RGB, alpha is dropped. The size is read from the header first: an image of
+    more than :data:`radiosity.texture.MAX_TEXTURE_PIXELS` pixels is refused
+    before it is decoded (Pillow's decompression-bomb guard as well).
+
+    Raises
+    ------
+    SceneError
+        One line starting with ``what``: not an image Pillow reads, or
+        corrupt; :class:`radiosity.texture.TextureTooLarge` for one too large.
+    """
+    import io
+    import warnings
+
+    from PIL import Image, UnidentifiedImageError
+
+    from ..errors import SceneError
+    from .. import texture
+
+    try:
+        with warnings.catch_warnings():
+            # Pillow's bomb warning (between its limit and twice it) becomes the error
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as img:
+                w, h = img.size
+                if w * h > texture.MAX_TEXTURE_PIXELS:
+                    raise texture.TextureTooLarge(
+                        f"{what}: texture of {w}x{h} pixels is larger than the "
+                        f"{texture.MAX_TEXTURE_PIXELS} pixels accepted (8192 x 8192); "
+                        "scale it down")
+                if img.format not in ("PNG", "JPEG"):
+                    raise SceneError(f"{what}: a {img.format} image; textures are read from "
+                                     "PNG or JPEG")
+                sixteen = img.mode in ("I;16", "I;16B", "I;16L", "I")
+                if sixteen:
+                    arr = np.asarray(img, dtype=np.float64) / 65535.0
+                else:
+                    arr = np.asarray(img.convert("RGB"), dtype=np.float64) / 255.0
+    except SceneError:
+        raise
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise SceneError(f"{what}: the image declares too many pixels (a decompression "
+                         "bomb?); refused") from None
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
+        raise SceneError(f"{what}: not a PNG or JPEG image Pillow can decode ({exc})") from None
+    if arr.ndim == 2:
+        arr = np.repeat(arr[:, :, None], 3, axis=2)
+    return texture.srgb_to_linear(np.clip(arr, 0.0, 1.0))
 
 
 # --------------------------------------------------------------------------- write

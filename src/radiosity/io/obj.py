@@ -10,7 +10,7 @@ What is read
 - ``f`` / ``fo`` with corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``,
   1-based or negative (relative to the vertices read so far). Polygons are kept
   as polygons, in file order, so the front is the side from which the corners
-  run counter-clockwise. Only position indices are range-checked: texture and
+  run counter-clockwise. Position and texture indices are range-checked;
   normal indices are syntax-checked and otherwise ignored, as is their data.
   A corner that repeats the one before it (``f 1 2 2 3``, or a last corner
   equal to the first) is dropped: zero-length edges would give zero-area
@@ -27,13 +27,21 @@ What is read
   relative to the OBJ file's folder). A library outside that folder (``..``,
   an absolute path, a symlink pointing out, after percent-decoding) is refused
   unless ``allow_outside_files``; only regular files are opened.
-- MTL ``newmtl``, ``Kd``, ``Ke``, ``Ks``, ``Ns`` and ``illum``; other MTL
-  statements (textures such as ``map_Kd`` included: no file they name is
-read) are ignored. A material without ``Kd`` gets Material's default
-  reflectance.
+- ``vt u [v [w]]``: texture coordinates (``v`` defaults to 0, ``w`` is
+  ignored). A surface whose every corner names one (``v/vt``, ``v/vt/vn``)
+  gets them per corner (``Surface.uv``); one where only some do gets none,
+  with a warning.
+- MTL ``newmtl``, ``Kd``, ``Ke``, ``Ks``, ``Ns``, ``illum`` and ``map_Kd``
+  (a PNG or JPEG, sRGB, relative to the MTL file's folder and, like every
+  file here, inside the OBJ file's folder; its options, ``-o`` and ``-s``
+  included, are skipped). ``Kd`` multiplies the map (the MTL specification;
+  1 when a map has no ``Kd``). A map that is missing or cannot be decoded
+  warns and the material keeps its ``Kd``; one over 8192 x 8192 pixels is
+  refused. Other MTL statements are ignored.
+  A material without ``Kd`` or a map gets Material's default reflectance.
 
-Other OBJ statements (``vt``, ``vn``, ``s``, ``l``, ``p``, free-form geometry,
-...) are ignored; statements with unknown keywords are reported in one warning.
+Other OBJ statements (``vn``, ``s``, ``l``, ``p``, free-form geometry, ...)
+are ignored; statements with unknown keywords are reported in one warning.
 
 Faces without ``usemtl`` and materials named but not defined get a grey
 material (reflectance 0.5) with a warning; so does everything when an
@@ -57,7 +65,9 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Material, Scene, Surface
+from ..texture import TextureTooLarge
 from .confine import MAX_SCENE_FILE_BYTES, read_whole, resolve_reference
+from .images import decode_texture
 
 __all__ = ["load_obj", "parse_obj", "parse_mtl", "DEFAULT_MATERIAL"]
 
@@ -77,7 +87,7 @@ _BINARY_RE = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
 
 # OBJ statements that carry nothing a radiosity scene uses.
 _IGNORED_OBJ = frozenset({
-    "vt", "vn", "vp", "s", "l", "p", "mg", "cstype", "deg", "bmat", "step", "curv",
+    "vn", "vp", "s", "l", "p", "mg", "cstype", "deg", "bmat", "step", "curv",
     "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "lod",
     "usemap", "maplib", "shadow_obj", "trace_obj", "ctech", "stech", "c_interp",
     "d_interp", "bevel", "call", "csh",
@@ -172,7 +182,59 @@ def _rgb(tokens: list[str], ctx: _Context, keyword: str) -> list[float]:
     return values * 3 if len(values) == 1 else values
 
 
-def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
+# map_Kd options and how many arguments each takes (-o, -s, -t: one to three numbers)
+_MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1,
+                "-imfchan": 1, "-mm": 2, "-texres": 1, "-o": 3, "-s": 3, "-t": 3}
+_MAX_TEXTURE_BYTES = 1 << 28      # 256 MiB of compressed image
+
+
+def _map_file(tokens: list[str], ctx: _Context) -> str:
+    """A ``map_Kd`` statement's file name, its options skipped."""
+    k = 0
+    while k < len(tokens) - 1 and tokens[k] in _MAP_OPTIONS:
+        opt = tokens[k]
+        k += 1
+        if _MAP_OPTIONS[opt] == 3:
+            taken = 0
+            while k < len(tokens) - 1 and taken < 3 and _FLOAT_RE.fullmatch(tokens[k]):
+                k, taken = k + 1, taken + 1
+        else:
+            k += _MAP_OPTIONS[opt]
+    name = " ".join(tokens[k:])
+    if not name:
+        raise ctx.error("'map_Kd' without a file name")
+    return name
+
+
+def _read_map(name: str, texture_dir, ctx: _Context, material: str) -> np.ndarray | None:
+    """The linear texture a ``map_Kd`` names, or None (with a warning) when it is
+    missing or cannot be decoded; a reference leaving the scene's folder is refused."""
+    if texture_dir is None:
+        warnings.warn(f"{ctx.source}:{ctx.line}: no folder to find texture '{name}' in; "
+                      f"material '{material}' keeps its colour", stacklevel=5)
+        return None
+    scene_dir, mtl_dir, allow_outside = texture_dir
+    ref = os.path.join(os.path.relpath(mtl_dir, scene_dir), name.replace("\\", "/"))
+    what = f"texture {_show(name, 200)}"
+    try:
+        path = resolve_reference(scene_dir, ref, allow_outside=allow_outside, what=what)
+        found = _stat_regular(path, what)
+    except SceneError as exc:
+        raise ctx.error(str(exc)) from None
+    try:
+        if not found:
+            raise SceneError(f"{what} not found (looked in {mtl_dir})")
+        data = read_whole(path, max_bytes=_MAX_TEXTURE_BYTES, what=what)
+        return decode_texture(data, what)
+    except TextureTooLarge as exc:
+        raise ctx.error(str(exc)) from None
+    except SceneError as exc:
+        warnings.warn(f"{ctx.source}:{ctx.line}: {exc}; material '{material}' keeps its "
+                      "colour", stacklevel=5)
+        return None
+
+
+def parse_mtl(text: str, source: str = "<mtl>", texture_dir=None) -> dict[str, Material]:
     """Parse MTL text into materials keyed by name.
 
     Parameters
@@ -181,6 +243,10 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
         The MTL file's contents.
     source : str
         Name used in error messages.
+    texture_dir : (Path, Path, bool), optional
+        The scene's folder, the MTL file's folder and whether files outside
+        the scene's folder may be read: where ``map_Kd`` files are looked for.
+        None: textures are skipped with a warning (parsing text reads no file).
 
     Returns
     -------
@@ -204,6 +270,8 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
         if current is None:
             return
         name = current.pop("name")
+        if "texture" in current and "diffuse" not in current:
+            current["diffuse"] = 1.0        # no Kd: the map alone
         if name in materials:
             warnings.warn(f"{source}:{defined_at}: material '{name}' is defined again; "
                           "keeping the first definition", stacklevel=4)
@@ -241,6 +309,10 @@ def parse_mtl(text: str, source: str = "<mtl>") -> dict[str, Material]:
             if not _INT_RE.fullmatch(tokens[0]):
                 raise ctx.error(f"cannot parse 'illum' value {_show(tokens[0])} as an integer")
             current["illum"] = int(tokens[0])
+        elif keyword == "map_Kd":
+            texture = _read_map(_map_file(tokens, ctx), texture_dir, ctx, current["name"])
+            if texture is not None:
+                current["texture"] = texture
     finish()
     return materials
 
@@ -280,7 +352,8 @@ def _read_mtllib(rest: str, base_dir: Path, ctx: _Context,
             data = read_whole(path, max_bytes=_MAX_MTL_BYTES, what=f"material library '{name}'")
         except SceneError as exc:
             raise ctx.error(str(exc)) from None
-        for mat_name, mat in parse_mtl(_decode(data, str(path)), str(path)).items():
+        for mat_name, mat in parse_mtl(_decode(data, str(path)), str(path),
+                                       (base_dir, path.parent, allow_outside)).items():
             materials.setdefault(mat_name, mat)
     return materials
 
@@ -301,10 +374,12 @@ def _unique(name: str, taken: set[str]) -> str:
 # reads to the end. Anything else (line continuation, tabs, negative indices, a
 # malformed number) goes to the statement-by-statement reader, which gives the
 # same scene and the one-line messages with their line numbers.
-_BULK_SKIP = ("vt ", "vn ", "s ", "#")
+_BULK_SKIP = ("vn ", "s ", "#")
 _BULK_CONTROL = frozenset({"o", "g", "usemtl", "mtllib"})
 _V_CHARS = np.zeros(256, bool)
 _V_CHARS[np.frombuffer(b"0123456789.eE+- v\n", np.uint8)] = True
+_VT_CHARS = _V_CHARS.copy()
+_VT_CHARS[ord("t")] = True
 _F_CHARS = np.zeros(256, bool)
 _F_CHARS[np.frombuffer(b"0123456789/ f\n", np.uint8)] = True
 
@@ -353,9 +428,31 @@ def _bulk_vertices(lines: list[str]) -> np.ndarray | None:
     return np.ascontiguousarray(values) if np.all(np.isfinite(values)) else None
 
 
-def _bulk_corners(lines: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
-    """Position indices (0-based) and corner counts of plain ``f`` lines; None when
-    one is not plain."""
+def _bulk_texcoords(lines: list[str]) -> np.ndarray | None:
+    """(T, 2) texture coordinates of plain ``vt`` lines, all with one, two or three
+    values (``v`` 0 where missing, ``w`` ignored); None otherwise."""
+    if not lines:
+        return np.zeros((0, 2))
+    got = _bulk_bytes(lines, _VT_CHARS)
+    if got is None:
+        return None
+    block, _, _, counts = got
+    width = int(counts[0]) - 1
+    if width not in (1, 2, 3) or np.any(counts != width + 1):
+        return None
+    values = _bulk_numbers(block.replace(b"vt", b"  "), np.float64)
+    if values is None or len(values) != width * len(lines):
+        return None
+    values = values.reshape(-1, width)
+    out = np.zeros((len(lines), 2))
+    out[:, :min(width, 2)] = values[:, :2]
+    return out if np.all(np.isfinite(out)) else None
+
+
+def _bulk_corners(lines: list[str]):
+    """Position indices (0-based), corner counts and texture coordinate indices
+    (0-based, or None when no corner has one) of plain ``f`` lines; None when one
+    is not plain or only some corners name texture coordinates."""
     got = _bulk_bytes(lines, _F_CHARS)
     if got is None:
         return None
@@ -368,6 +465,7 @@ def _bulk_corners(lines: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
     is_f = first == 102
     if is_f.sum() != len(lines) or np.any(counts < 3) or np.any((first < 49)[~is_f]):
         return None
+    tcs = None
     if len(slash):
         # at most v/vt/vn, each index part non-zero without leading zeros
         if np.bincount(np.searchsorted(starts, slash, side="right")).max() > 2:
@@ -375,34 +473,50 @@ def _bulk_corners(lines: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
         after = b[slash + 1]
         if np.any(after == 48):
             return None
+        # a texture index after every corner's first slash, or after none
+        token = np.searchsorted(starts, slash, side="right")
+        lead = slash[np.r_[True, np.diff(token) > 0]]       # each token's first slash
+        with_tc = int((b[lead + 1] != 47).sum())
+        if with_tc:
+            if with_tc != counts.sum() or len(lead) != counts.sum():
+                return None
+            pairs = _bulk_numbers(re.sub(rb"(\d+)/(\d+)(?:/\d*)?", rb"\1 \2",
+                                         block).replace(b"f", b" "), np.int64)
+            if pairs is None or len(pairs) != 2 * counts.sum():
+                return None
+            tcs = pairs[1::2] - 1
         block = re.sub(rb"/[0-9/]*", b"", block)
     corners = _bulk_numbers(block.replace(b"f", b" "), np.int64)
     if corners is None or len(corners) != counts.sum() or np.any(corners > 1 << 62):
         return None
-    return corners - 1, counts
+    if tcs is not None and np.any(tcs > 1 << 62):
+        return None
+    return corners - 1, counts, tcs
 
 
 def _bulk_drop_repeats(corners: np.ndarray, counts: np.ndarray):
-    """:func:`_drop_repeats` on every face at once: (corners, counts) of the kept ones."""
+    """:func:`_drop_repeats` on every face at once: the kept corners, their counts
+    per face, and their positions in ``corners``."""
     off = np.r_[0, np.cumsum(counts)]
     prev = np.arange(-1, len(corners) - 1)
     prev[off[:-1]] = off[1:] - 1
     keep = corners != corners[prev]
     if keep.all():
-        return corners, counts
+        return corners, counts, np.arange(len(corners))
     kept = np.add.reduceat(keep.astype(np.int64), off[:-1])
     keep[off[:-1][kept == 0]] = True            # all one corner: that corner
     kept = np.maximum(kept, 1)
-    short = corners[keep]
+    where = np.flatnonzero(keep)
+    short = corners[where]
     if np.all(kept >= 3):
-        return short, kept
+        return short, kept, where
     # pad a face left with one or two corners back to three with its last
     out_counts = np.maximum(kept, 3)
     koff = np.r_[0, np.cumsum(kept)]
     start = np.repeat(np.r_[0, np.cumsum(out_counts)][:-1], out_counts)
     pos = np.arange(out_counts.sum()) - start
     src = np.repeat(koff[:-1], out_counts) + np.minimum(pos, np.repeat(kept - 1, out_counts))
-    return short[src], out_counts
+    return short[src], out_counts, where[src]
 
 
 def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
@@ -412,6 +526,7 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
     if "\\" in text or _BINARY_RE.search(text):
         return None
     vlines: list[str] = []
+    tlines: list[str] = []
     blocks: dict[str, dict[str | None, list[str]]] = {}
     materials: dict[str, Material] = {}
     group, material, cur = name, None, None
@@ -419,6 +534,8 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
         head = line[:2]
         if head == "v ":
             vlines.append(line)
+        elif head == "vt" and line[2:3] == " ":
+            tlines.append(line)
         elif head == "f ":
             if cur is None:
                 cur = blocks.setdefault(group, {}).setdefault(material, [])
@@ -449,7 +566,8 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
                                                   allow_outside_files).items():
                     materials.setdefault(mat_name, mat)
     vertices = _bulk_vertices(vlines)
-    if vertices is None:
+    texcoords = _bulk_texcoords(tlines)
+    if vertices is None or texcoords is None:
         return None
     groups = {}
     for group_name, by_material in blocks.items():
@@ -457,11 +575,14 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
             parsed = _bulk_corners(lines)
             if parsed is None:
                 return None
-            corners, counts = _bulk_drop_repeats(*parsed)
+            corners, counts, where = _bulk_drop_repeats(*parsed[:2])
             if len(corners) and corners.max() >= len(vertices):
                 return None
-            groups.setdefault(group_name, {})[mat] = (corners, counts)
-    return vertices, groups, materials, {}
+            tcs = () if parsed[2] is None else parsed[2][where]
+            if len(tcs) and tcs.max() >= len(texcoords):
+                return None
+            groups.setdefault(group_name, {})[mat] = (corners, counts, tcs)
+    return vertices, groups, materials, {}, texcoords
 
 
 def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene",
@@ -501,31 +622,34 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
         bulk = _parse_bulk(text, base, name, ctx, allow_outside_files)
     if bulk is None:
         # the general reader reads the libraries again and says what it says itself
-        vertices, groups, materials, unknown = _parse_statements(text, base, name, ctx,
-                                                                 allow_outside_files)
+        vertices, groups, materials, unknown, texcoords = _parse_statements(
+            text, base, name, ctx, allow_outside_files)
     else:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        vertices, groups, materials, unknown = bulk
+        vertices, groups, materials, unknown, texcoords = bulk
     if unknown:
         listed = ", ".join(f"{_show(k)} (line {n})" for k, n in list(unknown.items())[:5])
         more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
         warnings.warn(f"{ctx.source}: ignored unknown statements {listed}{more}", stacklevel=2)
     if not groups:
         raise SceneError(f"{ctx.source}: empty scene: the file has no faces")
-    return _scene(vertices, groups, materials, name, ctx)
+    return _scene(vertices, groups, materials, name, ctx, texcoords)
 
 
 def _parse_statements(text, base, name, ctx, allow_outside_files):
     """The general reader: statement by statement, every check with its line."""
     coords: list[list[float]] = []
+    texcoords: list[list[float]] = []
     materials: dict[str, Material] = {}
     unknown: dict[str, int] = {}
-    # group name -> material name (None: no usemtl) -> (corner indices, corner counts)
-    groups: dict[str, dict[str | None, tuple[list[int], list[int]]]] = {}
+    # group name -> material name (None: no usemtl) -> (corner indices, corner counts,
+    # texture coordinate indices, -1 where a corner has none)
+    groups: dict[str, dict[str | None, tuple[list[int], list[int], list[int]]]] = {}
     # Positive indices may point at vertices defined further down (other readers
     # accept that), so the largest one is checked once the whole file is read.
     max_index, max_index_line = -1, 0
+    max_tc, max_tc_line = -1, 0
     group, material = name, None
 
     for keyword, tokens, rest in _statements(text, ctx):
@@ -533,13 +657,24 @@ def _parse_statements(text, base, name, ctx, allow_outside_files):
             if len(tokens) < 3:
                 raise ctx.error(f"vertex needs three coordinates, got {len(tokens)}")
             coords.append(_floats(tokens[:3], ctx, "vertex coordinate"))
+        elif keyword == "vt":
+            if not tokens:
+                raise ctx.error("texture coordinate needs at least one value")
+            uv = _floats(tokens[:2], ctx, "texture coordinate")
+            texcoords.append(uv if len(uv) == 2 else uv + [0.0])
         elif keyword in ("f", "fo"):
-            corners = _drop_repeats(_face(tokens, len(coords), ctx))
+            corners, tcs = _face(tokens, len(coords), len(texcoords), ctx)
+            keep = _drop_repeats(corners)
+            corners, tcs = [corners[k] for k in keep], [tcs[k] for k in keep]
             if max(corners) > max_index:
                 max_index, max_index_line = max(corners), ctx.line
-            flat, counts = groups.setdefault(group, {}).setdefault(material, ([], []))
+            if max(tcs) > max_tc:
+                max_tc, max_tc_line = max(tcs), ctx.line
+            flat, counts, uvflat = groups.setdefault(group, {}).setdefault(material,
+                                                                           ([], [], []))
             flat.extend(corners)
             counts.append(len(corners))
+            uvflat.extend(tcs)
         elif keyword in ("o", "g"):
             group = rest or name
         elif keyword == "usemtl":
@@ -560,10 +695,29 @@ def _parse_statements(text, base, name, ctx, allow_outside_files):
         ctx.line = max_index_line
         raise ctx.error(f"vertex index {max_index + 1} is out of range "
                         f"(the file has {len(coords)} vertices)")
-    return np.asarray(coords, dtype=np.float64).reshape(-1, 3), groups, materials, unknown
+    if max_tc >= len(texcoords):
+        ctx.line = max_tc_line
+        raise ctx.error(f"texture coordinate index {max_tc + 1} is out of range "
+                        f"(the file has {len(texcoords)} texture coordinates)")
+    return (np.asarray(coords, dtype=np.float64).reshape(-1, 3), groups, materials, unknown,
+            np.asarray(texcoords, dtype=np.float64).reshape(-1, 2))
 
 
-def _scene(vertices, groups, materials, name, ctx) -> Scene:
+def _surface_uv(texcoords: np.ndarray, uvflat, surf_name: str, ctx) -> np.ndarray | None:
+    """Per-corner texture coordinates of one surface: all its corners have one, or
+    it gets none (with a warning when only some have)."""
+    idx = np.asarray(uvflat, dtype=np.int64)
+    if len(idx) == 0 or np.all(idx < 0):
+        return None
+    if np.any(idx < 0):
+        warnings.warn(f"{ctx.source}: surface '{surf_name}': {int((idx < 0).sum())} of its "
+                      f"{len(idx)} face corners have no texture coordinates; it shows its "
+                      "material's colour, without texture", stacklevel=4)
+        return None
+    return texcoords[idx]
+
+
+def _scene(vertices, groups, materials, name, ctx, texcoords) -> Scene:
     """One surface per group and material, each keeping only the vertices it uses."""
     used = _resolve_materials(groups, materials, ctx.source)
     taken = set(groups)
@@ -572,14 +726,15 @@ def _scene(vertices, groups, materials, name, ctx) -> Scene:
         split = len(by_material) > 1
         if split:
             taken.discard(group_name)
-        for mat, (flat, counts) in by_material.items():
+        for mat, (flat, counts, uvflat) in by_material.items():
             mat_name = used[mat].name
             surf_name = _unique(f"{group_name}.{mat_name}", taken) if split else group_name
             # each surface keeps only the vertices its faces use
             keep, local = np.unique(np.asarray(flat, dtype=np.int64), return_inverse=True)
             offsets = np.concatenate([[0], np.cumsum(counts)])
             try:
-                surfaces.append(Surface(surf_name, mat_name, vertices[keep], local, offsets))
+                surfaces.append(Surface(surf_name, mat_name, vertices[keep], local, offsets,
+                                        uv=_surface_uv(texcoords, uvflat, surf_name, ctx)))
             except SceneError as exc:
                 raise SceneError(f"{ctx.source}: {exc}") from None
     try:
@@ -588,19 +743,31 @@ def _scene(vertices, groups, materials, name, ctx) -> Scene:
         raise SceneError(f"{ctx.source}: {exc}") from None
 
 
-def _face(tokens: list[str], n_vertices: int, ctx: _Context) -> list[int]:
-    """Zero-based position indices of one ``f`` statement's corners."""
+def _face(tokens: list[str], n_vertices: int, n_texcoords: int,
+          ctx: _Context) -> tuple[list[int], list[int]]:
+    """Zero-based position indices of one ``f`` statement's corners, and texture
+    coordinate indices (-1 for a corner without one)."""
     if len(tokens) < 3:
         raise ctx.error(f"face needs at least three vertices, got {len(tokens)}")
-    corners = []
+    corners, tcs = [], []
     for token in tokens:
         parts = token.split("/")
         if len(parts) > 3 or not parts[0]:
             raise ctx.error(f"cannot parse face vertex {_show(token)} "
                             "(expected v, v/vt, v//vn or v/vt/vn)")
-        for part, what in zip(parts[1:], ("texture", "normal")):
-            if part:
-                _index(part, ctx, what)
+        if len(parts) > 2 and parts[2]:
+            _index(parts[2], ctx, "normal")
+        tc = -1
+        if len(parts) > 1 and parts[1]:
+            tc = _index(parts[1], ctx, "texture")
+            if tc < 0:
+                if -tc > n_texcoords:
+                    raise ctx.error(f"texture coordinate index {tc} is out of range "
+                                    f"(only {n_texcoords} texture coordinates so far)")
+                tc = n_texcoords + tc
+            else:
+                tc -= 1
+        tcs.append(tc)
         idx = _index(parts[0], ctx, "vertex")
         if idx < 0:
             if -idx > n_vertices:
@@ -609,18 +776,19 @@ def _face(tokens: list[str], n_vertices: int, ctx: _Context) -> list[int]:
             corners.append(n_vertices + idx)
         else:
             corners.append(idx - 1)
-    return corners
+    return corners, tcs
 
 
 def _drop_repeats(corners: list[int]) -> list[int]:
-    """Corners without zero-length edges: consecutive repeats (and a last corner
-    equal to the first) are dropped, so every command sees the same polygon.
+    """Which corners to keep (their positions in ``corners``) so that there is no
+    zero-length edge: consecutive repeats (and a last corner equal to the first)
+    are dropped, so every command sees the same polygon.
 
     A polygon left with fewer than three corners is padded back to three with
     its last corner: it has zero area, so Scene drops it with the one warning
     that counts zero-area faces.
     """
-    kept = [c for k, c in enumerate(corners) if c != corners[k - 1]] or corners[:1]
+    kept = [k for k, c in enumerate(corners) if c != corners[k - 1]] or [0]
     while len(kept) < 3:
         kept.append(kept[-1])
     return kept
