@@ -297,6 +297,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
                                        crease_angle_deg=settings.render.crease_angle_deg,
                                        irradiance=_light_irradiance(scene))
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
+        if scene.textured:
+            _retexture_refined(scene, result)
     elif refine.adaptive == "r":
         from .refine import refine_r
         with _Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
@@ -318,6 +320,11 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     from .solvers import solve
 
     ff, so = settings.form_factors, settings.solve
+    if scene.textured:
+        from .meshing.texture import texture_mesh
+        with _Stage(timings, "textures", "averaging the textures over the elements: use "
+                                         "fewer patches (--patches)"):
+            texture_mesh(scene, mesh)
     resolution = _resolution(settings, mesh)
     camera = camera_for(scene, settings.render.camera)
     # before the big allocations: refuse a run that cannot fit, with what would
@@ -404,8 +411,23 @@ def _light_emission(scene, mesh, timings):
     if mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
                                                             np.arange(mesh.n_patches)):
         return emission, lambda b: None
-    rho_e = mesh.reflectance[mesh.element_surface]
+    rho_e = mesh.element_reflectance
     return emission, lambda b: b[mesh.element_patch] + rho_e * (h_e - h_p[mesh.element_patch])
+
+
+def _retexture_refined(scene, result) -> None:
+    """After h-refinement: the fine elements' own texel means, and their radiosity
+    ``E + rho (B - E) / rho_gathered`` (the gather used each surface's mean)."""
+    from .meshing.texture import texture_mesh
+
+    fine = result.mesh
+    rho_used = fine.reflectance[fine.element_surface]
+    texture_mesh(scene, fine)
+    e = np.pi * fine.emitted_radiance[fine.element_surface]
+    b = result.element_radiosity
+    ratio = np.divide(fine.element_reflectance, rho_used, out=np.zeros_like(rho_used),
+                      where=rho_used > 0)
+    result.element_radiosity = e + ratio * (b - e)
 
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):
@@ -531,6 +553,12 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
     if element_radiance is None:
         element_radiance = patch_radiance[mesh.element_patch]
     ro = settings.render
+    if scene.textured:
+        # texture x irradiance per sample: detail sharper than the mesh
+        from .raster.textured import render_textured
+        return render_textured(camera, scene, mesh, element_radiance,
+                               interpolation=ro.interpolation,
+                               crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
     return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
                         flat_values=sh.cell_values)

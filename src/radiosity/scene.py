@@ -34,7 +34,7 @@ import numpy as np
 
 from .errors import SceneError
 from .lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
-from .texture import check_texture, sample_bilinear, samples_per_side, triangle_points
+from .texture import check_texture, sample_nearest, samples_per_side, triangle_points
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
@@ -547,7 +547,7 @@ def surface_mean_albedo(surface: Surface, material: Material) -> np.ndarray:
         sel = np.flatnonzero(n == m)
         bary = triangle_points(int(m))
         pts = np.einsum("sk,tkd->tsd", bary, uv[sel]).reshape(-1, 2)
-        samples = sample_bilinear(tex, pts).reshape(len(sel), len(bary), 3).mean(axis=1)
+        samples = sample_nearest(tex, pts).reshape(len(sel), len(bary), 3).mean(axis=1)
         total += (samples * area[sel, None]).sum(axis=0)
         weight += area[sel].sum()
     return total / weight if weight > 0 else np.asarray(material.diffuse, dtype=np.float64)

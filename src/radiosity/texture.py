@@ -9,10 +9,12 @@ them with the exact IEC 61966-2-1 curve, so a 50% sRGB grey (0.5 encoded) is
 
 Texture coordinates follow OBJ: ``u`` runs left to right, ``v`` bottom to top,
 the image spans [0, 1]^2 and repeats outside it (glTF's default ``REPEAT``
-wrap; glTF's ``v`` runs downward and is flipped by its reader). Texels are
-sampled bilinearly between texel centres (:func:`sample_bilinear`); the mean
-over a region is the mean of such samples at stratified points
-(:func:`triangle_points`), which converges on the area-weighted texel mean.
+wrap; glTF's ``v`` runs downward and is flipped by its reader). The mean
+over a region (what the solve uses) is the area-weighted mean of the texels
+it covers, taken as piecewise-constant squares (:func:`sample_nearest` at
+stratified points, :func:`triangle_points`); images sample bilinearly between
+texel centres (:func:`sample_bilinear`), the same mean over whole texels,
+without the squares' blockiness when magnified.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from .errors import SceneError
 
-__all__ = ["MAX_TEXTURE_PIXELS", "TextureTooLarge", "srgb_to_linear", "check_texture", "sample_bilinear",
+__all__ = ["MAX_TEXTURE_PIXELS", "TextureTooLarge", "srgb_to_linear", "check_texture", "sample_bilinear", "sample_nearest",
            "triangle_points", "samples_per_side"]
 
 #: The largest texture accepted, in pixels: 2^26 (8192 x 8192), 768 MiB as
@@ -98,6 +100,17 @@ def sample_bilinear(texture: np.ndarray, uv) -> np.ndarray:
     return top * (1 - fy) + bottom * fy
 
 
+def sample_nearest(texture: np.ndarray, uv) -> np.ndarray:
+    """The texel (N, C) under each texture coordinate (N, 2), repeating: the
+    texture as piecewise-constant squares, whose mean over a region is its
+    area-weighted texel mean (the reflectance the solve uses)."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    h, w = texture.shape[:2]
+    col = np.mod(np.floor(uv[:, 0] * w), w).astype(np.int64)
+    row = np.mod(np.floor((1.0 - uv[:, 1]) * h), h).astype(np.int64)
+    return texture[row, col]
+
+
 def triangle_points(n: int) -> np.ndarray:
     """Barycentric coordinates (n^2, 3) of the centroids of a triangle cut into n^2
     equal sub-triangles: stratified, equal-area sample points."""
@@ -109,9 +122,10 @@ def triangle_points(n: int) -> np.ndarray:
     return np.stack([1 - a - b, a, b], axis=1)
 
 
-def samples_per_side(texels: np.ndarray, lo: int = 2, hi: int = 16) -> np.ndarray:
+def samples_per_side(texels: np.ndarray, lo: int = 2, hi: int = 24) -> np.ndarray:
     """Stratified samples per side of a region spanning ``texels`` texels per side:
-    two per texel, within [lo, hi] (the mean of a checkerboard of k texel squares
-    over a region is then within about 1 / (2 hi) of its exact texel mean)."""
+    four per texel, within [lo, hi]. An edge between texels of contrast c that
+    crosses the region moves its mean by at most about c / (2 n) from the exact
+    texel mean (n the samples per side)."""
     t = np.nan_to_num(np.asarray(texels, dtype=np.float64), nan=hi, posinf=hi)
-    return np.clip(np.ceil(2.0 * t), lo, hi).astype(np.int64)
+    return np.clip(np.ceil(4.0 * t), lo, hi).astype(np.int64)

@@ -42,6 +42,11 @@ class Mesh:
         Emitted radiance L_e per surface, W sr^-1 m^-2 (the material's
         ``emission``); the emitted radiosity is pi times it
         (:attr:`patch_emitted_radiosity`).
+    patch_albedo, element_albedo : (P, 3), (E, 3) float64 or None
+        Textured scenes: each patch's and element's mean reflectance over its
+        texels (:func:`radiosity.meshing.texture.texture_mesh`), which
+        :attr:`patch_reflectance` and :attr:`element_reflectance` then give;
+        None: each cell has its surface's ``reflectance``.
     """
 
     vertices: np.ndarray
@@ -53,6 +58,8 @@ class Mesh:
     surface_materials: list[str]
     reflectance: np.ndarray
     emitted_radiance: np.ndarray
+    patch_albedo: np.ndarray | None = field(default=None, repr=False)
+    element_albedo: np.ndarray | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -99,8 +106,17 @@ class Mesh:
 
     @property
     def patch_reflectance(self) -> np.ndarray:
-        """(P, 3) diffuse reflectance of each patch."""
+        """(P, 3) diffuse reflectance of each patch (its texels' mean where textured)."""
+        if self.patch_albedo is not None:
+            return self.patch_albedo
         return self.reflectance[self.patch_surface]
+
+    @property
+    def element_reflectance(self) -> np.ndarray:
+        """(E, 3) diffuse reflectance of each element (its texels' mean where textured)."""
+        if self.element_albedo is not None:
+            return self.element_albedo
+        return self.reflectance[self.element_surface]
 
     @property
     def patch_emitted_radiosity(self) -> np.ndarray:

@@ -286,9 +286,35 @@ def _span(c, d, k0, k1):
 
 
 @njit
+def _texel(data, off, w, h, u, v, k):
+    """Bilinear, repeating lookup of channel k of texture (off, w, h) at (u, v):
+    u right, v up, as :func:`radiosity.texture.sample_bilinear`."""
+    x = u * w - 0.5
+    y = (1.0 - v) * h - 0.5
+    x0 = math.floor(x)
+    y0 = math.floor(y)
+    fx = x - x0
+    fy = y - y0
+    c0 = int(x0) % w
+    r0 = int(y0) % h
+    c1 = (c0 + 1) % w
+    r1 = (r0 + 1) % h
+    t00 = data[off + (r0 * w + c0) * 3 + k]
+    t01 = data[off + (r0 * w + c1) * 3 + k]
+    t10 = data[off + (r1 * w + c0) * 3 + k]
+    t11 = data[off + (r1 * w + c1) * 3 + k]
+    return (t00 * (1 - fx) + t01 * fx) * (1 - fy) + (t10 * (1 - fx) + t11 * fx) * fy
+
+
+@njit
 def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
-                 ntx, image):
-    """Draw every triangle binned to one tile and resolve its pixels into image."""
+                 ntx, image, TEX, TOFF, TW, TH):
+    """Draw every triangle binned to one tile and resolve its pixels into image.
+
+    With textures (``TOFF`` not empty) the 9 channels are ``a`` (3), ``b``
+    (3), ``u``, ``v`` and texture id + 1 (0: none), and each sample resolves
+    to ``b + albedo(u, v) * a`` before the box filter.
+    """
     nc = A.shape[2]
     ns = offx.shape[0]
     inv_ns = 1.0 / ns
@@ -349,6 +375,20 @@ def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width
                         else:
                             for k in range(nc):
                                 cb[ly, lx, s, k] = 0.0
+    if TOFF.shape[0] > 0:
+        for py in range(py0, py1 + 1):
+            for px in range(px0, px1 + 1):
+                for k in range(3):
+                    image[py, px, k] = 0.0
+                for s in range(ns):
+                    c = cb[py - py0, px - px0, s]
+                    tid = int(c[8] + 0.5) - 1
+                    for k in range(3):
+                        albedo = 1.0
+                        if tid >= 0:
+                            albedo = _texel(TEX, TOFF[tid], TW[tid], TH[tid], c[6], c[7], k)
+                        image[py, px, k] += (c[3 + k] + albedo * c[k]) * inv_ns
+        return
     for py in range(py0, py1 + 1):
         for px in range(px0, px1 + 1):
             for k in range(nc):
@@ -359,22 +399,23 @@ def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width
 
 
 @njit
-def _raster_serial(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height, ntx, nty):
-    image = np.zeros((height, width, A.shape[2]), np.float32)
+def _raster_serial(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height, ntx, nty,
+                   TEX, TOFF, TW, TH):
+    image = np.zeros((height, width, 3 if TOFF.shape[0] > 0 else A.shape[2]), np.float32)
     for tile in range(ntx * nty):
         _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
-                     ntx, image)
+                     ntx, image, TEX, TOFF, TW, TH)
     return image
 
 
 @njit(parallel=True)
 def _raster_parallel(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
-                     ntx, nty):
-    image = np.zeros((height, width, A.shape[2]), np.float32)
+                     ntx, nty, TEX, TOFF, TW, TH):
+    image = np.zeros((height, width, 3 if TOFF.shape[0] > 0 else A.shape[2]), np.float32)
     # Tiles cover disjoint pixels, so tasks never write the same memory.
     for tile in prange(ntx * nty):
         _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height,
-                     ntx, image)
+                     ntx, image, TEX, TOFF, TW, TH)
     return image
 
 
@@ -406,7 +447,7 @@ def _planes(proj: Projection, guard: float, near: float) -> np.ndarray:
 
 
 def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4,
-                 flat_values=None, near: float | None = None) -> np.ndarray:
+                 flat_values=None, near: float | None = None, textures=None) -> np.ndarray:
     """Rasterize cells seen by a pinhole camera.
 
     Parameters
@@ -432,6 +473,13 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
         closer is cut away. Default: 1e-5 times the largest camera-space
         coordinate of any vertex (depth is stored as 1/z in float64, so a
         small near distance costs no depth precision).
+    textures : list of (H, W, 3) float32, optional
+        Albedo maps (:mod:`radiosity.texture`). Then the values have 9
+        channels, ``a`` (3), ``b`` (3), ``u``, ``v`` and the texture's index
+        + 1 (0: none, a constant over each cell), and each sample shows
+        ``b + albedo(u, v) * a`` (for radiance: ``a`` the irradiance over pi,
+        ``b`` the emitted radiance), sampled bilinearly, before the box
+        filter; the image has 3 channels.
 
     Returns
     -------
@@ -469,8 +517,9 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
     offy = np.minimum(np.rint(offsets[:, 1] * _SUB), _SUB - 1).astype(np.int64)
 
     width, height = proj.width, proj.height
+    tex, toff, tw, th = _texture_table(textures, nc)
     if len(cells) == 0:
-        return np.zeros((height, width, nc), np.float32)
+        return np.zeros((height, width, 3 if len(toff) else nc), np.float32)
     cam = np.ascontiguousarray(proj.to_camera(verts))
     tris, tri_cell = triangulate_cells(cells)
     corner_idx = (np.repeat(tri_cell[:, None], 3, axis=1) if flat_values is not None
@@ -494,4 +543,20 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
     start, tri_of = _bin(BOX, ntx, nty)
     raster = _raster_parallel if threads > 1 and width * height * len(offx) \
         >= PARALLEL_MIN_SAMPLES else _raster_serial
-    return raster(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height, ntx, nty)
+    return raster(X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width, height, ntx, nty,
+                  tex, toff, tw, th)
+
+
+def _texture_table(textures, nc: int):
+    """The albedo maps as one flat float32 array and per map its offset, width, height."""
+    if not textures:
+        return np.zeros(0, np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64), \
+            np.zeros(0, np.int64)
+    if nc != 9:
+        raise ValueError(f"textured values need 9 channels (a, b, u, v, texture), got {nc}")
+    flat = [np.ascontiguousarray(t, dtype=np.float32).reshape(-1) for t in textures]
+    sizes = np.array([len(f) for f in flat], np.int64)
+    toff = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    tw = np.array([t.shape[1] for t in textures], np.int64)
+    th = np.array([t.shape[0] for t in textures], np.int64)
+    return np.concatenate(flat), toff, tw, th
