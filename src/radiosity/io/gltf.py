@@ -20,9 +20,16 @@ What is read
   :data:`radiosity.scene.MAX_REFLECTANCE` with one warning per material.
   ``doubleSided: true`` makes the material's surfaces two-sided
   (``Surface.two_sided``: lit on both sides, each with its own radiosity);
-  false or absent, one-sided (the back is black). Textures,
-  ``metallicFactor`` and ``roughnessFactor`` are not used: the scene model's
-  Material has no place for them yet. A primitive without a material gets a
+  false or absent, one-sided (the back is black).
+  ``baseColorTexture`` (PNG or JPEG, sRGB, from a file beside the scene, a
+  ``data:`` URI or a bufferView of the buffers, GLB's included) becomes
+  ``Material.texture``, multiplied by ``baseColorFactor``; its ``texCoord``
+  picks ``TEXCOORD_n`` (flipped to ``v`` up), ``KHR_texture_transform``
+  (offset, rotation, scale, texCoord) is applied to them, samplers are taken
+  as ``REPEAT``. A texture file that is missing or cannot be decoded warns
+  and the material keeps its factor. Emissive, normal and
+  metallic-roughness textures, ``metallicFactor`` and ``roughnessFactor``
+  are not used. A primitive without a material gets a
   grey one (reflectance 0.5) with a warning, as glTF's default is white.
 - The first perspective camera met in the node hierarchy becomes
   ``Scene.camera``: it looks down its node's -Z with +Y up, ``yfov`` is
@@ -52,8 +59,9 @@ and resolving ``..`` and symbolic links (:mod:`radiosity.io.confine`);
 ``allow_outside_files=True`` (``--allow-outside-files``) lifts that for trusted
 files. URIs with a scheme (``file:``, ``http:``) are refused. Only regular files
 are opened (never a FIFO or a device), and exactly ``byteLength`` bytes are
-read: a shorter file is refused. Images are not read, but an image URI leading
-outside the folder is refused all the same.
+read: a shorter file is refused. Images are read only as a material's
+``baseColorTexture`` (at most 256 MiB of file, 8192 x 8192 pixels), and an
+image URI leading outside the folder is refused whether used or not.
 
 What the file's numbers make the reader allocate (accessors, also those
 without a bufferView, sparse copies, the vertices and triangles of every mesh
@@ -157,7 +165,9 @@ from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
 from ..lights import light_from_gltf
 from ..scene import MAX_REFLECTANCE, Camera, Material, Scene, Surface
+from ..texture import TextureTooLarge
 from .atomic import as_path, atomic_write_bytes
+from .images import decode_texture
 from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
                       resolve_reference)
 
@@ -188,6 +198,9 @@ _SUPPORTED_EXTENSIONS = frozenset({
     "KHR_materials_emissive_strength", "KHR_mesh_quantization", "KHR_texture_transform",
     "KHR_lights_punctual",
 })
+
+
+_MAX_TEXTURE_BYTES = 1 << 28      # 256 MiB of compressed image
 
 
 class _Reader:
@@ -431,13 +444,14 @@ class _Reader:
         if not isinstance(pbr, dict):
             raise self.error(f"{label}: 'pbrMetallicRoughness' is not an object")
         base = self.number(pbr, "baseColorFactor", [1.0, 1.0, 1.0, 1.0], label, size=4)[:3]
+        texture = self.base_color_texture(pbr, label)
         exts = mat.get("extensions", {})
         if isinstance(exts, dict) and "KHR_materials_unlit" in exts:
             # an unlit material (a baked export, ours included) carries no reflectance
             warnings.warn(f"{self.source}: {label} is unlit (KHR_materials_unlit); it gets "
                           f"the grey reflectance {_DEFAULT_DIFFUSE}", stacklevel=4)
             base = np.full(3, _DEFAULT_DIFFUSE)
-        if np.any(base >= 1):
+        if texture is None and np.any(base >= 1):
             absent = " (glTF's default when baseColorFactor is absent)" \
                 if "baseColorFactor" not in pbr else ""
             warnings.warn(f"{self.source}: {label}: baseColorFactor RGB {base.tolist()}{absent} "
@@ -454,10 +468,82 @@ class _Reader:
             raise self.error(f"{label}: KHR_materials_emissive_strength is not an object")
         strength = self.number(strength_ext, "emissiveStrength", 1.0, label)
         try:
-            cache[index] = Material(name, diffuse=base, emission=emissive * strength)
+            cache[index] = Material(name, diffuse=np.minimum(base, 1.0),
+                                    emission=emissive * strength, texture=texture)
         except SceneError as exc:
             raise self.error(str(exc)) from None
         return cache[index]
+
+    def texture_info(self, index):
+        """(TEXCOORD set, 3 x 3 transform of glTF texture coordinates) of material
+        ``index``'s ``baseColorTexture``, or None without one."""
+        if index is None:
+            return None
+        mat = self.item("materials", index, "a primitive")
+        pbr = mat.get("pbrMetallicRoughness", {})
+        info = pbr.get("baseColorTexture") if isinstance(pbr, dict) else None
+        if not isinstance(info, dict):
+            return None
+        label = f"materials[{index}].baseColorTexture"
+        n = self.integer(info, "texCoord", 0, label)
+        m = np.eye(3)
+        ext = info.get("extensions", {})
+        tt = ext.get("KHR_texture_transform") if isinstance(ext, dict) else None
+        if isinstance(tt, dict):
+            off = self.number(tt, "offset", [0.0, 0.0], label, size=2)
+            rot = float(self.number(tt, "rotation", 0.0, label))
+            sc = self.number(tt, "scale", [1.0, 1.0], label, size=2)
+            n = self.integer(tt, "texCoord", n, label)
+            c, si = np.cos(rot), np.sin(rot)
+            # the extension's order: translation x rotation x scale
+            m = (np.array([[1, 0, off[0]], [0, 1, off[1]], [0, 0, 1]])
+                 @ np.array([[c, si, 0], [-si, c, 0], [0, 0, 1]])
+                 @ np.diag([sc[0], sc[1], 1.0]))
+        return n, m
+
+    def base_color_texture(self, pbr: dict, label: str) -> np.ndarray | None:
+        """The linear (H, W, 3) map of ``baseColorTexture``; None without one, or with
+        a warning when its image is missing or cannot be decoded."""
+        info = pbr.get("baseColorTexture")
+        if info is None:
+            return None
+        if not isinstance(info, dict):
+            raise self.error(f"{label}: 'baseColorTexture' is not an object")
+        tex = self.item("textures", info.get("index"), f"{label} baseColorTexture")
+        src = tex.get("source")
+        image = self.item("images", src, f"{label} texture")
+        what = f"images[{src}]"
+        try:
+            if "bufferView" in image:
+                view = self.item("bufferViews", image["bufferView"], what)
+                data = self.buffer(view.get("buffer"), f"bufferViews[{image['bufferView']}]")
+                start = self.integer(view, "byteOffset", 0, what)
+                length = self.integer(view, "byteLength", None, what, minimum=0)
+                if start + length > len(data):
+                    raise self.error(f"{what}: its bufferView runs past its buffer")
+                raw = data[start:start + length]
+            else:
+                uri = image.get("uri")
+                if not isinstance(uri, str):
+                    raise self.error(f"{what} has neither a 'uri' nor a 'bufferView'")
+                if uri.startswith("data:"):
+                    raw = self._data_uri(uri, what)
+                else:
+                    path = self.reference(uri, what)     # refuses a path outside the folder
+                    try:
+                        raw = read_whole(path, max_bytes=_MAX_TEXTURE_BYTES,
+                                         what=f"{what} URI {_short(uri, 80)}")
+                    except FileAccessError as exc:
+                        raise SceneError(f"{exc}") from None
+            return decode_texture(raw, what)
+        except TextureTooLarge as exc:
+            raise self.error(str(exc)) from None
+        except SceneError as exc:
+            if str(exc).startswith(self.source):
+                raise
+            warnings.warn(f"{self.source}: {label}: {exc}; it keeps its baseColorFactor",
+                          stacklevel=5)
+            return None
 
     def double_sided(self, index) -> bool:
         """The material's ``doubleSided`` (False when absent, or without a material)."""
@@ -724,28 +810,39 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
         base_name = node_name or mesh_name or f"node{index}"
         # group this node's triangles by material, keeping first-use order
         by_material: dict = {}
-        for mat_index, positions, tris in prims:
-            by_material.setdefault(mat_index, []).append((positions, tris))
+        for mat_index, positions, tris, uv in prims:
+            by_material.setdefault(mat_index, []).append((positions, tris, uv))
         mirrored = np.linalg.det(world[:3, :3]) < 0
         for mat_index, parts in by_material.items():
             mat = reader.material(mat_index, material_names, materials)
             surf_name = f"{base_name}.{mat.name}" if len(by_material) > 1 else base_name
             surf_name = _unique(surf_name, surface_names)
             # every instance is a copy: vertices and triangles, and the Surface's own
-            reader.charge(2 * 24 * sum(len(p) + len(t) for p, t in parts),
+            reader.charge(2 * 24 * sum(len(p) + len(t) for p, t, _ in parts),
                           f"{label} (an instance of meshes[{node['mesh']}])")
-            verts, tris, shift = [], [], 0
-            for positions, t in parts:
+            verts, tris, uvs, shift = [], [], [], 0
+            for positions, t, uv in parts:
                 verts.append(positions @ world[:3, :3].T + world[:3, 3])
                 tris.append((t[:, ::-1] if mirrored else t) + shift)
+                uvs.append(uv)
                 shift += len(positions)
             vertices = np.concatenate(verts)
+            corner_uv = None
+            if all(u is not None for u in uvs):
+                corner_uv = np.concatenate(uvs)[np.concatenate(tris).reshape(-1)]
+            elif any(u is not None for u in uvs):
+                warnings.warn(f"{reader.source}: {label}: some primitives of material "
+                              f"'{mat.name}' have no texture coordinates; its surface shows "
+                              "the material's colour", stacklevel=3)
             if not np.all(np.isfinite(vertices)):
                 raise reader.error(f"{label}: vertex positions are NaN or infinite")
             try:
-                surfaces.append(Surface.from_triangles(
+                surface = Surface.from_triangles(
                     surf_name, mat.name, vertices, np.concatenate(tris),
-                    two_sided=reader.double_sided(mat_index)))
+                    two_sided=reader.double_sided(mat_index))
+                surface.uv = corner_uv
+                surface.__post_init__()          # checks the coordinates
+                surfaces.append(surface)
             except SceneError as exc:
                 raise reader.error(str(exc)) from None
     if not surfaces:
@@ -804,7 +901,21 @@ def _mesh_primitives(reader: _Reader, mesh_index, mesh: dict, cache: dict) -> li
         mat = prim.get("material")
         if mat is not None and not _is_int(mat):
             raise reader.error(f"{label}: 'material' must be an index, got {_short(mat)}")
-        out.append((mat, positions, tris))
+        uv = None
+        tex = reader.texture_info(mat)
+        if tex is not None and f"TEXCOORD_{tex[0]}" in attrs:
+            raw = reader.accessor(attrs[f"TEXCOORD_{tex[0]}"], f"{label} TEXCOORD_{tex[0]}",
+                                  types=("VEC2",))
+            if len(raw) != len(positions):
+                raise reader.error(f"{label}: TEXCOORD_{tex[0]} has {len(raw)} entries for "
+                                   f"{len(positions)} positions")
+            reader.charge(raw.size * 16, f"{label} TEXCOORD_{tex[0]}")
+            st = raw.astype(np.float64) if raw.dtype.kind == "f" else _denormalize(raw)
+            st = st @ tex[1][:2, :2].T + tex[1][:2, 2]
+            uv = np.stack([st[:, 0], 1.0 - st[:, 1]], axis=1)     # glTF's v runs down
+            if not np.all(np.isfinite(uv)):
+                raise reader.error(f"{label}: TEXCOORD_{tex[0]} contains NaN or infinity")
+        out.append((mat, positions, tris, uv))
     cache[mesh_index] = out
     return out
 
