@@ -68,11 +68,14 @@ def test_reference_is_converged(case):
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_surface_radiance_within_2_percent(case):
+def test_surface_radiance_at_the_defaults_within_2_percent(case):
+    from radiosity.meshing.shadows import auto_discontinuities
+
     data = META["cases"][case]
     sc = scene_from_definition(data)
     assert {s.name for s in sc.surfaces} == set(data["surfaces"])
-    ours = run(sc, Settings(discontinuities=True)).surface_radiance()
+    assert auto_discontinuities(sc)       # the defaults mesh these lights' shadow lines
+    ours = run(sc, Settings()).surface_radiance()
     for name, s in data["surfaces"].items():
         ref = np.array(s["radiance"])
         assert np.all(np.abs(ours[name] - ref) <= 0.02 * scale(ref)), (name, ours[name].tolist(),

@@ -464,7 +464,7 @@ def render(
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
-    discontinuities: bool = typer.Option(False, "--discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving."),
+    discontinuities: Optional[bool] = typer.Option(None, "--discontinuities/--no-discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving (default: on for scenes lit by point, spot or sun lights, when the search is small)."),
     two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
     adaptive: Optional[AdaptiveChoice] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
     threshold: float = typer.Option(0.05, "--threshold", min=0.0, help="h-refinement: relative radiosity span that splits an element."),

@@ -272,8 +272,11 @@ class MeshOptions(_Options):
         About this many patches over the whole scene, >= 1.
     element_split : int, default 1
         Each patch is cut into ``element_split**2`` elements (>= 1) for shading.
-    discontinuities : bool, default False
-        A-priori mesh lines at contacts and shadow boundaries.
+    discontinuities : bool or None, default None
+        A-priori mesh lines at contacts and shadow boundaries. None: on for a
+        scene lit by point, spot or sun lights (their shadows are sharp) when
+        the event search is small
+        (:func:`radiosity.meshing.shadows.auto_discontinuities`), off otherwise.
     two_sided : None, bool, str or sequence of str, default None
         Which surfaces are lit on both sides (each side its own patches and
         radiosity, :func:`radiosity.scene.expand_two_sided`). None: those the
@@ -288,7 +291,7 @@ class MeshOptions(_Options):
     max_edge: float | None = None
     patches: int | None = None
     element_split: int = 1
-    discontinuities: bool = False
+    discontinuities: bool | None = None
     two_sided: bool | tuple[str, ...] | None = None
 
     def _check(self, c):
@@ -310,7 +313,8 @@ class MeshOptions(_Options):
         c.call(check_element_split, self.element_split, label="element_split")
         if _is_int(self.element_split):
             c.set("element_split", int(self.element_split))
-        c.flag("discontinuities")
+        if self.discontinuities is not None:
+            c.flag("discontinuities")
         try:
             c.set("two_sided", parse_two_sided(self.two_sided))
         except OptionsError as e:

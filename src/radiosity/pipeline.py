@@ -277,7 +277,11 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         return _solve_hierarchical(scene, settings, notify, timings)
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
-        if mo.discontinuities:
+        lines = mo.discontinuities
+        if lines is None:
+            from .meshing.shadows import auto_discontinuities
+            lines = refine.adaptive != "r" and auto_discontinuities(scene)
+        if lines:
             from .meshing.discontinuity import discontinuity_mesh
             mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
                                       element_split=mo.element_split)

@@ -25,9 +25,33 @@ from ..scene import Scene
 from .faces import (DiscontinuityLine, Face, clip_interval, clip_segment, on_boundary,
                     scene_extent, scene_faces)
 
-__all__ = ["shadow_lines"]
+__all__ = ["shadow_lines", "auto_discontinuities", "shadow_events"]
 
 _MAX_EVENTS = 5_000_000         # light vertices x occluder edges x receivers
+#: The event search a run takes on by itself (``discontinuities=None``): about a
+#: second of it; a larger one is asked for with ``discontinuities=True``.
+AUTO_EVENTS = 200_000
+
+
+def shadow_events(scene: Scene, faces: list[Face] | None = None) -> int:
+    """Size of the pairwise event search: 2 x light corners x occluder edges x receivers."""
+    faces = scene_faces(scene) if faces is None else faces
+    n_light = sum(len(f.pts) for f in faces if f.emitter) + len(getattr(scene, "lights", ()))
+    n_edges = sum(len(f.pts) for f in faces if not f.emitter)
+    n_recv = sum(1 for f in faces if not f.emitter)
+    return 2 * n_light * n_edges * n_recv
+
+
+def auto_discontinuities(scene: Scene) -> bool:
+    """Whether a run meshes shadow lines without being asked: the scene has a point,
+    spot or sun light (a sky's sun included), whose shadows are sharp, and the event
+    search is at most :data:`AUTO_EVENTS`."""
+    if not _light_points(scene, 1.0):
+        return False
+    n_faces = sum(s.n_faces for s in scene.surfaces)
+    if n_faces * n_faces > AUTO_EVENTS:     # a cheap bound before the faces are built
+        return False
+    return shadow_events(scene) <= AUTO_EVENTS
 
 
 def _surface_topology(scene: Scene, faces: list[Face], ext: float):
@@ -241,10 +265,7 @@ def shadow_lines(scene: Scene, *, samples: int = 48, trace: bool = True,
     faces = scene_faces(scene)
     ext = scene_extent(scene)
     min_length = 1e-3 * ext if min_length is None else float(min_length)
-    n_light = sum(len(f.pts) for f in faces if f.emitter) + len(getattr(scene, "lights", ()))
-    n_edges = sum(len(f.pts) for f in faces if not f.emitter)
-    n_recv = sum(1 for f in faces if not f.emitter)
-    if 2 * n_light * n_edges * n_recv > _MAX_EVENTS:
+    if shadow_events(scene, faces) > _MAX_EVENTS:
         warnings.warn("shadow lines skipped: too many emitter vertices, occluder edges and "
                       "receivers for the pairwise event search", stacklevel=2)
         return []
