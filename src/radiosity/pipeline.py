@@ -399,8 +399,15 @@ def _light_emission(scene, mesh, timings):
     The elements show their own direct light on the patch's indirect light,
     ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements.
     """
+    same = mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
+                                                                np.arange(mesh.n_patches))
+    # an emission map: each element emits its own texels' mean, not its patch's
+    d_emit = 0.0 if same or mesh.element_emission is None else \
+        np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
     if not scene.lights:
-        return mesh.patch_emitted_radiosity, lambda b: None
+        if np.isscalar(d_emit):
+            return mesh.patch_emitted_radiosity, lambda b: None
+        return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
     from .formfactors.direct_light import element_irradiance, patch_irradiance
     from .rays import RayScene
 
@@ -409,11 +416,11 @@ def _light_emission(scene, mesh, timings):
         h_e = element_irradiance(mesh, scene.lights, rays=RayScene(mesh.vertices, mesh.patches))
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
-    if mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
-                                                            np.arange(mesh.n_patches)):
+    if same:
         return emission, lambda b: None
     rho_e = mesh.element_reflectance
-    return emission, lambda b: b[mesh.element_patch] + rho_e * (h_e - h_p[mesh.element_patch])
+    return emission, lambda b: (b[mesh.element_patch] + d_emit
+                                + rho_e * (h_e - h_p[mesh.element_patch]))
 
 
 #: A run whose form factors are estimated to take longer than this says so first.
@@ -456,17 +463,18 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
 
 def _retexture_refined(scene, result) -> None:
     """After h-refinement: the fine elements' own texel means, and their radiosity
-    ``E + rho (B - E) / rho_gathered`` (the gather used each surface's mean)."""
+    ``E_e + rho (B - E) / rho_gathered`` (the gather used each surface's mean
+    reflectance and emission E; E_e the element's own texels' emission)."""
     from .meshing.texture import texture_mesh
 
     fine = result.mesh
     rho_used = fine.reflectance[fine.element_surface]
     texture_mesh(scene, fine)
-    e = np.pi * fine.emitted_radiance[fine.element_surface]
+    e = np.pi * fine.emitted_radiance[fine.element_surface]     # what the gather used
     b = result.element_radiosity
     ratio = np.divide(fine.element_reflectance, rho_used, out=np.zeros_like(rho_used),
                       where=rho_used > 0)
-    result.element_radiosity = e + ratio * (b - e)
+    result.element_radiosity = np.pi * fine.element_emitted_radiance + ratio * (b - e)
 
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):

@@ -39,7 +39,8 @@ from .texture import check_texture, sample_nearest, samples_per_side, triangle_p
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
-           "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo"]
+           "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo",
+           "surface_mean_map"]
 
 #: The diffuse reflectance a material of reflectance 1 or more gets (glTF
 #: ``baseColorFactor`` [1, 1, 1], MTL ``Kd 1 1 1``: "white"). 1 is not physical
@@ -94,6 +95,14 @@ class Material:
         in [0, 1] (a factor of 1 is not capped: only the product is), and the
         colour a surface without texture coordinates gets. A surface of this
         material needs ``Surface.uv`` to show the map.
+    emission_texture : (H, W, 3) array_like, optional
+        An emission map, linear RGB in [0, 1], row 0 at the top (MTL
+        ``map_Ke``, glTF ``emissiveTexture``, decoded from sRGB by the
+        readers). The emitted radiance at ``uv`` is ``emission *
+        emission_texture(uv)`` (:attr:`emission_map`): ``emission`` is the
+        factor (glTF ``emissiveFactor`` x ``emissiveStrength``, MTL ``Ke``),
+        and what a surface without texture coordinates emits. It uses the
+        surface's ``uv``, as ``texture`` does.
     """
 
     name: str
@@ -103,6 +112,7 @@ class Material:
     shininess: float = 0.0
     illum: int | None = None
     texture: np.ndarray | None = field(default=None, repr=False, compare=False)
+    emission_texture: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         d = _rgb(self.diffuse, f"material '{self.name}': diffuse reflectance")
@@ -146,6 +156,13 @@ class Material:
             val.setflags(write=False)
             object.__setattr__(self, attr, val)
         object.__setattr__(self, "shininess", shin)
+        if self.emission_texture is not None:
+            etex = check_texture(self.emission_texture, f"material '{self.name}': emission")
+            object.__setattr__(self, "emission_texture", etex)
+            # radiance is not capped: only the reflectance has a physical bound
+            emap = np.ascontiguousarray(etex * e.astype(np.float32))
+            emap.setflags(write=False)
+            object.__setattr__(self, "_emission_map", emap)
 
     @property
     def is_emitter(self) -> bool:
@@ -156,6 +173,12 @@ class Material:
         """(H, W, 3) float32 reflectance map ``min(diffuse * texture, MAX_REFLECTANCE)``,
         or None without a texture."""
         return getattr(self, "_albedo", None)
+
+    @property
+    def emission_map(self) -> np.ndarray | None:
+        """(H, W, 3) float32 emitted-radiance map ``emission * emission_texture``,
+        W sr^-1 m^-2, or None without an emission texture."""
+        return getattr(self, "_emission_map", None)
 
 
 def polygon_area_vectors(vertices: np.ndarray, face_vertices: np.ndarray,
@@ -508,15 +531,21 @@ class Scene:
         :func:`surface_mean_albedo`)."""
         mats = [self.materials[s.material] for s in self.surfaces]
         rho = np.array([m.diffuse for m in mats], dtype=np.float64).reshape(-1, 3)
+        emit = np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3)
         for k, (s, m) in enumerate(zip(self.surfaces, mats)):
             if m.albedo_texture is not None and s.uv is not None:
                 rho[k] = surface_mean_albedo(s, m)
-        return rho, np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3)
+            if m.emission_map is not None and s.uv is not None:
+                # the mean over the area: the surface's emitted power is its texels'
+                emit[k] = surface_mean_map(s, m.emission_map, m.emission)
+        return rho, emit
 
     @property
     def textured(self) -> bool:
-        """Whether any surface shows a texture (has ``uv`` and a textured material)."""
-        return any(s.uv is not None and self.materials[s.material].albedo_texture is not None
+        """Whether any surface shows a texture (has ``uv`` and a material with an
+        albedo or an emission map)."""
+        return any(s.uv is not None and (self.materials[s.material].albedo_texture is not None
+                                         or self.materials[s.material].emission_map is not None)
                    for s in self.surfaces)
 
 
@@ -536,14 +565,20 @@ def fan_triangles(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
 
 
 def surface_mean_albedo(surface: Surface, material: Material) -> np.ndarray:
-    """(3,) area-weighted mean of the material's reflectance map over the surface.
+    """(3,) area-weighted mean of the material's reflectance map over the surface
+    (:func:`surface_mean_map`)."""
+    return surface_mean_map(surface, material.albedo_texture, material.diffuse)
+
+
+def surface_mean_map(surface: Surface, tex: np.ndarray, default) -> np.ndarray:
+    """(3,) area-weighted mean of the map ``tex`` (H, W, 3) over the surface;
+    ``default`` for a surface without area.
 
     Each fan triangle (:func:`fan_triangles`) is sampled at the centroids of
     n^2 equal sub-triangles, n from its size in texels
     (:func:`radiosity.texture.samples_per_side`), so the mean is the texel
     mean over the surface to within a fraction of a texel at the edges.
     """
-    tex = material.albedo_texture
     corners, _ = fan_triangles(surface)
     p = surface.vertices[surface.face_vertices[corners]]
     uv = surface.uv[corners]
@@ -559,7 +594,7 @@ def surface_mean_albedo(surface: Surface, material: Material) -> np.ndarray:
         samples = sample_nearest(tex, pts).reshape(len(sel), len(bary), 3).mean(axis=1)
         total += (samples * area[sel, None]).sum(axis=0)
         weight += area[sel].sum()
-    return total / weight if weight > 0 else np.asarray(material.diffuse, dtype=np.float64)
+    return total / weight if weight > 0 else np.asarray(default, dtype=np.float64)
 
 
 # --------------------------------------------------------------------------- two-sided surfaces

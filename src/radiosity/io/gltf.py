@@ -27,7 +27,9 @@ What is read
   picks ``TEXCOORD_n`` (flipped to ``v`` up), ``KHR_texture_transform``
   (offset, rotation, scale, texCoord) is applied to them, samplers are taken
   as ``REPEAT``. A texture file that is missing or cannot be decoded warns
-  and the material keeps its factor. Emissive, normal and
+  and the material keeps its factor. ``emissiveTexture`` (sRGB) times the
+  emitted radiance becomes ``Material.emission_texture``, on the same
+  coordinates (a different ``texCoord`` or transform warns). Normal and
   metallic-roughness textures, ``metallicFactor`` and ``roughnessFactor``
   are not used. A primitive without a material gets a
   grey one (reflectance 0.5) with a warning, as glTF's default is white.
@@ -467,24 +469,42 @@ class _Reader:
         if not isinstance(strength_ext, dict):
             raise self.error(f"{label}: KHR_materials_emissive_strength is not an object")
         strength = self.number(strength_ext, "emissiveStrength", 1.0, label)
+        # sRGB like the base colour (glTF 2.0, 3.9.3); the factor (default 0)
+        # multiplies it, so a texture without emissiveFactor emits nothing
+        glow = self.base_color_texture(mat, label, "emissiveTexture", "emissiveFactor") \
+            if np.any(emissive * strength > 0) else None
         try:
             cache[index] = Material(name, diffuse=np.minimum(base, 1.0),
-                                    emission=emissive * strength, texture=texture)
+                                    emission=emissive * strength, texture=texture,
+                                    emission_texture=glow)
         except SceneError as exc:
             raise self.error(str(exc)) from None
         return cache[index]
 
     def texture_info(self, index):
         """(TEXCOORD set, 3 x 3 transform of glTF texture coordinates) of material
-        ``index``'s ``baseColorTexture``, or None without one."""
+        ``index``'s ``baseColorTexture``, else of its ``emissiveTexture``, or None
+        without either. A surface has one set of coordinates: an
+        ``emissiveTexture`` on other coordinates than the base colour's is
+        shown on the base colour's, with a warning."""
         if index is None:
             return None
         mat = self.item("materials", index, "a primitive")
         pbr = mat.get("pbrMetallicRoughness", {})
         info = pbr.get("baseColorTexture") if isinstance(pbr, dict) else None
-        if not isinstance(info, dict):
-            return None
-        label = f"materials[{index}].baseColorTexture"
+        glow = mat.get("emissiveTexture")
+        found = [self._texture_coords(i, f"materials[{index}].{key}")
+                 for i, key in ((info, "baseColorTexture"), (glow, "emissiveTexture"))
+                 if isinstance(i, dict)]
+        if len(found) == 2 and (found[0][0] != found[1][0]
+                                or not np.allclose(found[0][1], found[1][1])):
+            warnings.warn(f"{self.source}: materials[{index}]: its emissiveTexture uses other "
+                          "texture coordinates than its baseColorTexture; it is shown on the "
+                          "baseColorTexture's", stacklevel=4)
+        return found[0] if found else None
+
+    def _texture_coords(self, info: dict, label: str):
+        """(TEXCOORD set, 3 x 3 transform) of one textureInfo."""
         n = self.integer(info, "texCoord", 0, label)
         m = np.eye(3)
         ext = info.get("extensions", {})
@@ -501,15 +521,18 @@ class _Reader:
                  @ np.diag([sc[0], sc[1], 1.0]))
         return n, m
 
-    def base_color_texture(self, pbr: dict, label: str) -> np.ndarray | None:
-        """The linear (H, W, 3) map of ``baseColorTexture``; None without one, or with
-        a warning when its image is missing or cannot be decoded."""
-        info = pbr.get("baseColorTexture")
+    def base_color_texture(self, pbr: dict, label: str, key: str = "baseColorTexture",
+                           factor: str = "baseColorFactor") -> np.ndarray | None:
+        """The linear (H, W, 3) map of ``pbr[key]`` (``baseColorTexture``; also
+        ``emissiveTexture`` of a material); None without one, or with a warning
+        (the material keeps its ``factor``) when its image is missing or cannot
+        be decoded."""
+        info = pbr.get(key)
         if info is None:
             return None
         if not isinstance(info, dict):
-            raise self.error(f"{label}: 'baseColorTexture' is not an object")
-        tex = self.item("textures", info.get("index"), f"{label} baseColorTexture")
+            raise self.error(f"{label}: '{key}' is not an object")
+        tex = self.item("textures", info.get("index"), f"{label} {key}")
         src = tex.get("source")
         image = self.item("images", src, f"{label} texture")
         what = f"images[{src}]"
@@ -541,7 +564,7 @@ class _Reader:
         except SceneError as exc:
             if str(exc).startswith(self.source):
                 raise
-            warnings.warn(f"{self.source}: {label}: {exc}; it keeps its baseColorFactor",
+            warnings.warn(f"{self.source}: {label}: {exc}; it keeps its {factor}",
                           stacklevel=5)
             return None
 

@@ -37,7 +37,8 @@ What is read
   included, are skipped). ``Kd`` multiplies the map (the MTL specification;
   1 when a map has no ``Kd``). A map that is missing or cannot be decoded
   warns and the material keeps its ``Kd``; one over 8192 x 8192 pixels is
-  refused. Other MTL statements are ignored.
+  refused. ``map_Ke`` likewise: an emission map (sRGB), times ``Ke`` (1
+  without one). Other MTL statements are ignored.
   A material without ``Kd`` or a map gets Material's default reflectance.
 
 Other OBJ statements (``vn``, ``s``, ``l``, ``p``, free-form geometry, ...)
@@ -188,8 +189,8 @@ _MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-c
 _MAX_TEXTURE_BYTES = 1 << 28      # 256 MiB of compressed image
 
 
-def _map_file(tokens: list[str], ctx: _Context) -> str:
-    """A ``map_Kd`` statement's file name, its options skipped."""
+def _map_file(tokens: list[str], ctx: _Context, keyword: str = "map_Kd") -> str:
+    """A ``map_Kd`` (or ``map_Ke``) statement's file name, its options skipped."""
     k = 0
     while k < len(tokens) - 1 and tokens[k] in _MAP_OPTIONS:
         opt = tokens[k]
@@ -202,7 +203,7 @@ def _map_file(tokens: list[str], ctx: _Context) -> str:
             k += _MAP_OPTIONS[opt]
     name = " ".join(tokens[k:])
     if not name:
-        raise ctx.error("'map_Kd' without a file name")
+        raise ctx.error(f"'{keyword}' without a file name")
     return name
 
 
@@ -272,6 +273,8 @@ def parse_mtl(text: str, source: str = "<mtl>", texture_dir=None) -> dict[str, M
         name = current.pop("name")
         if "texture" in current and "diffuse" not in current:
             current["diffuse"] = 1.0        # no Kd: the map alone
+        if "emission_texture" in current and "emission" not in current:
+            current["emission"] = 1.0       # no Ke: the map alone, as map_Kd
         if name in materials:
             warnings.warn(f"{source}:{defined_at}: material '{name}' is defined again; "
                           "keeping the first definition", stacklevel=4)
@@ -313,6 +316,12 @@ def parse_mtl(text: str, source: str = "<mtl>", texture_dir=None) -> dict[str, M
             texture = _read_map(_map_file(tokens, ctx), texture_dir, ctx, current["name"])
             if texture is not None:
                 current["texture"] = texture
+        elif keyword == "map_Ke":
+            # sRGB like map_Kd (decode_texture): emission maps are colour images
+            texture = _read_map(_map_file(tokens, ctx, keyword), texture_dir, ctx,
+                                current["name"])
+            if texture is not None:
+                current["emission_texture"] = texture
     finish()
     return materials
 

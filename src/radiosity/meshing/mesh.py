@@ -47,6 +47,11 @@ class Mesh:
         texels (:func:`radiosity.meshing.texture.texture_mesh`), which
         :attr:`patch_reflectance` and :attr:`element_reflectance` then give;
         None: each cell has its surface's ``reflectance``.
+    patch_emission, element_emission : (P, 3), (E, 3) float64 or None
+        Surfaces with an emission map: each patch's and element's mean
+        emitted radiance over its texels (W sr^-1 m^-2, same function), which
+        :attr:`patch_emitted_radiosity` and :attr:`element_emitted_radiance`
+        then give; None: each cell emits its surface's ``emitted_radiance``.
     """
 
     vertices: np.ndarray
@@ -60,6 +65,8 @@ class Mesh:
     emitted_radiance: np.ndarray
     patch_albedo: np.ndarray | None = field(default=None, repr=False)
     element_albedo: np.ndarray | None = field(default=None, repr=False)
+    patch_emission: np.ndarray | None = field(default=None, repr=False)
+    element_emission: np.ndarray | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -120,8 +127,19 @@ class Mesh:
 
     @property
     def patch_emitted_radiosity(self) -> np.ndarray:
-        """(P, 3) emitted radiosity E = pi L_e of each patch."""
+        """(P, 3) emitted radiosity E = pi L_e of each patch (its texels' mean where
+        its surface has an emission map)."""
+        if self.patch_emission is not None:
+            return np.pi * self.patch_emission
         return np.pi * self.emitted_radiance[self.patch_surface]
+
+    @property
+    def element_emitted_radiance(self) -> np.ndarray:
+        """(E, 3) emitted radiance L_e of each element, W sr^-1 m^-2 (its texels'
+        mean where its surface has an emission map)."""
+        if self.element_emission is not None:
+            return self.element_emission
+        return self.emitted_radiance[self.element_surface]
 
     def surface_area(self) -> np.ndarray:
         """(S,) total area of each surface."""

@@ -20,7 +20,9 @@ an element's image in texture space is a general quadrilateral (rotated,
 sheared, across a seam), which a summed-area table integrates exactly only
 when it is an axis-aligned rectangle. A patch's reflectance is the area mean
 of its elements', so the light a patch reflects in the solve is the light its
-texels reflect (energy-correct to the sampling error).
+texels reflect (energy-correct to the sampling error). Emission maps are
+averaged the same way (:func:`element_emission`): a patch emits the power its
+texels emit.
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ from ..scene import Scene, Surface, fan_triangles
 from ..texture import sample_nearest, samples_per_side, triangle_points
 from .mesh import Mesh
 
-__all__ = ["UVLocator", "element_albedo", "texture_mesh", "textured_surfaces",
-           "SAMPLE_BUDGET"]
+__all__ = ["UVLocator", "element_albedo", "element_emission", "texture_mesh",
+           "textured_surfaces", "emissive_surfaces", "SAMPLE_BUDGET"]
 
 #: The most texture samples taken over all elements; above it the samples per
 #: element side are lowered evenly (the mean then has a larger sampling error).
@@ -92,19 +94,25 @@ class UVLocator:
                 + uv[:, 2] * gamma[:, None])
 
 
-def textured_surfaces(scene: Scene, mesh: Mesh) -> dict[int, tuple[Surface, np.ndarray]]:
+def textured_surfaces(scene: Scene, mesh: Mesh, which: str = "albedo_texture"
+                      ) -> dict[int, tuple[Surface, np.ndarray]]:
     """Mesh surface index -> (scene surface, its (H, W, 3) albedo map), for every
-    mesh surface that shows a texture."""
+    mesh surface that shows a texture; ``which="emission_map"``: its emission map."""
     by_name = {s.name: s for s in scene.surfaces}
     out = {}
     for k, name in enumerate(mesh.surface_names):
         s = by_name.get(name)
         if s is None or s.uv is None:
             continue
-        tex = scene.materials[s.material].albedo_texture
+        tex = getattr(scene.materials[s.material], which)
         if tex is not None:
             out[k] = (s, tex)
     return out
+
+
+def emissive_surfaces(scene: Scene, mesh: Mesh) -> dict[int, tuple[Surface, np.ndarray]]:
+    """Mesh surface index -> (scene surface, its (H, W, 3) emitted-radiance map)."""
+    return textured_surfaces(scene, mesh, "emission_map")
 
 
 def _quad_samples(p: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -128,7 +136,25 @@ def element_albedo(scene: Scene, mesh: Mesh) -> np.ndarray | None:
     surfaces = textured_surfaces(scene, mesh)
     if not surfaces:
         return None
-    rho = mesh.reflectance[mesh.element_surface].astype(np.float64)
+    return _element_means(mesh, surfaces, mesh.reflectance)
+
+
+def element_emission(scene: Scene, mesh: Mesh) -> np.ndarray | None:
+    """(E, 3) mean emitted radiance of each element, W sr^-1 m^-2: over its
+    texels where its surface has an emission map (the same stratified
+    sampling as :func:`element_albedo`, so an element emits the power its
+    texels emit), its surface's ``mesh.emitted_radiance`` elsewhere; None when
+    no surface of the mesh has an emission map."""
+    surfaces = emissive_surfaces(scene, mesh)
+    if not surfaces:
+        return None
+    return _element_means(mesh, surfaces, mesh.emitted_radiance)
+
+
+def _element_means(mesh: Mesh, surfaces, per_surface: np.ndarray) -> np.ndarray:
+    """(E, 3) area mean of each textured surface's map over each of its elements,
+    ``per_surface[surface]`` on the others."""
+    rho = per_surface[mesh.element_surface].astype(np.float64)
     esurf = mesh.element_surface
     area, normal = mesh.element_area, mesh.element_normal
     work = []
@@ -168,18 +194,26 @@ def element_albedo(scene: Scene, mesh: Mesh) -> np.ndarray | None:
     return rho
 
 
+def _patch_means(mesh: Mesh, per_element: np.ndarray) -> np.ndarray:
+    a = mesh.element_area
+    out = np.zeros((mesh.n_patches, 3))
+    np.add.at(out, mesh.element_patch, per_element * a[:, None])
+    w = np.bincount(mesh.element_patch, weights=a, minlength=mesh.n_patches)
+    return out / np.maximum(w, 1e-300)[:, None]
+
+
 def texture_mesh(scene: Scene, mesh: Mesh) -> Mesh:
     """Set ``mesh.element_albedo`` and ``mesh.patch_albedo`` (the area means of
-    the elements' in each patch) from the scene's textures; returns ``mesh``.
-    A mesh without a textured surface is left as it is."""
+    the elements' in each patch) from the scene's albedo maps, and
+    ``mesh.element_emission`` and ``mesh.patch_emission`` likewise from its
+    emission maps; returns ``mesh``. What no surface of the mesh has a map
+    for is left as it is."""
     rho_e = element_albedo(scene, mesh)
-    if rho_e is None:
-        return mesh
-    a = mesh.element_area
-    rho_p = np.zeros((mesh.n_patches, 3))
-    np.add.at(rho_p, mesh.element_patch, rho_e * a[:, None])
-    w = np.bincount(mesh.element_patch, weights=a, minlength=mesh.n_patches)
-    rho_p = rho_p / np.maximum(w, 1e-300)[:, None]
-    mesh.element_albedo = rho_e
-    mesh.patch_albedo = rho_p
+    if rho_e is not None:
+        mesh.element_albedo = rho_e
+        mesh.patch_albedo = _patch_means(mesh, rho_e)
+    le_e = element_emission(scene, mesh)
+    if le_e is not None:
+        mesh.element_emission = le_e
+        mesh.patch_emission = _patch_means(mesh, le_e)
     return mesh

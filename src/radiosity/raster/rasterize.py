@@ -313,7 +313,8 @@ def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width
 
     With textures (``TOFF`` not empty) the 9 channels are ``a`` (3), ``b``
     (3), ``u``, ``v`` and texture id + 1 (0: none), and each sample resolves
-    to ``b + albedo(u, v) * a`` before the box filter.
+    to ``b + albedo(u, v) * a`` before the box filter; a 10th channel, an
+    emission map's id + 1, makes it ``glow(u, v) * b + albedo(u, v) * a``.
     """
     nc = A.shape[2]
     ns = offx.shape[0]
@@ -383,11 +384,15 @@ def _raster_tile(tile, X, Y, IZ, A, FRONT, BOX, start, tri_of, offx, offy, width
                 for s in range(ns):
                     c = cb[py - py0, px - px0, s]
                     tid = int(c[8] + 0.5) - 1
+                    eid = int(c[9] + 0.5) - 1 if nc > 9 else -1
                     for k in range(3):
                         albedo = 1.0
                         if tid >= 0:
                             albedo = _texel(TEX, TOFF[tid], TW[tid], TH[tid], c[6], c[7], k)
-                        image[py, px, k] += (c[3 + k] + albedo * c[k]) * inv_ns
+                        glow = 1.0
+                        if eid >= 0:
+                            glow = _texel(TEX, TOFF[eid], TW[eid], TH[eid], c[6], c[7], k)
+                        image[py, px, k] += (glow * c[3 + k] + albedo * c[k]) * inv_ns
         return
     for py in range(py0, py1 + 1):
         for px in range(px0, px1 + 1):
@@ -479,7 +484,9 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
         + 1 (0: none, a constant over each cell), and each sample shows
         ``b + albedo(u, v) * a`` (for radiance: ``a`` the irradiance over pi,
         ``b`` the emitted radiance), sampled bilinearly, before the box
-        filter; the image has 3 channels.
+        filter; the image has 3 channels. A 10th channel, the index + 1 of an
+        emission map among ``textures`` (0: none), multiplies ``b`` by that
+        map at (u, v): ``glow(u, v) * b + albedo(u, v) * a``.
 
     Returns
     -------
@@ -552,8 +559,9 @@ def _texture_table(textures, nc: int):
     if not textures:
         return np.zeros(0, np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64), \
             np.zeros(0, np.int64)
-    if nc != 9:
-        raise ValueError(f"textured values need 9 channels (a, b, u, v, texture), got {nc}")
+    if nc not in (9, 10):
+        raise ValueError(f"textured values need 9 or 10 channels (a, b, u, v, texture, "
+                         f"emission texture), got {nc}")
     flat = [np.ascontiguousarray(t, dtype=np.float32).reshape(-1) for t in textures]
     sizes = np.array([len(f) for f in flat], np.int64)
     toff = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
