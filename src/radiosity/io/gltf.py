@@ -29,9 +29,11 @@ What is read
   as ``REPEAT``. A texture file that is missing or cannot be decoded warns
   and the material keeps its factor. ``emissiveTexture`` (sRGB) times the
   emitted radiance becomes ``Material.emission_texture``, on the same
-  coordinates (a different ``texCoord`` or transform warns). Normal and
-  metallic-roughness textures, ``metallicFactor`` and ``roughnessFactor``
-  are not used. A primitive without a material gets a
+  coordinates (a different ``texCoord`` or transform warns).
+  ``metallicFactor`` and ``roughnessFactor`` split the base colour into the
+  solve's diffuse reflectance and the view pass's specular colour and
+  exponent (:func:`metal_rough`); a ``baseColorTexture`` scales the diffuse
+  part only. Normal, occlusion and metallic-roughness textures are not used. A primitive without a material gets a
   grey one (reflectance 0.5) with a warning, as glTF's default is white.
 - The first perspective camera met in the node hierarchy becomes
   ``Scene.camera``: it looks down its node's -Z with +Y up, ``yfov`` is
@@ -453,6 +455,10 @@ class _Reader:
             warnings.warn(f"{self.source}: {label} is unlit (KHR_materials_unlit); it gets "
                           f"the grey reflectance {_DEFAULT_DIFFUSE}", stacklevel=4)
             base = np.full(3, _DEFAULT_DIFFUSE)
+        # split before the cap: a metal's specular colour may be 1, only diffuse is capped
+        base, spec, shin = metal_rough(
+            base, self.number(pbr, "metallicFactor", 1.0, label),
+            self.number(pbr, "roughnessFactor", 1.0, label))
         if texture is None and np.any(base >= 1):
             absent = " (glTF's default when baseColorFactor is absent)" \
                 if "baseColorFactor" not in pbr else ""
@@ -474,7 +480,8 @@ class _Reader:
         glow = self.base_color_texture(mat, label, "emissiveTexture", "emissiveFactor") \
             if np.any(emissive * strength > 0) else None
         try:
-            cache[index] = Material(name, diffuse=np.minimum(base, 1.0),
+            cache[index] = Material(name, diffuse=np.minimum(base, 1.0), specular=spec,
+                                    shininess=shin,
                                     emission=emissive * strength, texture=texture,
                                     emission_texture=glow)
         except SceneError as exc:
@@ -941,6 +948,41 @@ def _mesh_primitives(reader: _Reader, mesh_index, mesh: dict, cache: dict) -> li
         out.append((mat, positions, tris, uv))
     cache[mesh_index] = out
     return out
+
+
+#: Below this roughnessFactor a glTF material's specular lobe is narrow enough
+#: to show as a highlight or reflection in the view pass (Phong exponent >= 7.5
+#: by :func:`metal_rough`'s mapping); at or above it the lobe is taken as diffuse.
+GLOSSY_ROUGHNESS = 0.5
+#: The highest Phong exponent :func:`metal_rough` gives: the MTL range's top,
+#: where the view pass reflects as a mirror.
+MAX_SHININESS = 1000.0
+
+
+def metal_rough(base, metallic, roughness) -> tuple[np.ndarray, np.ndarray, float]:
+    """glTF metallic-roughness as (diffuse (3,), specular colour (3,), Phong exponent).
+
+    The diffuse part goes to the radiosity solve, the specular part to the
+    view-direction pass, as MTL ``Kd`` / ``Ks`` / ``Ns`` do. With ``alpha =
+    roughness^2`` (the glTF BRDF's GGX width) the matching Blinn-Phong exponent
+    is ``2 / alpha^2 - 2``, and the Phong exponent about the mirror direction
+    (the view pass's lobe) a quarter of that, capped at :data:`MAX_SHININESS`
+    (a mirror). Below :data:`GLOSSY_ROUGHNESS`: diffuse ``base (1 - metallic)``,
+    specular ``F0 = lerp(0.04, base, metallic)`` (the dielectric's 4% and the
+    metal's tinted reflectance at normal incidence). At or above it the lobe
+    is too wide to show as a highlight: no specular, and a metal's reflection
+    is taken as diffuse (diffuse ``base`` whatever ``metallic``), so a rough
+    metal is not black and glTF's defaults (metallic 1, roughness 1) read as
+    the plain base colour.
+    """
+    base = np.minimum(np.asarray(base, dtype=np.float64), 1.0)
+    m = float(np.clip(metallic, 0.0, 1.0))
+    r = float(np.clip(roughness, 0.0, 1.0))
+    if r >= GLOSSY_ROUGHNESS:
+        return base, np.zeros(3), 0.0
+    alpha2 = max(r, 1e-6) ** 4
+    shininess = min(MAX_SHININESS, 0.25 * (2.0 / alpha2 - 2.0))
+    return base * (1.0 - m), 0.04 * (1.0 - m) + base * m, shininess
 
 
 def _read_json(data: bytes, source: str):
