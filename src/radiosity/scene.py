@@ -233,6 +233,11 @@ class Surface:
         coordinates separately), ``u`` right and ``v`` up
         (:mod:`radiosity.texture`); interpolated linearly over each triangle of
         a polygon's fan. None: the surface shows its material's plain colour.
+    normals : (K, 3) float64, optional
+        Shading normals of each polygon corner (OBJ ``vn``, glTF ``NORMAL``),
+        unit length, on the front side; used only by the view pass's
+        reflections (:mod:`radiosity.meshing.normals`). None: smoothed from the
+        faces across shallow creases.
     """
 
     name: str
@@ -243,6 +248,7 @@ class Surface:
     two_sided: bool = False
     back_of: str | None = None
     uv: np.ndarray | None = field(default=None, repr=False)
+    normals: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.two_sided, (bool, np.bool_)):
@@ -271,6 +277,16 @@ class Surface:
                 raise SceneError(f"surface '{self.name}': texture coordinates are NaN or "
                                  "infinite")
             self.uv = np.ascontiguousarray(uv)
+        if self.normals is not None:
+            nrm = np.asarray(self.normals, dtype=np.float64)
+            if nrm.shape != (len(self.face_vertices), 3):
+                raise SceneError(f"surface '{self.name}': normals must have shape "
+                                 f"({len(self.face_vertices)}, 3), one row per polygon corner; "
+                                 f"got {nrm.shape}")
+            length = np.linalg.norm(nrm, axis=1, keepdims=True)
+            if not np.all(np.isfinite(nrm)) or np.any(length == 0):
+                raise SceneError(f"surface '{self.name}': normals are NaN, infinite or zero")
+            self.normals = np.ascontiguousarray(nrm / length)
 
     @classmethod
     def from_polygons(cls, name: str, material: str, polygons, *,
@@ -324,6 +340,8 @@ class Surface:
             self.face_vertices = self.face_vertices[idx]
             if self.uv is not None:
                 self.uv = self.uv[idx]
+            if self.normals is not None:
+                self.normals = self.normals[idx]
             self.face_offsets = np.concatenate([[0], np.cumsum(ends - starts)]).astype(np.int64)
         return n_drop
 
@@ -658,7 +676,8 @@ def _back_copy(surface: Surface, offset: float, name: str) -> Surface:
     reverse = fo[face_of] + fo[face_of + 1] - 1 - np.arange(k)
     return Surface(name, surface.material, verts, corner[reverse], fo.copy(),
                    two_sided=True, back_of=surface.name,
-                   uv=None if surface.uv is None else surface.uv[reverse])
+                   uv=None if surface.uv is None else surface.uv[reverse],
+                   normals=None if surface.normals is None else -surface.normals[reverse])
 
 
 def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene":
@@ -717,7 +736,7 @@ def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene
             name, k = f"{s.name} (back {k})", k + 1
         taken.add(name)
         surfaces.append(Surface(s.name, s.material, s.vertices, s.face_vertices, s.face_offsets,
-                                two_sided=True, uv=s.uv))
+                                two_sided=True, uv=s.uv, normals=s.normals))
         surfaces.append(_back_copy(s, offset, name))
     # every other field (camera, lights, exposure, ...) goes on as it is
     return dataclasses.replace(scene, surfaces=surfaces)

@@ -50,12 +50,16 @@ class UVLocator:
     ----------
     surface : Surface
         With ``uv`` set.
+    values : (K, d) array, optional
+        Another per-corner attribute to interpolate instead of ``uv``
+        (:mod:`radiosity.meshing.normals`: shading normals).
     """
 
-    def __init__(self, surface: Surface):
+    def __init__(self, surface: Surface, values: np.ndarray | None = None):
         corners, _ = fan_triangles(surface)
         self.pos = surface.vertices[surface.face_vertices[corners]]      # (T, 3, 3)
-        self.uv = surface.uv[corners]                                     # (T, 3, 2)
+        # any per-corner attribute (K, d) interpolates the same way: shading normals too
+        self.uv = (surface.uv if values is None else values)[corners]    # (T, 3, d)
         t = len(self.pos)
         cells = np.concatenate([np.arange(3 * t).reshape(t, 3), np.full((t, 1), -1)], axis=1)
         self.rays = RayScene(self.pos.reshape(-1, 3), cells)

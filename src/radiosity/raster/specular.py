@@ -28,6 +28,12 @@ rasterizer draws there; flat: the element's value), which includes emission, so
 highlights of the lights come out by themselves; plus, when the surface hit is
 specular too, its own specular term, recursively, up to ``max_depth``
 reflections. Misses (sky) and backs of surfaces see black.
+
+Rays reflect about the *shading* normal at the hit
+(:class:`radiosity.meshing.normals.ShadingNormals`: the file's vertex normals
+interpolated across the triangle, or normals smoothed across creases below
+``crease_angle_deg``), so a tessellated sphere mirrors smoothly; where that
+normal faces away from the incoming ray, the facet's own is used.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ import numpy as np
 
 from ..errors import RadiosityError
 from ..jit import njit
+from ..meshing.normals import ShadingNormals
 from ..shading.vertex import vertex_values
 from .camera import Projection
 from .rasterize import SUBPIXEL_BITS, sample_offsets
@@ -333,6 +340,7 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
         raise ValueError(f"ray_scene has {ray_scene.n_cells} cells; it must be built over "
                          f"mesh.elements ({mesh.n_elements})")
     normal = ray_scene.cell_normal
+    shading = ShadingNormals(scene, mesh, crease_angle_deg)
     eps = float(ray_scene.eps)
     sh_verts, sh_cells, sh_values, flat = _shading_table(mesh, values, interpolation,
                                                          crease_angle_deg)
@@ -367,8 +375,11 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
             n_out = int(reps.sum())
             o2, d2, w2 = np.empty((n_out, 3)), np.empty((n_out, 3)), np.empty((n_out, 3))
             src = np.empty(n_out, np.int64)
+            # reflect about the interpolated shading normal, not the facet's
+            n_hit = shading(cell, o + t[:, None] * d)
+            n_hit = np.where((np.einsum("ij,ij->i", n_hit, d) < 0)[:, None], n_hit, normal[cell])
             m = _scatter(np.ascontiguousarray(o), np.ascontiguousarray(d), t,
-                         np.ascontiguousarray(normal[cell]), np.ascontiguousarray(ks[cell]),
+                         np.ascontiguousarray(n_hit), np.ascontiguousarray(ks[cell]),
                          shin[cell], mirror[cell], reps, wgt, u, eps, o2, d2, w2, src)
             o, d, wgt, src = o2[:m], d2[:m], w2[:m], src[:m]
             pix = pix[src]
