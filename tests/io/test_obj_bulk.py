@@ -39,10 +39,12 @@ def obj_texts(draw):
     coords = draw(st.lists(st.tuples(*[st.floats(-100, 100, allow_nan=False, width=32)] * 3),
                            min_size=n, max_size=n))
     colours = draw(st.booleans())
+    # what separates tokens: a space, runs of them, or tabs (McGuire's files mix them)
+    sep = draw(st.sampled_from([" ", "  ", "\t", " \t"]))
     lines = []
     for c in coords:
-        extra = " 0.5 0.25 1" if colours else ""
-        lines.append("v " + " ".join(repr(float(x)) for x in c) + extra)
+        extra = sep + sep.join(["0.5", "0.25", "1"]) if colours else ""
+        lines.append("v" + sep + sep.join(repr(float(x)) for x in c) + extra)
     # texture coordinates: as many as vertices, one, two or three values each
     width = draw(st.integers(1, 3))
     uvs = draw(st.lists(st.tuples(*[st.floats(-4, 4, allow_nan=False, width=32)] * width),
@@ -57,7 +59,7 @@ def obj_texts(draw):
             # repeats on purpose: the readers must drop them alike
             idx = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
             tc = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
-            lines.append("f " + " ".join(form.format(v=i, t=j) for i, j in zip(idx, tc)))
+            lines.append("f" + sep + sep.join(form.format(v=i, t=j) for i, j in zip(idx, tc)))
         elif kind in ("g", "o"):
             lines.append(f"{kind} part{draw(st.integers(0, 2))}")
         elif kind == "usemtl":

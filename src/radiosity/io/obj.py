@@ -378,19 +378,19 @@ def _unique(name: str, taken: set[str]) -> str:
 
 
 # The bulk reader (_parse_bulk) takes files whose every line is a statement it
-# knows, and whose v and f lines are plain: single spaces or runs of them, no
+# knows, and whose v and f lines are plain: spaces or tabs between tokens, no
 # comments after data, positive indices without leading zeros, numbers numpy
-# reads to the end. Anything else (line continuation, tabs, negative indices, a
+# reads to the end. Anything else (line continuation, negative indices, a
 # malformed number) goes to the statement-by-statement reader, which gives the
 # same scene and the one-line messages with their line numbers.
-_BULK_SKIP = ("vn ", "s ", "#")
+_BULK_SKIP = ("vn ", "vn\t", "s ", "s\t", "#")
 _BULK_CONTROL = frozenset({"o", "g", "usemtl", "mtllib"})
 _V_CHARS = np.zeros(256, bool)
-_V_CHARS[np.frombuffer(b"0123456789.eE+- v\n", np.uint8)] = True
+_V_CHARS[np.frombuffer(b"0123456789.eE+- \tv\n", np.uint8)] = True
 _VT_CHARS = _V_CHARS.copy()
 _VT_CHARS[ord("t")] = True
 _F_CHARS = np.zeros(256, bool)
-_F_CHARS[np.frombuffer(b"0123456789/ f\n", np.uint8)] = True
+_F_CHARS[np.frombuffer(b"0123456789/ \tf\n", np.uint8)] = True
 
 
 def _bulk_bytes(lines: list[str], allowed: np.ndarray):
@@ -400,7 +400,7 @@ def _bulk_bytes(lines: list[str], allowed: np.ndarray):
     b = np.frombuffer(block, np.uint8)
     if not allowed[b].all():
         return None
-    gap = (b == 32) | (b == 10)
+    gap = (b == 32) | (b == 10) | (b == 9)
     start = ~gap
     start[1:] &= gap[:-1]
     starts = np.flatnonzero(start)
@@ -541,11 +541,11 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
     group, material, cur = name, None, None
     for number, line in enumerate(text.split("\n"), 1):
         head = line[:2]
-        if head == "v ":
+        if head == "v " or head == "v\t":
             vlines.append(line)
-        elif head == "vt" and line[2:3] == " ":
+        elif head == "vt" and line[2:3] in (" ", "\t"):
             tlines.append(line)
-        elif head == "f ":
+        elif head == "f " or head == "f\t":
             if cur is None:
                 cur = blocks.setdefault(group, {}).setdefault(material, [])
             cur.append(line)
