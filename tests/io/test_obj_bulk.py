@@ -13,12 +13,12 @@ from radiosity.io import obj
 
 def general(text, name="t"):
     ctx = obj._Context(name)
-    v, groups, materials, _, texcoords = obj._parse_statements(text, None, name, ctx, False)
-    groups = {g: {m: (np.asarray(f, np.int64), np.asarray(c, np.int64), np.asarray(t, np.int64))
-                  for m, (f, c, t) in d.items()}
+    v, groups, materials, _, texcoords, normals = obj._parse_statements(text, None, name, ctx,
+                                                                        False)
+    groups = {g: {m: tuple(np.asarray(x, np.int64) for x in parts) for m, parts in d.items()}
               for g, d in groups.items()}
     return obj._scene(np.asarray(v, dtype=np.float64).reshape(-1, 3), groups, materials, name, ctx,
-                      texcoords)
+                      texcoords, normals)
 
 
 def same_scene(a, b):
@@ -31,6 +31,9 @@ def same_scene(a, b):
         assert (x.uv is None) == (y.uv is None)
         if x.uv is not None:
             assert np.array_equal(x.uv, y.uv)
+        assert (x.normals is None) == (y.normals is None)
+        if x.normals is not None:
+            assert np.array_equal(x.normals, y.normals)
 
 
 @st.composite
@@ -51,7 +54,12 @@ def obj_texts(draw):
                         min_size=n, max_size=n))
     for t in uvs:
         lines.append("vt " + " ".join(repr(float(x)) for x in t))
-    form = draw(st.sampled_from(["{v}", "{v}/{t}", "{v}//{v}", "{v}/{t}/{v}"]))
+    # normals: as many as vertices, some of them zero (a surface that names one gets none)
+    zero = draw(st.booleans())
+    for k in range(n):
+        lines.append("vn" + sep + sep.join(["0", "0", "0"] if zero and k == 0
+                                           else [repr(0.1 * k), "1", "0.5"]))
+    form = draw(st.sampled_from(["{v}", "{v}/{t}", "{v}//{n}", "{v}/{t}/{n}"]))
     for _ in range(draw(st.integers(1, 8))):
         kind = draw(st.sampled_from(["face", "face", "face", "g", "o", "usemtl", "vt", "s"]))
         if kind == "face":
@@ -59,7 +67,7 @@ def obj_texts(draw):
             # repeats on purpose: the readers must drop them alike
             idx = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
             tc = draw(st.lists(st.integers(1, n), min_size=k, max_size=k))
-            lines.append("f" + sep + sep.join(form.format(v=i, t=j) for i, j in zip(idx, tc)))
+            lines.append("f" + sep + sep.join(form.format(v=i, t=j, n=j) for i, j in zip(idx, tc)))
         elif kind in ("g", "o"):
             lines.append(f"{kind} part{draw(st.integers(0, 2))}")
         elif kind == "usemtl":
@@ -68,7 +76,7 @@ def obj_texts(draw):
             lines.append("vt " + " ".join(["0.5"] * width))
         else:
             lines.append("s off")
-    lines.append("f " + " ".join(form.format(v=i, t=4 - i) for i in (1, 2, 3)))
+    lines.append("f " + " ".join(form.format(v=i, t=4 - i, n=4 - i) for i in (1, 2, 3)))
     return "\n".join(lines) + "\n"
 
 
@@ -133,3 +141,16 @@ def test_a_texture_index_out_of_range_is_a_line_numbered_error():
     assert obj._parse_bulk(text, None, "t", obj._Context("t"), False) is None
     with pytest.raises(SceneError, match="t:5: texture coordinate index 2 is out of range"):
         obj.parse_obj(text, name="t")
+
+
+def test_obj_normals_are_read_per_corner_by_either_reader():
+    text = ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 2\nvn 0 1 1\nvn 1 0 1\n"
+            "f 1//1 2//2 3//3\n")
+    for scene in (obj.parse_obj(text, name="t"), general(text)):
+        n = scene.surfaces[0].normals
+        assert n.shape == (3, 3)
+        assert np.allclose(n, [[0, 0, 1], [0, 2 ** -0.5, 2 ** -0.5], [2 ** -0.5, 0, 2 ** -0.5]])
+    # a negative normal index is relative to the normals read so far (general reader)
+    neg = text.replace("f 1//1 2//2 3//3", "f 1//-3 2//-2 3//-1")
+    assert np.array_equal(obj.parse_obj(neg, name="t").surfaces[0].normals,
+                          obj.parse_obj(text, name="t").surfaces[0].normals)

@@ -88,7 +88,7 @@ _BINARY_RE = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
 
 # OBJ statements that carry nothing a radiosity scene uses.
 _IGNORED_OBJ = frozenset({
-    "vn", "vp", "s", "l", "p", "mg", "cstype", "deg", "bmat", "step", "curv",
+    "vp", "s", "l", "p", "mg", "cstype", "deg", "bmat", "step", "curv",
     "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "lod",
     "usemap", "maplib", "shadow_obj", "trace_obj", "ctech", "stech", "c_interp",
     "d_interp", "bevel", "call", "csh",
@@ -383,12 +383,14 @@ def _unique(name: str, taken: set[str]) -> str:
 # reads to the end. Anything else (line continuation, negative indices, a
 # malformed number) goes to the statement-by-statement reader, which gives the
 # same scene and the one-line messages with their line numbers.
-_BULK_SKIP = ("vn ", "vn\t", "s ", "s\t", "#")
+_BULK_SKIP = ("s ", "s\t", "#")
 _BULK_CONTROL = frozenset({"o", "g", "usemtl", "mtllib"})
 _V_CHARS = np.zeros(256, bool)
 _V_CHARS[np.frombuffer(b"0123456789.eE+- \tv\n", np.uint8)] = True
 _VT_CHARS = _V_CHARS.copy()
 _VT_CHARS[ord("t")] = True
+_VN_CHARS = _V_CHARS.copy()
+_VN_CHARS[ord("n")] = True
 _F_CHARS = np.zeros(256, bool)
 _F_CHARS[np.frombuffer(b"0123456789/ \tf\n", np.uint8)] = True
 
@@ -458,10 +460,23 @@ def _bulk_texcoords(lines: list[str]) -> np.ndarray | None:
     return out if np.all(np.isfinite(out)) else None
 
 
+def _bulk_normals(lines: list[str]) -> np.ndarray | None:
+    """(N, 3) vectors of plain ``vn`` lines, three values each; None otherwise."""
+    if not lines:
+        return np.zeros((0, 3))
+    got = _bulk_bytes(lines, _VN_CHARS)
+    if got is None or np.any(got[3] != 4):
+        return None
+    values = _bulk_numbers(got[0].replace(b"vn", b"  "), np.float64)
+    if values is None or len(values) != 3 * len(lines) or not np.all(np.isfinite(values)):
+        return None
+    return values.reshape(-1, 3)
+
+
 def _bulk_corners(lines: list[str]):
-    """Position indices (0-based), corner counts and texture coordinate indices
-    (0-based, or None when no corner has one) of plain ``f`` lines; None when one
-    is not plain or only some corners name texture coordinates."""
+    """Position indices (0-based), corner counts, texture coordinate and normal
+    indices (0-based, or None when no corner has one) of plain ``f`` lines; None
+    when one is not plain or only some corners name texture coordinates or normals."""
     got = _bulk_bytes(lines, _F_CHARS)
     if got is None:
         return None
@@ -474,11 +489,22 @@ def _bulk_corners(lines: list[str]):
     is_f = first == 102
     if is_f.sum() != len(lines) or np.any(counts < 3) or np.any((first < 49)[~is_f]):
         return None
-    tcs = None
+    tcs = ns = None
     if len(slash):
         # at most v/vt/vn, each index part non-zero without leading zeros
-        if np.bincount(np.searchsorted(starts, slash, side="right")).max() > 2:
+        per_token = np.bincount(np.searchsorted(starts, slash, side="right"))
+        if per_token.max() > 2:
             return None
+        # a normal index (a second slash) on every corner, or on none
+        with_n = int((per_token == 2).sum())
+        if with_n:
+            if with_n != counts.sum():
+                return None
+            ns = _bulk_numbers(re.sub(rb"\d+/\d*/(\d*)", rb"\1", block).replace(b"f", b" "),
+                               np.int64)
+            if ns is None or len(ns) != counts.sum() or np.any(ns > 1 << 62):
+                return None
+            ns = ns - 1
         after = b[slash + 1]
         if np.any(after == 48):
             return None
@@ -500,7 +526,7 @@ def _bulk_corners(lines: list[str]):
         return None
     if tcs is not None and np.any(tcs > 1 << 62):
         return None
-    return corners - 1, counts, tcs
+    return corners - 1, counts, tcs, ns
 
 
 def _bulk_drop_repeats(corners: np.ndarray, counts: np.ndarray):
@@ -536,6 +562,7 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
         return None
     vlines: list[str] = []
     tlines: list[str] = []
+    nlines: list[str] = []
     blocks: dict[str, dict[str | None, list[str]]] = {}
     materials: dict[str, Material] = {}
     group, material, cur = name, None, None
@@ -545,6 +572,8 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
             vlines.append(line)
         elif head == "vt" and line[2:3] in (" ", "\t"):
             tlines.append(line)
+        elif head == "vn" and line[2:3] in (" ", "\t"):
+            nlines.append(line)
         elif head == "f " or head == "f\t":
             if cur is None:
                 cur = blocks.setdefault(group, {}).setdefault(material, [])
@@ -576,7 +605,8 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
                     materials.setdefault(mat_name, mat)
     vertices = _bulk_vertices(vlines)
     texcoords = _bulk_texcoords(tlines)
-    if vertices is None or texcoords is None:
+    normals = _bulk_normals(nlines)
+    if vertices is None or texcoords is None or normals is None:
         return None
     groups = {}
     for group_name, by_material in blocks.items():
@@ -590,8 +620,11 @@ def _parse_bulk(text: str, base: Path | None, name: str, ctx: _Context,
             tcs = () if parsed[2] is None else parsed[2][where]
             if len(tcs) and tcs.max() >= len(texcoords):
                 return None
-            groups.setdefault(group_name, {})[mat] = (corners, counts, tcs)
-    return vertices, groups, materials, {}, texcoords
+            ns = () if parsed[3] is None else parsed[3][where]
+            if len(ns) and ns.max() >= len(normals):
+                return None
+            groups.setdefault(group_name, {})[mat] = (corners, counts, tcs, ns)
+    return vertices, groups, materials, {}, texcoords, normals
 
 
 def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene",
@@ -631,25 +664,26 @@ def parse_obj(text: str, base_dir: str | Path | None = None, name: str = "scene"
         bulk = _parse_bulk(text, base, name, ctx, allow_outside_files)
     if bulk is None:
         # the general reader reads the libraries again and says what it says itself
-        vertices, groups, materials, unknown, texcoords = _parse_statements(
+        vertices, groups, materials, unknown, texcoords, normals = _parse_statements(
             text, base, name, ctx, allow_outside_files)
     else:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        vertices, groups, materials, unknown, texcoords = bulk
+        vertices, groups, materials, unknown, texcoords, normals = bulk
     if unknown:
         listed = ", ".join(f"{_show(k)} (line {n})" for k, n in list(unknown.items())[:5])
         more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
         warnings.warn(f"{ctx.source}: ignored unknown statements {listed}{more}", stacklevel=2)
     if not groups:
         raise SceneError(f"{ctx.source}: empty scene: the file has no faces")
-    return _scene(vertices, groups, materials, name, ctx, texcoords)
+    return _scene(vertices, groups, materials, name, ctx, texcoords, normals)
 
 
 def _parse_statements(text, base, name, ctx, allow_outside_files):
     """The general reader: statement by statement, every check with its line."""
     coords: list[list[float]] = []
     texcoords: list[list[float]] = []
+    normals: list[list[float]] = []
     materials: dict[str, Material] = {}
     unknown: dict[str, int] = {}
     # group name -> material name (None: no usemtl) -> (corner indices, corner counts,
@@ -659,6 +693,7 @@ def _parse_statements(text, base, name, ctx, allow_outside_files):
     # accept that), so the largest one is checked once the whole file is read.
     max_index, max_index_line = -1, 0
     max_tc, max_tc_line = -1, 0
+    max_n, max_n_line = -1, 0
     group, material = name, None
 
     for keyword, tokens, rest in _statements(text, ctx):
@@ -671,19 +706,27 @@ def _parse_statements(text, base, name, ctx, allow_outside_files):
                 raise ctx.error("texture coordinate needs at least one value")
             uv = _floats(tokens[:2], ctx, "texture coordinate")
             texcoords.append(uv if len(uv) == 2 else uv + [0.0])
+        elif keyword == "vn":
+            if len(tokens) != 3:
+                raise ctx.error(f"normal needs three values, got {len(tokens)}")
+            normals.append(_floats(tokens, ctx, "normal"))
         elif keyword in ("f", "fo"):
-            corners, tcs = _face(tokens, len(coords), len(texcoords), ctx)
+            corners, tcs, ns = _face(tokens, len(coords), len(texcoords), len(normals), ctx)
             keep = _drop_repeats(corners)
             corners, tcs = [corners[k] for k in keep], [tcs[k] for k in keep]
+            ns = [ns[k] for k in keep]
             if max(corners) > max_index:
                 max_index, max_index_line = max(corners), ctx.line
             if max(tcs) > max_tc:
                 max_tc, max_tc_line = max(tcs), ctx.line
-            flat, counts, uvflat = groups.setdefault(group, {}).setdefault(material,
-                                                                           ([], [], []))
+            if max(ns) > max_n:
+                max_n, max_n_line = max(ns), ctx.line
+            flat, counts, uvflat, nflat = groups.setdefault(group, {}).setdefault(
+                material, ([], [], [], []))
             flat.extend(corners)
             counts.append(len(corners))
             uvflat.extend(tcs)
+            nflat.extend(ns)
         elif keyword in ("o", "g"):
             group = rest or name
         elif keyword == "usemtl":
@@ -708,8 +751,13 @@ def _parse_statements(text, base, name, ctx, allow_outside_files):
         ctx.line = max_tc_line
         raise ctx.error(f"texture coordinate index {max_tc + 1} is out of range "
                         f"(the file has {len(texcoords)} texture coordinates)")
+    if max_n >= len(normals):
+        ctx.line = max_n_line
+        raise ctx.error(f"normal index {max_n + 1} is out of range "
+                        f"(the file has {len(normals)} normals)")
     return (np.asarray(coords, dtype=np.float64).reshape(-1, 3), groups, materials, unknown,
-            np.asarray(texcoords, dtype=np.float64).reshape(-1, 2))
+            np.asarray(texcoords, dtype=np.float64).reshape(-1, 2),
+            np.asarray(normals, dtype=np.float64).reshape(-1, 3))
 
 
 def _surface_uv(texcoords: np.ndarray, uvflat, surf_name: str, ctx) -> np.ndarray | None:
@@ -726,7 +774,20 @@ def _surface_uv(texcoords: np.ndarray, uvflat, surf_name: str, ctx) -> np.ndarra
     return texcoords[idx]
 
 
-def _scene(vertices, groups, materials, name, ctx, texcoords) -> Scene:
+def _surface_normals(normals: np.ndarray, nflat, surf_name: str, ctx) -> np.ndarray | None:
+    """Per-corner shading normals of one surface: all its corners name one (none of
+    zero length), or it gets none and is smoothed (with a warning when only some do)."""
+    idx = np.asarray(nflat, dtype=np.int64)
+    if len(idx) == 0 or np.all(idx < 0):
+        return None
+    if np.any(idx < 0) or not np.all(np.linalg.norm(normals[np.maximum(idx, 0)], axis=1) > 0):
+        warnings.warn(f"{ctx.source}: surface '{surf_name}': some face corners have no normal "
+                      "(or a zero one); its reflections use smoothed normals", stacklevel=4)
+        return None
+    return normals[idx]
+
+
+def _scene(vertices, groups, materials, name, ctx, texcoords, normals) -> Scene:
     """One surface per group and material, each keeping only the vertices it uses."""
     used = _resolve_materials(groups, materials, ctx.source)
     taken = set(groups)
@@ -735,7 +796,7 @@ def _scene(vertices, groups, materials, name, ctx, texcoords) -> Scene:
         split = len(by_material) > 1
         if split:
             taken.discard(group_name)
-        for mat, (flat, counts, uvflat) in by_material.items():
+        for mat, (flat, counts, uvflat, nflat) in by_material.items():
             mat_name = used[mat].name
             surf_name = _unique(f"{group_name}.{mat_name}", taken) if split else group_name
             # each surface keeps only the vertices its faces use
@@ -743,7 +804,9 @@ def _scene(vertices, groups, materials, name, ctx, texcoords) -> Scene:
             offsets = np.concatenate([[0], np.cumsum(counts)])
             try:
                 surfaces.append(Surface(surf_name, mat_name, vertices[keep], local, offsets,
-                                        uv=_surface_uv(texcoords, uvflat, surf_name, ctx)))
+                                        uv=_surface_uv(texcoords, uvflat, surf_name, ctx),
+                                        normals=_surface_normals(normals, nflat, surf_name,
+                                                                 ctx)))
             except SceneError as exc:
                 raise SceneError(f"{ctx.source}: {exc}") from None
     try:
@@ -752,20 +815,29 @@ def _scene(vertices, groups, materials, name, ctx, texcoords) -> Scene:
         raise SceneError(f"{ctx.source}: {exc}") from None
 
 
-def _face(tokens: list[str], n_vertices: int, n_texcoords: int,
-          ctx: _Context) -> tuple[list[int], list[int]]:
+def _face(tokens: list[str], n_vertices: int, n_texcoords: int, n_normals: int,
+          ctx: _Context) -> tuple[list[int], list[int], list[int]]:
     """Zero-based position indices of one ``f`` statement's corners, and texture
-    coordinate indices (-1 for a corner without one)."""
+    coordinate and normal indices (-1 for a corner without one)."""
     if len(tokens) < 3:
         raise ctx.error(f"face needs at least three vertices, got {len(tokens)}")
-    corners, tcs = [], []
+    corners, tcs, ns = [], [], []
     for token in tokens:
         parts = token.split("/")
         if len(parts) > 3 or not parts[0]:
             raise ctx.error(f"cannot parse face vertex {_show(token)} "
                             "(expected v, v/vt, v//vn or v/vt/vn)")
+        nrm = -1
         if len(parts) > 2 and parts[2]:
-            _index(parts[2], ctx, "normal")
+            nrm = _index(parts[2], ctx, "normal")
+            if nrm < 0:
+                if -nrm > n_normals:
+                    raise ctx.error(f"normal index {nrm} is out of range "
+                                    f"(only {n_normals} normals so far)")
+                nrm = n_normals + nrm
+            else:
+                nrm -= 1
+        ns.append(nrm)
         tc = -1
         if len(parts) > 1 and parts[1]:
             tc = _index(parts[1], ctx, "texture")
@@ -785,7 +857,7 @@ def _face(tokens: list[str], n_vertices: int, n_texcoords: int,
             corners.append(n_vertices + idx)
         else:
             corners.append(idx - 1)
-    return corners, tcs
+    return corners, tcs, ns
 
 
 def _drop_repeats(corners: list[int]) -> list[int]:
