@@ -94,6 +94,22 @@ class Material:
         in [0, 1] (a factor of 1 is not capped: only the product is), and the
         colour a surface without texture coordinates gets. A surface of this
         material needs ``Surface.uv`` to show the map.
+    transmission : (3,) array_like, default 0
+        Thin-pane transmittance T per RGB channel, in [0, 1]: the fraction of
+        the light reaching the surface (either side) that passes straight
+        through it, undeviated, Fresnel reflection at both faces folded in (MTL
+        ``Tf`` under ``illum`` 4, 6, 7 or 9, or ``1 - d``; glTF
+        ``KHR_materials_transmission`` times ``baseColorFactor``: see
+        docs/glass.md). Shadow rays from lights and the sky cross such a
+        surface attenuated by T (:meth:`radiosity.rays.RayScene.transmittance`);
+        the view pass shows what lies behind it times T
+        (:mod:`radiosity.raster.specular`); between patches it is an ordinary
+        opaque occluder. Where ``diffuse + transmission`` exceeds 1 in a channel
+        (reflected plus transmitted light more than arrives), the diffuse
+        reflectance is lowered to ``1 - transmission``, with a warning.
+    ior : float, default 1.5
+        Index of refraction (MTL ``Ni``, glTF ``KHR_materials_ior``), in [1, 10];
+        gives the Fresnel reflection of a transmitting surface in the view pass.
     """
 
     name: str
@@ -103,6 +119,8 @@ class Material:
     shininess: float = 0.0
     illum: int | None = None
     texture: np.ndarray | None = field(default=None, repr=False, compare=False)
+    transmission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ior: float = 1.5
 
     def __post_init__(self):
         d = _rgb(self.diffuse, f"material '{self.name}': diffuse reflectance")
@@ -139,10 +157,32 @@ class Material:
             # only sees Kd, so only the specular value itself is checked here
             raise SceneError(f"material '{self.name}': specular reflectance {s.tolist()} "
                              "must lie in [0, 1]")
+        t = _rgb(self.transmission, f"material '{self.name}': transmission")
+        if np.any(t < 0) or np.any(t > 1):
+            raise SceneError(f"material '{self.name}': transmission {t.tolist()} must lie in "
+                             "[0, 1]")
+        if np.any(d + t > 1):
+            # transmitted plus reflected light would exceed what arrives: keep the
+            # light the pane passes (what glass is for), lower its reflectance
+            lowered = np.minimum(d, 1.0 - t)
+            warnings.warn(f"material '{self.name}': diffuse reflectance {d.tolist()} plus "
+                          f"transmission {t.tolist()} exceeds 1: reflectance lowered to "
+                          f"{lowered.tolist()}", stacklevel=3)
+            d = lowered
+        try:
+            ior = float(self.ior)
+        except (TypeError, ValueError):
+            raise SceneError(f"material '{self.name}': index of refraction {self.ior!r} is "
+                             "not a number") from None
+        if not (1.0 <= ior <= 10.0):
+            raise SceneError(f"material '{self.name}': index of refraction {self.ior} must "
+                             "lie in [1, 10]")
+        object.__setattr__(self, "ior", ior)
         shin = float(self.shininess)
         if not np.isfinite(shin) or shin < 0:
             raise SceneError(f"material '{self.name}': shininess {self.shininess} must be >= 0")
-        for attr, val in (("diffuse", d), ("emission", e), ("specular", s)):
+        for attr, val in (("diffuse", d), ("emission", e), ("specular", s),
+                          ("transmission", t)):
             val.setflags(write=False)
             object.__setattr__(self, attr, val)
         object.__setattr__(self, "shininess", shin)
@@ -150,6 +190,11 @@ class Material:
     @property
     def is_emitter(self) -> bool:
         return bool(np.any(self.emission > 0))
+
+    @property
+    def is_transmitting(self) -> bool:
+        """Whether any channel of ``transmission`` is above 0 (glass)."""
+        return bool(np.any(self.transmission > 0))
 
     @property
     def albedo_texture(self) -> np.ndarray | None:
@@ -512,6 +557,23 @@ class Scene:
             if m.albedo_texture is not None and s.uv is not None:
                 rho[k] = surface_mean_albedo(s, m)
         return rho, np.array([m.emission for m in mats], dtype=np.float64).reshape(-1, 3)
+
+    def surface_transmission(self) -> np.ndarray | None:
+        """(S, 3) thin-pane transmission of each surface, in ``surfaces`` order, as
+        light sees it; None when no material transmits.
+
+        The back copy of a two-sided glass surface (:func:`expand_two_sided`)
+        gets 1: its front, ``two_sided_offset`` away, stands for the pane, which
+        light then crosses once (:class:`radiosity.rays.RayScene`).
+        """
+        t = np.array([self.materials[s.material].transmission for s in self.surfaces],
+                     dtype=np.float64).reshape(-1, 3)
+        if not np.any(t > 0):
+            return None
+        for k, s in enumerate(self.surfaces):
+            if s.back_of is not None and np.any(t[k] > 0):
+                t[k] = 1.0
+        return t
 
     @property
     def textured(self) -> bool:

@@ -29,7 +29,10 @@ What is read
   as ``REPEAT``. A texture file that is missing or cannot be decoded warns
   and the material keeps its factor. Emissive, normal and
   metallic-roughness textures, ``metallicFactor`` and ``roughnessFactor``
-  are not used. A primitive without a material gets a
+  are not used. ``KHR_materials_transmission`` (``transmissionFactor`` t)
+  makes a thin glass pane of transmittance ``t * baseColorFactor`` and diffuse
+  reflectance ``(1 - t) * baseColorFactor``; ``KHR_materials_ior`` gives its
+  index of refraction (docs/glass.md). A primitive without a material gets a
   grey one (reflectance 0.5) with a warning, as glTF's default is white.
 - The first perspective camera met in the node hierarchy becomes
   ``Scene.camera``: it looks down its node's -Z with +Y up, ``yfov`` is
@@ -196,7 +199,7 @@ _URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 # read; a file that *requires* any other one cannot be read faithfully.
 _SUPPORTED_EXTENSIONS = frozenset({
     "KHR_materials_emissive_strength", "KHR_mesh_quantization", "KHR_texture_transform",
-    "KHR_lights_punctual",
+    "KHR_lights_punctual", "KHR_materials_transmission", "KHR_materials_ior",
 })
 
 
@@ -467,12 +470,41 @@ class _Reader:
         if not isinstance(strength_ext, dict):
             raise self.error(f"{label}: KHR_materials_emissive_strength is not an object")
         strength = self.number(strength_ext, "emissiveStrength", 1.0, label)
+        transmission, ior, base = self.glass(mat, pbr, base, label)
         try:
             cache[index] = Material(name, diffuse=np.minimum(base, 1.0),
-                                    emission=emissive * strength, texture=texture)
+                                    emission=emissive * strength, texture=texture,
+                                    transmission=transmission, ior=ior)
         except SceneError as exc:
             raise self.error(str(exc)) from None
         return cache[index]
+
+    def glass(self, mat: dict, pbr: dict, base: np.ndarray, label: str):
+        """(transmission (3,), ior, diffuse (3,)) of a material, from
+        ``KHR_materials_transmission`` and ``KHR_materials_ior``.
+
+        glTF mixes the diffuse lobe and the transmission lobe by
+        ``transmissionFactor`` t, the transmitted light tinted by
+        ``baseColorFactor``: the thin-pane transmittance is ``t * base`` and the
+        diffuse reflectance what is left of it, ``(1 - t) * base``. The
+        ``transmissionTexture`` is not read (its factor is).
+        """
+        ext = mat.get("extensions", {})
+        ext = ext if isinstance(ext, dict) else {}
+        trans, ior = ext.get("KHR_materials_transmission"), ext.get("KHR_materials_ior", {})
+        if not isinstance(ior, dict):
+            raise self.error(f"{label}: KHR_materials_ior is not an object")
+        ior = self.number(ior, "ior", 1.5, label)
+        if trans is None:
+            return np.zeros(3), ior, base
+        if not isinstance(trans, dict):
+            raise self.error(f"{label}: KHR_materials_transmission is not an object")
+        t = self.number(trans, "transmissionFactor", 0.0, label)
+        if not 0.0 <= t <= 1.0:
+            raise self.error(f"{label}: 'transmissionFactor' must lie in [0, 1], got {t}")
+        tint = np.clip(self.number(pbr, "baseColorFactor", [1.0, 1.0, 1.0, 1.0], label,
+                                   size=4)[:3], 0.0, 1.0)
+        return t * tint, ior, (1.0 - t) * base
 
     def texture_info(self, index):
         """(TEXCOORD set, 3 x 3 transform of glTF texture coordinates) of material

@@ -37,7 +37,8 @@ What is read
   included, are skipped). ``Kd`` multiplies the map (the MTL specification;
   1 when a map has no ``Kd``). A map that is missing or cannot be decoded
   warns and the material keeps its ``Kd``; one over 8192 x 8192 pixels is
-  refused. Other MTL statements are ignored.
+  refused. Glass: ``Tf``, ``d``, ``Tr`` and ``Ni`` (:func:`_glass`). Other
+  MTL statements are ignored.
   A material without ``Kd`` or a map gets Material's default reflectance.
 
 Other OBJ statements (``vn``, ``s``, ``l``, ``p``, free-form geometry, ...)
@@ -182,6 +183,43 @@ def _rgb(tokens: list[str], ctx: _Context, keyword: str) -> list[float]:
     return values * 3 if len(values) == 1 else values
 
 
+#: MTL illumination models whose transparency is "glass" or "refraction" (the
+#: MTL specification: 4 glass + ray-traced reflection, 6 refraction + ray
+#: trace, 7 refraction + Fresnel + ray trace, 9 glass without ray trace).
+GLASS_ILLUM = frozenset({4, 6, 7, 9})
+
+
+def _glass(current: dict) -> None:
+    """Turn a material's ``Tf``, ``d``, ``Tr`` and ``Ni`` into ``transmission`` and ``ior``.
+
+    The MTL specification: ``Tf r g b`` is the transmission filter (the
+    fraction of each colour that passes through), used by the transparent
+    illumination models (:data:`GLASS_ILLUM`); ``d`` is the dissolve, 1 opaque
+    (the default) to 0 fully transparent; ``Tr`` (not in the specification,
+    written by many exporters) is ``1 - d``, read only without ``d``; ``Ni``
+    is the optical density (index of refraction). So:
+
+    - ``illum`` 4, 6, 7 or 9 with ``Tf``: transmission ``Tf``;
+    - otherwise, with ``d < 1`` (or ``Tr > 0``): ``(1 - d)`` times ``Tf`` if
+      given; a ``Tf`` without either is ignored (3ds Max writes ``Tf 1 1 1``
+      on every opaque material);
+    - ``Ni`` is the ``ior`` of a transmitting material only (exporters write
+      ``Ni 0`` or ``Ni 1`` on opaque ones).
+    """
+    tf, ni = current.pop("_Tf", None), current.pop("_Ni", None)
+    d, tr = current.pop("_d", None), current.pop("_Tr", None)
+    dissolve = d if d is not None else (1.0 - tr if tr is not None else 1.0)
+    trans = None
+    if current.get("illum") in GLASS_ILLUM and tf is not None:
+        trans = np.asarray(tf, dtype=np.float64)
+    elif dissolve < 1.0:
+        trans = (1.0 - dissolve) * np.asarray(tf if tf is not None else [1.0] * 3)
+    if trans is not None and np.any(trans > 0):
+        current["transmission"] = trans
+        if ni is not None:
+            current["ior"] = ni
+
+
 # map_Kd options and how many arguments each takes (-o, -s, -t: one to three numbers)
 _MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1,
                 "-imfchan": 1, "-mm": 2, "-texres": 1, "-o": 3, "-s": 3, "-t": 3}
@@ -270,6 +308,7 @@ def parse_mtl(text: str, source: str = "<mtl>", texture_dir=None) -> dict[str, M
         if current is None:
             return
         name = current.pop("name")
+        _glass(current)
         if "texture" in current and "diffuse" not in current:
             current["diffuse"] = 1.0        # no Kd: the map alone
         if name in materials:
@@ -309,6 +348,18 @@ def parse_mtl(text: str, source: str = "<mtl>", texture_dir=None) -> dict[str, M
             if not _INT_RE.fullmatch(tokens[0]):
                 raise ctx.error(f"cannot parse 'illum' value {_show(tokens[0])} as an integer")
             current["illum"] = int(tokens[0])
+        elif keyword in ("Tf", "Ni", "d", "Tr"):
+            if keyword == "Tf":
+                current["_Tf"] = _rgb(tokens, ctx, "Tf")
+                continue
+            if keyword == "d" and tokens[:1] == ["-halo"]:
+                tokens = tokens[1:]         # the halo's orientation is not modelled
+            if len(tokens) != 1:
+                raise ctx.error(f"'{keyword}' needs one number, got {len(tokens)}")
+            value = _float(tokens[0], ctx, f"'{keyword}' value")
+            if keyword in ("d", "Tr") and not 0.0 <= value <= 1.0:
+                raise ctx.error(f"'{keyword}' must lie in [0, 1], got {_show(tokens[0])}")
+            current["_" + keyword] = value
         elif keyword == "map_Kd":
             texture = _read_map(_map_file(tokens, ctx), texture_dir, ctx, current["name"])
             if texture is not None:
