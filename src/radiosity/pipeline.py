@@ -387,9 +387,10 @@ def _light_irradiance(scene):
     """``irradiance(mesh, elements)`` of the scene's lights for h-refinement; None without."""
     if not scene.lights:
         return None
-    from .formfactors.direct_light import element_irradiance
+    from .formfactors.direct_light import element_irradiance, patch_transmission
 
-    return lambda mesh, elements: element_irradiance(mesh, scene.lights, elements)
+    return lambda mesh, elements: element_irradiance(
+        mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
 def _light_emission(scene, mesh, timings):
@@ -401,12 +402,14 @@ def _light_emission(scene, mesh, timings):
     """
     if not scene.lights:
         return mesh.patch_emitted_radiosity, lambda b: None
-    from .formfactors.direct_light import element_irradiance, patch_irradiance
+    from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
     from .rays import RayScene
 
     with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
                                          "patches (--patches)"):
-        h_e = element_irradiance(mesh, scene.lights, rays=RayScene(mesh.vertices, mesh.patches))
+        rays = RayScene(mesh.vertices, mesh.patches,
+                        transmission=patch_transmission(scene, mesh))
+        h_e = element_irradiance(mesh, scene.lights, rays=rays)
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
     if mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
@@ -526,7 +529,10 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
-        ray_scene = RayScene(*h.root_mesh())
+        # glass stops links (an occluder like any other) but passes the lights
+        glass = scene.surface_transmission()
+        ray_scene = RayScene(*h.root_mesh(), transmission=None if glass is None
+                             else glass[h.surface[:h.n_roots]])
     roots, _ = leaf_mesh(h, scene, np.arange(h.n_roots))
     _warn_if_silly(scene, roots, settings)
     max_links = ff.max_links if ff.max_links is not None else default_max_links()

@@ -5,7 +5,26 @@ triangulates the cells once (:func:`radiosity.geometry.triangulate_cells`: a
 quad ``abcd`` becomes ``abc`` and ``acd``), remembers which cell each triangle
 came from, and answers three queries:
 nearest hit (:meth:`RayScene.intersect`), any hit (:meth:`RayScene.occluded`)
-and point-to-point visibility (:meth:`RayScene.visible`).
+and point-to-point visibility (:meth:`RayScene.visible`); with glass
+(``transmission``), also the fraction of light that gets through
+(:meth:`RayScene.transmittance`, :meth:`RayScene.transmitted`).
+
+Glass
+-----
+Cells given a ``transmission`` T > 0 are thin panes. The three queries above
+do not change: every cell, glass included, stops a ray there (the form factor
+stages use them, and see glass as an ordinary occluder: docs/glass.md). The
+light queries answer per RGB channel: 0 when an opaque cell lies on the
+segment, else the product of T over the glass cells it crosses. They use two
+more Embree scenes built beside the full one: the opaque cells alone (one
+any-hit query, as :meth:`occluded`) and the glass cells alone, walked hit by
+hit (nearest hit, then on from ``eps`` past it, at most
+:data:`MAX_CROSSINGS` panes). The step of ``eps`` means a pane is crossed once
+even where a ray meets both triangles of a quad at its diagonal. A cell of
+T = 1 in every channel is not there for light (the pipeline gives the back
+copy of a two-sided pane T = 1, so that the pane, two cells back to back
+``1e-6`` of the extent apart, attenuates once). A scene without glass builds
+neither extra scene, and its light queries are its visibility queries.
 
 Conventions
 -----------
@@ -46,6 +65,10 @@ __all__ = ["RayScene"]
 
 _EPS_REL = 1e-5
 
+#: Most glass panes one light query crosses; a ray still meeting glass after
+#: that many is taken as blocked (0).
+MAX_CROSSINGS = 8
+
 #: Threads that trace one large batch of occlusion rays (the machine's cores).
 THREADS = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
               else (os.cpu_count() or 1))
@@ -68,6 +91,9 @@ class RayScene:
         through a shared edge (a quad's diagonal included) cannot slip between
         the two triangles. Slightly slower; on by default since occlusion
         between patches is exactly the case where leaks matter.
+    transmission : (N, 3) array_like, optional
+        Thin-pane transmittance of each cell per RGB channel, in [0, 1]; 0 for
+        opaque cells. None (or all 0): no glass.
 
     Attributes
     ----------
@@ -78,9 +104,12 @@ class RayScene:
         Larger of the bounding-box diagonal and the largest absolute coordinate.
     eps : float
         Default surface offset of :meth:`visible`, ``1e-5 * extent``.
+    has_glass : bool
+        Whether some cell transmits light (the light queries then walk the panes).
     """
 
-    def __init__(self, vertices, cells, *, chunk_size: int = 1 << 20, robust: bool = True):
+    def __init__(self, vertices, cells, *, chunk_size: int = 1 << 20, robust: bool = True,
+                 transmission=None):
         verts = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
         cells = np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 4)
         if len(cells) == 0:
@@ -102,6 +131,27 @@ class RayScene:
         # commit now, so the first query does not pay for the build
         self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32),
                         dists=np.zeros(1, np.float32), query="OCCLUDED")
+        self.has_glass = False
+        if transmission is not None:
+            self._build_glass(transmission, robust)
+
+    def _build_glass(self, transmission, robust) -> None:
+        t = np.asarray(transmission, dtype=np.float64)
+        if t.shape != (self.n_cells, 3):
+            raise ValueError(f"transmission must have shape ({self.n_cells}, 3), got {t.shape}")
+        if not np.all((t >= 0) & (t <= 1)):
+            raise ValueError("transmission must lie in [0, 1]")
+        glass = np.any(t > 0, axis=1)
+        if not glass.any():
+            return
+        self.has_glass = True
+        opaque = ~glass
+        # cells of T = 1 are not there for light: only the others need walking
+        walked = glass & np.any(t < 1, axis=1)
+        kw = dict(chunk_size=self.chunk_size, robust=robust)
+        self._opaque = RayScene(self.vertices, self.cells[opaque], **kw) if opaque.any() else None
+        self._panes = RayScene(self.vertices, self.cells[walked], **kw) if walked.any() else None
+        self._pane_t = t[walked]
 
     # ------------------------------------------------------------------
     @staticmethod
@@ -229,6 +279,79 @@ class RayScene:
             out[sl] = (np.asarray(res) == 0) & (tfar[sl] > 0)
         return out
 
+    def transmittance(self, origins, directions, tfar=np.inf, tnear=0.0) -> np.ndarray:
+        """The fraction of light (N, 3) passing along each ray within ``(tnear, tfar)``.
+
+        Without glass, ``1 - occluded`` in every channel (the same rays and
+        numbers as :meth:`occluded`). With glass: 0 where an opaque cell lies
+        on the segment, else the product of the transmission of the panes it
+        crosses (module notes), 0 past :data:`MAX_CROSSINGS` of them.
+
+        Parameters
+        ----------
+        origins, directions : (N, 3) array_like
+        tfar, tnear : float or (N,) array_like
+            In units of the direction length.
+
+        Returns
+        -------
+        (N, 3) float64
+            In [0, 1], per RGB channel.
+        """
+        if not self.has_glass:
+            free = ~self.occluded(origins, directions, tfar, tnear)
+            return np.repeat(free[:, None].astype(np.float64), 3, axis=1)
+        o, d, tnear, tfar = self._rays(origins, directions, tnear, tfar)
+        n = len(o)
+        out = np.ones((n, 3))
+        if self._opaque is not None:
+            out[self._opaque.occluded(o, d, tfar, tnear)] = 0.0
+        if self._panes is None:
+            return out
+        live = np.flatnonzero(out[:, 0] > 0)
+        # the step past a pane, in units of each ray's direction length
+        step = self.eps / np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+        near = tnear.astype(np.float64).copy()
+        for _ in range(MAX_CROSSINGS + 1):
+            if len(live) == 0:
+                break
+            cell, t, _ = self._panes.intersect(o[live], d[live], near[live], tfar[live])
+            hit = cell >= 0
+            live, cell, t = live[hit], cell[hit], t[hit]
+            out[live] *= self._pane_t[cell]
+            near[live] = t + step[live]
+        out[live] = 0.0          # still meeting glass after MAX_CROSSINGS panes
+        return out
+
+    def _segments(self, points_a, points_b, normals_a, normals_b, eps):
+        """Lifted segments of :meth:`visible`: origins, unit directions, tnear, tfar, eps."""
+        eps = self.eps if eps is None else float(eps)
+        a = np.asarray(points_a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(points_b, dtype=np.float64).reshape(-1, 3)
+        a, b = np.broadcast_arrays(a, b)
+        tnear = 0.0
+        if normals_a is not None:
+            a = a + eps * np.asarray(normals_a, dtype=np.float64).reshape(-1, 3)
+        else:
+            tnear = eps
+        if normals_b is not None:
+            b = b + eps * np.asarray(normals_b, dtype=np.float64).reshape(-1, 3)
+        d = b - a
+        length = np.linalg.norm(d, axis=1)
+        unit = d / np.maximum(length, 1e-300)[:, None]
+        return a, unit, tnear, length - eps
+
+    def transmitted(self, points_a, points_b, normals_a=None, normals_b=None,
+                    eps=None) -> np.ndarray:
+        """:meth:`visible` as a fraction of light (N, 3): :meth:`transmittance` of the
+        same lifted segments (coincident points pass everything)."""
+        a, unit, tnear, tfar = self._segments(points_a, points_b, normals_a, normals_b, eps)
+        out = np.ones((len(a), 3))
+        live = tfar > tnear
+        if np.any(live):
+            out[live] = self.transmittance(a[live], unit[live], tfar[live], tnear)
+        return out
+
     def visible(self, points_a, points_b, normals_a=None, normals_b=None, eps=None) -> np.ndarray:
         """Whether the segment between each pair of surface points is unobstructed.
 
@@ -254,21 +377,7 @@ class RayScene:
             True when nothing lies between the lifted end points. Coincident
             points are visible.
         """
-        eps = self.eps if eps is None else float(eps)
-        a = np.asarray(points_a, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(points_b, dtype=np.float64).reshape(-1, 3)
-        a, b = np.broadcast_arrays(a, b)
-        tnear = 0.0
-        if normals_a is not None:
-            a = a + eps * np.asarray(normals_a, dtype=np.float64).reshape(-1, 3)
-        else:
-            tnear = eps
-        if normals_b is not None:
-            b = b + eps * np.asarray(normals_b, dtype=np.float64).reshape(-1, 3)
-        d = b - a
-        length = np.linalg.norm(d, axis=1)
-        unit = d / np.maximum(length, 1e-300)[:, None]
-        tfar = length - eps
+        a, unit, tnear, tfar = self._segments(points_a, points_b, normals_a, normals_b, eps)
         vis = np.ones(len(a), dtype=bool)
         live = tfar > tnear
         if np.any(live):

@@ -17,8 +17,10 @@ At a receiver point x with front normal n:
 - directional light travelling along d, irradiance E (W m^-2):
   ``H = E cos(theta)``, cos(theta) = -n . d;
 
-each times the visibility of the light from x (0 or 1), and 0 where the light
-is behind the surface (one-sided surfaces: the back is black).
+each times the visibility of the light from x (0 or 1; through glass, the
+product of the panes' transmission, per channel:
+:meth:`radiosity.rays.RayScene.transmitted`), and 0 where the light is behind
+the surface (one-sided surfaces: the back is black).
 
 A cell's value is the area mean of H over it, by a midpoint rule on an
 ``samples`` x ``samples`` grid of its bilinear parameterisation (a triangle is
@@ -45,7 +47,7 @@ from ..lights import DirectionalLight, SpotLight
 from ..sky import Sky
 from .sky_light import sky_cell_irradiance, sky_point_irradiance
 
-__all__ = ["cell_samples", "point_irradiance", "cell_irradiance", "cell_irradiance_spread",
+__all__ = ["cell_samples", "point_irradiance", "patch_transmission", "cell_irradiance", "cell_irradiance_spread",
            "element_irradiance", "patch_irradiance", "DEFAULT_SAMPLES"]
 
 #: Grid points along each side of a cell (samples**2 points per cell and light).
@@ -161,13 +163,22 @@ def point_irradiance(points, normals, lights, rays) -> np.ndarray:
         lit = np.nonzero(factor > 0)[0]
         if len(lit) == 0:
             continue
+        value = np.asarray(light.irradiance if towards is not None else light.intensity)
+        if getattr(rays, "has_glass", False):
+            # through glass: the fraction of the light its panes pass, per channel
+            if position is not None:
+                passed = rays.transmitted(points[lit], position[None, :], normals_a=normals[lit])
+            else:
+                origin = points[lit] + rays.eps * normals[lit]
+                passed = rays.transmittance(origin, np.broadcast_to(towards, origin.shape))
+            out[lit] += factor[lit, None] * passed * value[None, :]
+            continue
         if position is not None:
             seen = rays.visible(points[lit], position[None, :], normals_a=normals[lit])
         else:
             origin = points[lit] + rays.eps * normals[lit]
             seen = ~rays.occluded(origin, np.broadcast_to(towards, origin.shape))
         lit = lit[seen]
-        value = np.asarray(light.irradiance if towards is not None else light.intensity)
         out[lit] += factor[lit, None] * value[None, :]
     return out
 
@@ -245,13 +256,25 @@ def cell_irradiance_spread(vertices, cells, normals, lights, rays, *,
     return mean, spread
 
 
-def _ray_scene(mesh):
+def _ray_scene(mesh, transmission=None):
     from ..rays import RayScene
-    return RayScene(mesh.vertices, mesh.patches)
+    return RayScene(mesh.vertices, mesh.patches, transmission=transmission)
+
+
+def patch_transmission(scene, mesh) -> np.ndarray | None:
+    """(P, 3) thin-pane transmission of each of ``mesh``'s patches, from its surface's
+    material (:meth:`radiosity.scene.Scene.surface_transmission`); None without glass.
+    The ``transmission`` of a :class:`radiosity.rays.RayScene` over ``mesh.patches``."""
+    per_surface = scene.surface_transmission()
+    if per_surface is None:
+        return None
+    index = {s.name: k for k, s in enumerate(scene.surfaces)}
+    t = np.array([per_surface[index[name]] for name in mesh.surface_names]).reshape(-1, 3)
+    return t[mesh.patch_surface]
 
 
 def element_irradiance(mesh, lights, elements=None, *, rays=None,
-                       samples: int = DEFAULT_SAMPLES) -> np.ndarray:
+                       samples: int = DEFAULT_SAMPLES, transmission=None) -> np.ndarray:
     """Area-mean direct irradiance (n, 3) of a mesh's elements from ``lights``.
 
     Parameters
@@ -264,6 +287,9 @@ def element_irradiance(mesh, lights, elements=None, *, rays=None,
         Default: one built over the mesh's patches.
     samples : int
         Grid points along each side of an element.
+    transmission : (P, 3) array_like, optional
+        Per patch, for the ray scene built when ``rays`` is not given
+        (:func:`patch_transmission`); None: no glass.
 
     Returns
     -------
@@ -275,7 +301,7 @@ def element_irradiance(mesh, lights, elements=None, *, rays=None,
     elements = np.asarray(elements, dtype=np.int64)
     if not lights or len(elements) == 0:
         return np.zeros((len(elements), 3))
-    rays = _ray_scene(mesh) if rays is None else rays
+    rays = _ray_scene(mesh, transmission) if rays is None else rays
     return cell_irradiance(mesh.vertices, mesh.elements[elements],
                            mesh.element_normal[elements], lights, rays, samples=samples)
 

@@ -5,7 +5,8 @@ At a receiver point x with front normal n the sky sends
     H(x) = integral over the hemisphere about n of L(w) V(x, w) cos(theta) dw,
 
 V = 1 when a ray from x along w leaves the scene without meeting a surface
-(either side: backs are opaque), L the sky's radiance (the ground's below the
+(either side: backs are opaque; through glass, the product of the panes'
+transmission per channel, :meth:`radiosity.rays.RayScene.transmittance`), L the sky's radiance (the ground's below the
 horizon). It is estimated by cosine-weighted directions, so that
 ``H = pi / N sum_k L(w_k) V(x, w_k)``, with shadow rays through the one Embree
 gateway (:class:`radiosity.rays.RayScene`).
@@ -92,14 +93,30 @@ def _estimate(points, normals, strata, m, sky, rays, rng):
     up = w[:, 1] > 0
     # under a black ground a ray below the horizon sees nothing whatever it meets
     traced = np.nonzero(up)[0] if sky.ground == 0 else np.arange(len(w))
-    free = np.zeros(len(w), dtype=bool)
     origin = np.repeat(points + rays.eps * normals, n_dir, axis=0)
+    if getattr(rays, "has_glass", False):
+        return _estimate_glass(w, up, traced, origin, n_pts, n_dir, sky, rays)
+    free = np.zeros(len(w), dtype=bool)
     free[traced] = ~rays.occluded(origin[traced], w[traced])
     sky_part = np.where(free & up, sky.relative(w), 0.0).reshape(n_pts, n_dir).mean(axis=1)
     out = math.pi * sky_part[:, None] * np.asarray(sky.zenith)[None, :]
     if sky.ground > 0:
         ground = (free & ~up).reshape(n_pts, n_dir).mean(axis=1)
         out += math.pi * ground[:, None] * sky.ground_radiance[None, :]
+    return out
+
+
+def _estimate_glass(w, up, traced, origin, n_pts, n_dir, sky, rays):
+    """:func:`_estimate`'s sum with each direction weighted by what its panes pass (per
+    channel) rather than 0 or 1."""
+    passed = np.zeros((len(w), 3))
+    passed[traced] = rays.transmittance(origin[traced], w[traced])
+    rel = np.where(up, sky.relative(w), 0.0)
+    sky_part = (passed * rel[:, None]).reshape(n_pts, n_dir, 3).mean(axis=1)
+    out = math.pi * sky_part * np.asarray(sky.zenith)[None, :]
+    if sky.ground > 0:
+        ground = (passed * (~up)[:, None]).reshape(n_pts, n_dir, 3).mean(axis=1)
+        out += math.pi * ground * sky.ground_radiance[None, :]
     return out
 
 
