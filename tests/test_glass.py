@@ -4,7 +4,6 @@ the view pass and the energy balance."""
 from __future__ import annotations
 
 import base64
-import math
 
 import numpy as np
 import pytest
@@ -15,8 +14,11 @@ from radiosity.formfactors.sky_light import sky_point_irradiance
 from radiosity.io.gltf import parse_gltf
 from radiosity.io.obj import parse_mtl
 from radiosity.lights import PointLight
+from radiosity.meshing import mesh_scene
+from radiosity.raster import render_image
+from radiosity.raster.specular import pane_reflectance, specular_image
 from radiosity.rays import RayScene
-from radiosity.scene import Material
+from radiosity.scene import Camera, Material, Scene, Surface, expand_two_sided
 from radiosity.sky import Sky
 
 
@@ -174,3 +176,58 @@ def test_the_sky_through_a_glazed_window_is_t_times_the_opening():
     h_glazed = sky_point_irradiance(pts, n, sky, glazed)
     assert np.all(h_open > 0)
     assert np.allclose(h_glazed, h_open * np.array([0.7, 0.8, 0.9]), rtol=1e-12)
+
+
+# --------------------------------------------------------------------------- view pass
+
+def _wall(name, mat, z, half, facing):
+    """A square at depth z, half-side ``half``, front facing +z (facing=1) or -z."""
+    c = [[-half, -half, z], [half, -half, z], [half, half, z], [-half, half, z]]
+    return Surface.from_polygons(name, mat, [c if facing > 0 else c[::-1]])
+
+
+def _view_scene(transmission, two_sided=False):
+    mats = {"object": Material("object", diffuse=0.0, emission=(2.0, 3.0, 4.0)),
+            "behind_camera": Material("behind_camera", diffuse=0.0, emission=(5.0, 5.0, 5.0)),
+            "glass": Material("glass", diffuse=0.0, transmission=transmission, ior=1.5)}
+    pane = _wall("pane", "glass", -1.0, 1.0, 1)
+    pane.two_sided = two_sided
+    scene = Scene([_wall("object", "object", -3.0, 3.0, 1), pane,
+                   _wall("behind_camera", "behind_camera", 1.0, 5.0, -1)], mats)
+    return expand_two_sided(scene)
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_an_object_behind_a_pane_shows_t_times_its_radiance_plus_the_fresnel_reflection(
+        two_sided):
+    scene = _view_scene((0.8, 0.7, 0.6), two_sided)
+    mesh = mesh_scene(scene, patches=len(scene.surfaces))
+    radiance = mesh.emitted_radiance[mesh.element_surface]        # the emitters' L, 0 elsewhere
+    cam = Camera((0.0, 0, 0), (0.0, 0, -1), fov=20.0, width=9, height=9)
+    diffuse = render_image(cam, mesh.vertices, mesh.elements, None, spp=1, flat_values=radiance)
+    image = diffuse + specular_image(scene, mesh, radiance, cam, spp=1, interpolation="flat")
+    r0 = 0.04                                      # ((1.5 - 1) / (1.5 + 1))^2, one face
+    pane_r = 2 * r0 / (1 + r0)
+    expected = np.array([0.8, 0.7, 0.6]) * [2.0, 3.0, 4.0] + pane_r * 5.0
+    # the centre pixel looks straight through the pane (all 9 pixels are within 5 degrees)
+    assert np.allclose(image[4, 4], expected, rtol=1e-3)
+    assert np.allclose(image, expected, rtol=2e-2)
+    assert pane_reflectance([1.0], 1.5)[0] == pytest.approx(pane_r)
+
+
+def test_a_clear_pane_of_t_zero_is_a_fresnel_reflector_hiding_what_is_behind():
+    scene = _view_scene(0.0)
+    assert not scene.materials["glass"].is_transmitting
+    mesh = mesh_scene(scene, patches=len(scene.surfaces))
+    radiance = mesh.emitted_radiance[mesh.element_surface]
+    cam = Camera((0.0, 0, 0), (0.0, 0, -1), fov=20.0, width=5, height=5)
+    image = render_image(cam, mesh.vertices, mesh.elements, None, spp=1, flat_values=radiance) \
+        + specular_image(scene, mesh, radiance, cam, spp=1, interpolation="flat")
+    assert np.all(image == 0)        # a black opaque pane: nothing behind shows
+
+
+def test_pane_reflectance_is_the_slab_sum_of_fresnel_and_one_at_grazing():
+    c = np.linspace(0.0, 1.0, 11)
+    r = pane_reflectance(c, 1.5)
+    assert r[0] == pytest.approx(1.0) and np.all(np.diff(r) <= 1e-15)
+    assert np.allclose(pane_reflectance(c, 1.0), np.where(c > 0, 0.0, 1.0))

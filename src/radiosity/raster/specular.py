@@ -27,7 +27,19 @@ vertices of :func:`radiosity.shading.vertex_values`, exactly what the
 rasterizer draws there; flat: the element's value), which includes emission, so
 highlights of the lights come out by themselves; plus, when the surface hit is
 specular too, its own specular term, recursively, up to ``max_depth``
-reflections. Misses (sky) and backs of surfaces see black.
+reflections. Misses see the scene's sky (:meth:`radiosity.sky.Sky.radiance`)
+when it has one, else black; backs of surfaces see black.
+
+**Glass** (a material with ``transmission`` T > 0, thin panes: docs/glass.md)
+is met from either side. A ray that hits it splits in two: the reflection in
+the mirror direction, of weight the pane's Fresnel reflectance
+(:func:`pane_reflectance`, from ``ior``), and the view straight through the
+pane (no refraction offset), of weight ``min(T, 1 - R)``; both leave ``eps``
+off the pane along its normal, on their own side, so a two-sided pane's two
+cells are crossed as one. The pane's own diffuse radiance is what the
+rasterizer (or the hit shader, further along a path) draws there. Each pane
+on a path counts one of ``max_depth``. ``Ks`` and ``Ns`` of a glass material
+are not used (its reflection is the Fresnel one).
 """
 
 from __future__ import annotations
@@ -43,7 +55,7 @@ from .camera import Projection
 from .rasterize import SUBPIXEL_BITS, sample_offsets
 
 __all__ = ["specular_image", "has_specular", "specular_kind", "MIRROR_SHININESS",
-           "MIRROR_ILLUM", "NO_SPECULAR_ILLUM"]
+           "MIRROR_ILLUM", "NO_SPECULAR_ILLUM", "pane_reflectance"]
 
 MIRROR_SHININESS = 1000.0
 """``Ns`` at or above this is a perfect mirror (1000 is the top of the MTL range)."""
@@ -57,13 +69,17 @@ _CHUNK = 1 << 15           # primary samples per batch: bounds the glossy rays i
 
 
 def specular_kind(material) -> str | None:
-    """How a material reflects specularly: ``"mirror"``, ``"glossy"`` or None.
+    """How a material reflects specularly: ``"glass"``, ``"mirror"``, ``"glossy"`` or None.
+
+    ``"glass"`` for any transmitting material (``Material.transmission`` > 0).
 
     None when ``Ks`` is zero in every channel or ``illum`` is 0 or 1 (MTL:
     colour and ambient only, no highlights); ``"mirror"`` for ``illum`` 3 or 5
     (reflection by ray tracing) or ``Ns >= MIRROR_SHININESS``; otherwise
     ``"glossy"``, a Phong lobe of exponent ``Ns``.
     """
+    if getattr(material, "is_transmitting", False):
+        return "glass"
     if not np.any(np.asarray(material.specular) > 0):
         return None
     if material.illum in NO_SPECULAR_ILLUM:
@@ -94,13 +110,73 @@ def _element_materials(scene, mesh):
             raise RadiosityError(f"mesh surface '{mesh.surface_names[s]}' uses material "
                                  f"'{name}', which the scene does not define") from None
         kind = specular_kind(mat)
-        if kind is not None:
+        if kind is not None and kind != "glass":        # glass: _element_glass
             ks[s] = mat.specular
             shin[s] = mat.shininess
             spec[s] = True
             mirror[s] = kind == "mirror"
     es = mesh.element_surface
     return ks[es], shin[es], spec[es], mirror[es]
+
+
+def pane_reflectance(cos_i, ior) -> np.ndarray:
+    """Fresnel reflectance of a thin pane, both faces, for incidence cosines ``cos_i``.
+
+    The unpolarised Fresnel reflectance R of one air-glass face (exact
+    dielectric formula, ``ior`` n), summed over the light bouncing between the
+    two faces of a non-absorbing slab: ``2 R / (1 + R)``; 0.077 at normal
+    incidence for n = 1.5, 1 at grazing.
+
+    Parameters
+    ----------
+    cos_i : (N,) array_like
+        |cos| of the angle between the ray and the pane's normal.
+    ior : float or (N,) array_like
+
+    Returns
+    -------
+    (N,) float64
+    """
+    c = np.clip(np.abs(np.asarray(cos_i, dtype=np.float64)), 0.0, 1.0)
+    n = np.asarray(ior, dtype=np.float64)
+    sin_t2 = (1.0 - c * c) / (n * n)
+    ct = np.sqrt(np.maximum(0.0, 1.0 - sin_t2))
+    rs = ((c - n * ct) / np.maximum(c + n * ct, 1e-300)) ** 2
+    rp = ((ct - n * c) / np.maximum(ct + n * c, 1e-300)) ** 2
+    r = np.where(c > 0, 0.5 * (rs + rp), 1.0)
+    return 2 * r / (1 + r)
+
+
+def _element_glass(scene, mesh):
+    """Per element: is_glass (E,), transmission (E, 3), ior (E,)."""
+    ns = len(mesh.surface_names)
+    glass = np.zeros(ns, dtype=bool)
+    trans = np.zeros((ns, 3))
+    ior = np.ones(ns)
+    for s, name in enumerate(mesh.surface_materials):
+        mat = scene.materials.get(name)
+        if mat is not None and getattr(mat, "is_transmitting", False):
+            glass[s], trans[s], ior[s] = True, mat.transmission, mat.ior
+    es = mesh.element_surface
+    return glass[es], trans[es], ior[es]
+
+
+def _glass_split(o, d, t, normal, trans, ior, wgt, eps):
+    """The two rays of each ray hitting a pane (module notes): origins, directions, weights
+    (2 N, 3) and the source row of each, reflections first."""
+    n = normal.copy()
+    dn = np.einsum("ij,ij->i", d, n)
+    n[dn > 0] *= -1.0                     # the normal on the side the ray came from
+    dn = -np.abs(dn)
+    hit = o + t[:, None] * d
+    r = pane_reflectance(-dn, ior)
+    refl = d - 2.0 * dn[:, None] * n
+    refl /= np.linalg.norm(refl, axis=1, keepdims=True)
+    o2 = np.concatenate([hit + eps * n, hit - eps * n])
+    d2 = np.concatenate([refl, d])
+    w2 = np.concatenate([wgt * r[:, None], wgt * np.minimum(trans, (1.0 - r)[:, None])])
+    src = np.concatenate([np.arange(len(o)), np.arange(len(o))])
+    return o2, d2, w2, src
 
 
 def _shading_table(mesh, element_radiance, interpolation, crease_angle_deg):
@@ -323,7 +399,8 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
     h, w = proj.height, proj.width
     image = np.zeros((h * w, 3))
     ks, shin, spec, mirror = _element_materials(scene, mesh)
-    if int(max_depth) == 0 or not spec.any():
+    glass, trans, ior = _element_glass(scene, mesh)
+    if int(max_depth) == 0 or not (spec.any() or glass.any()):
         return image.reshape(h, w, 3).astype(np.float32)
 
     if ray_scene is None:
@@ -338,6 +415,7 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
                                                          crease_angle_deg)
     rng = np.random.default_rng(seed)
     k_glossy = int(glossy_samples)
+    sky = getattr(scene, "sky", None)
 
     # The rasterizer samples at offsets snapped to its 1/2^SUBPIXEL_BITS pixel grid.
     sub = 1 << SUBPIXEL_BITS
@@ -354,12 +432,20 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
         wgt = np.full((len(idx), 3), 1.0 / ns)
         branched = np.zeros(len(idx), dtype=bool)
         for _ in range(int(max_depth)):
-            # reflect where a ray met the front of a specular element
-            live = front & spec[np.maximum(cell, 0)]
+            # reflect where a ray met the front of a specular element; split at glass
+            pane = (cell >= 0) & glass[np.maximum(cell, 0)]
+            live = (front & spec[np.maximum(cell, 0)]) | pane
             if not live.any():
                 break
-            cell, t, d, o, wgt, pix, branched = (x[live] for x in
-                                                  (cell, t, d, o, wgt, pix, branched))
+            cell, t, d, o, wgt, pix, branched, pane = (
+                x[live] for x in (cell, t, d, o, wgt, pix, branched, pane))
+            if pane.any():
+                go, gd, gw, gs = _glass_split(o[pane], d[pane], t[pane], normal[cell[pane]],
+                                              trans[cell[pane]], ior[cell[pane]], wgt[pane],
+                                              eps)
+                gpix, gbr = pix[pane][gs], branched[pane][gs]
+                cell, t, d, o, wgt, pix, branched = (
+                    x[~pane] for x in (cell, t, d, o, wgt, pix, branched))
             glossy = ~mirror[cell]
             split = glossy & ~branched      # a path's first glossy reflection branches
             reps = np.where(split, k_glossy, 1).astype(np.int64)
@@ -373,8 +459,15 @@ def specular_image(scene, mesh, element_radiance, camera, *, spp: int = 4, max_d
             o, d, wgt, src = o2[:m], d2[:m], w2[:m], src[:m]
             pix = pix[src]
             branched = (branched | glossy)[src]
+            if pane.any():
+                o, d, wgt = np.concatenate([o, go]), np.concatenate([d, gd]), \
+                    np.concatenate([wgt, gw])
+                pix, branched = np.concatenate([pix, gpix]), np.concatenate([branched, gbr])
             cell, t, front = ray_scene.intersect(o, d)
-            # misses (the sky) and backs of surfaces see black
+            # backs of surfaces see black, misses the sky (black without one)
             _gather(image, pix[front], wgt[front], cell[front], o[front], d[front], t[front],
                     sh_cells, sh_verts, sh_values, flat)
+            if sky is not None and np.any(cell < 0):
+                miss = cell < 0
+                np.add.at(image, pix[miss], wgt[miss] * sky.radiance(d[miss]))
     return image.reshape(h, w, 3).astype(np.float32)
