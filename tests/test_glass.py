@@ -4,6 +4,7 @@ the view pass and the energy balance."""
 from __future__ import annotations
 
 import base64
+import math
 
 import numpy as np
 import pytest
@@ -231,3 +232,42 @@ def test_pane_reflectance_is_the_slab_sum_of_fresnel_and_one_at_grazing():
     r = pane_reflectance(c, 1.5)
     assert r[0] == pytest.approx(1.0) and np.all(np.diff(r) <= 1e-15)
     assert np.allclose(pane_reflectance(c, 1.0), np.where(c > 0, 0.0, 1.0))
+
+
+# --------------------------------------------------------------------------- energy
+
+@pytest.mark.parametrize("method", ["hemicube", pytest.param("exact", marks=pytest.mark.slow)])
+def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method):
+    from radiosity.formfactors.direct_light import (element_irradiance, patch_irradiance,
+                                                    patch_transmission)
+    from radiosity.pipeline import Settings, solve_scene
+
+    rho, intensity, t = 0.6, 2.0, np.array([0.8, 0.6, 0.4])
+    P = lambda *v: tuple(np.array(v, float))  # noqa: E731
+    faces = {"floor": [P(0, 0, 0), P(0, 0, 1), P(1, 0, 1), P(1, 0, 0)],
+             "ceiling": [P(0, 1, 0), P(1, 1, 0), P(1, 1, 1), P(0, 1, 1)],
+             "left": [P(0, 0, 0), P(0, 1, 0), P(0, 1, 1), P(0, 0, 1)],
+             "right": [P(1, 0, 0), P(1, 0, 1), P(1, 1, 1), P(1, 1, 0)],
+             "back": [P(0, 0, 1), P(0, 1, 1), P(1, 1, 1), P(1, 0, 1)],
+             "front": [P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0)]}
+    surfaces = [Surface.from_polygons(k, "m", [f]) for k, f in faces.items()]
+    surfaces.append(Surface.from_polygons(
+        "pane", "glass", [[P(0.2, 0.4, 0.2), P(0.2, 0.4, 0.8), P(0.8, 0.4, 0.8),
+                           P(0.8, 0.4, 0.2)]], two_sided=True))
+    mats = {"m": Material("m", diffuse=rho),
+            "glass": Material("glass", diffuse=0.1, transmission=t)}
+    sc = Scene(surfaces, mats, lights=(PointLight((0.5, 0.7, 0.5), intensity),))
+    r = solve_scene(sc, Settings(patches=300, method=method, tol=1e-10))
+    m = r.mesh
+    h = patch_irradiance(m, element_irradiance(m, sc.lights,
+                                               transmission=patch_transmission(r.scene, m)))
+    trans = patch_transmission(r.scene, m)
+    refl = m.patch_reflectance
+    # B = rho (H + G): a patch takes in H + G = B / rho and absorbs (1 - rho) of it,
+    # except the direct light a pane passes on, T H, which the patches behind it take in
+    absorbed = (m.patch_area[:, None] * ((1 - refl) / refl * r.patch_radiosity
+                                          - trans * h)).sum(axis=0)
+    assert absorbed == pytest.approx(np.full(3, 4 * math.pi * intensity), rel=0.01)
+    # the pane does pass light: the floor under it is lit by T of the light
+    floor = m.patch_surface == m.surface_names.index("floor")
+    assert np.all(h[floor].max(axis=0) > 0)
