@@ -971,3 +971,32 @@ def test_a_double_sided_plate_between_two_lamps_is_lit_on_each_side():
     F = parallel_rectangles(1.0, 1.0, 0.5)
     assert L["plate"] == pytest.approx(np.full(3, 0.6 * 2.0 * F), rel=2e-3)
     assert L["plate (back)"] == pytest.approx(np.full(3, 0.6 * 0.5 * F), rel=2e-3)
+
+
+def test_normals_are_read_per_corner_and_bent_by_a_non_uniform_scale():
+    g = Gltf()
+    g.material()
+    prim = g.primitive()
+    # a tilted normal on the square (the shading normal is the file's, not the facet's)
+    n = np.tile(np.array([[1.0, 0.0, 1.0]]) / np.sqrt(2), (4, 1)).astype("<f4")
+    prim["attributes"]["NORMAL"] = g.accessor(n, 5126, "VEC3")
+    g.node(name="square", mesh=g.mesh(prim), scale=[2.0, 1.0, 1.0])
+    scene = parse_gltf(g.finish())
+    got = scene.surfaces[0].normals
+    assert got.shape == (6, 3)
+    # positions stretch 2x in x: a normal (1, 0, 1) goes by the inverse transpose to (1/2, 0, 1)
+    want = np.array([0.5, 0.0, 1.0]) / np.linalg.norm([0.5, 0.0, 1.0])
+    assert np.allclose(got, want)
+
+
+def test_zero_normals_leave_the_surface_smoothed_with_a_warning():
+    g = Gltf()
+    g.material()
+    prim = g.primitive()
+    prim["attributes"]["NORMAL"] = g.accessor(np.zeros((4, 3), "<f4"), 5126, "VEC3")
+    g.node(name="square", mesh=g.mesh(prim))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = parse_gltf(g.finish())
+    assert scene.surfaces[0].normals is None
+    assert any("NORMAL has zero vectors" in str(w.message) for w in caught)

@@ -33,7 +33,9 @@ What is read
   ``metallicFactor`` and ``roughnessFactor`` split the base colour into the
   solve's diffuse reflectance and the view pass's specular colour and
   exponent (:func:`metal_rough`); a ``baseColorTexture`` scales the diffuse
-  part only. Normal, occlusion and metallic-roughness textures are not used.
+  part only. ``NORMAL`` gives the view pass's shading normals (by the node's
+  inverse transpose; zero ones: smoothed instead). Normal, occlusion and
+  metallic-roughness textures are not used.
   ``KHR_materials_transmission`` (``transmissionFactor`` t)
   makes a thin glass pane of transmittance ``t * baseColorFactor`` and diffuse
   reflectance ``(1 - t) * baseColorFactor``; ``KHR_materials_ior`` gives its
@@ -872,21 +874,26 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
         base_name = node_name or mesh_name or f"node{index}"
         # group this node's triangles by material, keeping first-use order
         by_material: dict = {}
-        for mat_index, positions, tris, uv in prims:
-            by_material.setdefault(mat_index, []).append((positions, tris, uv))
+        for mat_index, positions, tris, uv, normal in prims:
+            by_material.setdefault(mat_index, []).append((positions, tris, uv, normal))
         mirrored = np.linalg.det(world[:3, :3]) < 0
         for mat_index, parts in by_material.items():
             mat = reader.material(mat_index, material_names, materials)
             surf_name = f"{base_name}.{mat.name}" if len(by_material) > 1 else base_name
             surf_name = _unique(surf_name, surface_names)
             # every instance is a copy: vertices and triangles, and the Surface's own
-            reader.charge(2 * 24 * sum(len(p) + len(t) for p, t, _ in parts),
+            reader.charge(2 * 24 * sum(len(p) + len(t) for p, t, _, _ in parts),
                           f"{label} (an instance of meshes[{node['mesh']}])")
-            verts, tris, uvs, shift = [], [], [], 0
-            for positions, t, uv in parts:
+            verts, tris, uvs, nrms, shift = [], [], [], [], 0
+            # normals go by the inverse transpose (a non-uniform scale bends them)
+            normal_matrix = np.linalg.inv(world[:3, :3]).T if np.linalg.det(world[:3, :3]) \
+                else None
+            for positions, t, uv, normal in parts:
                 verts.append(positions @ world[:3, :3].T + world[:3, 3])
                 tris.append((t[:, ::-1] if mirrored else t) + shift)
                 uvs.append(uv)
+                nrms.append(None if normal is None or normal_matrix is None
+                            else normal @ normal_matrix.T)
                 shift += len(positions)
             vertices = np.concatenate(verts)
             corner_uv = None
@@ -896,6 +903,14 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
                 warnings.warn(f"{reader.source}: {label}: some primitives of material "
                               f"'{mat.name}' have no texture coordinates; its surface shows "
                               "the material's colour", stacklevel=3)
+            corner_normals = None
+            if all(n is not None for n in nrms):
+                corner_normals = np.concatenate(nrms)[np.concatenate(tris).reshape(-1)]
+                if not np.all(np.linalg.norm(corner_normals, axis=1) > 0):
+                    warnings.warn(f"{reader.source}: {label}: NORMAL has zero vectors; the "
+                                  f"reflections of '{surf_name}' use smoothed normals",
+                                  stacklevel=3)
+                    corner_normals = None
             if not np.all(np.isfinite(vertices)):
                 raise reader.error(f"{label}: vertex positions are NaN or infinite")
             try:
@@ -903,7 +918,8 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
                     surf_name, mat.name, vertices, np.concatenate(tris),
                     two_sided=reader.double_sided(mat_index))
                 surface.uv = corner_uv
-                surface.__post_init__()          # checks the coordinates
+                surface.normals = corner_normals
+                surface.__post_init__()          # checks the coordinates and normals
                 surfaces.append(surface)
             except SceneError as exc:
                 raise reader.error(str(exc)) from None
@@ -977,7 +993,17 @@ def _mesh_primitives(reader: _Reader, mesh_index, mesh: dict, cache: dict) -> li
             uv = np.stack([st[:, 0], 1.0 - st[:, 1]], axis=1)     # glTF's v runs down
             if not np.all(np.isfinite(uv)):
                 raise reader.error(f"{label}: TEXCOORD_{tex[0]} contains NaN or infinity")
-        out.append((mat, positions, tris, uv))
+        normal = None
+        if "NORMAL" in attrs:
+            raw = reader.accessor(attrs["NORMAL"], f"{label} NORMAL", types=("VEC3",))
+            if len(raw) != len(positions):
+                raise reader.error(f"{label}: NORMAL has {len(raw)} entries for "
+                                   f"{len(positions)} positions")
+            reader.charge(raw.size * 8, f"{label} NORMAL")
+            normal = raw.astype(np.float64) if raw.dtype.kind == "f" else _denormalize(raw)
+            if not np.all(np.isfinite(normal)):
+                raise reader.error(f"{label}: NORMAL contains NaN or infinity")
+        out.append((mat, positions, tris, uv, normal))
     cache[mesh_index] = out
     return out
 
