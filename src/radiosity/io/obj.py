@@ -471,23 +471,29 @@ def _bulk_numbers(text: bytes, dtype) -> np.ndarray | None:
             return None
 
 
-def _bulk_vertices(lines: list[str]) -> np.ndarray | None:
-    """(V, 3) positions of plain ``v`` lines, all with three values or all with six
-    (a colour, ignored); None otherwise."""
-    if not lines:
-        return np.zeros((0, 3))
-    got = _bulk_bytes(lines, _V_CHARS)
+def _bulk_rows(lines: list[str], allowed: np.ndarray, keyword: bytes, widths):
+    """The numbers of plain ``keyword`` lines, (N, width), all lines with the same
+    count, one of ``widths``; None otherwise (or where one is not finite)."""
+    got = _bulk_bytes(lines, allowed)
     if got is None:
         return None
     block, _, _, counts = got
     width = int(counts[0]) - 1
-    if width not in (3, 4, 6) or np.any(counts != width + 1):
+    if width not in widths or np.any(counts != width + 1):
         return None
-    values = _bulk_numbers(block.replace(b"v", b" "), np.float64)
-    if values is None or len(values) != width * len(lines):
+    values = _bulk_numbers(block.replace(keyword, b" " * len(keyword)), np.float64)
+    if values is None or len(values) != width * len(lines) or not np.all(np.isfinite(values)):
         return None
-    values = values.reshape(-1, width)[:, :3]
-    return np.ascontiguousarray(values) if np.all(np.isfinite(values)) else None
+    return values.reshape(-1, width)
+
+
+def _bulk_vertices(lines: list[str]) -> np.ndarray | None:
+    """(V, 3) positions of plain ``v`` lines, all with three values, or all with four
+    (a weight) or six (a colour), ignored; None otherwise."""
+    if not lines:
+        return np.zeros((0, 3))
+    rows = _bulk_rows(lines, _V_CHARS, b"v", (3, 4, 6))
+    return None if rows is None else np.ascontiguousarray(rows[:, :3])
 
 
 def _bulk_texcoords(lines: list[str]) -> np.ndarray | None:
@@ -495,33 +501,19 @@ def _bulk_texcoords(lines: list[str]) -> np.ndarray | None:
     values (``v`` 0 where missing, ``w`` ignored); None otherwise."""
     if not lines:
         return np.zeros((0, 2))
-    got = _bulk_bytes(lines, _VT_CHARS)
-    if got is None:
+    rows = _bulk_rows(lines, _VT_CHARS, b"vt", (1, 2, 3))
+    if rows is None:
         return None
-    block, _, _, counts = got
-    width = int(counts[0]) - 1
-    if width not in (1, 2, 3) or np.any(counts != width + 1):
-        return None
-    values = _bulk_numbers(block.replace(b"vt", b"  "), np.float64)
-    if values is None or len(values) != width * len(lines):
-        return None
-    values = values.reshape(-1, width)
     out = np.zeros((len(lines), 2))
-    out[:, :min(width, 2)] = values[:, :2]
-    return out if np.all(np.isfinite(out)) else None
+    out[:, :min(rows.shape[1], 2)] = rows[:, :2]
+    return out
 
 
 def _bulk_normals(lines: list[str]) -> np.ndarray | None:
     """(N, 3) vectors of plain ``vn`` lines, three values each; None otherwise."""
     if not lines:
         return np.zeros((0, 3))
-    got = _bulk_bytes(lines, _VN_CHARS)
-    if got is None or np.any(got[3] != 4):
-        return None
-    values = _bulk_numbers(got[0].replace(b"vn", b"  "), np.float64)
-    if values is None or len(values) != 3 * len(lines) or not np.all(np.isfinite(values)):
-        return None
-    return values.reshape(-1, 3)
+    return _bulk_rows(lines, _VN_CHARS, b"vn", (3,))
 
 
 def _bulk_corners(lines: list[str]):
