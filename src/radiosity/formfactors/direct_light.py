@@ -200,15 +200,21 @@ def cell_irradiance(vertices, cells, normals, lights, rays, *,
         out += sky_cell_irradiance(vertices, cells, normals, sky, rays, samples=samples)
     if not lights:
         return out
+    for sl, w, h in _cell_points(vertices, cells, normals, lights, rays, samples):
+        out[sl] += np.einsum("ek,ekc->ec", w, h)
+    return out
+
+
+def _cell_points(vertices, cells, normals, lights, rays, samples):
+    """Per batch of cells: their slice, quadrature weights (n, k) and the direct
+    irradiance at their k points (n, k, 3), the batches sized to ``_BATCH`` points."""
     k = samples * samples
     step = max(1, _BATCH // k)
     for s in range(0, len(cells), step):
         sl = slice(s, min(len(cells), s + step))
         pts, w = cell_samples(vertices, cells[sl], samples)
         n = np.repeat(normals[sl], k, axis=0)
-        h = point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
-        out[sl] += np.einsum("ek,ekc->ec", w, h)
-    return out
+        yield sl, w, point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
 
 
 def cell_irradiance_spread(vertices, cells, normals, lights, rays, *,
@@ -244,13 +250,7 @@ def cell_irradiance_spread(vertices, cells, normals, lights, rays, *,
     spread = np.zeros((len(cells), 3))
     if not lights or len(cells) == 0:
         return mean, spread
-    k = samples * samples
-    step = max(1, _BATCH // k)
-    for s in range(0, len(cells), step):
-        sl = slice(s, min(len(cells), s + step))
-        pts, w = cell_samples(vertices, cells[sl], samples)
-        n = np.repeat(normals[sl], k, axis=0)
-        h = point_irradiance(pts.reshape(-1, 3), n, lights, rays).reshape(-1, k, 3)
+    for sl, w, h in _cell_points(vertices, cells, normals, lights, rays, samples):
         mean[sl] = np.einsum("ek,ekc->ec", w, h)
         spread[sl] = h.max(axis=1) - h.min(axis=1)
     return mean, spread
