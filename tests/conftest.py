@@ -86,3 +86,20 @@ def screenshot(browser_tools):
         return report
 
     return shoot
+
+
+@pytest.fixture
+def tripwires(monkeypatch):
+    """Loading, meshing or solving a scene fails the test: for options refused before any work."""
+    import radiosity.io
+    import radiosity.meshing
+    import radiosity.pipeline
+
+    def wire(name):
+        def reached(*a, **k):
+            raise AssertionError(f"{name} was reached")
+        return reached
+
+    monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
+    monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
+    monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))

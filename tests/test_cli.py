@@ -261,22 +261,6 @@ def _plain(text):
     return " ".join(text.replace("│", " ").replace("╭", " ").replace("╰", " ").split())
 
 
-@pytest.fixture
-def tripwires(monkeypatch):
-    import radiosity.io
-    import radiosity.meshing
-    import radiosity.pipeline
-
-    def wire(name):
-        def reached(*a, **k):
-            raise AssertionError(f"{name} was reached")
-        return reached
-
-    monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
-    monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))
-
-
 # (arguments after `render cornell-box`, words of the message); {d} is the test's folder
 PARSER_REFUSES = [
     (["--solver", "bogus"], "Invalid value for '--solver': Value error, 'bogus' is not one of"),

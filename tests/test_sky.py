@@ -134,22 +134,6 @@ def _invoke(*args):
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
-@pytest.fixture
-def tripwires(monkeypatch):
-    import radiosity.io
-    import radiosity.meshing
-    import radiosity.pipeline
-
-    def wire(name):
-        def reached(*a, **k):
-            raise AssertionError(f"{name} was reached")
-        return reached
-
-    monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
-    monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))
-
-
 @pytest.mark.parametrize("extra, words", [
     (["--sky", "cloudy:1"], "--sky cloudy:1"),
     (["--sky", "clear:0,100:1"], "elevation must lie in [0, 90]"),
