@@ -232,3 +232,55 @@ def test_cli_bad_hierarchical_options_exit_2_before_any_work(bad, name, tmp_path
 def test_cli_viewfactors_refuses_hierarchical(tmp_path):
     p = cli("viewfactors", "cornell-box", "-o", tmp_path / "f.json", "--method", "hierarchical")
     assert p.returncode == 2 and "no patch-to-patch matrix" in p.stderr
+
+
+# --------------------------------------------------------------------------- method left open
+
+def _grid_scene(n):
+    """A floor of 2 n^2 triangles under a small lamp: more polygons than a matrix wants."""
+    from radiosity.scene import Material, Scene, Surface
+    x = np.linspace(0, 1, n + 1)
+    v = np.array([(a, 0.0, b) for b in x for a in x])
+    k = lambda i, j: i * (n + 1) + j
+    tris = [t for i in range(n) for j in range(n)
+            for t in ((k(i, j), k(i + 1, j), k(i + 1, j + 1)), (k(i, j), k(i + 1, j + 1), k(i, j + 1)))]
+    floor = Surface.from_triangles("floor", "w", v, tris)
+    lamp = Surface.from_polygons("lamp", "e", [[(0.4, 1, 0.4), (0.6, 1, 0.4), (0.6, 1, 0.6),
+                                                (0.4, 1, 0.6)]])
+    return Scene([floor, lamp], {"w": radiosity.Material("w", diffuse=0.5),
+                                 "e": Material("e", emission=1.0)})
+
+
+def test_a_scene_of_many_polygons_is_solved_hierarchically_when_the_method_is_open():
+    from radiosity.pipeline import AUTO_HIERARCHICAL_POLYGONS, choose_method
+    big = _grid_scene(72)
+    assert sum(s.n_faces for s in big.surfaces) > AUTO_HIERARCHICAL_POLYGONS
+    assert radiosity.Settings().form_factors.method is None
+    assert choose_method(big, radiosity.Settings()).form_factors.method == "hierarchical"
+    # a method given, or an option only the matrix methods take, keeps the hemicube's way
+    for kw in (dict(method="hemicube"), dict(patches=20_000), dict(resolution=64),
+               dict(adaptive="h"), dict(element_split=2)):
+        got = choose_method(big, radiosity.Settings(**kw)).form_factors.method
+        assert got == kw.get("method", "hemicube"), kw
+    small = _grid_scene(10)
+    assert choose_method(small, radiosity.Settings()).form_factors.method == "hemicube"
+
+
+def test_the_open_method_says_when_it_chose_hierarchical(monkeypatch):
+    from radiosity import pipeline
+    monkeypatch.setattr(pipeline, "AUTO_HIERARCHICAL_POLYGONS", 10)
+
+    class Plans:
+        lines = []
+
+        def plan(self, text):
+            self.lines.append(text)
+
+        def __call__(self, stage, total=None, advance=None):
+            pass
+
+    plans = Plans()
+    result = pipeline.solve_scene(radiosity.load("cornell-box"),
+                                  radiosity.Settings(epsilon=1e-3, min_area=1e-4), progress=plans)
+    assert result.settings.form_factors.method == "hierarchical"
+    assert any("solved hierarchically" in line for line in plans.lines)

@@ -434,7 +434,7 @@ def render(
     output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    method: MethodChoice = typer.Option("hemicube", "--method", help="Form factor method."),
+    method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube; hierarchical for scenes of more than 10,000 polygons unless a hemicube-only option is given)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     matrix_free: bool = typer.Option(False, "--matrix-free", help="Progressive only: hemicube rows on demand, no stored matrix."),
@@ -656,7 +656,7 @@ def viewfactors(
     scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
-    method: MethodChoice = typer.Option("hemicube", "--method", help="Form factor method."),
+    method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
@@ -702,7 +702,7 @@ def viewfactors(
         from .io.atomic import atomic_write_text
         from .meshing import mesh_scene
 
-        method, resolution = ff.method, ff.resolution
+        method, resolution = ff.method or "hemicube", ff.resolution
         from .scene import expand_two_sided
 
         sc = _load(scene, allow_outside_files)

@@ -357,7 +357,12 @@ class FormFactorOptions(_Options):
 
     Parameters
     ----------
-    method : {"hemicube", "raycast", "exact"}, default "hemicube"
+    method : {"hemicube", "raycast", "exact", "hierarchical"} or None, default None
+        None: chosen for the scene when it is solved
+        (:func:`radiosity.pipeline.choose_method`): ``"hierarchical"`` for a
+        scene of more than ``AUTO_HIERARCHICAL_POLYGONS`` polygons (every one
+        would be a patch of an all-pairs matrix) when no option says otherwise,
+        else ``"hemicube"``.
     resolution : int, optional
         Hemicube pixels along a full face edge, even, >= 2 (hemicube and
         raycast; ``exact`` ignores it). None: :func:`radiosity.formfactors.auto_resolution`
@@ -388,7 +393,7 @@ class FormFactorOptions(_Options):
         the memory available holds (:func:`radiosity.budget.default_max_links`).
     """
 
-    method: FormFactorMethod = "hemicube"
+    method: FormFactorMethod | None = None
     resolution: int | None = None
     reciprocity: Reciprocity | None = None
     matrix_free: bool = False
@@ -401,14 +406,14 @@ class FormFactorOptions(_Options):
     def _check(self, c):
         from .formfactors import hemicube_resolution
 
-        c.choice("method", form_factor_methods())
+        c.choice("method", form_factor_methods(), optional=True)
         if self.resolution is not None:
             c.call(hemicube_resolution, self.resolution, 1, label="resolution")
             if _is_int(self.resolution):
                 c.set("resolution", int(self.resolution))
         c.choice("reciprocity", reciprocity_modes(), optional=True)
         c.flag("matrix_free")
-        if self.matrix_free is True and self.method != "hemicube":
+        if self.matrix_free is True and self.method not in (None, "hemicube"):
             c.problems.append(f"matrix_free needs method 'hemicube', got {self.method!r}")
         c.positive("epsilon")
         c.positive("min_area", 1.0)

@@ -220,6 +220,35 @@ def _check_frames_spare_the_scene(scene: Scene, frames) -> None:
                                f"{source}, a file the input scene reads")
 
 
+#: A scene of more polygons than this is solved hierarchically when the settings
+#: leave the method open: each polygon would be at least one patch, and the
+#: hemicube's all-pairs matrix grows as the square (10,000 patches: ~1 GB and
+#: minutes here; hierarchical: 100,000 leaves in ~16 s, docs/hierarchical.md).
+AUTO_HIERARCHICAL_POLYGONS = 10_000
+
+
+def choose_method(scene: Scene, settings: Settings) -> Settings:
+    """The settings with their form factor method decided for ``scene``.
+
+    A method given is kept. None: ``"hierarchical"`` for a scene of more than
+    :data:`AUTO_HIERARCHICAL_POLYGONS` polygons, unless an option only the
+    matrix methods take is set (a patch count or edge, element splits, a
+    hemicube resolution, reciprocity, matrix-free, adaptive refinement,
+    discontinuity lines asked for) or the scene has a sky (which hierarchical
+    does not take); else ``"hemicube"``, the lecture's method.
+    """
+    ff, mo = settings.form_factors, settings.mesh
+    if ff.method is not None:
+        return settings
+    matrix_options = (mo.patches is not None or mo.max_edge is not None
+                      or mo.element_split != 1 or mo.discontinuities is True
+                      or ff.resolution is not None or ff.reciprocity is not None
+                      or ff.matrix_free or settings.refine.adaptive is not None)
+    big = sum(s.n_faces for s in scene.surfaces) > AUTO_HIERARCHICAL_POLYGONS
+    hierarchical = big and not matrix_options and getattr(scene, "sky", None) is None
+    return settings.replace(method="hierarchical" if hierarchical else "hemicube")
+
+
 def _settings(settings: Settings | None) -> Settings:
     if settings is None:
         return Settings()
@@ -271,6 +300,13 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     _check_frames_spare_the_scene(scene, settings.render.progress_frames)
     # two-sided surfaces become two one-sided ones back to back, for every later stage
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
+    chosen = choose_method(scene, settings)
+    if settings.form_factors.method is None and chosen.form_factors.method == "hierarchical":
+        plan = getattr(notify, "plan", None)
+        if plan is not None:
+            plan(f"{sum(s.n_faces for s in scene.surfaces):,} polygons: solved hierarchically "
+                 "(--method hemicube for the all-pairs matrix)")
+    settings = chosen
     if settings.form_factors.method == "hierarchical":
         if scene.sky is not None:
             raise OptionsError(SKY_HIERARCHICAL_REFUSAL)

@@ -113,6 +113,8 @@ _VIEW_RAYS = 24          # per image side, for scoring a view
 #: The eye stands this fraction of the room's width in from a corner, at this
 #: fraction of the floor-to-ceiling height (1.5 m in a 2.5 m room).
 _CORNER_INSET, _EYE_HEIGHT = 0.12, 0.6
+#: Views inside meeting fronts this much less often than the best still compete on depth.
+_FRONT_SLACK = 0.05
 
 
 def _sphere_directions(n: int) -> np.ndarray:
@@ -166,6 +168,28 @@ def _view_score(rays, camera: Camera) -> float:
     if hit.sum() < 0.05 * len(d):
         return -1.0
     return float(front[hit].mean())
+
+
+def _view_depth(rays, camera: Camera) -> float:
+    """Median distance to what a grid of the camera's rays meets (0 when nothing)."""
+    r, u, f = camera.basis()
+    half = np.tan(np.radians(camera.fov) / 2)
+    s = (np.arange(_VIEW_RAYS) + 0.5) / _VIEW_RAYS * 2 - 1
+    sx, sy = np.meshgrid(s * half * camera.width / camera.height, s * half)
+    d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+    cell, t, _ = rays.intersect(np.broadcast_to(camera.position, d.shape), d)
+    hit = cell >= 0
+    return float(np.median(t[hit] * np.linalg.norm(d[hit], axis=1))) if hit.any() else 0.0
+
+
+def _most_open(rays, views) -> int:
+    """Of the views that meet fronts within :data:`_FRONT_SLACK` as often as the best,
+    the one that sees farthest (the median hit distance; first on ties): a view
+    across a room, not into the partition beside the camera."""
+    fronts = np.array([_view_score(rays, c) for c in views])
+    ok = fronts >= fronts.max() - _FRONT_SLACK
+    depth = np.array([_view_depth(rays, c) if good else -1.0 for c, good in zip(views, ok)])
+    return _first_best(depth)
 
 
 def _first_best(scores) -> int:
@@ -254,8 +278,15 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
                     continue
                 views.append(Camera(tuple(eye), tuple(target), (0.0, 1.0, 0.0), INSIDE_FOV,
                                     width, height))
+        # and from each enclosed probe point, level, along the four axes: in a floor
+        # of rooms the box's corners may look into a partition
+        enclosed = probes[(front > _INSIDE_FRONT) & (escape <= _INSIDE_ESCAPE)]
+        for p in enclosed:
+            eye = np.array([p[0], eye_y, p[2]])
+            for d in ((1.0, 0, 0), (-1.0, 0, 0), (0, 0, 1.0), (0, 0, -1.0)):
+                views.append(Camera(tuple(eye), tuple(eye + np.multiply(d, size)),
+                                    (0.0, 1.0, 0.0), INSIDE_FOV, width, height))
         if views:
-            scores = [_view_score(rays, c) for c in views]
-            return views[_first_best(scores)], "inside"
+            return views[_most_open(rays, views)], "inside"
     scores = [_view_score(rays, c) for c in outside]
     return outside[_first_best(scores)], "outside"
