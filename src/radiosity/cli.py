@@ -371,7 +371,8 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
                   stats: Optional[Path] = None, lightmap: bool = False,
                   lightmap_resolution: int = 1024, export_exposure: float = 0.0,
                   progress_frames: Optional[Path] = None,
-                  scene: Optional[str] = None) -> list[Path]:
+                  scene: Optional[str] = None,
+                  lightmap_quantity: Optional[str] = None) -> list[Path]:
     """Check every output ``render`` is asked for, before the scene is read.
 
     When any output cannot be written, none is: each file's type must be one
@@ -389,6 +390,12 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         files.append(("-o/--output", Path(image)))
     if lightmap and export is None:
         raise OptionsError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
+    if lightmap_quantity is not None:
+        from .outputs import check_lightmap_quantity
+        check_lightmap_quantity(lightmap_quantity)
+        if not lightmap:
+            raise OptionsError("--lightmap-quantity needs --lightmap (it chooses what the "
+                               "lightmap holds)")
     if lightmap:
         from .shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
         if not MIN_RESOLUTION <= lightmap_resolution <= MAX_RESOLUTION:
@@ -461,6 +468,7 @@ def render(
     export_exposure: float = typer.Option(0.0, "--export-exposure", min=-MAX_EXPOSURE, max=MAX_EXPOSURE, help="Exposure (stops) of the exported vertex colours."),
     lightmap: bool = typer.Option(False, "--lightmap", help="Bake the solution into a texture atlas (with --export)."),
     lightmap_resolution: int = typer.Option(1024, "--lightmap-resolution", min=16, help="Lightmap atlas size in texels."),
+    lightmap_quantity: Optional[str] = typer.Option(None, "--lightmap-quantity", metavar="radiance|irradiance", help="What the lightmap holds: radiance (default; what the surfaces show) or irradiance (H/pi, for a renderer to multiply by its own albedo textures)."),
     progress_frames: Optional[Path] = typer.Option(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
@@ -506,7 +514,8 @@ def render(
             raise OptionsError(problems)
         check_outputs(output, export=export, stats=stats, lightmap=lightmap,
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
-                      progress_frames=settings.render.progress_frames, scene=scene)
+                      progress_frames=settings.render.progress_frames, scene=scene,
+                      lightmap_quantity=lightmap_quantity)
 
         from .pipeline import camera_for, display_exposure, render_result, solve_scene
         from .raster.image import write_image
@@ -537,7 +546,8 @@ def render(
             from .outputs import export as export_result
             export_result(result, export, interpolation=ro.interpolation,
                           crease_angle_deg=ro.crease_angle_deg, exposure=export_exposure,
-                          lightmap=lightmap, lightmap_resolution=lightmap_resolution)
+                          lightmap=lightmap, lightmap_resolution=lightmap_resolution,
+                          lightmap_quantity=lightmap_quantity or "radiance")
         if stats is not None:
             from .outputs import write_stats
             write_stats(stats, result)

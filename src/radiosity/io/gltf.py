@@ -183,7 +183,8 @@ from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_
 
 __all__ = ["load_gltf", "parse_gltf", "parse_glb", "GLB_MAGIC", "write_gltf", "gltf_document",
            "check_export_path", "GltfTexture", "EXPORT_FORMATS", "UNLIT_MATERIAL",
-           "LIGHTMAP_MATERIAL", "RADIANCE_ATTRIBUTE"]
+           "LIGHTMAP_MATERIAL", "RADIANCE_ATTRIBUTE", "GltfAlbedo", "ALBEDO_MATERIAL",
+           "IRRADIANCE_ATTRIBUTE"]
 
 GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -1206,10 +1207,13 @@ EXPORT_FORMATS = (".glb", ".gltf")
 UNLIT_MATERIAL = "radiosity-unlit"
 LIGHTMAP_MATERIAL = "radiosity-lightmap"
 RADIANCE_ATTRIBUTE = "_RADIANCE"
+ALBEDO_MATERIAL = "radiosity-albedo"
+IRRADIANCE_ATTRIBUTE = "_IRRADIANCE"
 
 _FLOAT, _USHORT, _UINT = 5126, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _LINEAR, _CLAMP_TO_EDGE = 9729, 33071
+_LINEAR_MIPMAP_LINEAR, _REPEAT = 9987, 10497
 _UINT16_MAX_VERTICES = 65535      # indices 0..65534; 65535 is the restart value
 
 
@@ -1316,6 +1320,79 @@ class GltfTexture:
     extras: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class GltfAlbedo:
+    """Albedo textures for :func:`write_gltf`: texture times irradiance on textured surfaces.
+
+    A surface ``s`` with ``surface_image[s] = k >= 0`` is written with the
+    image ``pngs[k]`` as its base colour texture and ``COLOR_0`` the
+    irradiance term, so an unlit viewer's ``texture x COLOR_0`` is its
+    radiance with the texture's detail (:func:`radiosity.outputs.albedo_export`
+    makes one from a solved result).
+
+    Attributes
+    ----------
+    uv : (W, 2) float
+        ``TEXCOORD_0`` of each vertex passed to :func:`write_gltf` (glTF's
+        convention: ``v`` down the image), any range (the sampler repeats);
+        read only on the textured surfaces' vertices.
+    irradiance : (W, 3) float
+        Irradiance over pi, ``H / pi = (B - E) / (pi rho)`` (W m^-2 sr^-1), at
+        each vertex: what the albedo multiplies to give radiance; >= 0, read
+        only on the textured surfaces' vertices.
+    surface_image : (S,) int
+        Per surface name, the index into ``pngs``, or -1 (drawn from
+        ``COLOR_0`` alone, as without albedo textures).
+    pngs : tuple of bytes
+        Each albedo image, PNG encoded sRGB: the texels hold ``albedo / scale``.
+    scales : tuple of float
+        Each image's ``scale`` in (0, 1]: ``COLOR_0 = min(scale x H / pi x
+        2 ** exposure, 1)``, so ``texture x COLOR_0`` is the radiance and
+        clips where the brightest texel's radiance reaches 1.
+    names : tuple of str
+        Each image's name (the scene material's).
+    """
+
+    uv: np.ndarray
+    irradiance: np.ndarray
+    surface_image: np.ndarray
+    pngs: tuple
+    scales: tuple
+    names: tuple
+
+
+def _check_albedo(albedo, n_vertices: int, n_surfaces: int):
+    """(uv float32 (W, 2), irradiance float64 (W, 3), surface_image (S,)) or one-line error."""
+    if not isinstance(albedo, GltfAlbedo):
+        raise RadiosityError("glTF export: albedo must be a GltfAlbedo (or None), got "
+                             f"{type(albedo).__name__}")
+    uv = np.asarray(albedo.uv, dtype=np.float64)
+    irr = np.asarray(albedo.irradiance, dtype=np.float64)
+    img = np.asarray(albedo.surface_image)
+    if uv.shape != (n_vertices, 2) or irr.shape != (n_vertices, 3):
+        raise RadiosityError(f"glTF export: albedo uv {uv.shape} and irradiance {irr.shape} must "
+                             f"have one row per vertex ({n_vertices})")
+    if img.shape != (n_surfaces,) or not (img.size == 0 or np.issubdtype(img.dtype, np.integer)):
+        raise RadiosityError(f"glTF export: albedo surface_image must be ({n_surfaces},) integers")
+    n = len(albedo.pngs)
+    if len(albedo.scales) != n or len(albedo.names) != n:
+        raise RadiosityError("glTF export: albedo pngs, scales and names differ in length")
+    if img.size and (img.min() < -1 or img.max() >= n):
+        raise RadiosityError(f"glTF export: albedo surface_image refers to an image out of "
+                             f"range (there are {n})")
+    if not all(isinstance(p, bytes) and p.startswith(b"\x89PNG") for p in albedo.pngs):
+        raise RadiosityError("glTF export: an albedo texture is not PNG data")
+    if not all(0 < float(x) <= 1 for x in albedo.scales):
+        raise RadiosityError("glTF export: albedo scales must lie in (0, 1]")
+    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(irr))):
+        raise RadiosityError("glTF export: albedo uv or irradiance is NaN or infinite")
+    if np.any(irr < 0):
+        raise RadiosityError("glTF export: irradiance is negative")
+    if np.abs(uv).max(initial=0.0) > 1e6 or irr.max(initial=0.0) > np.finfo(np.float32).max:
+        raise RadiosityError("glTF export: albedo uv or irradiance overflows 32-bit floats")
+    return uv.astype(np.float32), irr, img.astype(np.int64)
+
+
 def _check_texture(texture, n_vertices: int) -> np.ndarray:
     """The texture's UVs as float32 (W, 2), or a one-line error."""
     if not isinstance(texture, GltfTexture):
@@ -1334,7 +1411,8 @@ def _check_texture(texture, n_vertices: int) -> np.ndarray:
 
 
 def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names, *,
-                  exposure: float = 0.0, texture: GltfTexture | None = None) -> tuple[dict, bytes]:
+                  exposure: float = 0.0, texture: GltfTexture | None = None,
+                  albedo: GltfAlbedo | None = None) -> tuple[dict, bytes]:
     """The glTF JSON (without ``buffers[0].uri``) and the binary buffer.
 
     Same parameters as :func:`write_gltf`; this is the part that touches no
@@ -1356,6 +1434,11 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
     if np.abs(radiance).max() > np.finfo(np.float32).max:
         raise RadiosityError("glTF export: vertex radiance overflows 32-bit floats")
     uv = _check_texture(texture, len(vertices)) if texture is not None else None
+    if albedo is not None and texture is not None:
+        raise RadiosityError("glTF export: a lightmap texture and albedo textures cannot be "
+                             "written together")
+    if albedo is not None:
+        albedo_uv, irradiance, surface_image = _check_albedo(albedo, len(vertices), len(names))
     # glTF requires float COLOR_0 in [0, 1]: the display value at this exposure,
     # clipped as a screen clips it; _RADIANCE keeps the unclipped radiance.
     with np.errstate(over="ignore"):
@@ -1373,7 +1456,21 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
         local = local.reshape(tris.shape)
         positions = vertices[used].astype(np.float32)
         pos = buf.add(positions, _FLOAT, "VEC3", _ARRAY_BUFFER, minmax=True)
-        if uv is None:
+        image = int(surface_image[s]) if albedo is not None else -1
+        material_index = 0
+        if image >= 0:
+            # texture x COLOR_0 is the radiance: COLOR_0 the irradiance term times the
+            # image's scale, at this exposure, clipped as an untextured COLOR_0 is
+            with np.errstate(over="ignore"):
+                factor = np.minimum(irradiance[used] * (float(albedo.scales[image]) * gain), 1.0)
+            attributes = {"POSITION": pos,
+                          "COLOR_0": buf.add(factor.astype(np.float32), _FLOAT, "VEC3",
+                                             _ARRAY_BUFFER),
+                          "TEXCOORD_0": buf.add(albedo_uv[used], _FLOAT, "VEC2", _ARRAY_BUFFER),
+                          IRRADIANCE_ATTRIBUTE: buf.add(irradiance[used].astype(np.float32),
+                                                        _FLOAT, "VEC3", _ARRAY_BUFFER)}
+            material_index = 1 + image
+        elif uv is None:
             attributes = {"POSITION": pos,
                           "COLOR_0": buf.add(colours[used], _FLOAT, "VEC3", _ARRAY_BUFFER)}
         else:
@@ -1387,9 +1484,10 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
             idx = buf.add(local.reshape(-1).astype("<u4"), _UINT, "SCALAR",
                           _ELEMENT_ARRAY_BUFFER)
         meshes.append({"name": name, "primitives": [{
-            "attributes": attributes, "indices": idx, "material": 0, "mode": 4}]})
+            "attributes": attributes, "indices": idx, "material": material_index, "mode": 4}]})
         nodes.append({"name": name, "mesh": len(meshes) - 1})
     image_view = buf.add_bytes(texture.png) if texture is not None else None
+    albedo_views = [buf.add_bytes(p) for p in albedo.pngs] if albedo is not None else []
     buf.data += b"\0" * (-len(buf.data) % 4)
 
     material = {
@@ -1418,7 +1516,27 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
                             "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}]
         doc["images"] = [{"name": "lightmap", "bufferView": image_view, "mimeType": "image/png"}]
         doc["textures"] = [{"name": "lightmap", "sampler": 0, "source": 0}]
+    if albedo_views:
+        # albedo maps repeat (texture coordinates outside [0, 1] tile), and are
+        # minified through mipmaps: a fine texture seen from afar would alias
+        doc["samplers"] = [{"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR,
+                            "wrapS": _REPEAT, "wrapT": _REPEAT}]
+        doc["images"] = [{"name": str(n), "bufferView": v, "mimeType": "image/png"}
+                         for n, v in zip(albedo.names, albedo_views)]
+        doc["textures"] = [{"name": str(n), "sampler": 0, "source": k}
+                           for k, n in enumerate(albedo.names)]
+        for k, (n, scale) in enumerate(zip(albedo.names, albedo.scales)):
+            doc["materials"].append({
+                "name": f"{ALBEDO_MATERIAL} {n}",
+                "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0],
+                                         "baseColorTexture": {"index": k},
+                                         "metallicFactor": 0.0, "roughnessFactor": 1.0},
+                "extensions": {"KHR_materials_unlit": {}},
+                "extras": {"radiosity": {"albedo_scale": float(scale)}},
+            })
     extras = {"exposure": exposure, "radiance_attribute": RADIANCE_ATTRIBUTE}
+    if albedo_views:
+        extras["irradiance_attribute"] = IRRADIANCE_ATTRIBUTE
     if image_view is not None:
         extras["lightmap"] = {"texture": 0, "width": int(texture.width),
                               "height": int(texture.height), **texture.extras}
@@ -1449,7 +1567,8 @@ def check_export_path(path) -> Path:
 
 
 def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_names, *,
-               exposure: float = 0.0, texture: GltfTexture | None = None) -> Path:
+               exposure: float = 0.0, texture: GltfTexture | None = None,
+               albedo: GltfAlbedo | None = None) -> Path:
     """Write a lit mesh as ``.glb`` or self-contained ``.gltf``, chosen by extension.
 
     Parameters
@@ -1477,6 +1596,11 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         lightmap_texture`): write ``TEXCOORD_0`` and the texture instead of
         ``COLOR_0``. The other arrays must then be the lightmap's own
         (``vertices``, ``cells``, ``vertex_radiance``, ``cell_surface``).
+    albedo : GltfAlbedo, optional
+        Albedo textures: each textured surface gets its image, ``TEXCOORD_0``
+        and ``COLOR_0`` the irradiance term (scaled, exposed, clipped), so a
+        viewer shows texture x irradiance; ``_IRRADIANCE`` holds ``H / pi``
+        unclipped. Not with ``texture``.
 
     Returns
     -------
@@ -1493,7 +1617,7 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
     path = check_export_path(path)
     ext = path.suffix.lower()
     doc, binary = gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
-                                exposure=exposure, texture=texture)
+                                exposure=exposure, texture=texture, albedo=albedo)
     if ext == ".glb":
         data = _glb(doc, binary)
     else:

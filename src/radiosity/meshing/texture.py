@@ -68,12 +68,17 @@ class UVLocator:
         self.h = 10.0 * self.rays.eps
         self._tree = None
 
-    def __call__(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    def __call__(self, points: np.ndarray, normals: np.ndarray,
+                 at: np.ndarray | None = None) -> np.ndarray:
         """(N, 2) texture coordinates at points (N, 3) on the surface, whose unit
         normals (N, 3) are given (the element's normal).
 
         A point no ray finds (on the rim, within float32 rounding) takes the
-        input triangle whose centroid is nearest, extrapolated.
+        input triangle whose centroid is nearest, extrapolated. With ``at``
+        (N, 3), the input triangle is the one found at ``points`` and its
+        coordinates are interpolated (or extrapolated) at ``at`` instead: a
+        cell corner on a seam, probed from just inside its cell, gets the
+        coordinates of its cell's side exactly at the corner.
         """
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -83,6 +88,8 @@ class UVLocator:
             if self._tree is None:
                 self._tree = cKDTree(self.pos.mean(axis=1))
             tri[miss] = self._tree.query(points[miss])[1]
+        if at is not None:
+            points = np.asarray(at, dtype=np.float64).reshape(-1, 3)
         a, b, c = self.pos[tri, 0], self.pos[tri, 1], self.pos[tri, 2]
         v0, v1, v2 = b - a, c - a, points - a
         d00 = np.einsum("ij,ij->i", v0, v0)

@@ -4,8 +4,10 @@
 // It fetches /model.glb (a GLB container, or glTF JSON with embedded data:
 // buffers), reads its node hierarchy and triangle primitives itself, and
 // draws each vertex's linear colour through exposure and sRGB encoding.
-// Colour source per primitive, first found: a lightmap (TEXCOORD_0 and the
-// material's baseColorTexture, see loadLightmap), else the _RADIANCE attribute
+// Colour source per primitive, first found: a texture (TEXCOORD_0 and the
+// material's baseColorTexture, see loadLightmap) times the _IRRADIANCE
+// attribute (an albedo texture: radiosity's export of textured surfaces) or
+// times COLOR_0 (a lightmap), else the _RADIANCE attribute
 // that `radiosity` exports (unclipped linear radiance), else COLOR_0 (times the
 // material's baseColorFactor), else the baseColorFactor alone.
 //
@@ -406,16 +408,24 @@
         texcoords = t.data;
       }
     }
-    // colour: lightmap (x COLOR_0) x baseColorFactor > _RADIANCE (HDR)
+    // colour: albedo texture x _IRRADIANCE (HDR) > lightmap (x COLOR_0) x baseColorFactor
+    //         > _RADIANCE (HDR)
     //         > COLOR_0 x baseColorFactor > baseColorFactor
     let colors, source, exposureOffset = 0;
-    if (lightmap) {
+    if (lightmap && attrs._IRRADIANCE !== undefined) {
+      // an albedo texture (radiosity's textured export): texture x irradiance term,
+      // unclipped, times the scale the texture was divided by; no exposure in either
+      const scale = (((material.extras || {}).radiosity || {}).albedo_scale) || 1;
+      colors = Float32Array.from(toVec3(readAccessor(model, attrs._IRRADIANCE)));
+      for (let i = 0; i < colors.length; i++) colors[i] *= scale * base[i % 3];
+      source = "albedo x _IRRADIANCE";
+    } else if (lightmap) {
       colors = new Float32Array(pos.count * 3);
       if (attrs.COLOR_0 !== undefined) colors.set(toVec3(readAccessor(model, attrs.COLOR_0)));
       else colors.fill(1);
       for (let i = 0; i < colors.length; i++) colors[i] *= base[i % 3];
       source = "lightmap";
-      exposureOffset = fileExposure;      // the texture already carries the file's exposure
+      exposureOffset = fileExposure;      // COLOR_0 or the texture carries the file's exposure
     } else if (attrs._RADIANCE !== undefined) {
       const a = readAccessor(model, attrs._RADIANCE);
       colors = toVec3(a);
