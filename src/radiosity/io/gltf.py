@@ -155,6 +155,22 @@ vertices at chart seams, so it differs from the display mesh), and then:
 
 The built-in viewer draws such a primitive from the texture (``viewer.js``:
 ``loadLightmap``), and its exposure control then scales the clamped texture.
+
+Albedo textures
+~~~~~~~~~~~~~~~
+With ``albedo`` (a :class:`GltfAlbedo`; :func:`radiosity.outputs.albedo_export`
+makes one with its arrays from a solved textured scene) each surface that has
+an image gets: ``TEXCOORD_0`` (VEC2 float32, glTF's ``v`` down, any range);
+``COLOR_0`` the irradiance term ``min(scale x H / pi x 2 ** exposure, 1)``;
+``_IRRADIANCE`` (VEC3 float32, ``H / pi`` unclipped, no exposure); ``_RADIANCE``
+as usual; and a material ``radiosity-albedo NAME`` (unlit, ``baseColorFactor``
+1, ``baseColorTexture`` the image holding ``albedo / scale`` in sRGB, its
+``extras.radiosity.albedo_scale``). Images sit in bufferViews of the one buffer
+with a sampler ``LINEAR`` / ``LINEAR_MIPMAP_LINEAR``, ``REPEAT``. An unlit
+viewer's ``texture x COLOR_0`` is then the radiance, clipped where a plain
+surface of the brightest texel's albedo clips; the other surfaces keep
+material 0 and ``COLOR_0`` as above. The built-in viewer draws such a primitive
+from ``texture x _IRRADIANCE x albedo_scale``.
 """
 
 from __future__ import annotations
