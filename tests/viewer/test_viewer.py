@@ -452,3 +452,36 @@ def test_back_view_sees_inside_through_the_culled_back_wall(screenshots):
     assert red.mean() > 0.01 and green.mean() > 0.01
     assert red[:, right].sum() > 20 * max(red[:, left].sum(), 1)
     assert green[:, left].sum() > 20 * max(green[:, right].sum(), 1)
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_textured_export_is_drawn_from_its_texture_with_sharp_squares(tmp_path, screenshot):
+    """A sunlit checkerboard wall of 4 patches: the viewer shows the squares, not patch means."""
+    from PIL import Image
+
+    import radiosity
+    from radiosity.lights import DirectionalLight
+    from radiosity.scene import Camera, Material, Scene, Surface
+
+    c = np.arange(64) * 4 // 64
+    tex = np.full((64, 64, 3), 0.05, np.float32)
+    tex[(c[:, None] + c[None, :]) % 2 == 0] = 0.9
+    # the wall z = 0 facing -z, towards the viewer's default camera
+    wall = Surface.from_polygons("wall", "wall", [[(0, 0, 0), (0, 1, 0), (1, 1, 0), (1, 0, 0)]])
+    wall.uv = np.array([(1, 0), (1, 1), (0, 1), (0, 0)], float)
+    scene = Scene([wall], {"wall": Material("wall", diffuse=1.0, texture=tex)},
+                  lights=(DirectionalLight((0, 0, 1), 3.0),))
+    cam = Camera((0.5, 0.5, -2), (0.5, 0.5, 0), (0, 1, 0), 40, 16, 16)
+    result = radiosity.run(scene, radiosity.Settings(patches=4, camera=cam, spp=1))
+    glb = radiosity.export(result, tmp_path / "wall.glb")[0]
+    shot = tmp_path / "wall.png"
+    report = screenshot(glb, {"0,0,1": shot}, size="320x240", query="?ui=0")
+    assert report["title"] == "radiosity viewer: ready"
+    assert report["info"]["colourSource"] == ["albedo x _IRRADIANCE"]
+    assert report["info"]["textures"] == 1
+    grey = np.asarray(Image.open(shot).convert("L")).astype(int)
+    background = np.abs(grey - grey[0, 0]) <= 2
+    wall_px = grey[~background]
+    # 0.9 and 0.05 x 3 / pi, sRGB encoded: about 236 and 62; patch means would be ~180
+    assert np.mean(wall_px > 200) > 0.3 and np.mean(wall_px < 100) > 0.3
