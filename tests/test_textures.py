@@ -125,3 +125,26 @@ def test_two_sided_back_copy_keeps_texture_coordinates_per_corner():
     for k in range(len(bp)):
         j = np.argmin(np.linalg.norm(fp - bp[k], axis=1))
         assert back.uv[k] == pytest.approx(front.uv[j])
+
+
+def test_elements_of_a_textured_patch_reflect_its_irradiance_with_their_own_albedo():
+    # patches larger than the checker's squares, each split into 4 elements
+    r = solve_scene(lit_floor(True), radiosity.Settings(patches=16, element_split=3))
+    m = r.mesh
+    on_floor = m.element_surface == 0
+    b = r.element_radiance[on_floor, 0] * np.pi
+    rho = m.element_reflectance[on_floor, 0]
+    patch = m.element_patch[on_floor]
+    # one irradiance per patch: B_e / rho_e is the same for the elements of a patch ...
+    ratio = np.where(rho > 1e-6, b / np.maximum(rho, 1e-12), np.nan)
+    for p in np.unique(patch):
+        sel = (patch == p) & np.isfinite(ratio)
+        if sel.sum() > 1:
+            assert np.ptp(ratio[sel]) <= 1e-9 * ratio[sel].max()
+    # ... a black element is black, and the patch's mean of its elements is the patch
+    assert np.all(b[rho < 1e-6] <= 1e-12)
+    a = m.element_area[on_floor]
+    bp = r.patch_radiosity[:, 0]
+    for p in np.unique(patch):
+        sel = patch == p
+        assert (a[sel] * b[sel]).sum() / a[sel].sum() == pytest.approx(bp[p], rel=1e-9)

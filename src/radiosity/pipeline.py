@@ -445,7 +445,10 @@ def _light_emission(scene, mesh, timings):
     # an emission map: each element emits its own texels' mean, not its patch's
     d_emit = 0.0 if same or mesh.element_emission is None else \
         np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
+    textured = not same and mesh.element_albedo is not None
     if not scene.lights:
+        if textured:
+            return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0)
         if np.isscalar(d_emit):
             return mesh.patch_emitted_radiosity, lambda b: None
         return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
@@ -461,9 +464,28 @@ def _light_emission(scene, mesh, timings):
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
     if same:
         return emission, lambda b: None
+    if textured:
+        return emission, _textured_elements(mesh, d_emit, h_e, h_p)
     rho_e = mesh.element_reflectance
     return emission, lambda b: (b[mesh.element_patch] + d_emit
                                 + rho_e * (h_e - h_p[mesh.element_patch]))
+
+
+def _textured_elements(mesh, d_emit, h_e, h_p):
+    """Element radiosity where elements have their own albedo (a texture): each reflects
+    its patch's gathered irradiance with its own reflectance, plus its own direct light,
+    ``B_e = E_e + rho_e (H_gathered,p + H_e)``, ``H_gathered,p = (B_p - E_p - rho_p H_p) /
+    rho_p`` (0 for a black patch); copying the patch's radiosity would show a black
+    element of a lit patch as lit and average the texels' contrast away."""
+    ep = mesh.element_patch
+    e_p, rho_p, rho_e = mesh.patch_emitted_radiosity, mesh.patch_reflectance, \
+        mesh.element_reflectance
+
+    def element_b(b):
+        gathered = np.divide(b - e_p - rho_p * h_p, rho_p, out=np.zeros_like(b),
+                             where=rho_p > 0)
+        return e_p[ep] + d_emit + rho_e * (gathered[ep] + h_e)
+    return element_b
 
 
 #: A run whose form factors are estimated to take longer than this says so first.
