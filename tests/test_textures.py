@@ -148,3 +148,18 @@ def test_elements_of_a_textured_patch_reflect_its_irradiance_with_their_own_albe
     for p in np.unique(patch):
         sel = patch == p
         assert (a[sel] * b[sel]).sum() / a[sel].sum() == pytest.approx(bp[p], rel=1e-9)
+
+
+def test_black_elements_do_not_darken_their_lit_neighbours_in_the_image():
+    # a sunlit checker floor meshed finer than its squares: every element is all white or
+    # all black, and the white texels must show E rho / pi everywhere, edges included
+    scene = Scene([floor()], {"floor": Material("floor", diffuse=0.9, texture=checker(64, 4))},
+                  lights=(DirectionalLight((0, -1, 0), 3.0),))
+    cam = Camera((0.5, 1.0, -0.5), (0.5, 0.0, -0.5), (0, 0, -1), 40, 96, 96)
+    result = radiosity.run(scene, radiosity.Settings(patches=64, camera=cam, spp=1))
+    image = result.image[:, :, 0].astype(np.float64)
+    want = 0.9 * 3.0 / np.pi
+    white = image > 0.5 * want
+    assert white.mean() > 0.2
+    # all but the pixels that straddle a square's edge (bilinear texels)
+    assert np.mean(np.abs(image[white] / want - 1) < 0.02) > 0.8     # was 0.0007

@@ -95,7 +95,13 @@ def render_textured(camera: Camera, scene: Scene, mesh: Mesh, element_radiance: 
     """
     a, b, tex_of, glow_of, maps, surfaces = element_irradiance_radiance(scene, mesh,
                                                                         element_radiance)
-    sh = shade(mesh, np.concatenate([a, b], axis=1), interpolation,
+    # the irradiance is shaded as reflected light over reflectance, each interpolated:
+    # interpolating a itself would let a black element (a = 0: all its texels black)
+    # pull its lit neighbours' corners dark
+    w = np.ones_like(a)
+    albedo = tex_of[mesh.element_surface] >= 0
+    w[albedo] = mesh.element_reflectance[albedo]
+    sh = shade(mesh, np.concatenate([a * w, w, b], axis=1), interpolation,
                crease_angle_deg=crease_angle_deg)
     cells = np.asarray(sh.cells, dtype=np.int64)
     n = len(cells)
@@ -107,8 +113,10 @@ def render_textured(camera: Camera, scene: Scene, mesh: Mesh, element_radiance: 
         vals = np.asarray(sh.vertex_values, dtype=np.float64).reshape(len(sh.vertices), -1)[safe]
     else:
         vals = np.repeat(np.asarray(sh.cell_values, dtype=np.float64).reshape(n, 1, -1), 4, axis=1)
+    num, den = vals[..., 0:3], vals[..., 3:6]
     values = np.zeros((n, 4, 10))
-    values[:, :, :6] = vals
+    values[:, :, 0:3] = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+    values[:, :, 3:6] = vals[..., 6:9]
     cell_el = np.asarray(sh.cell_element, dtype=np.int64)
     cell_surf = mesh.element_surface[cell_el]
     tid = tex_of[cell_surf]
