@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import radiosity
-from radiosity.pipeline import Settings, back_face_fraction, camera_for, display_exposure, run
+from radiosity.pipeline import (Settings, back_face_fraction, camera_for, display_exposure, run,
+                                solve_scene)
 from radiosity.raster.tonemap import to_srgb8
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,3 +103,38 @@ def test_empty_box_with_strip_ordered_quads_keeps_every_wall():
                                              "leftWall", "light"}
     # the six groups cover the 2 x 2 x 2 box: its faces add up to 6 sides of area 4
     assert abs(sum(s.area for s in sc.surfaces) - 24.0) < 1e-9
+
+
+def test_face_repeated_in_its_surface_is_dropped_with_a_warning():
+    # the file's block "bottoms" (f -12 -11 -10 -9, f -8 -7 -6 -5) index a side face again
+    with pytest.warns(UserWarning, match="2 faces that repeat an earlier face"):
+        sc = radiosity.load(DATA / "CornellBox-Original.obj")
+    for s in sc.surfaces:
+        corners = {tuple(sorted(map(tuple, s.face(k)))) for k in range(s.n_faces)}
+        assert len(corners) == s.n_faces, s.name
+
+
+def test_coincident_faces_with_the_same_front_are_one():
+    from radiosity.scene import Material, Scene, Surface
+
+    quad = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    turned = quad[2:] + quad[:2]                  # the same polygon from another corner
+    flipped = quad[::-1]                          # the same corners, the other front
+    with pytest.warns(UserWarning, match="1 face that repeats"):
+        sc = Scene([Surface.from_polygons("a", "m", [quad, turned, flipped]),
+                    Surface.from_polygons("b", "m", [quad])], {"m": Material("m")})
+    assert [s.n_faces for s in sc.surfaces] == [2, 1]
+
+
+@pytest.mark.slow
+def test_matrix_free_shooting_agrees_with_gathering_on_the_published_box():
+    # before the repeated faces were dropped, the hidden copy of each block's repeated
+    # side got no light from shooting by reciprocity: the blocks came out 8-10% dark
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = radiosity.load(DATA / "CornellBox-Original.obj")
+        gather = solve_scene(sc, Settings(patches=1000)).surface_radiance()
+        shoot = solve_scene(sc, Settings(patches=1000, solver="progressive",
+                                                   matrix_free=True)).surface_radiance()
+    for name, g in gather.items():
+        assert np.all(np.abs(shoot[name] - g) <= 0.03 * scale(g)), (name, shoot[name], g)

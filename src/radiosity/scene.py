@@ -40,7 +40,7 @@ from .texture import check_texture, sample_nearest, samples_per_side, triangle_p
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
            "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo",
-           "surface_mean_map"]
+           "surface_mean_map", "first_copies"]
 
 #: The diffuse reflectance a material of reflectance 1 or more gets (glTF
 #: ``baseColorFactor`` [1, 1, 1], MTL ``Kd 1 1 1``: "white"). 1 is not physical
@@ -377,18 +377,60 @@ class Surface:
             raise SceneError(f"surface '{self.name}': coordinates too large (areas overflow)")
         scale = np.ptp(self.vertices, axis=0).max() if len(self.vertices) else 0.0
         keep = areas > rel_tol * max(scale, 1e-300) ** 2
+        return self.keep_faces(keep)
+
+    def keep_faces(self, keep: np.ndarray) -> int:
+        """Keep only the polygons where ``keep`` (n_faces,) bool is true; return how many went."""
+        keep = np.asarray(keep, dtype=bool)
         n_drop = int((~keep).sum())
         if n_drop:
-            starts, ends = self.face_offsets[:-1][keep], self.face_offsets[1:][keep]
-            idx = [np.arange(s, e) for s, e in zip(starts, ends)]
-            idx = np.concatenate(idx) if idx else np.zeros(0, np.int64)
-            self.face_vertices = self.face_vertices[idx]
+            counts = np.diff(self.face_offsets)
+            corner_keep = np.repeat(keep, counts)
+            self.face_vertices = self.face_vertices[corner_keep]
             if self.uv is not None:
-                self.uv = self.uv[idx]
+                self.uv = self.uv[corner_keep]
             if self.normals is not None:
-                self.normals = self.normals[idx]
-            self.face_offsets = np.concatenate([[0], np.cumsum(ends - starts)]).astype(np.int64)
+                self.normals = self.normals[corner_keep]
+            self.face_offsets = np.concatenate([[0], np.cumsum(counts[keep])]).astype(np.int64)
         return n_drop
+
+
+def first_copies(surfaces) -> list[np.ndarray]:
+    """For each surface, (n_faces,) bool: false where a polygon repeats an earlier one.
+
+    A repeat has the same corners (bit for bit, in any rotation) and the same front,
+    earlier in the same surface (real files have them: CornellBox-Original's block
+    "bottoms" index a side face again). Two coincident patches facing the same way
+    are one polygon, of which a hemicube sees only one copy: gathering still lights
+    both, but shooting by reciprocity (matrix-free progressive refinement) gives the
+    hidden copy no light at all, so it is kept out of the scene. Copies in different
+    surfaces (an object placed twice) are kept: each surface is named by the file.
+    """
+    corners = [s.vertices[s.face_vertices] for s in surfaces]
+    counts = [np.diff(s.face_offsets) for s in surfaces]
+    if not corners or sum(len(c) for c in counts) < 2:
+        return [np.ones(len(c), bool) for c in counts]
+    allc = np.concatenate(corners)
+    cnt = np.concatenate(counts)
+    _, cid = np.unique(allc, axis=0, return_inverse=True)
+    cid = cid.reshape(-1)
+    face = np.repeat(np.arange(len(cnt)), cnt)
+    surf = np.repeat(np.arange(len(counts)), [len(c) for c in counts])
+    av = np.concatenate([polygon_area_vectors(s.vertices, s.face_vertices, s.face_offsets)
+                         for s in surfaces])
+    # the front: the sign of the area vector's largest component
+    big = np.argmax(np.abs(av), axis=1)
+    side = np.sign(av[np.arange(len(av)), big]).astype(np.int64)
+    keep = np.ones(len(cnt), bool)
+    for k in np.unique(cnt):
+        fk = np.flatnonzero(cnt == k)
+        ids = np.sort(cid[np.isin(face, fk)].reshape(-1, k), axis=1)
+        rows = np.column_stack([surf[fk], ids, big[fk], side[fk]])
+        _, first = np.unique(rows, axis=0, return_index=True)
+        mask = np.zeros(len(fk), bool)
+        mask[first] = True
+        keep[fk[~mask]] = False
+    return np.split(keep, np.cumsum([len(c) for c in counts])[:-1])
 
 
 @dataclass(frozen=True)
@@ -541,6 +583,10 @@ class Scene:
         if dropped:
             warnings.warn(f"dropped {dropped} zero-area face{'s' if dropped != 1 else ''}",
                           stacklevel=3)
+        copies = sum(s.keep_faces(k) for s, k in zip(self.surfaces, first_copies(self.surfaces)))
+        if copies:
+            warnings.warn(f"dropped {copies} face{'s that repeat' if copies != 1 else ' that repeats'} "
+                          "an earlier face of its surface (same corners, same front)", stacklevel=3)
         self.surfaces = [s for s in self.surfaces if s.n_faces > 0]
         if not self.surfaces:
             raise SceneError("the scene is empty: it has no faces with area")
