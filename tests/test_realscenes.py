@@ -92,17 +92,16 @@ def test_default_picture_is_neither_black_nor_blown_out(default_run):
     assert (value <= 5).mean() < 0.2
 
 
-@pytest.mark.xfail(strict=True, reason="strip-ordered quads read as self-crossing polygons: "
-                                       "the floor, three walls and the light are dropped as "
-                                       "zero-area (see tests/data/mcguire/README.md)")
 def test_empty_box_with_strip_ordered_quads_keeps_every_wall():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         sc = radiosity.load(DATA / "CornellBox-Empty-CO.obj")
     assert {s.name for s in sc.surfaces} == {"floor", "ceiling", "backWall", "rightWall",
                                              "leftWall", "light"}
-    # the six groups cover the 2 x 2 x 2 box: its faces add up to 6 sides of area 4
-    assert abs(sum(s.area for s in sc.surfaces) - 24.0) < 1e-9
+    # an open 2 x 2 x 2 box: five sides of area 4, the light's hole in the ceiling filled by it
+    assert abs(sum(s.area for s in sc.surfaces) - 20.0) < 1e-9
+    assert abs(sc.surface("light").area - 1.0) < 1e-9
+    assert any("strip order" in str(w.message) for w in caught)
 
 
 def test_face_repeated_in_its_surface_is_dropped_with_a_warning():

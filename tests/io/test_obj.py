@@ -540,3 +540,19 @@ def test_obj_that_is_a_fifo_is_refused_without_hanging(tmp_path):
     os.mkfifo(tmp_path / "pipe.obj")
     with pytest.raises(SceneError, match="not a regular file"):
         load_obj(tmp_path / "pipe.obj")
+
+
+def test_a_quad_in_strip_order_is_read_as_the_quad_it_means():
+    from radiosity.io.obj import parse_obj
+    strip = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3 4\n"
+    with pytest.warns(UserWarning, match="strip order"):
+        sc = parse_obj(strip, name="t")
+    assert sc.surfaces[0].area == pytest.approx(1.0)
+    # a simple quad, convex or a dart, is kept as it is
+    for text in ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
+                 "v 0 0 0\nv 2 0 0\nv 0.5 0.5 0\nv 0 2 0\nf 1 2 3 4\n"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            s = parse_obj(text, name="t").surfaces[0]
+        assert not any("strip order" in str(w.message) for w in caught)
+        assert np.array_equal(s.vertices[s.face_vertices], parse_obj(text, name="t").surfaces[0].vertices[[0, 1, 2, 3]])

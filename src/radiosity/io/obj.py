@@ -830,6 +830,37 @@ def _surface_normals(normals: np.ndarray, nflat, surf_name: str, ctx) -> np.ndar
     return normals[idx]
 
 
+def _untwisted(vertices, flat, counts) -> tuple[np.ndarray | None, int]:
+    """The corner order with every self-crossing quad's last two corners swapped, and
+    how many there were.
+
+    Some exporters write a quad in triangle-strip order (corners 1, 2, 3, 4 of the
+    quad 1, 2, 4, 3): its edges 2-3 and 4-1 cross, its area vector nearly cancels and
+    it would be dropped or lit as a sliver. A quad is taken as crossed when the
+    triangles on either side of each diagonal turn opposite ways; a simple quad,
+    convex or not, always has one diagonal whose two triangles agree.
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    quads = np.flatnonzero(counts == 4)
+    if not len(quads):
+        return None, 0
+    start = np.r_[0, np.cumsum(counts)][quads]
+    p = vertices[np.asarray(flat, dtype=np.int64)[start[:, None] + np.arange(4)]]
+    def turn(a, b, c):
+        return np.cross(p[:, b] - p[:, a], p[:, c] - p[:, a])
+
+    def opposite(u, v):
+        return (u * v).sum(axis=1) < 0
+
+    crossed = opposite(turn(0, 1, 2), turn(0, 2, 3)) & opposite(turn(1, 2, 3), turn(1, 3, 0))
+    if not crossed.any():
+        return None, 0
+    order = np.arange(int(counts.sum()))
+    s = start[crossed]
+    order[s + 2], order[s + 3] = s + 3, s + 2
+    return order, int(crossed.sum())
+
+
 def _scene(vertices, groups, materials, name, ctx, texcoords, normals) -> Scene:
     """One surface per group and material, each keeping only the vertices it uses."""
     used = _resolve_materials(groups, materials, ctx.source)
@@ -842,6 +873,16 @@ def _scene(vertices, groups, materials, name, ctx, texcoords, normals) -> Scene:
         for mat, (flat, counts, uvflat, nflat) in by_material.items():
             mat_name = used[mat].name
             surf_name = _unique(f"{group_name}.{mat_name}", taken) if split else group_name
+            order, twisted = _untwisted(vertices, flat, counts)
+            if twisted:
+                flat = np.asarray(flat, dtype=np.int64)[order]
+                uvflat = np.asarray(uvflat, dtype=np.int64)[order] if len(uvflat) else uvflat
+                nflat = np.asarray(nflat, dtype=np.int64)[order] if len(nflat) else nflat
+                warnings.warn(f"{ctx.source}: surface '{surf_name}': "
+                              + (f"{twisted} quads list their" if twisted > 1 else
+                                 "a quad lists its")
+                              + " corners in strip order (their edges cross): read as corners "
+                              "1, 2, 4, 3", stacklevel=3)
             # each surface keeps only the vertices its faces use
             keep, local = np.unique(np.asarray(flat, dtype=np.int64), return_inverse=True)
             offsets = np.concatenate([[0], np.cumsum(counts)])
