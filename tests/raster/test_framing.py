@@ -85,3 +85,18 @@ def test_a_box_open_on_one_side_is_seen_from_outside_through_the_opening():
     cam, how = framed_camera(sc)
     assert how == "outside" and cam.position[2] < sc.bounds[0][2]
     assert back_face_fraction(sc, mesh_scene(sc, patches=100), cam) < 0.05
+
+
+@pytest.mark.parametrize("rooms", [8, 40])
+def test_in_a_floor_of_rooms_the_camera_looks_across_a_room_not_into_a_partition(rooms):
+    from radiosity.raster.camera import _scene_triangles, _view_depth, frame_scene
+    from radiosity.rays import RayScene
+    from radiosity.io import load_scene
+    scene = load_scene(f"office:{rooms}")
+    scene.camera = None
+    cam, how = frame_scene(scene)
+    rays = RayScene(*_scene_triangles(scene))
+    assert how == "inside"
+    # the office's rooms are about 4 m across and 3 m high: the view's median reach is
+    # more than a room's height (a partition beside the camera is under a metre away)
+    assert _view_depth(rays, cam) > 3.0

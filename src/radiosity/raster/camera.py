@@ -115,6 +115,9 @@ _VIEW_RAYS = 24          # per image side, for scoring a view
 _CORNER_INSET, _EYE_HEIGHT = 0.12, 0.6
 #: Views inside meeting fronts this much less often than the best still compete on depth.
 _FRONT_SLACK = 0.05
+#: A probe point's enclosure is a room when its walls lie (median) this fraction of the
+#: bounding box's smallest side away (a floor of rooms: about half its height).
+_ROOM_REACH = 0.2
 
 
 def _sphere_directions(n: int) -> np.ndarray:
@@ -144,13 +147,16 @@ def _scene_triangles(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(verts), np.concatenate(cells)
 
 
-def _sphere_hits(rays, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(P,) fractions of a sphere of rays from each point: meeting a front face, escaping."""
+def _sphere_hits(rays, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P,) fractions of a sphere of rays from each point: meeting a front face, escaping;
+    and the median distance to what they meet."""
     d = _sphere_directions(_PROBE_RAYS)
     o = np.repeat(points, len(d), axis=0)
-    cell, _, front = rays.intersect(o, np.tile(d, (len(points), 1)))
+    cell, t, front = rays.intersect(o, np.tile(d, (len(points), 1)))
+    t = np.where(cell >= 0, t * np.linalg.norm(np.tile(d, (len(points), 1)), axis=1), np.inf)
     return (front.reshape(len(points), -1).mean(axis=1),
-            (cell < 0).reshape(len(points), -1).mean(axis=1))
+            (cell < 0).reshape(len(points), -1).mean(axis=1),
+            np.median(t.reshape(len(points), -1), axis=1))
 
 
 def _view_score(rays, camera: Camera) -> float:
@@ -260,7 +266,7 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
         return outside[0], "outside"
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
     probes = np.concatenate([centre[None], centre + 0.5 * (lo + corners * (hi - lo) - centre)])
-    front, escape = _sphere_hits(rays, probes)
+    front, escape, reach = _sphere_hits(rays, probes)
     if np.any((front > _INSIDE_FRONT) & (escape <= _INSIDE_ESCAPE)):
         size = hi - lo
         floor = _has_floor(scene, lo, hi)
@@ -279,8 +285,12 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
                 views.append(Camera(tuple(eye), tuple(target), (0.0, 1.0, 0.0), INSIDE_FOV,
                                     width, height))
         # and from each enclosed probe point, level, along the four axes: in a floor
-        # of rooms the box's corners may look into a partition
-        enclosed = probes[(front > _INSIDE_FRONT) & (escape <= _INSIDE_ESCAPE)]
+        # of rooms the box's corners may look into a partition. Only where the
+        # enclosure is room-sized (its walls at least _ROOM_REACH of the box's
+        # smallest side away): inside a solid whose faces were turned in, a view
+        # would meet only fronts and hide the reversed faces
+        enclosed = probes[(front > _INSIDE_FRONT) & (escape <= _INSIDE_ESCAPE)
+                          & (reach >= _ROOM_REACH * size.min())]
         for p in enclosed:
             eye = np.array([p[0], eye_y, p[2]])
             for d in ((1.0, 0, 0), (-1.0, 0, 0), (0, 0, 1.0), (0, 0, -1.0)):
