@@ -406,14 +406,17 @@ def first_copies(surfaces) -> list[np.ndarray]:
     hidden copy no light at all, so it is kept out of the scene. Copies in different
     surfaces (an object placed twice) are kept: each surface is named by the file.
     """
+    # here, not at the top: geometry brings numba in, and a Scene is made without it
+    from .geometry import unique_rows
+
     corners = [s.vertices[s.face_vertices] for s in surfaces]
     counts = [np.diff(s.face_offsets) for s in surfaces]
     if not corners or sum(len(c) for c in counts) < 2:
         return [np.ones(len(c), bool) for c in counts]
     allc = np.concatenate(corners)
     cnt = np.concatenate(counts)
-    _, cid = np.unique(allc, axis=0, return_inverse=True)
-    cid = cid.reshape(-1)
+    # corner ids by exact position: the bits of each coordinate (-0.0 made 0.0 first)
+    _, cid = unique_rows(np.ascontiguousarray(allc + 0.0).view(np.int64))
     face = np.repeat(np.arange(len(cnt)), cnt)
     surf = np.repeat(np.arange(len(counts)), [len(c) for c in counts])
     av = np.concatenate([polygon_area_vectors(s.vertices, s.face_vertices, s.face_offsets)
@@ -426,7 +429,7 @@ def first_copies(surfaces) -> list[np.ndarray]:
         fk = np.flatnonzero(cnt == k)
         ids = np.sort(cid[np.isin(face, fk)].reshape(-1, k), axis=1)
         rows = np.column_stack([surf[fk], ids, big[fk], side[fk]])
-        _, first = np.unique(rows, axis=0, return_index=True)
+        first, _ = unique_rows(rows)
         mask = np.zeros(len(fk), bool)
         mask[first] = True
         keep[fk[~mask]] = False
