@@ -762,6 +762,76 @@ def viewfactors(
 
 
 @app.command()
+def thermal(
+    scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file (lengths in metres for W totals)."),
+    surfaces: Path = typer.Option(..., "--surfaces", help="CSV surface,emissivity,temperature_K,flux_W_m2: one row per surface, exactly one of temperature and flux."),
+    output: Path = typer.Option(..., "-o", "--output", help="CSV to write: surface,area,emissivity,temperature_K,flux_W_m2,heat_W."),
+    method: str = typer.Option("exact", "--method", help="Form factor method: exact, hemicube or raycast."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total (default 3000)."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    ambient_temperature: Optional[float] = typer.Option(None, "--ambient-temperature", help="Black surroundings beyond the openings, K (needed for an open scene)."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
+):
+    """Net radiative heat exchange between grey diffuse surfaces of SCENE.
+
+    Each surface has an emissivity and either a temperature (its net flux is
+    solved) or a net flux (its temperature is solved); the balance sum Q is
+    printed (0 for a closed enclosure).
+    """
+    with _user_errors():
+        import csv
+        import io as _io
+        import math
+
+        from .solvers.thermal import check_spec, read_spec, solve_thermal
+
+        # every option, the spec and the output before the scene is read
+        if method not in ("exact", "hemicube", "raycast"):
+            raise OptionsError(f"--method must be exact, hemicube or raycast, got '{method}'")
+        if max_edge is not None and patches is not None:
+            raise OptionsError("give either --patches or --max-edge, not both")
+        if max_edge is not None and not (max_edge > 0 and math.isfinite(max_edge)):
+            raise OptionsError(f"--max-edge must be a positive length, got {max_edge}")
+        if ambient_temperature is not None and not (math.isfinite(ambient_temperature)
+                                                    and ambient_temperature >= 0):
+            raise OptionsError(f"--ambient-temperature must be >= 0 K, got {ambient_temperature}")
+        if output.suffix.lower() != ".csv":
+            raise OptionsError(f"-o/--output {output}: must be a .csv file")
+        _check_file("-o/--output", output)
+        check_not_input([("-o/--output", output)], scene)
+        if Path(surfaces).resolve() == output.resolve():
+            raise OptionsError(f"-o/--output {output}: the same file as --surfaces")
+        specs = read_spec(surfaces, OptionsError)
+
+        from .formfactors import form_factors
+        from .io.atomic import atomic_write_text
+        from .meshing import mesh_scene
+
+        sc = _load(scene, allow_outside_files)
+        check_not_read([("-o/--output", output)], sc)
+        check_spec(specs, [s.name for s in sc.surfaces], OptionsError, str(surfaces))
+        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
+        F = form_factors(mesh, method)
+        r = solve_thermal(mesh, F, specs, ambient_temperature=ambient_temperature)
+        buf = _io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["surface", "area", "emissivity", "temperature_K", "flux_W_m2", "heat_W"])
+        for name, area, eps, t, q, heat in r.rows():
+            w.writerow([name, repr(float(area)), repr(float(eps)), repr(float(t)),
+                        repr(float(q)), repr(float(heat))])
+        if ambient_temperature is not None:
+            w.writerow(["(ambient)", "", "1.0", repr(float(ambient_temperature)), "",
+                        repr(float(-r.ambient_heat))])
+        atomic_write_text(output, buf.getvalue())
+        amb = (f", surroundings at {ambient_temperature:g} K gain {r.ambient_heat:.6g} W"
+               if ambient_temperature is not None else "")
+        typer.echo(f"balance: sum Q = {r.balance:.3e} W ({r.relative_balance:.1e} of the largest "
+                   f"|Q|){amb}")
+        typer.echo(f"wrote {output} ({len(r.surfaces)} surfaces, {r.n_patches} patches, method "
+                   f"{method}, {r.solver})", err=True)
+
+
+@app.command()
 def view(
     model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
                                  ".gltf with embedded buffers."),
