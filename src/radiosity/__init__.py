@@ -53,6 +53,7 @@ _LAZY = {
     "render": ("radiosity.pipeline", "render"),
     "export": ("radiosity.outputs", "export"),
     "write_image": ("radiosity.raster.image", "write_image"),
+    "thermal": ("radiosity.solvers.thermal", "thermal"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
