@@ -899,6 +899,21 @@ def _scene(vertices, groups, materials, name, ctx, texcoords, normals) -> Scene:
         raise SceneError(f"{ctx.source}: {exc}") from None
 
 
+def _attribute(parts: list[str], k: int, n_so_far: int, what: str, plural: str,
+               ctx: _Context) -> int:
+    """Zero-based index of a face corner's k-th part (texture coordinate or normal), a
+    negative one counted back from the ``n_so_far`` read so far; -1 where it has none."""
+    if len(parts) <= k or not parts[k]:
+        return -1
+    idx = _index(parts[k], ctx, what)
+    if idx > 0:
+        return idx - 1
+    if -idx > n_so_far:
+        label = "texture coordinate" if what == "texture" else what
+        raise ctx.error(f"{label} index {idx} is out of range (only {n_so_far} {plural} so far)")
+    return n_so_far + idx
+
+
 def _face(tokens: list[str], n_vertices: int, n_texcoords: int, n_normals: int,
           ctx: _Context) -> tuple[list[int], list[int], list[int]]:
     """Zero-based position indices of one ``f`` statement's corners, and texture
@@ -911,28 +926,8 @@ def _face(tokens: list[str], n_vertices: int, n_texcoords: int, n_normals: int,
         if len(parts) > 3 or not parts[0]:
             raise ctx.error(f"cannot parse face vertex {_show(token)} "
                             "(expected v, v/vt, v//vn or v/vt/vn)")
-        nrm = -1
-        if len(parts) > 2 and parts[2]:
-            nrm = _index(parts[2], ctx, "normal")
-            if nrm < 0:
-                if -nrm > n_normals:
-                    raise ctx.error(f"normal index {nrm} is out of range "
-                                    f"(only {n_normals} normals so far)")
-                nrm = n_normals + nrm
-            else:
-                nrm -= 1
-        ns.append(nrm)
-        tc = -1
-        if len(parts) > 1 and parts[1]:
-            tc = _index(parts[1], ctx, "texture")
-            if tc < 0:
-                if -tc > n_texcoords:
-                    raise ctx.error(f"texture coordinate index {tc} is out of range "
-                                    f"(only {n_texcoords} texture coordinates so far)")
-                tc = n_texcoords + tc
-            else:
-                tc -= 1
-        tcs.append(tc)
+        ns.append(_attribute(parts, 2, n_normals, "normal", "normals", ctx))
+        tcs.append(_attribute(parts, 1, n_texcoords, "texture", "texture coordinates", ctx))
         idx = _index(parts[0], ctx, "vertex")
         if idx < 0:
             if -idx > n_vertices:

@@ -159,16 +159,21 @@ def _sphere_hits(rays, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
             np.median(t.reshape(len(points), -1), axis=1))
 
 
+def _view_directions(camera: Camera) -> np.ndarray:
+    """(_VIEW_RAYS^2, 3) directions of a grid of the camera's rays, over its image."""
+    r, u, f = camera.basis()
+    half = np.tan(np.radians(camera.fov) / 2)
+    s = (np.arange(_VIEW_RAYS) + 0.5) / _VIEW_RAYS * 2 - 1
+    sx, sy = np.meshgrid(s * half * camera.width / camera.height, s * half)
+    return f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+
+
 def _view_score(rays, camera: Camera) -> float:
     """Of the surfaces a grid of the camera's rays meets, the fraction met from the front.
 
     -1 when the rays meet almost nothing (under 5% of them: an edge-on view).
     """
-    r, u, f = camera.basis()
-    half = np.tan(np.radians(camera.fov) / 2)
-    s = (np.arange(_VIEW_RAYS) + 0.5) / _VIEW_RAYS * 2 - 1
-    sx, sy = np.meshgrid(s * half * camera.width / camera.height, s * half)
-    d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+    d = _view_directions(camera)
     cell, _, front = rays.intersect(np.broadcast_to(camera.position, d.shape), d)
     hit = cell >= 0
     if hit.sum() < 0.05 * len(d):
@@ -178,11 +183,7 @@ def _view_score(rays, camera: Camera) -> float:
 
 def _view_depth(rays, camera: Camera) -> float:
     """Median distance to what a grid of the camera's rays meets (0 when nothing)."""
-    r, u, f = camera.basis()
-    half = np.tan(np.radians(camera.fov) / 2)
-    s = (np.arange(_VIEW_RAYS) + 0.5) / _VIEW_RAYS * 2 - 1
-    sx, sy = np.meshgrid(s * half * camera.width / camera.height, s * half)
-    d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
+    d = _view_directions(camera)
     cell, t, _ = rays.intersect(np.broadcast_to(camera.position, d.shape), d)
     hit = cell >= 0
     return float(np.median(t[hit] * np.linalg.norm(d[hit], axis=1))) if hit.any() else 0.0
