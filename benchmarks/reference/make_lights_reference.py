@@ -241,6 +241,42 @@ def convention_checks(mi):
 
 # --------------------------------------------------------------------------- probes
 
+def probe_surface(mi, scene, shape, tris, n: int, batch: int, seed: int, si_idx: int,
+                  delta: float):
+    """Outgoing radiance at ``n`` points of one surface (its triangles ``tris``, (T, 3, 3)),
+    sampled uniformly by area in batches, each probed by a ray started ``delta`` in front
+    and aimed back at it; every 64th probe is checked to land on ``shape`` at ``delta``.
+
+    Returns (n, 3) radiance, the misses among the checked probes, and the (T,) areas.
+    """
+    integ = scene.integrator()
+    cr = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    area = 0.5 * np.linalg.norm(cr, axis=1)
+    nrm = cr / (2 * area[:, None])
+    rng = np.random.default_rng([seed, si_idx])
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(int((seed * 1000 + si_idx) % 2 ** 32))
+    L = np.zeros((n, 3))
+    misses = 0
+    for b0 in range(0, n, batch):
+        m = min(batch, n - b0)
+        t = rng.choice(len(tris), m, p=area / area.sum())
+        su, v = np.sqrt(rng.random(m)), rng.random(m)
+        p = ((1 - su)[:, None] * tris[t, 0] + (su * (1 - v))[:, None] * tris[t, 1]
+             + (su * v)[:, None] * tris[t, 2])
+        o = (p + delta * nrm[t]).astype(np.float32).tolist()
+        dn = (-nrm[t]).astype(np.float32).tolist()
+        for k in range(m):
+            ray = mi.Ray3f(o=mi.Point3f(*o[k]), d=mi.Vector3f(*dn[k]))
+            if k % 64 == 0:
+                hit = scene.ray_intersect(ray)
+                if not (hit.shape == shape and abs(hit.t - delta) < 0.1 * delta):
+                    misses += 1
+            r, _, _ = integ.sample(scene, sampler, ray, None, True)
+            L[b0 + k] = (r[0], r[1], r[2])
+    return L, misses, area
+
+
 _WORKER = {}
 
 
@@ -256,34 +292,9 @@ def _probe_task(args):
     scene, tri_sets, sc = _WORKER[case_name]
     s = sc.surfaces[si_idx]
     shape = {sh.id(): sh for sh in scene.shapes()}[s.name]
-    integ = scene.integrator()
     tris = tri_sets[s.name]
-    cr = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    area = 0.5 * np.linalg.norm(cr, axis=1)
-    nrm = cr / (2 * area[:, None])
-    rng = np.random.default_rng([seed, si_idx])
-    sampler = mi.load_dict({"type": "independent"})
-    sampler.seed(int((seed * 1000 + si_idx) % 2 ** 32))
     t0, c0 = time.perf_counter(), time.process_time()
-    L = np.zeros((n, 3))
-    misses = 0
-    for b0 in range(0, n, batch):
-        m = min(batch, n - b0)
-        t = rng.choice(len(tris), m, p=area / area.sum())
-        su, v = np.sqrt(rng.random(m)), rng.random(m)
-        p = ((1 - su)[:, None] * tris[t, 0] + (su * (1 - v))[:, None] * tris[t, 1]
-             + (su * v)[:, None] * tris[t, 2])
-        o = (p + DELTA_MM * nrm[t]).astype(np.float32).tolist()
-        dn = (-nrm[t]).astype(np.float32).tolist()
-        for k in range(m):
-            ray = mi.Ray3f(o=mi.Point3f(*o[k]), d=mi.Vector3f(*dn[k]))
-            if k % 64 == 0:
-                # spot-check that the probe lands on its own surface at t ~ DELTA
-                hit = scene.ray_intersect(ray)
-                if not (hit.shape == shape and abs(hit.t - DELTA_MM) < 0.1 * DELTA_MM):
-                    misses += 1
-            r, _, _ = integ.sample(scene, sampler, ray, None, True)
-            L[b0 + k] = (r[0], r[1], r[2])
+    L, misses, area = probe_surface(mi, scene, shape, tris, n, batch, seed, si_idx, DELTA_MM)
     mean = L.mean(0)
     se = L.std(0, ddof=1) / math.sqrt(n)
     bm = L[: (n // batch) * batch].reshape(-1, batch, 3).mean(1)
