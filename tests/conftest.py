@@ -103,3 +103,32 @@ def tripwires(monkeypatch):
     monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
     monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
     monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))
+
+
+def _closed_box(rho, light, n=1.0, *, extra=(), materials=None):
+    """A closed cube [0, n]^3 of faces turned inward, one grey material ``m`` of reflectance
+    ``rho``, lit by ``light`` (or ``None``); ``extra`` surfaces and ``materials`` join it."""
+    import numpy as np
+
+    from radiosity.scene import Camera, Material, Scene, Surface
+
+    def p(*v):
+        return tuple(n * np.array(v, float))
+
+    faces = {"floor": [p(0, 0, 0), p(0, 0, 1), p(1, 0, 1), p(1, 0, 0)],
+             "ceiling": [p(0, 1, 0), p(1, 1, 0), p(1, 1, 1), p(0, 1, 1)],
+             "left": [p(0, 0, 0), p(0, 1, 0), p(0, 1, 1), p(0, 0, 1)],
+             "right": [p(1, 0, 0), p(1, 0, 1), p(1, 1, 1), p(1, 1, 0)],
+             "back": [p(0, 0, 1), p(0, 1, 1), p(1, 1, 1), p(1, 0, 1)],
+             "front": [p(0, 0, 0), p(1, 0, 0), p(1, 1, 0), p(0, 1, 0)]}
+    surfaces = [Surface.from_polygons(k, "m", [f]) for k, f in faces.items()] + list(extra)
+    camera = Camera((0.5 * n, 0.5 * n, 0.05 * n), (0.5 * n, 0.5 * n, n), fov=90, width=8,
+                    height=8)
+    return Scene(surfaces, {"m": Material("m", diffuse=rho), **(materials or {})}, camera,
+                 lights=() if light is None else (light,))
+
+
+@pytest.fixture(scope="session")
+def closed_box():
+    """:func:`_closed_box`: a closed, inward-facing cube lit by a light, to build on."""
+    return _closed_box

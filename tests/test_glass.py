@@ -237,26 +237,17 @@ def test_pane_reflectance_is_the_slab_sum_of_fresnel_and_one_at_grazing():
 # --------------------------------------------------------------------------- energy
 
 @pytest.mark.parametrize("method", ["hemicube", pytest.param("exact", marks=pytest.mark.slow)])
-def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method):
+def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method, closed_box):
     from radiosity.formfactors.direct_light import (element_irradiance, patch_irradiance,
                                                     patch_transmission)
     from radiosity.pipeline import Settings, solve_scene
 
     rho, intensity, t = 0.6, 2.0, np.array([0.8, 0.6, 0.4])
-    P = lambda *v: tuple(np.array(v, float))  # noqa: E731
-    faces = {"floor": [P(0, 0, 0), P(0, 0, 1), P(1, 0, 1), P(1, 0, 0)],
-             "ceiling": [P(0, 1, 0), P(1, 1, 0), P(1, 1, 1), P(0, 1, 1)],
-             "left": [P(0, 0, 0), P(0, 1, 0), P(0, 1, 1), P(0, 0, 1)],
-             "right": [P(1, 0, 0), P(1, 0, 1), P(1, 1, 1), P(1, 1, 0)],
-             "back": [P(0, 0, 1), P(0, 1, 1), P(1, 1, 1), P(1, 0, 1)],
-             "front": [P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0)]}
-    surfaces = [Surface.from_polygons(k, "m", [f]) for k, f in faces.items()]
-    surfaces.append(Surface.from_polygons(
-        "pane", "glass", [[P(0.2, 0.4, 0.2), P(0.2, 0.4, 0.8), P(0.8, 0.4, 0.8),
-                           P(0.8, 0.4, 0.2)]], two_sided=True))
-    mats = {"m": Material("m", diffuse=rho),
-            "glass": Material("glass", diffuse=0.1, transmission=t)}
-    sc = Scene(surfaces, mats, lights=(PointLight((0.5, 0.7, 0.5), intensity),))
+    pane = Surface.from_polygons("pane", "glass", [[(0.2, 0.4, 0.2), (0.2, 0.4, 0.8),
+                                                    (0.8, 0.4, 0.8), (0.8, 0.4, 0.2)]],
+                                 two_sided=True)
+    sc = closed_box(rho, PointLight((0.5, 0.7, 0.5), intensity), extra=[pane],
+                    materials={"glass": Material("glass", diffuse=0.1, transmission=t)})
     r = solve_scene(sc, Settings(patches=300, method=method, tol=1e-10))
     m = r.mesh
     h = patch_irradiance(m, element_irradiance(m, sc.lights,

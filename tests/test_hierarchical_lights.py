@@ -15,31 +15,19 @@ from radiosity.scene import Camera, Material, Scene, Surface
 
 
 
-def _box_scene(rho, light, n=1.0):
-    """A closed cube [0, n]^3, faces inward, one grey material (as tests/test_lights.py)."""
-    P = lambda *v: tuple(n * np.array(v, float))  # noqa: E731
-    faces = {"floor": [P(0, 0, 0), P(0, 0, 1), P(1, 0, 1), P(1, 0, 0)],
-             "ceiling": [P(0, 1, 0), P(1, 1, 0), P(1, 1, 1), P(0, 1, 1)],
-             "left": [P(0, 0, 0), P(0, 1, 0), P(0, 1, 1), P(0, 0, 1)],
-             "right": [P(1, 0, 0), P(1, 0, 1), P(1, 1, 1), P(1, 1, 0)],
-             "back": [P(0, 0, 1), P(0, 1, 1), P(1, 1, 1), P(1, 0, 1)],
-             "front": [P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0)]}
-    surfaces = [Surface.from_polygons(k, "m", [f]) for k, f in faces.items()]
-    camera = Camera((0.5 * n, 0.5 * n, 0.05 * n), (0.5 * n, 0.5 * n, n), fov=90, width=8, height=8)
-    return Scene(surfaces, {"m": Material("m", diffuse=rho)}, camera, lights=(light,))
 
 RHO, INTENSITY = 0.6, 2.0
 OFF_CENTRE = (0.3, 0.7, 0.4)        # no symmetry between the faces
 
 
 @pytest.fixture(scope="module")
-def box():
-    sc = _box_scene(RHO, PointLight(OFF_CENTRE, INTENSITY))
+def box(closed_box):
+    sc = closed_box(RHO, PointLight(OFF_CENTRE, INTENSITY))
     return solve_scene(sc, Settings(method="hierarchical", epsilon=1e-3, tol=1e-8))
 
 
-def test_point_light_in_a_closed_box_matches_the_exact_method_per_surface(box):
-    sc = _box_scene(RHO, PointLight(OFF_CENTRE, INTENSITY))
+def test_point_light_in_a_closed_box_matches_the_exact_method_per_surface(box, closed_box):
+    sc = closed_box(RHO, PointLight(OFF_CENTRE, INTENSITY))
     exact = solve_scene(sc, Settings(patches=150, method="exact", tol=1e-10, element_split=2))
     ours, theirs = box.surface_radiance(), exact.surface_radiance()
     assert set(ours) == set(theirs)

@@ -137,26 +137,14 @@ def test_cli_lights_are_added_to_the_scene(tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- pipeline
 
-def _box_scene(rho, light, n=1.0):
-    """A closed cube [0, n]^3, faces inward, one grey material."""
-    P = lambda *v: tuple(n * np.array(v, float))  # noqa: E731
-    faces = {"floor": [P(0, 0, 0), P(0, 0, 1), P(1, 0, 1), P(1, 0, 0)],
-             "ceiling": [P(0, 1, 0), P(1, 1, 0), P(1, 1, 1), P(0, 1, 1)],
-             "left": [P(0, 0, 0), P(0, 1, 0), P(0, 1, 1), P(0, 0, 1)],
-             "right": [P(1, 0, 0), P(1, 0, 1), P(1, 1, 1), P(1, 1, 0)],
-             "back": [P(0, 0, 1), P(0, 1, 1), P(1, 1, 1), P(1, 0, 1)],
-             "front": [P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0)]}
-    surfaces = [Surface.from_polygons(k, "m", [f]) for k, f in faces.items()]
-    camera = Camera((0.5 * n, 0.5 * n, 0.05 * n), (0.5 * n, 0.5 * n, n), fov=90, width=8, height=8)
-    return Scene(surfaces, {"m": Material("m", diffuse=rho)}, camera, lights=(light,))
 
 
 @pytest.mark.parametrize("method", ["exact", "hemicube"])
-def test_a_point_light_in_a_closed_box_is_all_absorbed(method):
+def test_a_point_light_in_a_closed_box_is_all_absorbed(method, closed_box):
     from radiosity.pipeline import Settings, solve_scene
 
     rho, intensity = 0.6, 2.0
-    sc = _box_scene(rho, PointLight((0.5, 0.5, 0.5), intensity))
+    sc = closed_box(rho, PointLight((0.5, 0.5, 0.5), intensity))
     r = solve_scene(sc, Settings(patches=150, method=method, tol=1e-10, element_split=2))
     m = r.mesh
     # B = rho H: what a patch absorbs is (1 - rho) H A = (1 - rho) / rho B A
@@ -171,11 +159,12 @@ def test_a_point_light_in_a_closed_box_is_all_absorbed(method):
     assert not np.allclose(eb, r.patch_radiosity[m.element_patch])
 
 
-def test_a_scene_lit_only_by_a_light_is_not_refused_nor_warned_as_without_emitter(recwarn):
+def test_a_scene_lit_only_by_a_light_is_not_refused_nor_warned_as_without_emitter(recwarn,
+                                                                                 closed_box):
     from radiosity.pipeline import Settings, solve_scene
 
-    sc = _box_scene(0.5, DirectionalLight((0, -1, 0), 1.0))     # a closed box: all shadow
-    sc2 = _box_scene(0.5, PointLight((0.5, 0.9, 0.5), 1.0))
+    sc = closed_box(0.5, DirectionalLight((0, -1, 0), 1.0))     # a closed box: all shadow
+    sc2 = closed_box(0.5, PointLight((0.5, 0.9, 0.5), 1.0))
     r = solve_scene(sc2, Settings(patches=60, method="exact"))
     assert np.all(r.patch_radiosity > 0)
     r = solve_scene(sc, Settings(patches=60, method="exact"))
