@@ -313,25 +313,26 @@ class Surface:
                                         or self.face_vertices.max() >= len(self.vertices)):
             raise SceneError(f"surface '{self.name}': vertex index out of range")
         if self.uv is not None:
-            uv = np.asarray(self.uv, dtype=np.float64)
-            if uv.shape != (len(self.face_vertices), 2):
-                raise SceneError(f"surface '{self.name}': texture coordinates must have shape "
-                                 f"({len(self.face_vertices)}, 2), one row per polygon corner; "
-                                 f"got {uv.shape}")
+            uv = self._per_corner(self.uv, 2, "texture coordinates")
             if not np.all(np.isfinite(uv)):
                 raise SceneError(f"surface '{self.name}': texture coordinates are NaN or "
                                  "infinite")
             self.uv = np.ascontiguousarray(uv)
         if self.normals is not None:
-            nrm = np.asarray(self.normals, dtype=np.float64)
-            if nrm.shape != (len(self.face_vertices), 3):
-                raise SceneError(f"surface '{self.name}': normals must have shape "
-                                 f"({len(self.face_vertices)}, 3), one row per polygon corner; "
-                                 f"got {nrm.shape}")
+            nrm = self._per_corner(self.normals, 3, "normals")
             length = np.linalg.norm(nrm, axis=1, keepdims=True)
             if not np.all(np.isfinite(nrm)) or np.any(length == 0):
                 raise SceneError(f"surface '{self.name}': normals are NaN, infinite or zero")
             self.normals = np.ascontiguousarray(nrm / length)
+
+    def _per_corner(self, value, width: int, what: str) -> np.ndarray:
+        """``value`` as (K, width) float64, one row per polygon corner, or the SceneError."""
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.shape != (len(self.face_vertices), width):
+            raise SceneError(f"surface '{self.name}': {what} must have shape "
+                             f"({len(self.face_vertices)}, {width}), one row per polygon corner; "
+                             f"got {arr.shape}")
+        return arr
 
     @classmethod
     def from_polygons(cls, name: str, material: str, polygons, *,
