@@ -15,7 +15,8 @@ def test_matrix_free_equals_stored_rows_shooting(cornell_scene):
     oracle = HemicubeRows(mesh, 32)
     F = oracle.matrix()
     args = (mesh.patch_reflectance, mesh.patch_emitted_radiosity)
-    free = solve(oracle, *args, method="progressive", areas=mesh.patch_area, tol=1e-7)
+    free = solve(oracle, *args, method="progressive", areas=mesh.patch_area, tol=1e-7,
+                 gather_sweeps=0)
     stored = solve(F, *args, method="progressive", areas=mesh.patch_area, tol=1e-7,
                    reciprocity=True)
     np.testing.assert_allclose(free.radiosity, stored.radiosity, rtol=1e-5, atol=1e-9)

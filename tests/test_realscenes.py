@@ -128,7 +128,8 @@ def test_coincident_faces_with_the_same_front_are_one():
 @pytest.mark.slow
 def test_matrix_free_shooting_agrees_with_gathering_on_the_published_box():
     # before the repeated faces were dropped, the hidden copy of each block's repeated
-    # side got no light from shooting by reciprocity: the blocks came out 8-10% dark
+    # side got no light from shooting by reciprocity: the blocks came out 8-10% dark;
+    # after that, reciprocity's aliasing on small receivers left 1.1% (gathering sweeps)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sc = radiosity.load(DATA / "CornellBox-Original.obj")
@@ -136,4 +137,4 @@ def test_matrix_free_shooting_agrees_with_gathering_on_the_published_box():
         shoot = solve_scene(sc, Settings(patches=1000, solver="progressive",
                                                    matrix_free=True)).surface_radiance()
     for name, g in gather.items():
-        assert np.all(np.abs(shoot[name] - g) <= 0.03 * scale(g)), (name, shoot[name], g)
+        assert np.all(np.abs(shoot[name] - g) <= 0.01 * scale(g)), (name, shoot[name], g)

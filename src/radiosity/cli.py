@@ -559,6 +559,8 @@ def render(
             stop += f" <= tol {tol:.2g}" if reached else f", not converged (tol {tol:.2g})"
         elif not reached:
             stop += ", not converged"
+        if getattr(sol, "gather_sweeps", 0):
+            stop += f", then {sol.gather_sweeps} gathering sweeps"
         shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
                    f"{sol.iterations} iterations, {stop}{shown}, "

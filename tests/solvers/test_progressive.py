@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from radiosity.errors import RadiosityError
 from radiosity.solvers import MatrixRows, ambient_term, solve
 
 
@@ -152,3 +153,41 @@ def test_progressive_many_shots_on_a_large_matrix():
     sol = solve(F, R, E, method="progressive", areas=A, max_iterations=5000, tol=0)
     assert sol.iterations == 5000
     assert np.all(np.isfinite(sol.radiosity)) and (sol.radiosity >= 0).all()
+
+
+def _aliased_rows(seed=3, n=30):
+    """Rows of a closed-ish scene whose entries are scattered as a hemicube's are
+    (each row keeps its sum, reciprocity A_i F_ij = A_j F_ji no longer holds)."""
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(0.2, 2.0, n)
+    G = rng.uniform(0, 1, (n, n))
+    G = G + G.T
+    np.fill_diagonal(G, 0)
+    F = G / A[:, None]
+    F *= 0.9 / F.sum(1, keepdims=True)
+    Fp = F * rng.uniform(0.5, 1.5, F.shape)
+    Fp *= (F.sum(1) / Fp.sum(1))[:, None]
+    return Fp, A
+
+
+def test_gathering_sweeps_take_matrix_free_shooting_towards_the_rows_solution():
+    F, A = _aliased_rows()
+    n = F.shape[0]
+    R = np.full(n, 0.6)
+    E = np.zeros(n)
+    E[0] = 1.0
+    exact = np.linalg.solve(np.eye(n) - R[:, None] * F, E)
+    err = {}
+    for g in (0, 2):
+        sol = solve(MatrixRows(F), R, E, method="progressive", areas=A, tol=1e-12, gather_sweeps=g)
+        assert sol.gather_sweeps == g
+        err[g] = np.abs(sol.radiosity - exact).max() / exact.max()
+    # shooting by reciprocity solves with A^-1 F^T A, not F: visibly off
+    assert err[0] > 0.02
+    assert err[2] < 0.2 * err[0]
+
+
+def test_gathering_sweeps_are_refused_with_a_stored_matrix():
+    F, A = _aliased_rows(n=5)
+    with pytest.raises(RadiosityError, match="gather_sweeps"):
+        solve(F, 0.5, np.ones(5), method="progressive", areas=A, gather_sweeps=1)

@@ -108,8 +108,8 @@ def test_matrix_free_progressive_reaches_the_exact_solution():
     sol = solve(oracle, R3, E3, method="progressive", areas=np.ones(3), tol=1e-13)
     assert sol.converged
     np.testing.assert_allclose(sol.radiosity, EXACT3, rtol=1e-8)
-    # One row per shot, nothing else.
-    assert oracle.calls == sol.iterations
+    # One row per shot, then one per patch and gathering sweep, nothing else.
+    assert oracle.calls == sol.iterations + 3 * sol.gather_sweeps
 
 
 def test_progressive_without_areas_uses_columns():

@@ -49,7 +49,7 @@ DEFAULT_TOL = {"jacobi": 1e-6, "gauss-seidel": 1e-6, "progressive": 1e-4, "direc
 _OPTIONS = {
     "jacobi": (),
     "gauss-seidel": (),
-    "progressive": ("selection", "overshoot", "callback_every", "reciprocity"),
+    "progressive": ("selection", "overshoot", "callback_every", "reciprocity", "gather_sweeps"),
     "direct": ("solver",),
 }
 
@@ -100,7 +100,10 @@ def solve(F, reflectance, emission, *, method="progressive", tol=None, max_itera
         (relaxation factor in [1, 2), default 1 = off), ``callback_every``
         (shots, default ``max(1, n // 100)``), ``reciprocity`` (shoot from
         rows of a stored matrix via ``F_ji = F_ij A_i / A_j`` instead of a
-        CSC copy; needs areas). Direct: ``solver`` ("auto", "dense", "lu",
+        CSC copy; needs areas), ``gather_sweeps`` (row oracle only: Gauss-Seidel
+        sweeps on the receivers' own rows once the shooting has converged,
+        default 2, which undo the aliasing that reciprocity amplifies on small
+        receivers; 0: the shot solution as it is). Direct: ``solver`` ("auto", "dense", "lu",
         "gmres", "bicgstab").
 
     Returns

@@ -235,7 +235,9 @@ class Solution:
     stopped : bool
         The callback returned False or the user pressed Ctrl-C.
     unshot : ndarray or None
-        Progressive only: unshot radiosity ``dB``, same shape as ``radiosity``.
+        Progressive only: unshot radiosity ``dB``, same shape as ``radiosity``
+        (after gathering sweeps: the last sweep's change, the light still to
+        come to first order).
     ambient : ndarray or float
         Progressive only (else 0): ambient radiosity per channel (Cohen et al.
         1988), ``sum(dB A) / sum(A) / (1 - R_avg)``, W m^-2.
@@ -243,6 +245,9 @@ class Solution:
         Tolerance the solve ran with.
     elapsed : float
         Seconds the solve took.
+    gather_sweeps : int
+        Matrix-free progressive: Gauss-Seidel sweeps on the receivers' own
+        rows run after the shooting converged (0: none, or stopped).
     """
 
     radiosity: np.ndarray
@@ -257,6 +262,7 @@ class Solution:
     tol: float = 0.0
     elapsed: float = 0.0
     reflectance: np.ndarray | None = field(default=None, repr=False)
+    gather_sweeps: int = 0
 
     def display_radiosity(self, ambient: bool = True) -> np.ndarray:
         """Radiosity for display, W m^-2, shape of :attr:`radiosity`.

@@ -17,6 +17,15 @@ computes row ``i`` (the hemicube on the shooter) and reciprocity
 
 Shots with a stored matrix run in batches inside compiled code; Python only
 sees the batch boundaries (history, callback, Ctrl-C).
+
+Reciprocity is exact for exact form factors but not for a hemicube's or a
+ray cast's: a small receiver far from the shooter is aliased on the
+shooter's hemicube, and ``F_ij A_i / A_j`` amplifies that error by the area
+ratio. A gathering solver never divides by ``A_j``. So once the shooting
+has converged, a matrix-free run ends with ``gather_sweeps`` Gauss-Seidel
+sweeps on the receivers' own rows (``B_j = E_j + R_j sum_k F_jk B_k``, one
+oracle row per patch and sweep), which take the shot solution to the one a
+gathering solver reaches on the same rows.
 """
 
 from __future__ import annotations
@@ -233,11 +242,46 @@ def ambient_term(dB: np.ndarray, R: np.ndarray, areas: np.ndarray) -> np.ndarray
     return (areas @ dB) / total / (1.0 - r_avg)
 
 
+#: Gathering sweeps after a converged matrix-free shooting (module docstring).
+#: Measured on McGuire's CornellBox-Original at the default 2,918 patches: the
+#: worst surface differs from Gauss-Seidel by 1.14% after the shooting alone,
+#: and each sweep costs one row per patch (about 1/6 of the shooting's rows).
+DEFAULT_GATHER_SWEEPS = 2
+
+
+def _gather_sweeps(problem: Problem, B: np.ndarray, sweeps: int) -> tuple[np.ndarray, bool]:
+    """Gauss-Seidel sweeps on the oracle's rows, in place; the last sweep's change.
+
+    Returns the change of the last complete sweep, (n, c), and whether Ctrl-C
+    stopped a sweep (its rows so far are kept: each is a valid update).
+    """
+    R, E, n = problem.R, problem.E, problem.n
+    change = np.zeros_like(B)
+    try:
+        for _ in range(sweeps):
+            change[:] = 0.0
+            for j in range(n):
+                idx, val = check_row(j, *problem.oracle.row(j), n)
+                new = E[j] + R[j] * (val @ B[idx])
+                change[j] = new - B[j]
+                B[j] = new
+    except KeyboardInterrupt:
+        return change, True
+    return change, False
+
+
 def solve_progressive(problem: Problem, *, tol, max_iterations, callback,
                       selection="energy", overshoot=1.0, callback_every=None,
-                      reciprocity=False) -> Solution:
+                      reciprocity=False, gather_sweeps=None) -> Solution:
     """Progressive refinement; see :func:`radiosity.solvers.solve` for the options."""
     clock = Clock()
+    if gather_sweeps is None:
+        gather_sweeps = DEFAULT_GATHER_SWEEPS if problem.matrix is None else 0
+    if isinstance(gather_sweeps, bool) or not isinstance(gather_sweeps, (int, np.integer)) \
+            or gather_sweeps < 0:
+        raise RadiosityError(f"gather_sweeps must be a non-negative integer, got {gather_sweeps!r}")
+    if gather_sweeps and problem.matrix is not None:
+        raise RadiosityError("gather_sweeps applies to a row oracle (matrix-free) only")
     if selection not in SELECTIONS:
         raise RadiosityError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
     try:
@@ -329,6 +373,12 @@ def solve_progressive(problem: Problem, *, tol, max_iterations, callback,
         if stats[0] and (not history or history[-1].iteration != stats[0]):
             history.append(record())
     converged = fraction() <= tol
+    gathered = 0
+    if matrix_free and gather_sweeps and converged and not stopped:
+        # the light still to come is about the last sweep's change: it stands
+        # in for the unshot radiosity (ambient term, residual)
+        dB[:], stopped = _gather_sweeps(problem, B, int(gather_sweeps))
+        gathered = 0 if stopped else int(gather_sweeps)
 
     if matrix_free:
         residual = float(np.abs(dB).max()) / problem.scale
@@ -347,6 +397,7 @@ def solve_progressive(problem: Problem, *, tol, max_iterations, callback,
         tol=tol,
         elapsed=clock(),
         reflectance=reflect,
+        gather_sweeps=gathered,
     )
 
 
