@@ -290,3 +290,38 @@ def test_a_suns_shadow_lines_are_the_plate_shifted_along_its_light():
     assert ends[:, 0].min() == pytest.approx(-0.2 + 0.25, abs=1e-5)
     assert ends[:, 0].max() == pytest.approx(0.2 + 0.25, abs=1e-5)
     assert sum(ln.length for ln in lines) == pytest.approx(1.6, rel=1e-5)
+
+
+def test_a_spots_cone_lines_are_circles_on_the_floor_below_it():
+    from radiosity.lights import SpotLight
+    from radiosity.meshing.shadows import cone_lines
+    # straight down from height 2: the cones meet the floor in circles of radius 2 tan(angle)
+    spot = SpotLight(position=(0.0, 2.0, 0.0), direction=(0, -1, 0), intensity=1.0,
+                     inner_deg=20.0, outer_deg=35.0)
+    sc = _lit_by([spot])
+    lines = [ln for ln in cone_lines(sc) if ln.surface == 0]
+    ends = np.array([p for ln in lines for p in (ln.a, ln.b)])
+    r = np.hypot(ends[:, 0], ends[:, 2])
+    radii = 2 * np.tan(np.radians([20.0, 35.0]))
+    assert np.all(np.min(np.abs(r[:, None] - radii[None, :]), axis=1) < 1e-9)
+    np.testing.assert_allclose(ends[:, 1], 0.0, atol=1e-12)
+    # chords of each circle, 48 a turn: their total length is the inscribed polygon's
+    total = sum(ln.length for ln in lines)
+    assert total == pytest.approx(sum(2 * 48 * R * np.sin(np.pi / 48) for R in radii), rel=1e-9)
+    # the plate above the floor is lit from below-behind: turned away, no lines on it
+    assert all(ln.surface == 0 for ln in cone_lines(sc))
+
+
+def test_the_discontinuity_mesh_follows_a_spots_outer_cone():
+    from radiosity.lights import SpotLight
+    from radiosity.meshing.shadows import cone_lines
+    spot = SpotLight(position=(0.3, 2.0, 0.0), direction=(0, -1, 0), intensity=1.0,
+                     inner_deg=0.0, outer_deg=30.0)
+    sc = _lit_by([spot])
+    lines = [ln for ln in cone_lines(sc) if ln.surface == 0]
+    assert len(lines) == 48                     # no inner cone: one circle
+    mesh = discontinuity_mesh(sc, max_edge=0.5, contacts=False)
+    # cell corners within snap x max_edge of a line are moved onto it
+    covered = [_covered(mesh, ln, 0.05 * 0.5 * 1.01) / ln.length for ln in lines]
+    assert np.median(covered) > 0.99
+    assert min(covered) > 0.8                  # where the plate's shadow lines cross it

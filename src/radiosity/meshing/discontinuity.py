@@ -51,7 +51,7 @@ from .contacts import contact_lines
 from .cutting import cut_surface, separate_contact_regions
 from .faces import DiscontinuityLine, dist_to_segment, scene_extent, scene_faces
 from .mesh import Mesh
-from .shadows import shadow_lines
+from .shadows import cone_lines, shadow_lines
 from .uniform import (VertexPool, assemble_mesh, check_element_split, finish_surface,
                       resolve_max_edge, surface_cells)
 
@@ -91,6 +91,7 @@ def discontinuity_lines(scene: Scene, *, contacts: bool = True, shadows: bool = 
         out += contact_lines(scene)
     if shadows:
         out += shadow_lines(scene, trace=trace)
+        out += cone_lines(scene)
     return out
 
 

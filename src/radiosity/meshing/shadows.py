@@ -7,7 +7,10 @@ edges and the occluders' silhouette edges and vertices: a light corner v and
 a silhouette edge e cast the segment "e projected from v" (VE); a light edge
 and a silhouette vertex w cast "the light edge projected through w" (EV).
 A punctual light is a light of one corner (a sun's lies far along its light),
-so only VE events: the lecture's D0 lines of its sharp shadows.
+so only VE events: the lecture's D0 lines of its sharp shadows. A spot light's
+cones (:func:`cone_lines`) are lines too: its light falls off between the
+inner and the outer cone and is cut at the outer one, so the irradiance's
+slope jumps where each cone meets a surface (a conic section).
 Each candidate segment is projected onto every receiver face in front of
 both and then *traced*: rays from points along it to the light corner (or
 edge point), passing the occluder at its edge, keep only the parts where the
@@ -25,7 +28,7 @@ from ..scene import Scene
 from .faces import (DiscontinuityLine, Face, clip_interval, clip_segment, on_boundary,
                     scene_extent, scene_faces)
 
-__all__ = ["shadow_lines", "auto_discontinuities", "shadow_events"]
+__all__ = ["shadow_lines", "cone_lines", "auto_discontinuities", "shadow_events"]
 
 _MAX_EVENTS = 5_000_000         # light vertices x occluder edges x receivers
 #: The event search a run takes on by itself (``discontinuities=None``): about a
@@ -375,3 +378,73 @@ def _dedupe(lines, tol):
             out.append(ln)
     return out
 
+
+
+def cone_lines(scene: Scene, *, segments: int = 48,
+               min_length: float | None = None) -> list[DiscontinuityLine]:
+    """Where each spot light's inner and outer cone meets each face: D1 lines.
+
+    The direct light of a :class:`radiosity.lights.SpotLight` is continuous but
+    its slope jumps at both cones (glTF's falloff starts at the inner cone and
+    reaches 0 at the outer one), so an element straddling a cone interpolates
+    across a kink. Each cone is cut by each face's plane in a conic; it is
+    followed by ``segments`` chords (the cone's generators at equal angles about
+    its axis, met with the plane), clipped to the face. A chord whose ends do
+    not both meet the plane in front of the light (the parts of a hyperbola
+    running off to infinity) is dropped; so are faces turned away from the
+    light and emitters. Not traced: a cone line in another object's shadow is
+    kept (it costs elements, not accuracy).
+
+    Parameters
+    ----------
+    scene : Scene
+    segments : int
+        Chords per full turn of a cone.
+    min_length : float, optional
+        Shorter pieces are dropped (default 1e-3 of the scene extent).
+
+    Returns
+    -------
+    list of DiscontinuityLine
+        ``kind == "shadow"``.
+    """
+    spots = [lt for lt in getattr(scene, "lights", ()) if hasattr(lt, "outer_deg")]
+    if not spots:
+        return []
+    faces = [f for f in scene_faces(scene) if not f.emitter]
+    ext = scene_extent(scene)
+    min_length = 1e-3 * ext if min_length is None else float(min_length)
+    phi = 2 * np.pi * np.arange(segments + 1) / segments
+    out = []
+    for spot in spots:
+        o = np.asarray(spot.position, dtype=np.float64)
+        axis = np.asarray(spot.direction, dtype=np.float64)
+        u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis, u)
+        reach = spot.range if spot.range is not None else 10 * ext
+        for deg in (spot.inner_deg, spot.outer_deg):
+            if deg <= 0 or deg >= 90:
+                continue        # no inner cone, or a hemisphere's "cone" is its plane
+            th = np.radians(deg)
+            d = np.cos(th) * axis + np.sin(th) * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+            for f in faces:
+                h = f.height(o)
+                if h <= 0:
+                    continue    # the light is behind the face: it lights nothing there
+                dn = d @ f.normal
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = np.where(dn < 0, -h / dn, np.inf)
+                ok = t <= reach
+                pts = o + np.where(ok, t, 0.0)[:, None] * d
+                for k in np.nonzero(ok[:-1] & ok[1:])[0]:
+                    seg = clip_segment(f, pts[k], pts[k + 1])
+                    if seg is None:
+                        continue
+                    a, b = seg
+                    if not f.convex and not f.inside(0.5 * (a + b))[0]:
+                        continue
+                    if np.linalg.norm(b - a) < min_length or on_boundary(f, a, b, 1e-6 * ext):
+                        continue
+                    out.append(DiscontinuityLine(f.surface, f.face, tuple(a), tuple(b), "shadow"))
+    return _dedupe(out, 1e-6 * ext)
