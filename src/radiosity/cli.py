@@ -640,14 +640,8 @@ def info(
         con.print(f"facing away: {away_camera} of {n_faces} polygons from the camera, "
                   f"{away_centre} from the centre of the bounds (lit on their "
                   "counter-clockwise side)", markup=False)
-        try:
-            from .pipeline import back_face_fraction, camera_for
-            seen = back_face_fraction(sc, mesh, camera_for(sc))
-            con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
-                      markup=False)
-        except (ValueError, ImportError):          # no cells, or no ray tracer: no check
-            pass
-        from .pipeline import framed_camera
+        from .pipeline import back_face_fraction, framed_camera
+        # framing traces the scene: once, for both the camera line and the back-face check
         if sc.camera:
             c, whose = sc.camera, "the file's" if sc.source_files else "the scene's"
         else:
@@ -656,6 +650,12 @@ def info(
                      if how == "inside" else
                      "chosen (none in the file): from outside, the side that shows the most "
                      "front faces")
+        try:
+            seen = back_face_fraction(sc, mesh, c)
+            con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
+                      markup=False)
+        except (ValueError, ImportError):          # no cells, or no ray tracer: no check
+            pass
         con.print(f"camera: {whose}; position {_fmt(c.position)}, look-at {_fmt(c.look_at)}, "
                   f"up {_fmt(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
         con.print("exposure (PNG): " + (f"{sc.exposure:+g} stops (the scene's)"
