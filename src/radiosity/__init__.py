@@ -31,6 +31,12 @@ export(result, path, ...) -> list of Path
     Lit glTF/GLB, lightmap atlases.
 write_image(path, image, ...) -> Path
     PNG (tone mapped), EXR or HDR (linear radiance).
+solve_basis(scene, settings, light_groups) -> Basis
+    One solve for every light group at unit strength (docs/relight.md).
+relight(basis, {"group": strength}, camera=...) -> (H, W, 3) float32 radiance image
+    Any mix of the groups' strengths, without touching the form factors.
+save_basis(basis, path), load_basis(path) -> Basis
+    The basis as an open .npz file (no pickle).
 
 Types
 -----
@@ -54,6 +60,10 @@ _LAZY = {
     "export": ("radiosity.outputs", "export"),
     "write_image": ("radiosity.raster.image", "write_image"),
     "thermal": ("radiosity.solvers.thermal", "thermal"),
+    "solve_basis": ("radiosity.relight", "solve_basis"),
+    "relight": ("radiosity.relight", "relight"),
+    "save_basis": ("radiosity.relight", "save_basis"),
+    "load_basis": ("radiosity.relight", "load_basis"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
