@@ -484,6 +484,8 @@ def render(
     sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
     sky: Optional[str] = typer.Option(None, "--sky", help="Light through the openings by a sky (+y up): uniform:L, overcast:Lz or clear:azimuth,elevation:Lz, radiance in W/(sr m^2) or E=Eh the horizontal irradiance in W/m^2; then optional :sun=E :ground=rho :rays=N (per element)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
+    light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
     """Light SCENE by radiosity and render it to an image."""
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
@@ -516,6 +518,7 @@ def render(
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
                       progress_frames=settings.render.progress_frames, scene=scene,
                       lightmap_quantity=lightmap_quantity)
+        groups = _basis_options(settings, save_result, light_groups, output, scene)
 
         from .pipeline import camera_for, display_exposure, render_result, solve_scene
         from .raster.image import write_image
@@ -536,8 +539,12 @@ def render(
         method = "hierarchical" if settings.form_factors.method == "hierarchical" \
             else settings.solve.solver
         with _progress_for(quiet, method) as progress:
-            result = solve_scene(sc, settings, progress)
-            image = render_result(result, settings)
+            if save_result is None:
+                result = solve_scene(sc, settings, progress)
+                image = render_result(result, settings)
+            else:
+                basis = _solve_basis(sc, settings, groups, progress, save_result)
+                result, image = basis.result, basis.result.image
         ro = settings.render
         png = output.suffix.lower() == ".png"
         stops, whose = display_exposure(sc, image, settings) if png else (0.0, "")
@@ -854,6 +861,127 @@ def view(
                           echo=lambda line: console.print(line, markup=False, soft_wrap=True))
         except KeyboardInterrupt:
             pass
+
+
+# ------------------------------------------------------------------ relighting
+
+
+def _basis_options(settings, save_result, light_groups, output, scene):
+    """``render``'s --save-result and --light-groups, checked before the scene is read."""
+    if save_result is None:
+        if light_groups:
+            raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
+                               "what the saved basis holds)")
+        return None
+    from .relight import check_basis_settings, parse_group
+
+    _check_file("--save-result", save_result)
+    if save_result.suffix.lower() != ".npz":
+        raise OptionsError(f"--save-result {save_result}: must be a .npz file")
+    if save_result.resolve() == Path(output).resolve():
+        raise OptionsError(f"--save-result {save_result}: the same file as -o/--output")
+    check_not_input([("--save-result", save_result)], scene)
+    check_basis_settings(settings)
+    groups = {}
+    for text in light_groups or ():
+        name, members = parse_group(text)
+        if name in groups:
+            raise OptionsError(f"--light-groups: group '{name}' is given twice")
+        groups[name] = members
+    return groups
+
+
+def _solve_basis(sc, settings, groups, progress, path):
+    from .relight import save_basis, solve_basis
+
+    basis = solve_basis(sc, settings, groups, progress)
+    save_basis(basis, path)
+    return basis
+
+
+@app.command("relight")
+def relight_command(
+    result: Path = typer.Argument(..., help="A basis saved by `radiosity render SCENE --save-result FILE.npz`."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Image to write: .png, .exr or .hdr."),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help="A light group's strength (repeatable): GROUP=S (1: as solved) or GROUP=r,g,b, each >= 0; groups not set keep 1."),
+    list_groups: bool = typer.Option(False, "--list", help="Print the light groups and their emitters, and exit."),
+    exposure: Optional[str] = typer.Option(None, "--exposure", callback=_exposure, metavar="EV|auto", help="PNG only: exposure in stops, or auto (default: as the solve's run)."),
+    tonemap: Optional[TonemapChoice] = typer.Option(None, "--tonemap", help="Tone curve (PNG only; default: as the solve's run)."),
+    width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width: another camera (re-rasterizes the mixed solution)."),
+    height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height: another camera."),
+    camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z: another camera."),
+    look_at: Optional[str] = typer.Option(None, "--look-at", help="x,y,z: another camera."),
+    up: Optional[str] = typer.Option(None, "--up", help="x,y,z: another camera."),
+    fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees: another camera."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="The scene the basis was solved from: needed for another camera when it has textures, a sky or specular materials."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="With --scene: let a trusted scene file read files outside its own folder."),
+):
+    """Render a saved basis with any mix of light group strengths, without solving again."""
+    import time
+
+    t0 = time.perf_counter()
+    cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
+                                 _vec3(look_at, "--look-at"), _vec3(up, "--up"))
+    with _user_errors():
+        from .options import camera_problems
+        from .relight import parse_strength
+
+        strengths = {}
+        for text in set_ or ():
+            name, value = parse_strength(text)
+            if name in strengths:
+                raise OptionsError(f"--set: group '{name}' is given twice")
+            strengths[name] = value
+        given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
+        problems = camera_problems(**given, width=width, height=height)
+        if problems:
+            raise OptionsError(problems)
+        if output is None and not list_groups:
+            raise OptionsError("give -o/--output IMAGE (or --list)")
+        if output is not None:
+            check_outputs(output, scene=scene)
+            if Path(output).resolve() == Path(result).resolve():
+                raise OptionsError(f"-o/--output {output}: the same file as the result file")
+        from .relight import display_stops, load_basis, relight
+
+        basis = load_basis(result)
+        if list_groups:
+            for g in basis.groups:
+                typer.echo(f"{g.name}: {', '.join(g.members)}")
+            if output is None:
+                return
+        names = basis.names
+        unknown = [n for n in strengths if n not in names]
+        if unknown:
+            raise OptionsError(f"--set {unknown[0]}: no such light group in {result} (its "
+                               f"groups: {', '.join(names)})")
+        camera = None
+        changed = {k: v for k, v in dict(given, width=width, height=height).items()
+                   if v is not None}
+        if changed:
+            from .scene import Camera
+
+            base = basis.camera
+            view = {k: changed.get(k, getattr(base, k))
+                    for k in ("position", "look_at", "up", "fov", "width", "height")}
+            problems = camera_problems(**view)
+            if problems:
+                raise OptionsError(problems)
+            camera = Camera(**view)
+        sc = None if scene is None else _load(scene, allow_outside_files)
+        if sc is not None:
+            check_not_read([("-o/--output", Path(output))], sc)
+        image = relight(basis, strengths, camera, scene=sc)
+        from .raster.image import write_image
+
+        curve = _value(tonemap) if tonemap is not None else basis.render_option("tonemap")
+        png = Path(output).suffix.lower() == ".png"
+        stops, whose = display_stops(basis, image, exposure, curve) if png else (0.0, "")
+        write_image(output, image, exposure=stops, tonemap=curve)
+        mix = ", ".join(f"{n}={_fmt(strengths[n]) if n in strengths else 1}" for n in names)
+        shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
+        typer.echo(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, {mix}{shown}, "
+                   f"{time.perf_counter() - t0:.2f} s)", err=True)
 
 
 def _load(scene: str, allow_outside_files: bool):

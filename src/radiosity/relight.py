@@ -48,7 +48,8 @@ if TYPE_CHECKING:
     from .options import Settings
 
 __all__ = ["LightGroup", "Basis", "light_groups", "scaled_scene", "solve_basis", "relight",
-           "save_basis", "load_basis", "parse_strength", "parse_group", "FORMAT",
+           "save_basis", "load_basis", "check_basis_settings", "read_header",
+           "scene_hash", "emitter_names", "display_stops", "parse_strength", "parse_group", "FORMAT",
            "FORMAT_VERSION"]
 
 #: The ``format`` field of a saved basis's header, and its version; a file of
@@ -317,7 +318,9 @@ class Basis:
     groups : list of LightGroup
         ``k`` groups, in the order of the arrays.
     mesh : Mesh
-        ``P`` patches, ``E`` elements (emission as the scene gives it).
+        ``P`` patches, ``E`` elements (emission as the scene gives it). A
+        loaded basis builds it on first use (:meth:`get_mesh`), so mixing its
+        images loads no meshing code.
     patch_radiosity : ndarray, (k, P, 3), float64
         Radiosity of each patch for each group alone at strength 1, W m^-2.
     element_radiosity : ndarray, (k, E, 3), float64
@@ -326,8 +329,10 @@ class Basis:
         Radiance image of each group alone, W m^-2 sr^-1, through ``camera``
         (diffuse, sky and specular passes).
     camera : Camera
-    settings : Settings
-        The settings of the run (its camera set to ``camera``).
+    settings : Settings or None
+        The settings of the run (its camera set to ``camera``); a loaded
+        basis builds its render options on first use (:meth:`get_settings`:
+        checking a Settings loads every stage).
     scene : Scene or None
         The scene as solved (two-sided surfaces expanded); None for a basis
         loaded from a file.
@@ -358,10 +363,44 @@ class Basis:
     needs_scene: bool = False
     result: "Result | None" = field(default=None, repr=False)
     timings: dict = field(default_factory=dict)
+    mesh_arrays: dict | None = field(default=None, repr=False)
+    settings_record: dict | None = field(default=None, repr=False)
 
     @property
     def names(self) -> list[str]:
         return [g.name for g in self.groups]
+
+    def render_option(self, name: str):
+        """A field of the run's render options (``"tonemap"``, ``"exposure"``, ...)."""
+        if self.settings is not None:
+            return getattr(self.settings.render, name)
+        return self.settings_record["render"][name]
+
+    def get_settings(self) -> "Settings":
+        """The settings, built from the file's record the first time for a loaded basis:
+        its render options, two-sided surfaces and camera (the rest is kept as a record)."""
+        if self.settings is None:
+            from .options import Settings
+
+            r = self.settings_record["render"]
+            two = self.settings_record["mesh"].get("two_sided")
+            self.settings = Settings(
+                interpolation=r["interpolation"], crease_angle_deg=r["crease_angle_deg"],
+                spp=r["spp"], specular=r["specular"], seed=r["seed"], exposure=r["exposure"],
+                tonemap=r["tonemap"], two_sided=tuple(two) if isinstance(two, list) else two,
+                camera=self.camera)
+        return self.settings
+
+    def get_mesh(self) -> "Mesh":
+        """The mesh, built from the file's arrays the first time for a loaded basis."""
+        if self.mesh is None:
+            from .meshing import Mesh
+
+            a = self.mesh_arrays
+            self.mesh = Mesh(*(a[n] for n in _MESH_ARRAYS[:5]), list(a["surface_names"]),
+                             list(a["surface_materials"]), a["reflectance"],
+                             a["emitted_radiance"], **{n: a.get(n) for n in _MESH_OPTIONAL})
+        return self.mesh
 
 
 def scene_hash(scene: "Scene") -> str:
@@ -391,6 +430,29 @@ def scene_hash(scene: "Scene") -> str:
     return h.hexdigest()
 
 
+def check_basis_settings(settings: "Settings") -> None:
+    """Refuse (OptionsError) settings a basis cannot be solved with, before any work.
+
+    The hierarchical method refines its links by the light and adaptive
+    refinement its mesh by the solution: neither solution is linear in the
+    strengths. Progress frames would show every group at once.
+    """
+    problems = []
+    if settings.form_factors.method == "hierarchical":
+        problems.append("the hierarchical method refines its links by the light, so its "
+                        "solution is not linear in the strengths: a relighting basis needs "
+                        "method hemicube, raycast or exact")
+    if settings.refine.adaptive is not None:
+        problems.append(f"adaptive refinement ({settings.refine.adaptive!r}) refines by the "
+                        "solution, which is not linear in the light: a relighting basis "
+                        "needs a fixed mesh (leave adaptive refinement off)")
+    if settings.render.progress_frames is not None:
+        problems.append("progress frames do not apply to a relighting basis (its solve "
+                        "holds every light group at once)")
+    if problems:
+        raise OptionsError(problems)
+
+
 def solve_basis(scene: "Scene", settings: "Settings | None" = None,
                 light_groups_: Mapping[str, Iterable[str]] | None = None,
                 progress=None) -> Basis:
@@ -404,7 +466,9 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         scene's, else the framed one) is the camera of the group images. The
         hemicube, ray-cast and exact form factors with any solver; not
         ``method="hierarchical"`` nor adaptive refinement (their meshes and
-        links follow the light, so the solution is not linear in it).
+        links follow the light, so the solution is not linear in it;
+        :func:`check_basis_settings`). A method left open is the hemicube,
+        whatever the scene's size.
     light_groups_ : mapping of str to iterable of str, optional
         As for :func:`light_groups`.
     progress : callable, optional
@@ -433,19 +497,11 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     check_scale(scene)
     scene.check_lights()
     groups = light_groups(scene, light_groups_)
-    if settings.refine.adaptive is not None:
-        raise OptionsError(f"adaptive refinement ({settings.refine.adaptive!r}) refines by the "
-                           "solution, which is not linear in the light: a relighting basis "
-                           "needs a fixed mesh (leave adaptive refinement off)")
-    if settings.render.progress_frames is not None:
-        raise OptionsError("progress frames do not apply to a relighting basis (its solve "
-                           "holds every light group at once)")
+    check_basis_settings(settings)
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
-    settings = pl.choose_method(scene, settings)
-    if settings.form_factors.method == "hierarchical":
-        raise OptionsError("the hierarchical method refines its links by the light, so its "
-                           "solution is not linear in the strengths: a relighting basis needs "
-                           "--method hemicube, raycast or exact")
+    if settings.form_factors.method is None:
+        # not choose_method's hierarchical for a big scene: it has no basis
+        settings = settings.replace(method="hemicube")
     camera = pl.camera_for(scene, settings.render.camera)
     settings = settings.replace(camera=camera)
     timings: dict = {}
@@ -618,7 +674,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
         raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
     element_b = np.einsum("kec,kc->ec", basis.element_radiosity, s)
     patch_b = np.einsum("kpc,kc->pc", basis.patch_radiosity, s)
-    settings = basis.settings.replace(camera=camera)
+    settings = basis.get_settings().replace(camera=camera)
     sc = basis.scene
     if sc is None and scene is not None:
         from .scene import expand_two_sided
@@ -632,11 +688,12 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
             raise RadiosityError("rendering this basis through another camera needs its scene "
                                  "(it has textures, a sky or specular materials): pass the "
                                  "scene (--scene)")
-        return _diffuse_image(basis.mesh, element_b / np.pi, camera, settings)
+        return _diffuse_image(basis.get_mesh(), element_b / np.pi, camera, settings)
     from .pipeline import Result, _render
 
     mix = _scale(sc, basis.groups, s, drop_dark=True)
-    mesh = _scaled_mesh(basis.mesh, _surface_scale(basis.mesh, basis.groups, s))
+    mesh = basis.get_mesh()
+    mesh = _scaled_mesh(mesh, _surface_scale(mesh, basis.groups, s))
     part = Result(mix, mesh, None, None, patch_b, {}, element_radiosity=element_b,
                   settings=settings)
     return _render(part, settings, {})
@@ -712,7 +769,7 @@ def save_basis(basis: Basis, path) -> "os.PathLike":
     path = check_output_path(path)
     if path.suffix.lower() != ".npz":
         raise RadiosityError(f"{path}: a relighting basis is written as .npz")
-    m = basis.mesh
+    m = basis.get_mesh()
     arrays = {name: np.asarray(getattr(m, name)) for name in _MESH_ARRAYS}
     for name in _MESH_OPTIONAL:
         v = getattr(m, name)
@@ -730,7 +787,8 @@ def save_basis(basis: Basis, path) -> "os.PathLike":
         "surface_names": list(m.surface_names), "surface_materials": list(m.surface_materials),
         "camera": {"position": list(c.position), "look_at": list(c.look_at), "up": list(c.up),
                    "fov": c.fov, "width": c.width, "height": c.height},
-        "settings": _settings_record(basis.settings),
+        "settings": basis.settings_record if basis.settings is None
+        else _settings_record(basis.settings),
         "scene": {"hash": basis.scene_hash, "exposure": basis.scene_exposure,
                   "needs_scene": basis.needs_scene},
         "arrays": {name: {"dtype": a.dtype.str, "shape": list(a.shape)}
@@ -806,8 +864,6 @@ def load_basis(path) -> Basis:
     :func:`relight` mixes its images, or renders its mesh through another
     camera (with the scene where ``needs_scene``).
     """
-    from .meshing import Mesh
-    from .options import Settings
     from .scene import Camera
 
     header, arrays = read_header(path)
@@ -815,34 +871,27 @@ def load_basis(path) -> Basis:
         k = len(header["groups"])
         groups = [LightGroup(g["name"], tuple(g["materials"]), tuple(g["lights"]))
                   for g in header["groups"]]
-        mesh = Mesh(*(arrays[n] for n in _MESH_ARRAYS[:5]), list(header["surface_names"]),
-                    list(header["surface_materials"]), arrays["reflectance"],
-                    arrays["emitted_radiance"],
-                    **{n: arrays.get(n) for n in _MESH_OPTIONAL})
+        mesh = {n: arrays[n] for n in _MESH_ARRAYS}
+        mesh.update({n: arrays[n] for n in _MESH_OPTIONAL if n in arrays},
+                    surface_names=list(header["surface_names"]),
+                    surface_materials=list(header["surface_materials"]))
+        n_patches, n_elements = len(mesh["patches"]), len(mesh["elements"])
         camera = Camera(**{key: tuple(v) if isinstance(v, list) else v
                            for key, v in header["camera"].items()})
-        r = header["settings"]["render"]
-        settings = Settings(interpolation=r["interpolation"],
-                            crease_angle_deg=r["crease_angle_deg"], spp=r["spp"],
-                            specular=r["specular"], seed=r["seed"], exposure=r["exposure"],
-                            tonemap=r["tonemap"], two_sided=_two_sided(header),
-                            camera=camera)
-        shapes_ok = (arrays["patch_radiosity"].shape == (k, mesh.n_patches, 3)
-                     and arrays["element_radiosity"].shape == (k, mesh.n_elements, 3)
-                     and arrays["images"].shape == (k, camera.height, camera.width, 3))
+        record = header["settings"]
+        ok = all(isinstance(record.get(g), dict) for g in ("mesh", "render"))
+        shapes_ok = (arrays["patch_radiosity"].shape == (k, n_patches, 3)
+                     and arrays["element_radiosity"].shape == (k, n_elements, 3)
+                     and arrays["images"].shape == (k, camera.height, camera.width, 3)) and ok
         scene = header["scene"]
     except (KeyError, TypeError, ValueError, IndexError, RadiosityError):
         shapes_ok = False
     if not shapes_ok:
         _refuse(path, "damaged radiosity result file (its header and arrays disagree)")
-    return Basis(groups, mesh, arrays["patch_radiosity"], arrays["element_radiosity"],
-                 arrays["images"], camera, settings, scene=None, scene_hash=scene["hash"],
-                 scene_exposure=scene["exposure"], needs_scene=bool(scene["needs_scene"]))
-
-
-def _two_sided(header):
-    v = header["settings"]["mesh"].get("two_sided")
-    return tuple(v) if isinstance(v, list) else v
+    return Basis(groups, None, arrays["patch_radiosity"], arrays["element_radiosity"],
+                 arrays["images"], camera, None, scene=None, scene_hash=scene["hash"],
+                 scene_exposure=scene["exposure"], needs_scene=bool(scene["needs_scene"]),
+                 mesh_arrays=mesh, settings_record=record)
 
 
 def display_stops(basis: Basis, image: np.ndarray, exposure=None, tonemap: str = "clamp"
@@ -851,6 +900,6 @@ def display_stops(basis: Basis, image: np.ndarray, exposure=None, tonemap: str =
     from .raster.tonemap import resolve_exposure
 
     if exposure is None:
-        exposure = basis.settings.render.exposure
+        exposure = basis.render_option("exposure")
     return resolve_exposure(image, exposure, tonemap, basis.scene_exposure)
 
