@@ -1,0 +1,194 @@
+"""Light groups and relighting: a mix of group strengths is the fresh run of the scaled scene."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from radiosity.errors import RadiosityError
+from radiosity.io import load_scene
+from radiosity.lights import PointLight
+from radiosity.options import OptionsError, Settings
+from radiosity.pipeline import run
+from radiosity.relight import (light_groups, load_basis, read_header, relight, save_basis,
+                               scaled_scene, solve_basis)
+from radiosity.scene import Camera
+
+CAMERA = Camera((278, 273, -800), (278, 273, 280), (0, 1, 0), 39, 48, 48)
+OTHER = Camera((100, 300, -300), (300, 200, 300), (0, 1, 0), 50, 40, 32)
+# tight tolerance: the 0.1 % comparisons must measure the mixing, not the stopping rule
+SETTINGS = Settings(patches=80, spp=1, discontinuities=False, tol=1e-10, camera=CAMERA)
+
+
+def _scene():
+    sc = load_scene("cornell-box")
+    sc.lights = (PointLight((278, 420, 220), 3e4, name="lamp"),)
+    return sc
+
+
+def _rel_l1(a, b):
+    return float(np.abs(np.asarray(a, np.float64) - b).sum() / np.abs(b).sum())
+
+
+@pytest.fixture(scope="module")
+def basis():
+    return solve_basis(_scene(), SETTINGS)
+
+
+def test_default_groups_are_one_per_emitting_material_and_light():
+    groups = light_groups(_scene())
+    assert [(g.name, g.members) for g in groups] == [("light", ("light",)),
+                                                      ("lamp", ("lamp",))]
+
+
+@pytest.mark.parametrize("strengths", [{"light": 2.5, "lamp": 0.4},
+                                       {"light": (1.0, 0.3, 0.1), "lamp": 3.0}])
+def test_relit_image_equals_a_fresh_run_of_the_scaled_scene(basis, strengths):
+    fresh = run(scaled_scene(_scene(), strengths), SETTINGS).image
+    assert _rel_l1(relight(basis, strengths), fresh) < 1e-3
+
+
+def test_relit_through_another_camera_equals_a_fresh_run_through_it(basis):
+    strengths = {"light": 0.5, "lamp": 2.0}
+    fresh = run(scaled_scene(_scene(), strengths), SETTINGS.replace(camera=OTHER)).image
+    assert _rel_l1(relight(basis, strengths, OTHER), fresh) < 1e-3
+
+
+def test_group_at_zero_equals_the_run_without_that_emitter(basis):
+    without_lamp = load_scene("cornell-box")
+    assert _rel_l1(relight(basis, {"lamp": 0}), run(without_lamp, SETTINGS).image) < 1e-3
+    dark = _scene()
+    dark.materials["light"] = dataclasses.replace(dark.materials["light"], emission=(0, 0, 0))
+    assert _rel_l1(relight(basis, {"light": 0}), run(dark, SETTINGS).image) < 1e-3
+
+
+def test_all_groups_at_one_sum_to_the_ordinary_run(basis):
+    full = run(_scene(), SETTINGS)
+    assert _rel_l1(basis.result.image, full.image) < 1e-3
+    assert _rel_l1(basis.patch_radiosity.sum(axis=0), full.patch_radiosity) < 1e-6
+
+
+def test_each_group_solves_the_radiosity_equation_alone(basis):
+    # B_g - R F B_g is what group g alone emits: the stacked solve kept the groups apart
+    F, mesh = basis.result.form_factors, basis.mesh
+    rho, e = mesh.patch_reflectance, mesh.patch_emitted_radiosity
+    light, lamp = (b - rho * (F @ b) for b in basis.patch_radiosity)
+    assert np.allclose(light, e, rtol=0, atol=1e-6 * e.max())
+    # the lamp is no polygon: its group emits only the reflected direct light rho H >= 0
+    assert lamp.min() > -1e-6 * lamp.max() and lamp.max() > 0
+    assert np.all(lamp[rho.max(axis=1) == 0] < 1e-9 * lamp.max())
+
+
+def test_relighting_is_linear_in_the_strengths(basis):
+    a, b = {"light": 2.0, "lamp": 0.0}, {"light": 0.0, "lamp": 3.0}
+    both = relight(basis, {"light": 2.0, "lamp": 3.0})
+    assert np.allclose(both, relight(basis, a) + relight(basis, b), rtol=1e-5,
+                       atol=1e-6 * both.max())
+    assert np.allclose(relight(basis, {"light": 4.0, "lamp": 6.0}), 2 * both, rtol=1e-5,
+                       atol=1e-6 * both.max())
+
+
+def test_user_groups_move_emitters_together(basis):
+    grouped = solve_basis(_scene(), SETTINGS, {"all": ["light", "lamp"]})
+    assert grouped.names == ["all"]
+    assert _rel_l1(relight(grouped, {"all": 0.7}),
+                   relight(basis, {"light": 0.7, "lamp": 0.7})) < 1e-4
+
+
+def test_save_then_load_gives_identical_arrays(basis, tmp_path):
+    path = save_basis(basis, tmp_path / "b.npz")
+    back = load_basis(path)
+    for name in ("patch_radiosity", "element_radiosity", "images"):
+        assert np.array_equal(getattr(back, name), getattr(basis, name))
+    for name in ("vertices", "patches", "elements", "element_patch", "emitted_radiance"):
+        assert np.array_equal(getattr(back.get_mesh(), name), getattr(basis.mesh, name))
+    assert back.names == basis.names and back.camera == basis.camera
+    mix = {"light": (0.2, 0.4, 1.0), "lamp": 2}
+    assert np.array_equal(relight(back, mix), relight(basis, mix))
+    assert np.allclose(relight(back, mix, OTHER), relight(basis, mix, OTHER), rtol=1e-6,
+                       atol=1e-7)
+
+
+def _rewrite(src, dst, change):
+    with np.load(src, allow_pickle=False) as z:
+        arrays = {n: z[n] for n in z.files}
+    change(arrays)
+    np.savez(dst, **arrays)
+
+
+def _one_line(excinfo):
+    text = str(excinfo.value)
+    assert "\n" not in text
+    return text
+
+
+def test_tampered_foreign_stale_and_corrupt_files_are_refused_with_one_line(basis, tmp_path):
+    good = save_basis(basis, tmp_path / "good.npz")
+
+    def tamper(a):
+        a["element_radiosity"] = a["element_radiosity"] * 1.01
+
+    def stale(a):
+        header = json.loads(a["header"].tobytes())
+        header["program_version"] = "0.0.1"
+        a["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+
+    cases = {"tampered": (tamper, "changed"), "stale": (stale, "stale")}
+    for name, (change, word) in cases.items():
+        _rewrite(good, tmp_path / f"{name}.npz", change)
+        with pytest.raises(RadiosityError) as e:
+            load_basis(tmp_path / f"{name}.npz")
+        assert word in _one_line(e)
+    np.savez(tmp_path / "foreign.npz", x=np.arange(3))
+    with pytest.raises(RadiosityError) as e:
+        load_basis(tmp_path / "foreign.npz")
+    assert "not a radiosity result" in _one_line(e)
+    data = good.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[:len(data) // 2])
+    with pytest.raises(RadiosityError) as e:
+        read_header(tmp_path / "cut.npz")
+    _one_line(e)
+
+
+def test_bad_strengths_and_groups_are_option_errors(basis):
+    for strengths in ({"nosuch": 1}, {"lamp": -1}, {"lamp": float("nan")}, {"lamp": (1, 2)}):
+        with pytest.raises(OptionsError):
+            relight(basis, strengths)
+    for groups in ({"g": ["nosuch"]}, {"a": ["lamp"], "b": ["lamp"]}, {"lamp": ["light"]}):
+        with pytest.raises(OptionsError):
+            light_groups(_scene(), groups)
+
+
+def test_methods_without_a_basis_are_refused_before_any_work():
+    for settings in (Settings(method="hierarchical"), Settings(adaptive="h")):
+        with pytest.raises(OptionsError):
+            solve_basis(_scene(), settings)
+
+
+def _invoke(*args):
+    from typer.testing import CliRunner
+
+    from radiosity.cli import app
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_cli_saves_a_basis_and_relights_it(tmp_path):
+    saved = tmp_path / "b.npz"
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "full.hdr", "--patches", 60, "--spp", 1, "--width", 32,
+                "--height", 32, "--no-discontinuities", "--light", "point:278,420,220:30000",
+                "--save-result", saved, "--quiet")
+    assert r.exit_code == 0, r.output
+    r = _invoke("relight", saved, "-o", tmp_path / "relit.hdr", "--set", "point=0",
+                "--set", "light=2,1,0.5")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "relit.hdr").is_file()
+    for args, code in ((("--set", "nosuch=1"), 2), (("--set", "point=-2"), 2),
+                       (("--set", "point"), 2)):
+        r = _invoke("relight", saved, "-o", tmp_path / "x.png", *args)
+        assert r.exit_code == code and len(r.output.strip().splitlines()) == 1, r.output
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    r = _invoke("relight", tmp_path / "junk.npz", "-o", tmp_path / "x.png")
+    assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
+    r = _invoke("render", "cornell-box", "-o", tmp_path / "y.png", "--light-groups", "a=light")
+    assert r.exit_code == 2
