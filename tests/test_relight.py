@@ -192,3 +192,49 @@ def test_cli_saves_a_basis_and_relights_it(tmp_path):
     assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
     r = _invoke("render", "cornell-box", "-o", tmp_path / "y.png", "--light-groups", "a=light")
     assert r.exit_code == 2
+
+
+def _open_room():
+    """A room with a window under a sky with a sun, an emissive ceiling and a glossy floor:
+    every pass a relit image sums (diffuse, direct sun and sky, sky seen, specular)."""
+    from radiosity.scene import Material, Scene, Surface
+    from radiosity.sky import Sky
+
+    def q(*p):
+        return [tuple(float(x) for x in c) for c in p]
+
+    # 2 x 1 x 2, faces inward; the +x wall has a window z in [-0.4, 0.4], y in [0.3, 0.8]
+    polys = {"floor": [q((-1, 0, 1), (1, 0, 1), (1, 0, -1), (-1, 0, -1))],
+             "ceiling": [q((-1, 1, -1), (1, 1, -1), (1, 1, 1), (-1, 1, 1))],
+             "walls": [q((-1, 0, -1), (1, 0, -1), (1, 1, -1), (-1, 1, -1)),
+                       q((1, 0, 1), (-1, 0, 1), (-1, 1, 1), (1, 1, 1)),
+                       q((-1, 0, 1), (-1, 0, -1), (-1, 1, -1), (-1, 1, 1)),
+                       q((1, 0, -1), (1, 0, 1), (1, 0.3, 1), (1, 0.3, -1)),
+                       q((1, 0.8, -1), (1, 0.8, 1), (1, 1, 1), (1, 1, -1)),
+                       q((1, 0.3, -1), (1, 0.3, -0.4), (1, 0.8, -0.4), (1, 0.8, -1)),
+                       q((1, 0.3, 0.4), (1, 0.3, 1), (1, 0.8, 1), (1, 0.8, 0.4))]}
+    surfaces = [Surface.from_polygons(k, k, v) for k, v in polys.items()]
+    mats = {"floor": Material("floor", diffuse=0.5, specular=(0.3, 0.3, 0.3), shininess=50.0),
+            "ceiling": Material("ceiling", diffuse=0.5, emission=(0.4, 0.4, 0.3)),
+            "walls": Material("walls", diffuse=0.5)}
+    sky = Sky.uniform(1.0, sun=30.0, sun_azimuth_deg=90.0, sun_elevation_deg=30.0, rays=64)
+    cam = Camera((-0.9, 0.55, 0.0), (1.0, 0.7, 0.0), fov=60, width=32, height=24)
+    return Scene(surfaces, mats, cam, lights=(sky,)), cam
+
+
+def test_sky_specular_and_emitter_mix_equals_a_fresh_run_through_either_camera(tmp_path):
+    scene, cam = _open_room()
+    settings = Settings(max_edge=0.35, method="exact", tol=1e-10, spp=2,
+                        discontinuities=False)
+    basis = solve_basis(scene, settings)
+    assert basis.names == ["ceiling", "sky"] and basis.needs_scene
+    mix = {"ceiling": 3.0, "sky": (0.2, 0.5, 1.0)}
+    fresh = run(scaled_scene(_open_room()[0], mix), settings).image
+    assert _rel_l1(relight(basis, mix), fresh) < 1e-3
+    side = Camera((0.5, 0.5, 0.8), (-0.5, 0.2, -0.5), (0, 1, 0), 70, 24, 16)
+    fresh_side = run(scaled_scene(_open_room()[0], mix), settings.replace(camera=side)).image
+    assert _rel_l1(relight(basis, mix, side), fresh_side) < 1e-3
+    loaded = load_basis(save_basis(basis, tmp_path / "room.npz"))
+    with pytest.raises(RadiosityError):
+        relight(loaded, mix, side)                       # its sky and gloss need the scene
+    assert _rel_l1(relight(loaded, mix, side, scene=_open_room()[0]), fresh_side) < 1e-3
