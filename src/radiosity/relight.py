@@ -511,12 +511,13 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     k = len(groups)
     ones = np.eye(k)[:, :, None] * np.ones(3)          # (k, k, 3): group g alone at 1
     group_scenes, group_meshes, emissions, to_elements = [], [], [], []
-    direct = {}
     for g in range(k):
         sc = _scale(scene, groups, ones[g], drop_dark=True)
         me = _scaled_mesh(mesh, _surface_scale(mesh, groups, ones[g]))
+        direct: dict = {}
         e, f = pl._light_emission(sc, me, direct)
-        timings["direct_light"] = timings.get("direct_light", 0.0) + direct.get("direct_light", 0)
+        if direct:
+            timings["direct_light"] = timings.get("direct_light", 0.0) + direct["direct_light"]
         group_scenes.append(sc)
         group_meshes.append(me)
         emissions.append(np.asarray(e, dtype=np.float64))
@@ -615,6 +616,9 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings) -> np.ndarray:
         notify("solve", total=None)
         sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
                     max_iterations=so.max_iterations, areas=mesh.patch_area)
+    if sol.stopped:
+        # Ctrl-C: a partial basis would relight wrongly ever after; nothing is kept
+        raise KeyboardInterrupt
     _warn_if_unconverged(sol)
     b = np.asarray(sol.radiosity, dtype=np.float64).reshape(n, k, 3).transpose(1, 0, 2)
     if not np.all(np.isfinite(b)):
