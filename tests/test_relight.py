@@ -183,6 +183,11 @@ def test_cli_saves_a_basis_and_relights_it(tmp_path):
                 "--set", "light=2,1,0.5")
     assert r.exit_code == 0, r.output
     assert (tmp_path / "relit.hdr").is_file()
+    r = _invoke("relight", saved, "--export", tmp_path / "groups.gltf", "--set", "point=0.5")
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "groups.gltf").read_text())
+    assert [g["name"] for g in doc["asset"]["extras"]["radiosity"]["light_groups"]] == \
+        ["light", "point"]
     for args, code in ((("--set", "nosuch=1"), 2), (("--set", "point=-2"), 2),
                        (("--set", "point"), 2)):
         r = _invoke("relight", saved, "-o", tmp_path / "x.png", *args)
@@ -238,3 +243,39 @@ def test_sky_specular_and_emitter_mix_equals_a_fresh_run_through_either_camera(t
     with pytest.raises(RadiosityError):
         relight(loaded, mix, side)                       # its sky and gloss need the scene
     assert _rel_l1(relight(loaded, mix, side, scene=_open_room()[0]), fresh_side) < 1e-3
+
+
+def _gltf_arrays(path):
+    """{attribute: (V, 3)} of each primitive of a .gltf written with an embedded buffer."""
+    import base64
+
+    doc = json.loads(path.read_text())
+    data = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    out = []
+    for m in doc["meshes"]:
+        attrs = {}
+        for name, index in m["primitives"][0]["attributes"].items():
+            acc = doc["accessors"][index]
+            view = doc["bufferViews"][acc["bufferView"]]
+            start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+            width = {"VEC2": 2, "VEC3": 3}[acc["type"]]
+            attrs[name] = np.frombuffer(data, "<f4", acc["count"] * width, start).reshape(-1, width)
+        out.append(attrs)
+    return doc, out
+
+
+def test_export_carries_each_group_and_its_mix_is_the_radiance(basis, tmp_path):
+    from radiosity.relight import export_basis
+
+    mix = {"light": 0.5, "lamp": 2.0}
+    doc, prims = _gltf_arrays(export_basis(basis, tmp_path / "g.gltf", mix))
+    groups = doc["asset"]["extras"]["radiosity"]["light_groups"]
+    assert [g["name"] for g in groups] == basis.names
+    assert [g["strength"] for g in groups] == [[0.5] * 3, [2.0] * 3]
+    for attrs in prims:
+        mixed = sum(g["strength"][0] * attrs[g["attribute"]].astype(np.float64) for g in groups)
+        assert np.allclose(attrs["_RADIANCE"], mixed, rtol=1e-5, atol=1e-6 * mixed.max())
+    # a group's attribute is its radiance alone: the lamp's export at 0 has none of it
+    _, dark = _gltf_arrays(export_basis(basis, tmp_path / "d.gltf", {"lamp": 0}))
+    for a, d in zip(prims, dark):
+        assert np.allclose(d["_RADIANCE"], a["_RADIANCE_0"], rtol=1e-5, atol=1e-6)

@@ -905,6 +905,7 @@ def relight_command(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Image to write: .png, .exr or .hdr."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="A light group's strength (repeatable): GROUP=S (1: as solved) or GROUP=r,g,b, each >= 0; groups not set keep 1."),
     list_groups: bool = typer.Option(False, "--list", help="Print the light groups and their emitters, and exit."),
+    export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh (.glb or .gltf) with each group's radiance as a vertex attribute, mixed at --set; `radiosity view` gives a slider per group."),
     exposure: Optional[str] = typer.Option(None, "--exposure", callback=_exposure, metavar="EV|auto", help="PNG only: exposure in stops, or auto (default: as the solve's run)."),
     tonemap: Optional[TonemapChoice] = typer.Option(None, "--tonemap", help="Tone curve (PNG only; default: as the solve's run)."),
     width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width: another camera (re-rasterizes the mixed solution)."),
@@ -936,19 +937,19 @@ def relight_command(
         problems = camera_problems(**given, width=width, height=height)
         if problems:
             raise OptionsError(problems)
-        if output is None and not list_groups:
-            raise OptionsError("give -o/--output IMAGE (or --list)")
-        if output is not None:
-            check_outputs(output, scene=scene)
-            if Path(output).resolve() == Path(result).resolve():
-                raise OptionsError(f"-o/--output {output}: the same file as the result file")
+        if output is None and export is None and not list_groups:
+            raise OptionsError("give -o/--output IMAGE, --export OUT.glb or --list")
+        check_outputs(output, export=export, scene=scene)
+        for label, path in (("-o/--output", output), ("--export", export)):
+            if path is not None and Path(path).resolve() == Path(result).resolve():
+                raise OptionsError(f"{label} {path}: the same file as the result file")
         from .relight import display_stops, load_basis, relight
 
         basis = load_basis(result)
         if list_groups:
             for g in basis.groups:
                 typer.echo(f"{g.name}: {', '.join(g.members)}")
-            if output is None:
+            if output is None and export is None:
                 return
         names = basis.names
         unknown = [n for n in strengths if n not in names]
@@ -970,7 +971,16 @@ def relight_command(
             camera = Camera(**view)
         sc = None if scene is None else _load(scene, allow_outside_files)
         if sc is not None:
-            check_not_read([("-o/--output", Path(output))], sc)
+            check_not_read([(label, Path(p)) for label, p in
+                            (("-o/--output", output), ("--export", export)) if p is not None], sc)
+        if export is not None:
+            from .relight import export_basis
+
+            export_basis(basis, export, strengths)
+            typer.echo(f"wrote {export} ({len(names)} light groups: {', '.join(names)})",
+                       err=True)
+        if output is None:
+            return
         image = relight(basis, strengths, camera, scene=sc)
         from .raster.image import write_image
 

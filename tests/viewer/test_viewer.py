@@ -485,3 +485,34 @@ def test_textured_export_is_drawn_from_its_texture_with_sharp_squares(tmp_path, 
     wall_px = grey[~background]
     # 0.9 and 0.05 x 3 / pi, sRGB encoded: about 236 and 62; patch means would be ~180
     assert np.mean(wall_px > 200) > 0.3 and np.mean(wall_px < 100) > 0.3
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot):
+    """The viewer's group strengths (?strengths=) show what an export of that mix shows."""
+    from PIL import Image
+
+    import radiosity
+    from radiosity.lights import PointLight
+    from radiosity.relight import export_basis, solve_basis
+
+    sc = radiosity.load("cornell-box")
+    sc.lights = (PointLight((278, 420, 220), 3e4, name="lamp"),)
+    basis = solve_basis(sc, radiosity.Settings(patches=60, spp=1, discontinuities=False))
+    both, mixed = export_basis(basis, tmp_path / "both.glb"), \
+        export_basis(basis, tmp_path / "mixed.glb", {"light": 0.25, "lamp": 2})
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    report = screenshot(both, {"0,0,1": a}, query="?ui=0&strengths=0.25,2")
+    assert report["info"]["groups"] == ["light", "lamp"]
+    assert report["info"]["colourSource"] == ["light groups"]
+    screenshot(mixed, {"0,0,1": b}, query="?ui=0")
+    one, two = (np.asarray(Image.open(p).convert("RGB"), dtype=int) for p in (a, b))
+    assert np.abs(one - two).max() <= 2
+    # every group at 0: the room is black where the surfaces are, lit ones before
+    dark = tmp_path / "dark.png"
+    screenshot(both, {"0,0,1": dark}, query="?ui=0&strengths=0,0")
+    dark = np.asarray(Image.open(dark).convert("RGB"), dtype=int)
+    h, w = dark.shape[:2]
+    centre = (slice(h // 3, 2 * h // 3), slice(w // 3, 2 * w // 3))
+    assert dark[centre].max() <= 2 and one[centre].mean() > 30

@@ -1428,12 +1428,14 @@ def _check_texture(texture, n_vertices: int) -> np.ndarray:
 
 def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names, *,
                   exposure: float = 0.0, texture: GltfTexture | None = None,
-                  albedo: GltfAlbedo | None = None) -> tuple[dict, bytes]:
+                  albedo: GltfAlbedo | None = None, vertex_attributes: dict | None = None,
+                  extras: dict | None = None) -> tuple[dict, bytes]:
     """The glTF JSON (without ``buffers[0].uri``) and the binary buffer.
 
     Same parameters as :func:`write_gltf`; this is the part that touches no
     file, for callers that want to embed or stream the result.
     """
+    more = _check_vertex_attributes(vertex_attributes, len(np.asarray(vertices)))
     try:
         exposure = float(exposure)
     except (TypeError, ValueError):
@@ -1493,6 +1495,8 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
             attributes = {"POSITION": pos,
                           "TEXCOORD_0": buf.add(uv[used], _FLOAT, "VEC2", _ARRAY_BUFFER)}
         attributes[RADIANCE_ATTRIBUTE] = buf.add(hdr[used], _FLOAT, "VEC3", _ARRAY_BUFFER)
+        for key, values in more.items():
+            attributes[key] = buf.add(values[used], _FLOAT, "VEC3", _ARRAY_BUFFER)
         if len(used) <= _UINT16_MAX_VERTICES:
             idx = buf.add(local.reshape(-1).astype("<u2"), _USHORT, "SCALAR",
                           _ELEMENT_ARRAY_BUFFER)
@@ -1550,14 +1554,31 @@ def gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
                 "extensions": {"KHR_materials_unlit": {}},
                 "extras": {"radiosity": {"albedo_scale": float(scale)}},
             })
+    more_extras = extras
     extras = {"exposure": exposure, "radiance_attribute": RADIANCE_ATTRIBUTE}
     if albedo_views:
         extras["irradiance_attribute"] = IRRADIANCE_ATTRIBUTE
     if image_view is not None:
         extras["lightmap"] = {"texture": 0, "width": int(texture.width),
                               "height": int(texture.height), **texture.extras}
-    doc["asset"]["extras"] = {"radiosity": extras}
+    doc["asset"]["extras"] = {"radiosity": {**(more_extras or {}), **extras}}
     return doc, bytes(buf.data)
+
+
+def _check_vertex_attributes(attributes, n_vertices: int) -> dict:
+    """Extra per-vertex VEC3 float attributes: ``_NAME`` -> (W, 3) finite float32."""
+    out = {}
+    for key, values in (attributes or {}).items():
+        if not (isinstance(key, str) and key.startswith("_") and key != RADIANCE_ATTRIBUTE):
+            raise RadiosityError(f"glTF export: an extra vertex attribute's name must start "
+                                 f"with '_' (application-specific), got {key!r}")
+        v = np.asarray(values, dtype=np.float64)
+        if v.shape != (n_vertices, 3) or not np.all(np.isfinite(v)) \
+                or np.abs(v).max(initial=0) > np.finfo(np.float32).max:
+            raise RadiosityError(f"glTF export: vertex attribute {key} must be finite "
+                                 f"(W, 3) float32 values, one per vertex")
+        out[key] = v.astype(np.float32)
+    return out
 
 
 def _glb(doc: dict, binary: bytes) -> bytes:
@@ -1584,7 +1605,8 @@ def check_export_path(path) -> Path:
 
 def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_names, *,
                exposure: float = 0.0, texture: GltfTexture | None = None,
-               albedo: GltfAlbedo | None = None) -> Path:
+               albedo: GltfAlbedo | None = None, vertex_attributes: dict | None = None,
+               extras: dict | None = None) -> Path:
     """Write a lit mesh as ``.glb`` or self-contained ``.gltf``, chosen by extension.
 
     Parameters
@@ -1617,6 +1639,12 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         and ``COLOR_0`` the irradiance term (scaled, exposed, clipped), so a
         viewer shows texture x irradiance; ``_IRRADIANCE`` holds ``H / pi``
         unclipped. Not with ``texture``.
+    vertex_attributes : dict of str to (W, 3) array_like, optional
+        More per-vertex float VEC3 attributes, each name starting with ``_``
+        (the light groups' radiance: :func:`radiosity.relight.export_basis`).
+    extras : dict, optional
+        More fields of ``asset.extras.radiosity`` (JSON values; the fields
+        written here take precedence).
 
     Returns
     -------
@@ -1633,7 +1661,8 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
     path = check_export_path(path)
     ext = path.suffix.lower()
     doc, binary = gltf_document(vertices, cells, vertex_radiance, cell_surface, surface_names,
-                                exposure=exposure, texture=texture, albedo=albedo)
+                                exposure=exposure, texture=texture, albedo=albedo,
+                                vertex_attributes=vertex_attributes, extras=extras)
     if ext == ".glb":
         data = _glb(doc, binary)
     else:

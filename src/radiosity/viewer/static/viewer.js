@@ -16,6 +16,14 @@
 // elevationDeg, distanceFactor) places the camera (see setView); on failure
 // window.viewerError holds the message and the title ends in "error".
 //
+// Light groups (`radiosity relight RESULT --export OUT.glb`): asset.extras.radiosity
+// .light_groups lists each group's name and its vertex attribute (_RADIANCE_<k>, the
+// group's radiance at strength 1); the panel gets a strength slider per group, and the
+// displayed radiance is the sum of the groups' attributes times their strengths
+// (mixed per vertex when a slider moves, uploaded to the colour buffer: mixGroups).
+// Hooks: window.viewerSetGroup(index, strength) sets a slider, the page's ?strengths=S0,S1,...
+// sets them all at load; viewerInfo.groups names them.
+//
 // Lightmaps (`radiosity render --lightmap`): the textures are decoded before
 // the primitives are uploaded (loadTextures), and a primitive with TEXCOORD_0
 // and a baseColorTexture is drawn from it (loadLightmap, the shader's uLightmap).
@@ -28,6 +36,7 @@
   const COMPONENTS = { SCALAR: 1, VEC2: 2, VEC3: 3, VEC4: 4, MAT2: 4, MAT3: 9, MAT4: 16 };
   const COMPONENT_BYTES = { 5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4 };
   const ATTR_POSITION = 0, ATTR_COLOR = 1, ATTR_TEXCOORD = 2;   // TEXCOORD_0: lightmaps
+  const GROUP_MAX = 4;                                           // a group slider's top
 
   const canvas = document.getElementById("view");
   const statusEl = document.getElementById("status");
@@ -387,7 +396,7 @@
     return texture ? { texture } : null;
   }
 
-  function uploadPrimitive(model, prim, fileExposure) {
+  function uploadPrimitive(model, prim, fileExposure, groups) {
     const attrs = prim.attributes || {};
     if (attrs.POSITION === undefined) return null;
     const pos = readAccessor(model, attrs.POSITION);
@@ -411,7 +420,7 @@
     // colour: albedo texture x _IRRADIANCE (HDR) > lightmap (x COLOR_0) x baseColorFactor
     //         > _RADIANCE (HDR)
     //         > COLOR_0 x baseColorFactor > baseColorFactor
-    let colors, source, exposureOffset = 0;
+    let colors, source, exposureOffset = 0, groupColors = null;
     if (lightmap && attrs._IRRADIANCE !== undefined) {
       // an albedo texture (radiosity's textured export): texture x irradiance term,
       // unclipped, times the scale the texture was divided by; no exposure in either
@@ -428,8 +437,16 @@
       exposureOffset = fileExposure;      // COLOR_0 or the texture carries the file's exposure
     } else if (attrs._RADIANCE !== undefined) {
       const a = readAccessor(model, attrs._RADIANCE);
-      colors = toVec3(a);
+      colors = Float32Array.from(toVec3(a));
       source = "_RADIANCE";
+      if (groups.length && groups.every((g) => attrs[g.attribute] !== undefined)) {
+        groupColors = groups.map((g) => {
+          const acc = readAccessor(model, attrs[g.attribute]);
+          if (acc.count !== pos.count) throw new Error(`${g.attribute} must have one value per vertex`);
+          return toVec3(acc);
+        });
+        source = "light groups";
+      }
     } else if (attrs.COLOR_0 !== undefined) {
       const a = readAccessor(model, attrs.COLOR_0);
       colors = toVec3(a);
@@ -450,16 +467,17 @@
       gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
       gl.enableVertexAttribArray(location);
       gl.vertexAttribPointer(location, size, gl.FLOAT, false, 0, 0);
+      return buffer;
     };
     attribute(ATTR_POSITION, pos.data, 3);
-    attribute(ATTR_COLOR, colors, 3);
+    const colorBuffer = attribute(ATTR_COLOR, colors, 3);
     if (lightmap) attribute(ATTR_TEXCOORD, texcoords, 2);
     const ebo = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ebo);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, indices, gl.STATIC_DRAW);
     gl.bindVertexArray(null);
     return { vao, count: indices.length, positions: pos.data, source, exposureOffset,
-             doubleSided: !!material.doubleSided, lightmap };
+             doubleSided: !!material.doubleSided, lightmap, colors, colorBuffer, groupColors };
   }
 
   function toVec3(acc) {
@@ -486,6 +504,11 @@
     const asset = json.asset || {};
     const extras = (asset.extras && asset.extras.radiosity) || {};
     const fileExposure = Number.isFinite(extras.exposure) ? extras.exposure : 0;
+    const groups = (Array.isArray(extras.light_groups) ? extras.light_groups : [])
+      .filter((g) => g && typeof g.attribute === "string" && g.attribute.startsWith("_"))
+      .map((g) => ({ name: String(g.name || g.attribute), attribute: g.attribute,
+                     strength: Array.isArray(g.strength) && g.strength.length === 3 &&
+                       g.strength.every(Number.isFinite) ? g.strength.slice() : [1, 1, 1] }));
     const cache = new Map();
     const draws = [];
     const stack = roots.map((i) => [i, identity(), 0]);
@@ -500,12 +523,69 @@
       if (!mesh) continue;
       (mesh.primitives || []).forEach((prim, k) => {
         const key = `${node.mesh}/${k}`;
-        if (!cache.has(key)) cache.set(key, uploadPrimitive(model, prim, fileExposure));
+        if (!cache.has(key)) cache.set(key, uploadPrimitive(model, prim, fileExposure, groups));
         const p = cache.get(key);
         if (p) draws.push({ prim: p, model: new Float32Array(world), mirrored: determinant3(world) < 0 });
       });
     }
-    return { draws, fileExposure };
+    return { draws, fileExposure, groups: draws.some((d) => d.prim.groupColors) ? groups : [] };
+  }
+
+  // The displayed radiance of each primitive with light groups: sum_k s_k x _RADIANCE_k.
+  function mixGroups() {
+    const strengths = state.groups.map((g) => g.strength);
+    const done = new Set();
+    for (const d of state.draws) {
+      const p = d.prim;
+      if (!p.groupColors || done.has(p)) continue;
+      done.add(p);
+      p.colors.fill(0);
+      p.groupColors.forEach((values, k) => {
+        const s = strengths[k];
+        for (let i = 0; i < values.length; i++) p.colors[i] += s[i % 3] * values[i];
+      });
+      gl.bindBuffer(gl.ARRAY_BUFFER, p.colorBuffer);
+      gl.bufferSubData(gl.ARRAY_BUFFER, 0, p.colors);
+    }
+    requestFrame();
+  }
+
+  function setGroup(index, strength) {
+    const g = state.groups[index];
+    if (!g || !Number.isFinite(strength)) return;
+    const v = Math.max(0, Math.min(GROUP_MAX, strength));
+    g.strength = [v, v, v];
+    g.input.value = String(v);
+    g.output.textContent = v.toFixed(2);
+    mixGroups();
+  }
+
+  // One slider per light group, under the exposure slider; ?strengths=S0,S1,... sets them.
+  function groupSliders(groups) {
+    const panel = document.getElementById("panel");
+    const help = document.getElementById("help");
+    const asked = (new URLSearchParams(location.search).get("strengths") || "")
+      .split(",").filter((t) => t !== "").map(Number);
+    groups.forEach((g, k) => {
+      if (Number.isFinite(asked[k]) && asked[k] >= 0) {
+        const v = Math.min(GROUP_MAX, asked[k]);
+        g.strength = [v, v, v];
+      }
+      const label = document.createElement("label");
+      label.title = `strength of light group ${g.name} (1: as solved)`;
+      const name = document.createElement("span");
+      name.textContent = g.name;
+      const input = document.createElement("input");
+      Object.assign(input, { type: "range", min: "0", max: String(GROUP_MAX), step: "0.05" });
+      const start = (g.strength[0] + g.strength[1] + g.strength[2]) / 3;
+      input.value = String(start);
+      const output = document.createElement("output");
+      output.textContent = start.toFixed(2);
+      label.append(name, input, output);
+      panel.insertBefore(label, help);
+      Object.assign(g, { input, output });
+      input.addEventListener("input", () => setGroup(k, Number(input.value)));
+    });
   }
 
   function bounds(draws) {
@@ -527,7 +607,7 @@
   const state = {
     draws: [], box: null, programInfo: null,
     azimuth: 0, elevation: 0, distance: 1, target: [0, 0, 0],
-    ev: 0, fileExposure: 0, framePending: false,
+    ev: 0, fileExposure: 0, framePending: false, groups: [],
   };
 
   function fitDistance() {
@@ -700,9 +780,13 @@
     if (!response.ok) throw new Error(`cannot load the model: HTTP ${response.status}`);
     const model = parseModel(await response.arrayBuffer());
     await loadTextures(model);
-    const { draws, fileExposure } = buildDraws(model);
+    const { draws, fileExposure, groups } = buildDraws(model);
     if (!draws.length) throw new Error("the model has no triangles to draw");
     state.draws = draws;
+    state.groups = groups;
+    groupSliders(groups);
+    if (groups.length) mixGroups();
+    window.viewerSetGroup = setGroup;
     state.box = bounds(draws);
     state.fileExposure = fileExposure;
     resize();
@@ -713,7 +797,8 @@
     window.viewerInfo = { draws: draws.length, triangles, colourSource: sources,
                           bounds: { min: state.box.lo, max: state.box.hi }, fileExposure,
                           textures: model.textures.filter((t) => t).length,
-                          textureErrors: model.textureErrors };
+                          textureErrors: model.textureErrors,
+                          groups: groups.map((g) => g.name) };
     setStatus(`${draws.length} meshes, ${triangles} triangles; colour from ${sources.join(", ")}`);
   }
 
