@@ -57,7 +57,9 @@ __all__ = ["LightGroup", "Basis", "light_groups", "scaled_scene", "solve_basis",
 FORMAT = "radiosity-basis"
 FORMAT_VERSION = 1
 
-_NAME = re.compile(r"[^\s=,;]+")
+#: A group name: anything without '=' or ',' (emissive materials' names may hold spaces),
+#: not blank at either end.
+_NAME = re.compile(r"[^\s=,](?:[^=,]*[^\s=,])?")
 
 
 @dataclass(frozen=True)
@@ -143,8 +145,8 @@ def light_groups(scene: "Scene", groups: Mapping[str, Iterable[str]] | None = No
     problems, owner, out = [], {}, []
     for name, members in groups.items():
         if not isinstance(name, str) or not _NAME.fullmatch(name):
-            problems.append(f"light group name {name!r} must be a non-empty word (no spaces, "
-                            "'=', ',' or ';')")
+            problems.append(f"light group name {name!r} must be non-empty, without '=' or "
+                            "',' and without spaces at its ends")
             continue
         members = [members] if isinstance(members, str) else list(members)
         if not members:
