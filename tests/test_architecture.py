@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "radiosity"
 # The data flow, first to last. A room may import rooms above it, never below.
 ORDER = [
     "errors", "jit", "geometry", "lights", "sky", "texture", "scene", "io", "rays", "meshing", "formfactors", "solvers",
-    "refine", "shading", "raster", "budget", "options", "pipeline", "relight", "outputs", "viewer", "cli",
+    "refine", "shading", "raster", "budget", "options", "pipeline", "relighting", "outputs", "viewer", "cli",
     "__main__",
 ]
 
@@ -101,6 +101,7 @@ def test_import_is_light():
     ("form_factors", "radiosity.formfactors"), ("solve", "radiosity.solvers"),
     ("run", "radiosity.pipeline"), ("render", "radiosity.pipeline"),
     ("export", "radiosity.outputs"), ("write_image", "radiosity.raster.image"),
+    ("relight", "radiosity.relighting"), ("solve_basis", "radiosity.relighting"),
 ])
 def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, module):
     import importlib
@@ -108,7 +109,7 @@ def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, mod
     import radiosity
     importlib.import_module(module)
     for sub in ("io", "meshing", "formfactors", "solvers", "refine", "shading", "raster",
-                "pipeline", "outputs"):
+                "pipeline", "relighting", "outputs"):
         importlib.import_module(f"radiosity.{sub}")
     value = getattr(radiosity, verb)
     assert callable(value) and not isinstance(value, type(radiosity))

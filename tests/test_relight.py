@@ -11,7 +11,7 @@ from radiosity.io import load_scene
 from radiosity.lights import PointLight
 from radiosity.options import OptionsError, Settings
 from radiosity.pipeline import run
-from radiosity.relight import (light_groups, load_basis, read_header, relight, save_basis,
+from radiosity.relighting import (light_groups, load_basis, read_header, relight, save_basis,
                                scaled_scene, solve_basis)
 from radiosity.scene import Camera
 
@@ -265,7 +265,7 @@ def _gltf_arrays(path):
 
 
 def test_export_carries_each_group_and_its_mix_is_the_radiance(basis, tmp_path):
-    from radiosity.relight import export_basis
+    from radiosity.relighting import export_basis
 
     mix = {"light": 0.5, "lamp": 2.0}
     doc, prims = _gltf_arrays(export_basis(basis, tmp_path / "g.gltf", mix))

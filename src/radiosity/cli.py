@@ -873,7 +873,7 @@ def _basis_options(settings, save_result, light_groups, output, scene):
             raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
                                "what the saved basis holds)")
         return None
-    from .relight import check_basis_settings, parse_group
+    from .relighting import check_basis_settings, parse_group
 
     _check_file("--save-result", save_result)
     if save_result.suffix.lower() != ".npz":
@@ -892,7 +892,7 @@ def _basis_options(settings, save_result, light_groups, output, scene):
 
 
 def _solve_basis(sc, settings, groups, progress, path):
-    from .relight import save_basis, solve_basis
+    from .relighting import save_basis, solve_basis
 
     basis = solve_basis(sc, settings, groups, progress)
     save_basis(basis, path)
@@ -925,7 +925,7 @@ def relight_command(
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
         from .options import camera_problems
-        from .relight import parse_strength
+        from .relighting import parse_strength
 
         strengths = {}
         for text in set_ or ():
@@ -943,7 +943,7 @@ def relight_command(
         for label, path in (("-o/--output", output), ("--export", export)):
             if path is not None and Path(path).resolve() == Path(result).resolve():
                 raise OptionsError(f"{label} {path}: the same file as the result file")
-        from .relight import display_stops, load_basis, relight
+        from .relighting import display_stops, load_basis, relight
 
         basis = load_basis(result)
         if list_groups:
@@ -974,7 +974,7 @@ def relight_command(
             check_not_read([(label, Path(p)) for label, p in
                             (("-o/--output", output), ("--export", export)) if p is not None], sc)
         if export is not None:
-            from .relight import export_basis
+            from .relighting import export_basis
 
             export_basis(basis, export, strengths)
             typer.echo(f"wrote {export} ({len(names)} light groups: {', '.join(names)})",

@@ -495,7 +495,7 @@ def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot)
 
     import radiosity
     from radiosity.lights import PointLight
-    from radiosity.relight import export_basis, solve_basis
+    from radiosity.relighting import export_basis, solve_basis
 
     sc = radiosity.load("cornell-box")
     sc.lights = (PointLight((278, 420, 220), 3e4, name="lamp"),)

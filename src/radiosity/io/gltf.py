@@ -1641,7 +1641,7 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         unclipped. Not with ``texture``.
     vertex_attributes : dict of str to (W, 3) array_like, optional
         More per-vertex float VEC3 attributes, each name starting with ``_``
-        (the light groups' radiance: :func:`radiosity.relight.export_basis`).
+        (the light groups' radiance: :func:`radiosity.relighting.export_basis`).
     extras : dict, optional
         More fields of ``asset.extras.radiosity`` (JSON values; the fields
         written here take precedence).
