@@ -896,6 +896,8 @@ def _solve_basis(sc, settings, groups, progress, path):
 
     basis = solve_basis(sc, settings, groups, progress)
     save_basis(basis, path)
+    typer.echo(f"wrote {path} (a relighting basis of {len(basis.groups)} light groups: "
+               f"{', '.join(basis.names)})", err=True)
     return basis
 
 
