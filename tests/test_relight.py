@@ -279,3 +279,37 @@ def test_export_carries_each_group_and_its_mix_is_the_radiance(basis, tmp_path):
     _, dark = _gltf_arrays(export_basis(basis, tmp_path / "d.gltf", {"lamp": 0}))
     for a, d in zip(prims, dark):
         assert np.allclose(d["_RADIANCE"], a["_RADIANCE_0"], rtol=1e-5, atol=1e-6)
+
+
+def _textured_room():
+    """An emission-mapped panel (half black) over a checkered floor, and a point light."""
+    from radiosity.scene import Material, Scene, Surface
+
+    panel = Surface.from_polygons("panel", "panel", [[(0.3, 0.5, -0.3), (0.3, 0.5, -0.7),
+                                                      (0.7, 0.5, -0.7), (0.7, 0.5, -0.3)]])
+    panel.uv = np.array([(0, 0), (0, 1), (1, 1), (1, 0)], float)
+    floor = Surface.from_polygons("floor", "floor",
+                                  [[(0, 0, 0), (1, 0, 0), (1, 0, -1), (0, 0, -1)]])
+    floor.uv = np.array([(0, 0), (4, 0), (4, 4), (0, 4)], float)
+    half = np.zeros((16, 16, 3), np.float32)
+    half[:, :8] = 1.0
+    c = np.arange(16) * 2 // 16
+    checker = np.full((16, 16, 3), 0.1, np.float32)
+    checker[(c[:, None] + c[None, :]) % 2 == 0] = 0.9
+    mats = {"floor": Material("floor", diffuse=0.8, texture=checker),
+            "panel": Material("panel", diffuse=0.3, emission=10.0, emission_texture=half)}
+    return Scene([panel, floor], mats, lights=(PointLight((0.5, 0.4, -0.2), 0.5, name="lamp"),))
+
+
+def test_textured_mix_equals_a_fresh_run_through_either_camera():
+    cam = Camera((0.5, 0.9, 0.6), (0.5, 0.2, -0.5), (0, 1, 0), 60, 40, 32)
+    side = Camera((-0.3, 0.6, 0.2), (0.6, 0.1, -0.6), (0, 1, 0), 60, 32, 24)
+    settings = Settings(patches=60, element_split=2, spp=2, tol=1e-10, camera=cam,
+                        discontinuities=False)
+    basis = solve_basis(_textured_room(), settings)
+    assert basis.names == ["panel", "lamp"] and basis.needs_scene
+    mix = {"panel": 0.3, "lamp": (2.0, 1.0, 0.5)}
+    fresh = run(scaled_scene(_textured_room(), mix), settings).image
+    assert _rel_l1(relight(basis, mix), fresh) < 1e-3
+    fresh = run(scaled_scene(_textured_room(), mix), settings.replace(camera=side)).image
+    assert _rel_l1(relight(basis, mix, side), fresh) < 1e-3
