@@ -313,3 +313,22 @@ def test_textured_mix_equals_a_fresh_run_through_either_camera():
     assert _rel_l1(relight(basis, mix), fresh) < 1e-3
     fresh = run(scaled_scene(_textured_room(), mix), settings.replace(camera=side)).image
     assert _rel_l1(relight(basis, mix, side), fresh) < 1e-3
+
+
+def test_relighting_a_saved_basis_loads_no_compiled_stage(basis, tmp_path):
+    import subprocess
+    import sys
+
+    path = save_basis(basis, tmp_path / "b.npz")
+    code = (
+        "import sys\n"
+        "from radiosity.cli import app\n"
+        f"app(['relight', {str(path)!r}, '-o', {str(tmp_path / 'r.png')!r}, '--set', 'lamp=2'],"
+        " standalone_mode=False)\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'scipy')\n"
+        "             or m.startswith(('radiosity.meshing', 'radiosity.formfactors',"
+        " 'radiosity.solvers', 'radiosity.pipeline'))))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "r.png").is_file()
