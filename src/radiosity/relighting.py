@@ -13,7 +13,9 @@ group. :func:`relight` then gives the image of any mix -- a strength per
 group, a scalar or an RGB colour -- as the weighted sum of the group images
 (the same camera), or by rendering the mixed element radiosity (another
 camera); no form factor is touched. :func:`save_basis` and :func:`load_basis`
-keep a basis in an open ``.npz`` file (docs/relight.md describes the format).
+keep a basis in an open ``.npz`` file (docs/relight.md describes the format);
+:func:`export_basis` writes a glTF carrying each group's radiance as a vertex
+attribute, which the viewer mixes with a slider per group.
 
 Not every method has a basis: the hierarchical solve refines its links by the
 light, and adaptive refinement refines the mesh by the solution, so neither is
@@ -44,13 +46,13 @@ from .options import OptionsError
 if TYPE_CHECKING:
     from .meshing import Mesh
     from .pipeline import Result
-    from .scene import Camera, Scene
     from .options import Settings
+    from .scene import Camera, Scene
 
 __all__ = ["LightGroup", "Basis", "light_groups", "scaled_scene", "solve_basis", "relight",
-           "save_basis", "load_basis", "check_basis_settings", "read_header",
-           "scene_hash", "emitter_names", "display_stops", "export_basis", "parse_strength", "parse_group", "FORMAT",
-           "FORMAT_VERSION"]
+           "save_basis", "load_basis", "export_basis", "check_basis_settings", "read_header",
+           "scene_hash", "emitter_names", "display_stops", "parse_strength", "parse_group",
+           "FORMAT", "FORMAT_VERSION"]
 
 #: The ``format`` field of a saved basis's header, and its version; a file of
 #: another format or version (or written by another program version) is refused.
