@@ -161,13 +161,17 @@ def mitsuba_emitter(mi, li: dict):
             "irradiance": {"type": "rgb", "value": list(map(float, li["irradiance"]))}}
 
 
-def _mesh(mi, name: str, tris: np.ndarray, rho):
-    """A one-sided diffuse Mitsuba mesh of (T, 3, 3) triangles, in any variant."""
+def _mesh(mi, name: str, tris: np.ndarray, rho, emission=None):
+    """A one-sided diffuse Mitsuba mesh of (T, 3, 3) triangles, in any variant; with
+    ``emission`` (RGB radiance, not all 0) an ``area`` emitter too."""
     verts = tris.reshape(-1, 3).astype(np.float32)
     faces = np.arange(len(verts), dtype=np.uint32)
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "diffuse",
                                   "reflectance": {"type": "rgb", "value": list(map(float, rho))}})
+    if emission is not None and np.any(np.asarray(emission) > 0):
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "rgb", "value": list(map(float, emission))}})
     mesh = mi.Mesh(name, len(verts), len(verts) // 3, props=props,
                    has_vertex_normals=False, has_vertex_texcoords=False)
     params = mi.traverse(mesh)

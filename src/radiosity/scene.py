@@ -38,7 +38,7 @@ from .sky import Sky
 from .texture import check_texture, sample_nearest, samples_per_side, triangle_points
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
-           "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "expand_two_sided",
+           "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "LENGTH_UNITS", "expand_two_sided",
            "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo",
            "surface_mean_map", "first_copies"]
 
@@ -52,6 +52,9 @@ __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "ch
 #: hierarchical solve's 1e-4 within 180, inside every solver's default limit
 #: (10,000 sweeps; 500 hierarchical); 0.99 would need 1,375 and 916.
 MAX_REFLECTANCE = 0.95
+
+#: Length units a scene may state, by their symbol, in metres.
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 
 
 def _rgb(value, what: str) -> np.ndarray:
@@ -557,6 +560,12 @@ class Scene:
         Stops the scene is meant to be shown at in display images, when the
         run gives none; None: automatic exposure. The built-in scenes say 0
         (their emission was chosen for it).
+    units : str, optional
+        The length unit, where the scene states one (:data:`LENGTH_UNITS`):
+        ``"m"`` for glTF (metres by specification) and the procedural rooms,
+        ``"mm"`` for the Cornell box; None for OBJ, which has no notion of
+        units. Photometric outputs (lux, cd/m^2: :mod:`radiosity.photometry`)
+        need ``"m"``.
 
     Raises
     ------
@@ -571,6 +580,7 @@ class Scene:
     source_files: tuple[Path, ...] = ()
     lights: tuple[PointLight | SpotLight | DirectionalLight | Sky, ...] = ()
     exposure: float | None = None
+    units: str | None = None
 
     def __post_init__(self):
         self.validate()
@@ -598,6 +608,9 @@ class Scene:
         if len(set(names)) != len(names):
             raise SceneError("surface names must be unique")
         self.check_lights()
+        if self.units is not None and self.units not in LENGTH_UNITS:
+            raise SceneError(f"unknown length unit {self.units!r} (use one of "
+                             f"{', '.join(LENGTH_UNITS)}, or None)")
 
     def check_lights(self) -> None:
         """Refuse (SceneError) anything in ``lights`` that is not a light; make it a tuple."""

@@ -44,7 +44,7 @@ def cornell_box() -> Scene:
     camera = Camera(position=tuple(pos), look_at=tuple(pos + np.array(cam["direction"])),
                     up=tuple(cam["up"]), fov=float(cam["equivalent_fov_deg"]),
                     width=256, height=256)
-    return Scene(surfaces, dict(_CORNELL_MATERIALS), camera, name="cornell-box", exposure=0.0)
+    return Scene(surfaces, dict(_CORNELL_MATERIALS), camera, name="cornell-box", exposure=0.0, units="mm")
 
 
 BUILTIN_SCENES = {"cornell-box": cornell_box, "two-rooms": two_rooms, "office": office}

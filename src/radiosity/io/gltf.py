@@ -945,7 +945,7 @@ def _build_scene(reader: _Reader, name: str) -> Scene:
     used = {s.material for s in surfaces}
     try:
         return Scene(surfaces, {m.name: m for m in materials.values() if m.name in used},
-                     camera, name=name, lights=tuple(lights))
+                     camera, name=name, lights=tuple(lights), units="m")
     except SceneError as exc:
         raise reader.error(str(exc)) from None
 

@@ -178,7 +178,7 @@ def two_rooms() -> Scene:
     ]
     camera = Camera(position=(3.6, 1.55, 0.35), look_at=(1.5, 0.55, 2.5), fov=62.0,
                     width=320, height=240)
-    return Scene(surfaces, dict(_TWO_ROOMS_MATERIALS), camera, name="two-rooms", exposure=0.0)
+    return Scene(surfaces, dict(_TWO_ROOMS_MATERIALS), camera, name="two-rooms", exposure=0.0, units="m")
 
 
 # ---------------------------------------------------------------- office
@@ -348,4 +348,4 @@ def office(rooms: int = OFFICE_DEFAULT_ROOMS) -> Scene:
     camera = Camera(position=(0.4, 1.7, _D - 0.4), look_at=(_W, 1.0, 1.05), fov=70.0,
                     width=320, height=240)
     name = "office" if rooms == OFFICE_DEFAULT_ROOMS else f"office:{rooms}"
-    return Scene(surfaces, dict(_OFFICE_MATERIALS), camera, name=name, exposure=0.0)
+    return Scene(surfaces, dict(_OFFICE_MATERIALS), camera, name=name, exposure=0.0, units="m")
