@@ -154,8 +154,8 @@ def _probe_task(args):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variant", default="scalar_rgb")
-    ap.add_argument("--samples", type=int, default=1 << 14, help="probes per grid point")
-    ap.add_argument("--batch", type=int, default=1 << 12)
+    ap.add_argument("--samples", type=int, default=1 << 17, help="probes per grid point")
+    ap.add_argument("--batch", type=int, default=1 << 13)
     ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--seed", type=int, default=20261216)
     ap.add_argument("--out-dir", type=Path, default=HERE)

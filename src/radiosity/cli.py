@@ -832,6 +832,100 @@ def thermal(
 
 
 @app.command()
+def photometry(
+    scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file, in metres."),
+    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m. Photometric outputs need metres."),
+    work_plane: Optional[float] = typer.Option(None, "--work-plane", help="Height of the work plane above the lowest floor, m (> 0)."),
+    spacing: Optional[float] = typer.Option(None, "--spacing", help="Work plane: largest grid spacing, m (default EN 12464-1's 0.2*5^log10(d))."),
+    border: float = typer.Option(0.5, "--border", help="Work plane: band along the walls left out, m (>= 0)."),
+    work_plane_csv: Optional[Path] = typer.Option(None, "--work-plane-csv", help="Write the work plane's points, lux and W/m^2 as CSV."),
+    false_colour: Optional[Path] = typer.Option(None, "--false-colour", help="Write the work plane as a false-colour PNG with scale, iso-lines and figures."),
+    surfaces_csv: Optional[Path] = typer.Option(None, "--surfaces", help="Write each surface's luminance (cd/m^2) and illuminance (lux) as CSV."),
+    luminance: Optional[Path] = typer.Option(None, "--luminance", help="Render the view and write its luminance as a false-colour PNG (log scale)."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
+    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
+    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Photometric outputs of SCENE: a work plane's illuminance (average, minimum,
+    uniformity), per-surface lux and cd/m^2, false-colour pictures.
+
+    Luminous efficacy 683 lm/W with the Rec. 709 weighting Y = 0.2126 R + 0.7152 G
+    + 0.0722 B of the RGB channels, each taken as radiometric W (docs/photometry.md).
+    """
+    with _user_errors():
+        import math
+
+        from .options import Settings
+        from .scene import LENGTH_UNITS
+
+        # every option and output before the scene is read
+        if units is not None and units not in LENGTH_UNITS:
+            raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+        if work_plane is not None and not (math.isfinite(work_plane) and work_plane > 0):
+            raise OptionsError(f"--work-plane must be a height > 0 m, got {work_plane}")
+        if spacing is not None and not (math.isfinite(spacing) and spacing > 0):
+            raise OptionsError(f"--spacing must be > 0 m, got {spacing}")
+        if not (math.isfinite(border) and border >= 0):
+            raise OptionsError(f"--border must be >= 0 m, got {border}")
+        if work_plane is None and (work_plane_csv or false_colour):
+            raise OptionsError("--work-plane-csv and --false-colour need --work-plane HEIGHT")
+        files = [(label, Path(p)) for label, p in (("--work-plane-csv", work_plane_csv),
+                                                     ("--false-colour", false_colour),
+                                                     ("--surfaces", surfaces_csv),
+                                                     ("--luminance", luminance)) if p is not None]
+        if not files and work_plane is None:
+            raise OptionsError("nothing to do: give --work-plane HEIGHT, --surfaces CSV or "
+                               "--luminance PNG")
+        for label, path in files:
+            want = ".png" if label in ("--false-colour", "--luminance") else ".csv"
+            if path.suffix.lower() != want:
+                raise OptionsError(f"{label} {path}: must be a {want} file")
+            _check_file(label, path)
+        if len({p.resolve() for _, p in files}) != len(files):
+            raise OptionsError("two outputs are the same file")
+        check_not_input(files, scene)
+        settings = Settings(patches=patches, max_edge=max_edge)
+        added = parse_lights(light, sun, None)
+
+        from . import photometry as ph
+        from .io.images import write_pixels
+        from .pipeline import render_result, solve_scene
+
+        sc = _load(scene, allow_outside_files)
+        check_not_read(files, sc)
+        if units is not None:
+            if sc.units is not None and sc.units != units:
+                raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
+            sc.units = units
+        ph.check_metres(sc)
+        sc.lights = (*sc.lights, *added)
+        if work_plane is not None:      # the grid's own refusals, before the solve
+            ph.work_plane_grid(sc, work_plane, spacing=spacing, border=border)
+        with _progress_for(quiet) as progress:
+            result = solve_scene(sc, settings, progress)
+        if work_plane is not None:
+            wp = ph.work_plane(result, work_plane, spacing=spacing, border=border)
+            s = wp.summary()
+            typer.echo(f"work plane {work_plane:g} m ({s['points']} points, {s['grid'][0]}x"
+                       f"{s['grid'][1]} grid): E_avg {s['average_lx']:.1f} lx, E_min "
+                       f"{s['minimum_lx']:.1f} lx, E_max {s['maximum_lx']:.1f} lx, "
+                       f"Uo {s['uniformity_min_avg']:.3f}, E_min/E_max {s['min_max']:.3f}")
+            if work_plane_csv is not None:
+                wp.write_csv(work_plane_csv)
+            if false_colour is not None:
+                write_pixels(false_colour, wp.picture())
+        if surfaces_csv is not None:
+            ph.write_surface_csv(surfaces_csv, result)
+        if luminance is not None:
+            write_pixels(luminance, ph.luminance_picture(render_result(result, settings)))
+        if files:
+            typer.echo("wrote " + ", ".join(str(p) for _, p in files), err=True)
+
+
+@app.command()
 def view(
     model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
                                  ".gltf with embedded buffers."),

@@ -55,6 +55,7 @@ E_max``.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,15 +63,17 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RadiosityError
+from .io.atomic import atomic_write_text
 from .formfactors.direct_light import cell_samples, patch_transmission, point_irradiance
 from .formfactors.lambert import point_to_polygons
+from .raster.falsecolour import false_colour, grid_picture
 from .rays import RayScene
 from .scene import LENGTH_UNITS, Scene, fan_triangles
 
 __all__ = ["LUMINOUS_EFFICACY", "PHOTOPIC_RGB", "PhotometryError", "check_metres", "luminous",
            "element_luminance", "element_illuminance", "surface_photometry", "irradiance_at",
            "work_plane_grid", "work_plane", "WorkPlane", "en12464_spacing",
-           "write_surface_csv", "FLOOR_COS", "UP"]
+           "write_surface_csv", "luminance_picture", "FLOOR_COS", "UP"]
 
 #: Maximum luminous efficacy of radiation, lm/W (the candela's definition, 555 nm).
 LUMINOUS_EFFICACY = 683.0
@@ -173,16 +176,16 @@ def surface_photometry(result) -> dict[str, dict[str, float]]:
 
 
 def write_surface_csv(path, result) -> dict:
-    """Write :func:`surface_photometry` as CSV (one row per surface); returns it."""
+    """Write :func:`surface_photometry` as CSV (one row per surface), atomically; returns it."""
     rows = surface_photometry(result)
-    with open(Path(path), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["surface", "area_m2", "luminance_cd_m2", "illuminance_lx",
-                    "illuminance_min_lx", "illuminance_max_lx"])
-        for name, r in rows.items():
-            w.writerow([name] + [f"{r[k]:.6g}" for k in ("area_m2", "luminance_cd_m2",
-                                                          "illuminance_lx", "illuminance_min_lx",
-                                                          "illuminance_max_lx")])
+    keys = ("area_m2", "luminance_cd_m2", "illuminance_lx", "illuminance_min_lx",
+            "illuminance_max_lx")
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["surface", *keys])
+    for name, r in rows.items():
+        w.writerow([name] + [f"{r[k]:.6g}" for k in keys])
+    atomic_write_text(Path(path), buf.getvalue())
     return rows
 
 
@@ -421,16 +424,28 @@ class WorkPlane:
 
     def write_csv(self, path) -> None:
         """One row per point: x, y, z (m), illuminance (lux), irradiance R, G, B (W/m^2);
-        then the summary as ``# name value`` lines."""
-        with open(Path(path), "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["x_m", "y_m", "z_m", "illuminance_lx", "irradiance_r_W_m2",
-                        "irradiance_g_W_m2", "irradiance_b_W_m2"])
-            for p, lx, e in zip(self.points, self.illuminance, self.irradiance):
-                w.writerow([f"{p[0]:.4f}", f"{p[1]:.4f}", f"{p[2]:.4f}", f"{lx:.4f}",
-                            f"{e[0]:.6g}", f"{e[1]:.6g}", f"{e[2]:.6g}"])
-            for k, val in self.summary().items():
-                f.write(f"# {k} {val}\n")
+        then the summary as ``# name value`` lines. Written atomically."""
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["x_m", "y_m", "z_m", "illuminance_lx", "irradiance_r_W_m2",
+                    "irradiance_g_W_m2", "irradiance_b_W_m2"])
+        for p, lx, e in zip(self.points, self.illuminance, self.irradiance):
+            w.writerow([f"{p[0]:.4f}", f"{p[1]:.4f}", f"{p[2]:.4f}", f"{lx:.4f}",
+                        f"{e[0]:.6g}", f"{e[1]:.6g}", f"{e[2]:.6g}"])
+        for k, val in self.summary().items():
+            buf.write(f"# {k} {val}\n")
+        atomic_write_text(Path(path), buf.getvalue())
+
+    def title(self) -> str:
+        """The figures, one line, for a picture's caption."""
+        return (f"work plane {self.height:g} m, {len(self.illuminance)} points: E_avg "
+                f"{self.average:.0f} lx, E_min {self.minimum:.0f} lx, E_max {self.maximum:.0f} lx, "
+                f"Uo = E_min/E_avg {self.uniformity:.2f}\nplan view: x to the right, z down")
+
+    def picture(self, cell: int = 48) -> np.ndarray:
+        """(H, W, 3) uint8 false-colour plan of the illuminance with its scale, iso-lines
+        and the value at each point (:func:`radiosity.raster.falsecolour.grid_picture`)."""
+        return grid_picture(self.image(), cell=cell, unit="lx", title=self.title())
 
 
 def work_plane(result, height: float, *, spacing: float | None = None,
@@ -445,3 +460,17 @@ def work_plane(result, height: float, *, spacing: float | None = None,
     E = irradiance_at(result, pts, np.broadcast_to(UP, pts.shape),
                       visibility_samples=visibility_samples)
     return WorkPlane(grid=grid, height=float(height), irradiance=E, illuminance=luminous(E))
+
+
+def luminance_picture(image, *, vmin: float | None = None, vmax: float | None = None,
+                      scale: str = "log") -> np.ndarray:
+    """(H, W, 3) uint8 false colour of a rendered radiance image's luminance (cd/m^2),
+    log scale by default, with its labelled scale.
+
+    Parameters
+    ----------
+    image : (H, W, 3) array_like
+        Radiance, W sr^-1 m^-2 per channel (the renderer's image; metres).
+    """
+    lum = luminous(np.asarray(image, dtype=np.float64))
+    return false_colour(lum, unit="cd/m2", vmin=vmin, vmax=vmax, scale=scale)
