@@ -31,6 +31,9 @@ export(result, path, ...) -> list of Path
     Lit glTF/GLB, lightmap atlases.
 write_image(path, image, ...) -> Path
     PNG (tone mapped), EXR or HDR (linear radiance).
+work_plane(result, height, ...) -> WorkPlane
+    Illuminance (lux) on a grid over the floor, its average and uniformity
+    (:mod:`radiosity.photometry`; scenes in metres).
 
 Types
 -----
@@ -54,6 +57,7 @@ _LAZY = {
     "export": ("radiosity.outputs", "export"),
     "write_image": ("radiosity.raster.image", "write_image"),
     "thermal": ("radiosity.solvers.thermal", "thermal"),
+    "work_plane": ("radiosity.photometry", "work_plane"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
