@@ -144,6 +144,8 @@ def false_colour(values, *, unit: str = "", vmin: float | None = None, vmax: flo
     top = 22                           # room for the unit above the bar
     title_h = 18 * (len(title.splitlines()) if title else 0)
     W = w + margin + bar_w + text_w + margin
+    if title:
+        W = max(W, 8 + max(int(font.getlength(line)) for line in title.splitlines()))
     H = max(h, top + bar_h + 10) + title_h + (6 if title else 0)
     canvas = Image.new("RGB", (W, H), (255, 255, 255))
     canvas.paste(Image.fromarray(np.round(rgb * 255).astype(np.uint8)), (0, 0))
