@@ -88,6 +88,8 @@ DEFAULT_BORDER = 0.5
 
 # point x element form-factor entries per batch (8 bytes each, several copies)
 _BATCH = 1 << 22
+# shadow rays per chunk (about 200 bytes a ray in temporaries)
+_RAYS = 1 << 20
 
 
 class PhotometryError(RadiosityError):
@@ -236,13 +238,15 @@ def irradiance_at(result, points, normals, *, visibility_samples: int = 3,
         i, j = np.nonzero(F > 0)            # front faces the point, above its plane
         if len(i) == 0:
             continue
-        # shadow rays to each element's midpoint points, k per pair
-        ii, jj = np.repeat(i, k), np.repeat(j, k)
-        q = samples[j].reshape(-1, 3)
-        seen = rays.visible(p[ii], q, normals_a=n[ii], normals_b=en[jj]).reshape(-1, k)
-        v = np.einsum("pk,pk->p", seen.astype(np.float64), weights[j])
-        contrib = (F[i, j] * v)[:, None] * B[j]
-        np.add.at(out, s + i, contrib)
+        # shadow rays to each element's midpoint points, k per pair, in bounded chunks
+        chunk = max(1, _RAYS // k)
+        for c in range(0, len(i), chunk):
+            ic, jc = i[c:c + chunk], j[c:c + chunk]
+            ii, jj = np.repeat(ic, k), np.repeat(jc, k)
+            q = samples[jc].reshape(-1, 3)
+            seen = rays.visible(p[ii], q, normals_a=n[ii], normals_b=en[jj]).reshape(-1, k)
+            v = np.einsum("pk,pk->p", seen.astype(np.float64), weights[jc])
+            np.add.at(out, s + ic, (F[ic, jc] * v)[:, None] * B[jc])
     return out
 
 
