@@ -113,3 +113,21 @@ def test_work_plane_grid_leaves_out_furniture_the_plane_cuts_and_keeps_the_spaci
         work_plane_grid(sc, 0.8, border=2.0)
     with pytest.raises(SceneError, match="unknown length unit"):
         Scene(sc.surfaces, mats, units="furlong")
+
+
+def test_work_plane_on_a_named_surface_lies_on_its_top_and_over_it_only():
+    I, H = 5.0, 2.0
+    light = PointLight([0.0, H, 0.0], [I, I, I])
+    desk = [[-0.6, 0.72, -0.4], [-0.6, 0.72, 0.4], [0.6, 0.72, 0.4], [0.6, 0.72, -0.4]]
+    sc = Scene([Surface.from_polygons("floor", "black", [floor_quad(3.0)]),
+                Surface.from_polygons("desk", "black", [desk])], dict(BLACK),
+               lights=(light,), units="m")
+    wp = work_plane(solved(sc), 0.0, surface="desk", spacing=0.1)
+    p = wp.points
+    assert np.all(np.abs(p[:, 0]) < 0.6) and np.all(np.abs(p[:, 2]) < 0.4) and len(p) == 96
+    assert np.allclose(p[:, 1], 0.72, atol=1e-4)
+    d = np.asarray(light.position) - p
+    r = np.linalg.norm(d, axis=1)
+    assert np.allclose(wp.illuminance, LUMINOUS_EFFICACY * I * d[:, 1] / r ** 3, rtol=1e-4)
+    with pytest.raises(PhotometryError, match="no surface of that name"):
+        work_plane(solved(sc), 0.0, surface="chair")

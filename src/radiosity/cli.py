@@ -837,7 +837,8 @@ def photometry(
     units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m. Photometric outputs need metres."),
     work_plane: Optional[float] = typer.Option(None, "--work-plane", help="Height of the work plane above the lowest floor, m (> 0)."),
     spacing: Optional[float] = typer.Option(None, "--spacing", help="Work plane: largest grid spacing, m (default EN 12464-1's 0.2*5^log10(d))."),
-    border: float = typer.Option(0.5, "--border", help="Work plane: band along the walls left out, m (>= 0)."),
+    work_plane_surface: Optional[str] = typer.Option(None, "--work-plane-surface", help="Sample the work plane over this surface's top (a desk) instead of the floor; --work-plane is then the height above it (default 0)."),
+    border: Optional[float] = typer.Option(None, "--border", help="Work plane: band along the edges left out, m (>= 0; default 0.5 over the floor, 0 over a surface)."),
     work_plane_csv: Optional[Path] = typer.Option(None, "--work-plane-csv", help="Write the work plane's points, lux and W/m^2 as CSV."),
     false_colour: Optional[Path] = typer.Option(None, "--false-colour", help="Write the work plane as a false-colour PNG with scale, iso-lines and figures."),
     surfaces_csv: Optional[Path] = typer.Option(None, "--surfaces", help="Write each surface's luminance (cd/m^2) and illuminance (lux) as CSV."),
@@ -864,11 +865,15 @@ def photometry(
         # every option and output before the scene is read
         if units is not None and units not in LENGTH_UNITS:
             raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
-        if work_plane is not None and not (math.isfinite(work_plane) and work_plane > 0):
-            raise OptionsError(f"--work-plane must be a height > 0 m, got {work_plane}")
+        if work_plane is None and work_plane_surface is not None:
+            work_plane = 0.0
+        if work_plane is not None and not (math.isfinite(work_plane) and (
+                work_plane > 0 or (work_plane == 0 and work_plane_surface is not None))):
+            raise OptionsError(f"--work-plane must be a height > 0 m (>= 0 over a "
+                               f"--work-plane-surface), got {work_plane}")
         if spacing is not None and not (math.isfinite(spacing) and spacing > 0):
             raise OptionsError(f"--spacing must be > 0 m, got {spacing}")
-        if not (math.isfinite(border) and border >= 0):
+        if border is not None and not (math.isfinite(border) and border >= 0):
             raise OptionsError(f"--border must be >= 0 m, got {border}")
         if work_plane is None and (work_plane_csv or false_colour):
             raise OptionsError("--work-plane-csv and --false-colour need --work-plane HEIGHT")
@@ -903,13 +908,16 @@ def photometry(
         ph.check_metres(sc)
         sc.lights = (*sc.lights, *added)
         if work_plane is not None:      # the grid's own refusals, before the solve
-            ph.work_plane_grid(sc, work_plane, spacing=spacing, border=border)
+            ph.work_plane_grid(sc, work_plane, spacing=spacing, border=border,
+                               surface=work_plane_surface)
         with _progress_for(quiet) as progress:
             result = solve_scene(sc, settings, progress)
         if work_plane is not None:
-            wp = ph.work_plane(result, work_plane, spacing=spacing, border=border)
+            wp = ph.work_plane(result, work_plane, spacing=spacing, border=border,
+                               surface=work_plane_surface)
             s = wp.summary()
-            typer.echo(f"work plane {work_plane:g} m ({s['points']} points, {s['grid'][0]}x"
+            on = f" above '{work_plane_surface}'" if work_plane_surface else ""
+            typer.echo(f"work plane {work_plane:g} m{on} ({s['points']} points, {s['grid'][0]}x"
                        f"{s['grid'][1]} grid): E_avg {s['average_lx']:.1f} lx, E_min "
                        f"{s['minimum_lx']:.1f} lx, E_max {s['maximum_lx']:.1f} lx, "
                        f"Uo {s['uniformity_min_avg']:.3f}, E_min/E_max {s['min_max']:.3f}")

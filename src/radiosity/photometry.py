@@ -23,7 +23,8 @@ The work plane
 --------------
 A horizontal plane (``+y`` up, the glTF and built-in convention) at ``height``
 above the lowest floor-like surface (faces whose normal is within 25 degrees
-of ``+y``), sampled at the centres of a regular grid of cells over the floor's
+of ``+y``), or above the top of a named surface (a desk: then over its
+upward-facing faces, with no border by default), sampled at the centres of a regular grid of cells over the floor's
 bounding rectangle inset by ``border`` (EN 12464-1 leaves a 0.5 m band along
 the walls out of the task area), with the spacing of EN 12464-1 / EN 12193
 ``p = 0.2 * 5 ** log10(d)`` m at most (d the rectangle's longer side) unless
@@ -267,9 +268,11 @@ class WorkPlaneGrid:
     level : float
         The plane's y, scene units (floor level + height).
     floor : float
-        The y of the lowest floor-like surface.
+        The y of the lowest floor-like surface (of the named surface's top).
     inside : (nz, nx) bool
         The grid points kept (above a floor, not inside furniture).
+    surface : str or None
+        The surface sampled over; None: the floor.
     """
 
     x: np.ndarray
@@ -277,6 +280,7 @@ class WorkPlaneGrid:
     level: float
     floor: float
     inside: np.ndarray
+    surface: str | None = None
 
     @property
     def points(self) -> np.ndarray:
@@ -292,78 +296,107 @@ class WorkPlaneGrid:
         return dx, dz
 
 
-def _scene_rays(scene: Scene) -> tuple[RayScene, np.ndarray, np.ndarray]:
-    verts, tris, off = [], [], 0
-    for s in scene.surfaces:
+def _scene_rays(scene: Scene) -> tuple[RayScene, np.ndarray, np.ndarray, np.ndarray]:
+    verts, tris, owner, off = [], [], [], 0
+    for k, s in enumerate(scene.surfaces):
         corners, _ = fan_triangles(s)
         verts.append(np.asarray(s.vertices, dtype=np.float64))
         tris.append(np.asarray(s.face_vertices, dtype=np.int64)[corners] + off)
+        owner.append(np.full(len(corners), k))
         off += len(s.vertices)
     v = np.concatenate(verts)
     t = np.concatenate(tris)
     cells = np.concatenate([t, -np.ones((len(t), 1), dtype=np.int64)], axis=1)
-    return RayScene(v, cells), v, t
+    return RayScene(v, cells), v, t, np.concatenate(owner)
 
 
 def work_plane_grid(scene: Scene, height: float, *, spacing: float | None = None,
-                    border: float = DEFAULT_BORDER) -> WorkPlaneGrid:
-    """The grid of a work plane ``height`` above the scene's lowest floor (module notes).
+                    border: float | None = None, surface: str | None = None) -> WorkPlaneGrid:
+    """The grid of a work plane ``height`` above the scene's lowest floor, or above the top
+    of a named surface (module notes).
 
     Parameters
     ----------
     scene : Scene
     height : float
-        Above the lowest floor-like surface, scene units, > 0.
+        Above the lowest floor-like surface, scene units, > 0; with ``surface``,
+        above that surface's highest upward-facing faces, >= 0 (0: on them,
+        lifted off by 1e-5 of the scene's size).
     spacing : float, optional
         Largest distance between grid points; default EN 12464-1's
         ``0.2 * 5 ** log10(d)`` (metres).
-    border : float
-        Band along the floor's bounding rectangle left out, scene units, >= 0.
+    border : float, optional
+        Band along the bounding rectangle left out, scene units, >= 0; default
+        :data:`DEFAULT_BORDER` over the floor, 0 over a named surface (a desk is
+        the task area itself).
+    surface : str, optional
+        Sample over this surface's upward-facing faces (a desk) instead of the floor.
 
     Raises
     ------
     PhotometryError
-        No floor-like surface, the border leaves nothing, or no grid point
-        lies above a floor.
+        No floor-like surface (or no such surface, or none of its faces faces
+        up), the border leaves nothing, or no grid point lies above a floor.
     """
-    rays, v, t = _scene_rays(scene)
+    rays, v, t, owner = _scene_rays(scene)
     a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
     cr = np.cross(b - a, c - a)
     nn = cr / np.maximum(np.linalg.norm(cr, axis=1), 1e-300)[:, None]
     up = nn @ UP >= FLOOR_COS
-    if not np.any(up):
-        raise PhotometryError(f"no work plane in '{scene.name}': it has no floor-like surface "
-                              "(faces facing +y)")
-    low = np.minimum(np.minimum(a[:, 1], b[:, 1]), c[:, 1])
-    floor = float(low[up].min())
-    tol = 1e-3 * max(float(np.ptp(v, axis=0).max()), 1e-300)
-    floor_tris = up & (low <= floor + tol)
-    fv = np.concatenate([a[floor_tris], b[floor_tris], c[floor_tris]])
+    extent = max(float(np.ptp(v, axis=0).max()), 1e-300)
+    tol = 1e-3 * extent
+    if surface is not None:
+        names = [s.name for s in scene.surfaces]
+        if surface not in names:
+            raise PhotometryError(f"no work plane on '{surface}': '{scene.name}' has no surface "
+                                  f"of that name")
+        up &= owner == names.index(surface)
+        if not np.any(up):
+            raise PhotometryError(f"no work plane on '{surface}': none of its faces faces up (+y)")
+        high = np.maximum(np.maximum(a[:, 1], b[:, 1]), c[:, 1])
+        base = float(high[up].max())
+        base_tris = up & (high >= base - tol)
+        level = base + (float(height) if height > 0 else 1e-5 * extent)
+        border = 0.0 if border is None else border
+        what = f"'{surface}'"
+    else:
+        if not np.any(up):
+            raise PhotometryError(f"no work plane in '{scene.name}': it has no floor-like "
+                                  "surface (faces facing +y)")
+        low = np.minimum(np.minimum(a[:, 1], b[:, 1]), c[:, 1])
+        base = float(low[up].min())
+        base_tris = up & (low <= base + tol)
+        level = base + float(height)
+        border = DEFAULT_BORDER if border is None else border
+        what = "its floor"
+    fv = np.concatenate([a[base_tris], b[base_tris], c[base_tris]])
     lo, hi = fv.min(axis=0) + border, fv.max(axis=0) - border
     if hi[0] <= lo[0] or hi[2] <= lo[2]:
         raise PhotometryError(f"no work plane in '{scene.name}': a border of {border:g} leaves "
-                              f"nothing of its floor ({np.ptp(fv[:, 0]):.3g} x "
+                              f"nothing of {what} ({np.ptp(fv[:, 0]):.3g} x "
                               f"{np.ptp(fv[:, 2]):.3g})")
     size = hi - lo
     p = spacing if spacing is not None else en12464_spacing(max(size[0], size[2]))
     nx, nz = max(1, math.ceil(size[0] / p - 1e-9)), max(1, math.ceil(size[2] / p - 1e-9))
     x = lo[0] + (np.arange(nx) + 0.5) * size[0] / nx
     z = lo[2] + (np.arange(nz) + 0.5) * size[2] / nz
-    level = floor + float(height)
     zz, xx = np.meshgrid(z, x, indexing="ij")
     o = np.stack([xx.ravel(), np.full(xx.size, level), zz.ravel()], axis=1)
     cell, _, front = rays.intersect(o, np.broadcast_to(-UP, o.shape))
     keep = np.zeros(len(o), dtype=bool)
     hit = cell >= 0
     keep[hit] = front[hit] & (nn[cell[hit]] @ UP > 0)
+    if surface is not None:
+        keep[hit] &= up[cell[hit]]          # over the named surface itself
     # inside furniture without a bottom face the ray down finds the floor: the ray up
     # then meets the back of the furniture's top
     cell, _, front = rays.intersect(o, np.broadcast_to(UP, o.shape))
     keep &= (cell < 0) | front
     if not np.any(keep):
         raise PhotometryError(f"no work plane in '{scene.name}': no grid point at height "
-                              f"{height:g} lies above a floor")
-    return WorkPlaneGrid(x=x, z=z, level=level, floor=floor, inside=keep.reshape(nz, nx))
+                              f"{height:g} lies above {what}")
+    return WorkPlaneGrid(x=x, z=z, level=level, floor=base, inside=keep.reshape(nz, nx),
+                         surface=surface)
 
 
 @dataclass(frozen=True)
@@ -421,7 +454,7 @@ class WorkPlane:
 
     def summary(self) -> dict:
         dx, dz = self.grid.spacing
-        return {"height_m": self.height, "level_y": self.grid.level, "points": int(len(self.illuminance)),
+        return {"height_m": self.height, "surface": self.grid.surface, "level_y": self.grid.level, "points": int(len(self.illuminance)),
                 "grid": [int(len(self.grid.z)), int(len(self.grid.x))], "spacing_m": [dx, dz],
                 "average_lx": self.average, "minimum_lx": self.minimum, "maximum_lx": self.maximum,
                 "uniformity_min_avg": self.uniformity, "min_max": self.min_max}
@@ -442,7 +475,8 @@ class WorkPlane:
 
     def title(self) -> str:
         """The figures, one line, for a picture's caption."""
-        return (f"work plane {self.height:g} m, {len(self.illuminance)} points: E_avg "
+        where = f" above '{self.grid.surface}'" if self.grid.surface else ""
+        return (f"work plane {self.height:g} m{where}, {len(self.illuminance)} points: E_avg "
                 f"{self.average:.0f} lx, E_min {self.minimum:.0f} lx, E_max {self.maximum:.0f} lx, "
                 f"Uo = E_min/E_avg {self.uniformity:.2f}\nplan view: x to the right, z down")
 
@@ -453,13 +487,15 @@ class WorkPlane:
 
 
 def work_plane(result, height: float, *, spacing: float | None = None,
-               border: float = DEFAULT_BORDER, visibility_samples: int = 3) -> WorkPlane:
-    """Illuminance over a work plane ``height`` metres above the floor of a solved result.
+               border: float | None = None, surface: str | None = None,
+               visibility_samples: int = 3) -> WorkPlane:
+    """Illuminance over a work plane ``height`` metres above the floor of a solved result
+    (or above the top of the named ``surface``: :func:`work_plane_grid`).
 
     See the module notes for the grid and the method; the scene must be in metres.
     """
     check_metres(result.scene, "a work plane")
-    grid = work_plane_grid(result.scene, height, spacing=spacing, border=border)
+    grid = work_plane_grid(result.scene, height, spacing=spacing, border=border, surface=surface)
     pts = grid.points
     E = irradiance_at(result, pts, np.broadcast_to(UP, pts.shape),
                       visibility_samples=visibility_samples)
