@@ -131,3 +131,12 @@ def test_work_plane_on_a_named_surface_lies_on_its_top_and_over_it_only():
     assert np.allclose(wp.illuminance, LUMINOUS_EFFICACY * I * d[:, 1] / r ** 3, rtol=1e-4)
     with pytest.raises(PhotometryError, match="no surface of that name"):
         work_plane(solved(sc), 0.0, surface="chair")
+
+
+def test_a_bad_height_spacing_or_a_huge_grid_is_one_photometry_error():
+    sc = Scene([Surface.from_polygons("floor", "black", [floor_quad(2.0)])], dict(BLACK), units="m")
+    for kw, said in (({"height": float("nan")}, "height"), ({"height": 0.0}, "height"),
+                     ({"height": 0.8, "spacing": -1.0}, "spacing"),
+                     ({"height": 0.8, "spacing": 1e-4}, "more than")):
+        with pytest.raises(PhotometryError, match=said):
+            work_plane_grid(sc, **kw)

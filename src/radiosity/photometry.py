@@ -84,6 +84,8 @@ PHOTOPIC_RGB = np.array([0.2126, 0.7152, 0.0722])
 UP = np.array([0.0, 1.0, 0.0])
 #: A face is floor-like when its normal's up component is at least this (25 degrees).
 FLOOR_COS = math.cos(math.radians(25.0))
+#: Most grid points a work plane may have (each costs a row of form factors and rays).
+MAX_POINTS = 100_000
 #: Default band along the walls left out of the work plane, metres (EN 12464-1).
 DEFAULT_BORDER = 0.5
 
@@ -338,6 +340,16 @@ def work_plane_grid(scene: Scene, height: float, *, spacing: float | None = None
         No floor-like surface (or no such surface, or none of its faces faces
         up), the border leaves nothing, or no grid point lies above a floor.
     """
+    def bad(value, low_ok):
+        return not (isinstance(value, (int, float, np.floating, np.integer))
+                    and math.isfinite(value) and (value >= 0 if low_ok else value > 0))
+    if bad(height, surface is not None):
+        raise PhotometryError(f"a work plane's height must be a number > 0 (>= 0 over a "
+                              f"surface), got {height!r}")
+    if spacing is not None and bad(spacing, False):
+        raise PhotometryError(f"a work plane's spacing must be a number > 0, got {spacing!r}")
+    if border is not None and bad(border, True):
+        raise PhotometryError(f"a work plane's border must be a number >= 0, got {border!r}")
     rays, v, t, owner = _scene_rays(scene)
     a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
     cr = np.cross(b - a, c - a)
@@ -378,6 +390,9 @@ def work_plane_grid(scene: Scene, height: float, *, spacing: float | None = None
     size = hi - lo
     p = spacing if spacing is not None else en12464_spacing(max(size[0], size[2]))
     nx, nz = max(1, math.ceil(size[0] / p - 1e-9)), max(1, math.ceil(size[2] / p - 1e-9))
+    if nx * nz > MAX_POINTS:
+        raise PhotometryError(f"a work plane spacing of {p:g} gives {nx} x {nz} points, more than "
+                              f"{MAX_POINTS:,}: give a larger spacing")
     x = lo[0] + (np.arange(nx) + 0.5) * size[0] / nx
     z = lo[2] + (np.arange(nz) + 0.5) * size[2] / nz
     zz, xx = np.meshgrid(z, x, indexing="ij")
