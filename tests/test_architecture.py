@@ -17,7 +17,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "radiosity"
 # The data flow, first to last. A room may import rooms above it, never below.
 ORDER = [
     "errors", "jit", "geometry", "lights", "sky", "texture", "scene", "io", "rays", "meshing", "formfactors", "solvers",
-    "refine", "shading", "raster", "budget", "options", "pipeline", "relighting", "outputs", "viewer", "cli",
+    "refine", "shading", "raster", "budget", "options", "pipeline", "relighting", "outputs", "photometry",
+    "lighting_design", "viewer", "cli",
     "__main__",
 ]
 

@@ -37,6 +37,9 @@ relight(basis, {"group": strength}, camera=...) -> (H, W, 3) float32 radiance im
     Any mix of the groups' strengths, without touching the form factors.
 save_basis(basis, path), load_basis(path) -> Basis
     The basis as an open .npz file (no pickle).
+work_plane(result, height, ...) -> WorkPlane
+    Illuminance (lux) on a grid over the floor, its average and uniformity
+    (:mod:`radiosity.photometry`; scenes in metres).
 
 Types
 -----
@@ -64,6 +67,7 @@ _LAZY = {
     "relight": ("radiosity.relighting", "relight"),
     "save_basis": ("radiosity.relighting", "save_basis"),
     "load_basis": ("radiosity.relighting", "load_basis"),
+    "work_plane": ("radiosity.photometry", "work_plane"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
