@@ -103,6 +103,8 @@ def test_import_is_light():
     ("run", "radiosity.pipeline"), ("render", "radiosity.pipeline"),
     ("export", "radiosity.outputs"), ("write_image", "radiosity.raster.image"),
     ("relight", "radiosity.relighting"), ("solve_basis", "radiosity.relighting"),
+    ("design", "radiosity.lighting_design"), ("work_plane", "radiosity.photometry"),
+    ("thermal", "radiosity.solvers.thermal"),
 ])
 def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, module):
     import importlib
@@ -110,7 +112,7 @@ def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, mod
     import radiosity
     importlib.import_module(module)
     for sub in ("io", "meshing", "formfactors", "solvers", "refine", "shading", "raster",
-                "pipeline", "relighting", "outputs"):
+                "pipeline", "relighting", "outputs", "photometry", "lighting_design"):
         importlib.import_module(f"radiosity.{sub}")
     value = getattr(radiosity, verb)
     assert callable(value) and not isinstance(value, type(radiosity))

@@ -15,7 +15,7 @@ def _box(name, material, x0, x1, y0, y1, z0, z1, inward=True):
     """The six faces of a box as polygons facing in (a room) or out (furniture)."""
     c = [(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)]
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    polys = [[c[i] for i in (q if inward else q[::-1])] for q in quads]
+    polys = [[c[i] for i in (q[::-1] if inward else q)] for q in quads]
     return polys
 
 
@@ -113,3 +113,22 @@ def test_requirements_are_checked_before_any_work():
         design(room(), [Requirement("max", "floor", 1.0)])
     with pytest.raises(OptionsError, match="no surface or material named 'sofa'"):
         design(room(), [Requirement("target", "sofa", 100.0)])
+
+
+@pytest.mark.cli
+def test_design_command_reports_and_writes_its_outputs(tmp_path):
+    import subprocess
+    import sys
+    out, rep = tmp_path / "d.png", tmp_path / "d.csv"
+    r = subprocess.run([sys.executable, "-m", "radiosity", "design", "two-rooms", "--patches", "300",
+                        "--target", "table=100lx", "--light", "point:2,2,1.5:5", "-q",
+                        "-o", str(out), "--report", str(rep)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "target table" in r.stdout and out.exists()
+    rows = rep.read_text().splitlines()
+    assert rows[0] == "kind,name,asked,reached"
+    # one target, two groups: the least-squares mix meets it
+    assert float(rows[1].split(",")[3]) == pytest.approx(100.0, rel=1e-3)
+    bad = subprocess.run([sys.executable, "-m", "radiosity", "design", "two-rooms",
+                          "--target", "table=-1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1

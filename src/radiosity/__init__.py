@@ -37,6 +37,8 @@ relight(basis, {"group": strength}, camera=...) -> (H, W, 3) float32 radiance im
     Any mix of the groups' strengths, without touching the form factors.
 save_basis(basis, path), load_basis(path) -> Basis
     The basis as an open .npz file (no pickle).
+design(scene, [Requirement("target", "desk", 500), ...], settings) -> DesignResult
+    The light group strengths that meet target light levels best (docs/design.md).
 work_plane(result, height, ...) -> WorkPlane
     Illuminance (lux) on a grid over the floor, its average and uniformity
     (:mod:`radiosity.photometry`; scenes in metres).
@@ -68,6 +70,8 @@ _LAZY = {
     "save_basis": ("radiosity.relighting", "save_basis"),
     "load_basis": ("radiosity.relighting", "load_basis"),
     "work_plane": ("radiosity.photometry", "work_plane"),
+    "design": ("radiosity.lighting_design", "design"),
+    "Requirement": ("radiosity.lighting_design", "Requirement"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),

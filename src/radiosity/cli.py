@@ -943,6 +943,105 @@ def photometry(
 
 
 @app.command()
+def design(
+    scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file, in metres."),
+    target: Optional[List[str]] = typer.Option(None, "--target", help="NAME=LUX (repeatable): the area-mean illuminance wanted on a surface, or on every surface of a material, e.g. desk=500lx."),
+    maximum: Optional[List[str]] = typer.Option(None, "--max", help="NAME=LUX (repeatable): the most area-mean illuminance a surface may get."),
+    uniformity: Optional[List[str]] = typer.Option(None, "--uniformity", help="NAME=RATIO (repeatable): EN 12464-1's Uo = E_min/E_avg over the surface's elements at least RATIO, in (0, 1]."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Render the design: .png, .exr or .hdr."),
+    report: Optional[Path] = typer.Option(None, "--report", help="Write the strengths and what each requirement reached as CSV."),
+    light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="A light group (repeatable), NAME=EMITTER[,EMITTER...]; other emitters are a group each."),
+    save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also keep the basis (.npz) for `radiosity relight`."),
+    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
+    solver: Optional[str] = typer.Option(None, "--solver", help="Solver for the basis (default gauss-seidel)."),
+    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
+    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Find the light group strengths that meet target light levels (lux) best.
+
+    One solve gives every light group's light at unit strength; the strengths
+    (>= 0) that meet the targets best, keeping every --max and --uniformity,
+    come from a small least-squares problem (docs/design.md). The result is
+    reported per requirement and group, with the constraints that hold it back.
+    """
+    with _user_errors():
+        from .lighting_design import check_requirements, parse_requirement
+        from .options import Settings
+        from .scene import LENGTH_UNITS
+
+        reqs = check_requirements(
+            [parse_requirement("target", t) for t in target or ()]
+            + [parse_requirement("max", t) for t in maximum or ()]
+            + [parse_requirement("uniformity", t) for t in uniformity or ()])
+        if units is not None and units not in LENGTH_UNITS:
+            raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+        settings = Settings(patches=patches, max_edge=max_edge,
+                            **({} if solver is None else {"solver": solver}))
+        files = [(label, Path(p)) for label, p in (("-o/--output", output), ("--report", report),
+                                                     ("--save-result", save_result))
+                 if p is not None]
+        if report is not None and report.suffix.lower() != ".csv":
+            raise OptionsError(f"--report {report}: must be a .csv file")
+        if save_result is not None and save_result.suffix.lower() != ".npz":
+            raise OptionsError(f"--save-result {save_result}: must be a .npz file")
+        check_outputs(output)
+        for label, path in files:
+            _check_file(label, path)
+        if len({p.resolve() for _, p in files}) != len(files):
+            raise OptionsError("two outputs are the same file")
+        check_not_input(files, scene)
+        groups = {}
+        from .relighting import parse_group
+        for text in light_groups or ():
+            name, members = parse_group(text)
+            if name in groups:
+                raise OptionsError(f"--light-groups: group '{name}' is given twice")
+            groups[name] = members
+        added = parse_lights(light, sun, None)
+
+        from .lighting_design import design as run_design
+        from .photometry import check_metres
+
+        sc = _load(scene, allow_outside_files)
+        check_not_read(files, sc)
+        if units is not None:
+            if sc.units is not None and sc.units != units:
+                raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
+            sc.units = units
+        check_metres(sc, "a lighting design in lux")
+        sc.lights = (*sc.lights, *added)
+        with _progress_for(quiet) as progress:
+            got = run_design(sc, reqs, settings, groups or None, progress=progress)
+        typer.echo(got.report())
+        if report is not None:
+            from .io.atomic import atomic_write_text
+
+            rows = ["kind,name,asked,reached"]
+            rows += [f"{r.kind},{r.surface},{r.value:.6g},{v:.6g}"
+                     for r, v in zip(got.requirements, got.reached)]
+            rows += [f"strength,{n},,{s:.6g}" for n, s in got.strengths.items()]
+            atomic_write_text(report, "\n".join(rows) + "\n")
+        if save_result is not None:
+            from .relighting import save_basis
+
+            save_basis(got.basis, save_result)
+        if output is not None:
+            from .raster.image import write_image
+            from .relighting import display_stops
+
+            curve = got.basis.render_option("tonemap")
+            png = Path(output).suffix.lower() == ".png"
+            stops = display_stops(got.basis, got.image, None, curve)[0] if png else 0.0
+            write_image(output, got.image, exposure=stops, tonemap=curve)
+        if files:
+            typer.echo("wrote " + ", ".join(str(p) for _, p in files), err=True)
+
+
+@app.command()
 def view(
     model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
                                  ".gltf with embedded buffers."),

@@ -114,27 +114,41 @@ def check_requirements(requirements: Iterable[Requirement]) -> list[Requirement]
     return reqs
 
 
-def _elements_of(mesh, name: str) -> np.ndarray:
-    """Element indices of the surfaces named ``name`` or made of material ``name``."""
+def _elements_of(mesh, name: str) -> tuple[np.ndarray, bool]:
+    """Element indices a requirement on ``name`` is about, and whether only the top.
+
+    The elements of the surfaces named ``name`` or made of material ``name``;
+    where some of them face up (within 25 degrees of +y, the work plane's test)
+    only those: a requirement on a desk or a floor is on its working face, not
+    on its legs and underside; one on walls is on all of them.
+    """
+    from .photometry import FLOOR_COS, UP
+
     hit = [k for k, (s, m) in enumerate(zip(mesh.surface_names, mesh.surface_materials))
            if s == name or m == name]
-    return np.nonzero(np.isin(mesh.element_surface, hit))[0]
+    idx = np.nonzero(np.isin(mesh.element_surface, hit))[0]
+    up = mesh.element_normal[idx] @ UP >= FLOOR_COS
+    if np.any(up) and not np.all(up):
+        return idx[up], True
+    return idx, False
 
 
-def _resolve(mesh, reqs: list[Requirement]) -> dict[str, np.ndarray]:
-    out, missing = {}, []
+def _resolve(mesh, reqs: list[Requirement]) -> tuple[dict[str, np.ndarray], set]:
+    out, tops, missing = {}, set(), []
     for r in reqs:
         if r.surface in out:
             continue
-        idx = _elements_of(mesh, r.surface)
+        idx, top = _elements_of(mesh, r.surface)
         if len(idx) == 0:
             missing.append(r.surface)
         out[r.surface] = idx
+        if top:
+            tops.add(r.surface)
     if missing:
         names = sorted(set(mesh.surface_names) | set(mesh.surface_materials))
         raise OptionsError(f"no surface or material named {', '.join(map(repr, missing))} "
                            f"(the scene has: {', '.join(names)})")
-    return out
+    return out, tops
 
 
 def group_power(basis: "Basis", scene: "Scene") -> np.ndarray:
@@ -178,6 +192,10 @@ class DesignResult:
         ratio E_min / E_avg (uniformity).
     binding : list of str
         Labels of the constraints that hold the targets back.
+    notes : list of str
+        Requirements left out, and why (a uniformity no mix reaches).
+    top_only : list of str
+        Requirement names that were taken on their upward faces only.
     met : bool
         Every target within 1% and every constraint kept.
     power_w : dict of str to float
@@ -199,6 +217,8 @@ class DesignResult:
     luminous_flux_lm: dict = field(default_factory=dict)
     image: np.ndarray | None = None
     basis: "Basis | None" = None
+    notes: list = field(default_factory=list)
+    top_only: list = field(default_factory=list)
 
     def report(self) -> str:
         """A plain-text table of the requirements, the groups and what binds."""
@@ -214,8 +234,18 @@ class DesignResult:
                          f"{self.luminous_flux_lm[name]:9.4g}")
         if self.binding:
             lines.append("binding: " + "; ".join(self.binding))
-        lines.append("all requirements met" if self.met else
-                     "not every requirement can be met (closest mix above)")
+        for n in self.notes:
+            lines.append("note: " + n)
+        if self.top_only:
+            lines.append("on their upward faces only: " + ", ".join(self.top_only))
+        if self.met:
+            lines.append("all requirements met")
+        elif self.binding:
+            lines.append("not every requirement can be met: the closest mix above, held back "
+                         "by the binding constraints")
+        else:
+            lines.append("not every requirement can be met: no mix of the light groups gives "
+                         "these targets together (the closest, in relative terms, above)")
         return "\n".join(lines)
 
 
@@ -272,7 +302,8 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     """
     from .photometry import check_metres, luminous
     from .relighting import relight, solve_basis
-    from .solvers.design import max_constraint, solve_design, uniformity_constraint
+    from .solvers.design import (best_uniformity, max_constraint, solve_design,
+                                 uniformity_constraint)
 
     reqs = check_requirements(requirements)
     check_metres(scene, "a lighting design in lux")
@@ -285,7 +316,7 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
                                f"(the scene has: {', '.join(sorted(names))})")
         basis = solve_basis(scene, settings, light_groups, progress=progress)
     mesh = basis.get_mesh()
-    where = _resolve(mesh, reqs)
+    where, tops = _resolve(mesh, reqs)
     lux = _group_illuminance(basis, basis.scene if basis.scene is not None else scene)
     area = np.asarray(mesh.element_area, dtype=np.float64)
 
@@ -299,12 +330,18 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     if np.any(A.max(axis=1) <= 0):
         dark = [r.surface for r, row in zip(targets, A) if row.max() <= 0]
         raise RadiosityError(f"no light group lights {', '.join(dark)}: its target cannot be met")
-    cons = []
+    cons, notes = [], []
     for r in reqs:
         if r.kind == "max":
             cons.append(max_constraint(r.label, mean_row(r.surface), r.value))
         elif r.kind == "uniformity":
             idx = where[r.surface]
+            best, _ = best_uniformity(lux[:, idx].T, area[idx])
+            if best < r.value * (1 - 1e-9):
+                # only the dark (s = 0) would keep it: say so and design without it
+                notes.append(f"{r.label}: no mix of the light groups reaches it (at most "
+                             f"{best:.3g}); left out")
+                continue
             cons.append(uniformity_constraint(r.label, lux[:, idx].T, area[idx], r.value))
     sol = solve_design(A, [r.value for r in targets], cons, tol=tol)
     s = sol.strengths
@@ -327,7 +364,8 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     power = group_power(basis, basis.scene if basis.scene is not None else scene) * s[:, None]
     image = relight(basis, strengths)
     return DesignResult(strengths=strengths, requirements=reqs, reached=reached,
-                        binding=sol.binding, met=bool(ok),
+                        binding=sol.binding, met=bool(ok), notes=notes,
+                        top_only=sorted(tops),
                         power_w={n: float(p.sum()) for n, p in zip(names, power)},
                         luminous_flux_lm={n: float(luminous(p)) for n, p in zip(names, power)},
                         image=image, basis=basis)

@@ -65,3 +65,15 @@ def test_bad_shapes_and_values_are_refused():
         solve_design([[-1.0]], [1.0])
     with pytest.raises(RadiosityError, match="uniformity"):
         uniformity_constraint("u", [[1.0]], [1.0], 1.5)
+
+
+def test_best_uniformity_is_what_the_even_mix_reaches():
+    # group 0 lights two equal elements 10:0, group 1 lights them 2:6; the mix s0 (10, 0)
+    # + s1 (2, 6) is most even when both elements are equal: 10 s0 + 2 s1 = 6 s1, s1 = 2.5 s0
+    from radiosity.solvers.design import best_uniformity
+    u, s = best_uniformity([[10.0, 2.0], [0.0, 6.0]], [1.0, 1.0])
+    assert u == pytest.approx(1.0, abs=1e-9)
+    assert s[1] / s[0] == pytest.approx(2.5, rel=1e-9)
+    # a dark element no group reaches: no mix is even at all
+    u, _ = best_uniformity([[10.0, 2.0], [0.0, 0.0]], [1.0, 1.0])
+    assert u == pytest.approx(0.0, abs=1e-12)

@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import RadiosityError
 
 __all__ = ["Constraint", "DesignSolution", "solve_design", "max_constraint",
-           "uniformity_constraint", "KINDS"]
+           "uniformity_constraint", "best_uniformity", "KINDS"]
 
 #: What a requirement can ask of a surface's illuminance.
 KINDS = ("target", "max", "uniformity")
@@ -253,3 +253,44 @@ def uniformity_constraint(name: str, element_rows, weights, ratio: float) -> Con
         raise RadiosityError("uniformity needs (k, G) element rows and k positive weights")
     mean = (w @ b) / w.sum()
     return Constraint(name, b - ratio * mean[None, :], np.zeros(b.shape[0]))
+
+
+def best_uniformity(element_rows, weights) -> tuple[float, np.ndarray]:
+    """The highest ``min_e E_e / mean E`` any non-negative mix reaches, and that mix.
+
+    With the mix scaled so that the mean is 1 this is the linear program
+    ``max t`` subject to ``b_e . s >= t`` for every element and ``a . s = 1``,
+    ``s >= 0`` (``a`` the area-weighted mean row), solved by HiGHS.
+
+    Parameters
+    ----------
+    element_rows : (k, G) array_like
+        Each element's value per unit strength of each group, >= 0.
+    weights : (k,) array_like
+        The elements' areas, > 0.
+
+    Returns
+    -------
+    u : float
+        In [0, 1]; 0 when no group lights the elements at all.
+    s : (G,) ndarray
+        A mix that reaches it (mean 1), zeros when ``u`` is 0.
+    """
+    from scipy.optimize import linprog
+
+    b = np.asarray(element_rows, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    k, G = b.shape
+    mean = (w @ b) / w.sum()
+    if not np.any(mean > 0):
+        return 0.0, np.zeros(G)
+    # variables [s (G), t]; minimise -t
+    c = np.zeros(G + 1)
+    c[-1] = -1.0
+    A_ub = np.hstack([-b, np.ones((k, 1))])           # t - b_e . s <= 0
+    A_eq = np.concatenate([mean, [0.0]])[None, :]
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq, b_eq=[1.0],
+                  bounds=[(0, None)] * G + [(0, 1)], method="highs")
+    if res.status != 0:
+        return 0.0, np.zeros(G)
+    return float(res.x[-1]), res.x[:G]
