@@ -61,13 +61,17 @@ from embreex.mesh_construction import TriangleMesh
 
 from .geometry import cell_geometry, triangulate_cells
 
-__all__ = ["RayScene"]
+__all__ = ["RayScene", "LUMINANCE", "MAX_CROSSINGS"]
 
 _EPS_REL = 1e-5
 
 #: Most glass panes one light query crosses; a ray still meeting glass after
 #: that many is taken as blocked (0).
 MAX_CROSSINGS = 8
+
+#: Rec. 709 luminance weights of the RGB channels: the scalar transmission of a pane
+#: between patches (:meth:`RayScene.luminous_transmittance`, docs/glass.md).
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 #: Threads that trace one large batch of occlusion rays (the machine's cores).
 THREADS = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
@@ -106,6 +110,9 @@ class RayScene:
         Default surface offset of :meth:`visible`, ``1e-5 * extent``.
     has_glass : bool
         Whether some cell transmits light (the light queries then walk the panes).
+    glass_cells : (N,) bool or None
+        The cells of T > 0 in some channel (back copies of T = 1 included); None
+        without glass.
     """
 
     def __init__(self, vertices, cells, *, chunk_size: int = 1 << 20, robust: bool = True,
@@ -132,6 +139,7 @@ class RayScene:
         self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32),
                         dists=np.zeros(1, np.float32), query="OCCLUDED")
         self.has_glass = False
+        self.glass_cells = None
         if transmission is not None:
             self._build_glass(transmission, robust)
 
@@ -145,6 +153,7 @@ class RayScene:
         if not glass.any():
             return
         self.has_glass = True
+        self.glass_cells = glass
         opaque = ~glass
         # cells of T = 1 are not there for light: only the others need walking
         walked = glass & np.any(t < 1, axis=1)
@@ -152,6 +161,7 @@ class RayScene:
         self._opaque = RayScene(self.vertices, self.cells[opaque], **kw) if opaque.any() else None
         self._panes = RayScene(self.vertices, self.cells[walked], **kw) if walked.any() else None
         self._pane_t = t[walked]
+        self._pane_lum = self._pane_t @ LUMINANCE
 
     # ------------------------------------------------------------------
     @staticmethod
@@ -301,14 +311,34 @@ class RayScene:
         if not self.has_glass:
             free = ~self.occluded(origins, directions, tfar, tnear)
             return np.repeat(free[:, None].astype(np.float64), 3, axis=1)
+        return self._walk(origins, directions, tfar, tnear, self._pane_t)
+
+    def luminous_transmittance(self, origins, directions, tfar=np.inf, tnear=0.0) -> np.ndarray:
+        """:meth:`transmittance` in one scalar per ray: each pane counts with the
+        luminance-weighted mean of its T (:data:`LUMINANCE`), products over the panes
+        crossed. The visibility of the form factors through glass (docs/glass.md):
+        their matrix holds one number per pair, not one per channel.
+
+        Returns
+        -------
+        (N,) float64
+            In [0, 1]; without glass ``1 - occluded`` (the same rays).
+        """
+        if not self.has_glass:
+            return 1.0 - self.occluded(origins, directions, tfar, tnear)
+        return self._walk(origins, directions, tfar, tnear, self._pane_lum)
+
+    def _walk(self, origins, directions, tfar, tnear, table):
+        """The panes' walk of :meth:`transmittance` with ``table`` (walked panes, per
+        channel or scalar) as their transmission."""
         o, d, tnear, tfar = self._rays(origins, directions, tnear, tfar)
         n = len(o)
-        out = np.ones((n, 3))
+        out = np.ones((n,) + table.shape[1:])
         if self._opaque is not None:
             out[self._opaque.occluded(o, d, tfar, tnear)] = 0.0
         if self._panes is None:
             return out
-        live = np.flatnonzero(out[:, 0] > 0)
+        live = np.flatnonzero(out.reshape(n, -1)[:, 0] > 0)
         # the step past a pane, in units of each ray's direction length
         step = self.eps / np.maximum(np.linalg.norm(d, axis=1), 1e-300)
         near = tnear.astype(np.float64).copy()
@@ -318,7 +348,7 @@ class RayScene:
             cell, t, _ = self._panes.intersect(o[live], d[live], near[live], tfar[live])
             hit = cell >= 0
             live, cell, t = live[hit], cell[hit], t[hit]
-            out[live] *= self._pane_t[cell]
+            out[live] *= table[cell]
             near[live] = t + step[live]
         out[live] = 0.0          # still meeting glass after MAX_CROSSINGS panes
         return out

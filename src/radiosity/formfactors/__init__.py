@@ -31,7 +31,7 @@ METHODS = ("hemicube", "raycast", "exact", "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
-                 reciprocity: str | None = None):
+                 reciprocity: str | None = None, transmission=None):
     """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
 
     Parameters
@@ -45,22 +45,29 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         Called with the number of rows finished.
     reciprocity : {None, "average", "upper"}
         Make the result reciprocal afterwards (see :mod:`.reciprocity`).
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (:func:`.direct_light.patch_transmission`):
+        light from patch i reaches the patches behind a pane k, times the
+        luminance-weighted mean of T_k (docs/glass.md). None or all 0: no glass.
 
     Returns
     -------
     scipy.sparse.csr_matrix, (P, P) float32
         ``F[i, j]``: the dimensionless fraction of the energy leaving patch i
-        that arrives at patch j; rows of a closed scene sum to 1.
+        that arrives at patch j; rows of a closed scene sum to 1 (with glass,
+        to more: 1 plus T times the fraction seen through panes).
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
     if method == "hemicube":
-        F = hemicube_form_factors(mesh, resolution, progress=progress)
+        F = hemicube_form_factors(mesh, resolution, progress=progress,
+                                  transmission=transmission)
     elif method == "raycast":
         from .raycast import raycast_form_factors
-        F = raycast_form_factors(mesh, resolution, progress=progress)
+        F = raycast_form_factors(mesh, resolution, progress=progress,
+                                 transmission=transmission)
     elif method == "exact":
         from .exact import exact_form_factors
-        F = exact_form_factors(mesh, progress=progress)
+        F = exact_form_factors(mesh, progress=progress, transmission=transmission)
     elif method == "hierarchical":
         raise RadiosityError("method 'hierarchical' has no patch-to-patch form factor matrix: "
                              "it links elements as it solves (radiosity.run or solve_scene)")

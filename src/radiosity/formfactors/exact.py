@@ -46,6 +46,12 @@ Which pairs are evaluated, and which need rays:
   or of j strictly behind its plane. In a convex enclosure (an empty box) or for
   two facing plates no pair needs rays and the result is exact to quadrature.
 
+Glass (``transmission``): a ray that crosses thin panes counts as the
+luminance-weighted product of their transmission instead of 0
+(:meth:`radiosity.rays.RayScene.luminous_transmittance`), so ``V_ij`` becomes
+the kernel-weighted mean transmittance between i and j, and light passes
+windows; a pane itself is a patch like any other (docs/glass.md).
+
 "Strictly" uses a tolerance of ``1e-6`` of the scene's bounding-box diagonal,
 the mesher's planarity tolerance, so nearly coplanar neighbours count as
 coplanar.
@@ -521,6 +527,22 @@ def _visibility(n_pairs, n_rays, weight, blocked):
     return vis
 
 
+@njit(parallel=True)
+def _visibility_through(n_pairs, n_rays, weight, through):
+    """:func:`_visibility` with a fraction of light ``through`` (0..1) per ray."""
+    vis = np.ones(n_pairs)
+    for p in nb.prange(n_pairs):
+        tot = 0.0
+        free = 0.0
+        for k in range(n_rays):
+            w = weight[p * n_rays + k]
+            tot += w
+            free += w * through[p * n_rays + k]
+        if tot > 0.0:
+            vis[p] = free / tot
+    return vis
+
+
 @njit
 def _upper_needing_rays(indptr, indices, need):
     """(i, j, entry of (i, j), entry of (j, i)) for i < j pairs that need rays."""
@@ -563,7 +585,8 @@ def _upper_needing_rays(indptr, indices, need):
 def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 16,
                        seed: int = 0, near: float = 1.0, max_split: int = 8,
                        rtol: float = 1e-5, max_refine: int = 64, cull_rays: bool = True,
-                       ray_scene: RayScene | None = None, progress=None) -> sp.csr_matrix:
+                       ray_scene: RayScene | None = None, progress=None,
+                       transmission=None) -> sp.csr_matrix:
     """Reference patch-to-patch form factors (see the module docstring for the method).
 
     Parameters
@@ -596,6 +619,10 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
     progress : callable, optional
         Called with the number of rows whose unoccluded factors are done, after
         each block of rows; visibility is applied afterwards.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch; rays cross panes (module notes).
+        None or all 0: no glass, bit for bit the result without it. Ignored
+        when ``ray_scene`` is given (which carries its own).
 
     Returns
     -------
@@ -642,7 +669,10 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
 
     if visibility_samples > 0 and need.any():
         pi, pj, eij, eji = _upper_needing_rays(indptr, indices, need)
-        rs = ray_scene if ray_scene is not None else RayScene(verts, cells)
+        if ray_scene is None:
+            from .raycast import _per_channel
+            ray_scene = RayScene(verts, cells, transmission=_per_channel(transmission, n))
+        rs = ray_scene
         per = max(1, _RAY_CHUNK // visibility_samples)
         for s in range(0, len(pi), per):
             sl = slice(s, min(len(pi), s + per))
@@ -654,8 +684,11 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
             weight = np.empty(nr)
             _make_rays(pi[sl], pj[sl], visibility_samples, seed, corners, normal, _ALPHA,
                        float(rs.eps), org, dirs, tfar, weight)
-            blocked = rs.occluded32(org, dirs, tfar)
-            vis = _visibility(m, visibility_samples, weight, blocked)
+            if rs.has_glass:
+                vis = _visibility_through(m, visibility_samples, weight,
+                                          rs.luminous_transmittance(org, dirs, tfar))
+            else:
+                vis = _visibility(m, visibility_samples, weight, rs.occluded32(org, dirs, tfar))
             data[eij[sl]] *= vis
             data[eji[sl]] *= vis
 

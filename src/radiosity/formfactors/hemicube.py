@@ -167,7 +167,7 @@ def _covers(edge, m, x, y):
 
 @njit
 def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane, u0, du,
-                 v0, dv, item_id, zbuf, ident):
+                 v0, dv, item_id, zbuf, ident, zlim):
     """Rasterize a convex projected polygon into one face's buffers.
 
     px, py are pixel coordinates of the m vertices, ``sign`` and ``edge`` what
@@ -227,7 +227,7 @@ def _raster_face(px, py, m, sign, edge, cols, rows, base, nsu, nsv, nfw, dplane,
         inv = row_inv + nsu * (u0 + (i0 + 0.5) * du) / dplane
         p = base + j * cols + i0
         for i in range(i0, i1 + 1):
-            if inv > zbuf[p]:
+            if inv > zbuf[p] and inv < zlim[p]:
                 zbuf[p] = inv
                 item_id[p] = ident
             inv += step
@@ -288,8 +288,12 @@ _SMALL = 48   # box pixels below which testing every centre beats row spans
 
 @njit
 def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near, face_axes,
-                  item_id, zbuf, ccentre, cradius, csize):
+                  item_id, zbuf, ccentre, cradius, csize, zlim):
     """Fill the item buffer of one hemicube at centre c with frame (t1, t2, n).
+
+    Only fragments strictly beyond ``zlim`` are kept (per pixel, in the buffer's
+    1 / depth, where larger is nearer: ``inv < zlim``; ``inf`` keeps
+    everything); the glass passes peel layers with it.
 
     The scene's vertices are moved into the patch frame once and given
     outcodes; each receiver then combines its corners' codes to find the faces
@@ -343,7 +347,8 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
             scale = abs(loc[v0, 0]) + abs(loc[v0, 1]) + abs(loc[v0, 2]) + 1e-300
             if abs(side) <= 1e-9 * scale:
                 continue                      # seen edge-on: covers no solid angle
-            ident = j if side > 0 else -2    # back faces occlude but receive nothing
+            # back faces occlude but receive nothing: -3 - j keeps which cell for glass
+            ident = j if side > 0 else -3 - j
             for a in range(3):
                 nloc[a] = frame[a, 0] * rnormal[j, 0] + frame[a, 1] * rnormal[j, 1] + frame[a, 2] * rnormal[j, 2]
             dpl = nloc[0] * loc[v0, 0] + nloc[1] * loc[v0, 1] + nloc[2] * loc[v0, 2]
@@ -416,30 +421,60 @@ def _hemicube_one(c, frame, vertices, cells, nvert, rnormal, roffset, res, near,
                                 x = ii + 0.5
                                 if _covers(edge, m, x, y):
                                     inv = row_inv + x * step
-                                    if inv > zbuf[p + ii]:
+                                    if inv > zbuf[p + ii] and inv < zlim[p + ii]:
                                         zbuf[p + ii] = inv
                                         item_id[p + ii] = ident
                     else:
                         _raster_face(px, py, m, sign, edge, res, rows, base, nsu, nsv, nfw, dpl,
                                      -1.0, 1.0 / scale_u, vmin, 1.0 / scale_v,
-                                     item_id, zbuf, ident)
+                                     item_id, zbuf, ident, zlim)
                 base += rows * res
 
 
 @njit
 def _one_row(k, senders, centres, frames, vertices, cells, nvert, rnormal, roffset, res, near,
-             face_axes, dff, out, ccentre, cradius, csize):
-    """``out[k, :] = F[senders[k], :]`` (float32)."""
+             face_axes, dff, out, ccentre, cradius, csize, trans, has_glass, max_layers):
+    """``out[k, :] = F[senders[k], :]`` (float32).
+
+    With glass (``trans[j] > 0``), pixels whose nearest cell is a pane (either
+    side) are peeled: the hemicube is filled again keeping only what lies
+    beyond each such pixel's depth, and the next layer receives the pixel's
+    delta form factor times the product of ``trans`` over the panes in front
+    of it, up to ``max_layers`` panes (module notes).
+    """
     npix = dff.shape[0]
     i = senders[k]
     item_id = np.empty(npix, np.int32)
     zbuf = np.empty(npix)
+    zlim = np.full(npix, np.inf)
     _hemicube_one(centres[i], frames[i], vertices, cells, nvert, rnormal, roffset, res, near,
-                  face_axes, item_id, zbuf, ccentre, cradius, csize)
+                  face_axes, item_id, zbuf, ccentre, cradius, csize, zlim)
     for p in range(npix):
         j = item_id[p]
         if j >= 0:
             out[k, j] += dff[p]
+    if not has_glass:
+        return
+    weight = np.ones(npix)
+    for _ in range(max_layers):
+        more = False
+        for p in range(npix):
+            j = item_id[p]
+            c = j if j >= 0 else -3 - j
+            if j != -1 and trans[c] > 0.0:
+                weight[p] *= trans[c]
+                zlim[p] = zbuf[p]           # strictly beyond this pane from now on
+                more = True
+            else:
+                zlim[p] = -1.0              # nothing passes: below every depth
+        if not more:
+            return
+        _hemicube_one(centres[i], frames[i], vertices, cells, nvert, rnormal, roffset, res,
+                      near, face_axes, item_id, zbuf, ccentre, cradius, csize, zlim)
+        for p in range(npix):
+            j = item_id[p]
+            if j >= 0:
+                out[k, j] += dff[p] * weight[p]
 
 
 @njit(parallel=True)
@@ -533,11 +568,19 @@ class HemicubeRows:
         (an E x P matrix F_ej from element e to patch j, for gathering element
         radiosity from a patch solution, Cohen et al. 1986). Receivers are
         always the patches.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (per channel: reduced to its
+        luminance-weighted mean, :data:`radiosity.rays.LUMINANCE`); light from
+        a sender crosses panes (module notes). None or all 0: no glass, bit for
+        bit the result without the argument.
     """
 
     def __init__(self, mesh, resolution: int | None = None, delta: str = "exact",
-                 senders: str = "patches"):
+                 senders: str = "patches", transmission=None):
         self.mesh = mesh
+        self.trans = _scalar_transmission(transmission, mesh.n_patches)
+        self.has_glass = bool(np.any(self.trans > 0))
+        self.max_layers = 8               # radiosity.rays.MAX_CROSSINGS, without loading Embree
         self.resolution = hemicube_resolution(resolution, mesh.n_patches)
         self.dff = delta_form_factors(self.resolution, delta)
         self.rec = _Receivers(mesh.vertices, mesh.patches)
@@ -561,7 +604,7 @@ class HemicubeRows:
         kernel(senders, self.centres, self.frames, self.rec.vertices, self.rec.cells, self.rec.nvert,
                        self.rec.normal, self.rec.offset, self.resolution, self.near,
                        FACE_AXES, self.dff, out, self.rec.ccentre, self.rec.cradius,
-                       self.rec.csize)
+                       self.rec.csize, self.trans, self.has_glass, self.max_layers)
         return out
 
     def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -589,8 +632,21 @@ class HemicubeRows:
         return out.tocsr()
 
 
+def _scalar_transmission(transmission, n):
+    """(n,) float64 luminance-weighted pane transmission from (n,) or (n, 3); zeros for None."""
+    if transmission is None:
+        return np.zeros(n)
+    from ..rays import LUMINANCE      # not at import: it loads Embree
+
+    t = np.asarray(transmission, dtype=np.float64)
+    t = t.reshape(n) if t.ndim == 1 else t.reshape(n, 3) @ LUMINANCE
+    if not np.all((t >= 0) & (t <= 1)):
+        raise ValueError("transmission must lie in [0, 1]")
+    return np.ascontiguousarray(t)
+
+
 def hemicube_form_factors(mesh, resolution: int | None = None, delta: str = "exact",
-                          progress=None) -> sp.csr_matrix:
+                          progress=None, transmission=None) -> sp.csr_matrix:
     """Patch-to-patch form factors by the hemicube method.
 
     Parameters
@@ -603,10 +659,14 @@ def hemicube_form_factors(mesh, resolution: int | None = None, delta: str = "exa
         Delta form factor rule (see module docstring).
     progress : callable, optional
         Called with the number of rows finished after each chunk.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin panes (:class:`HemicubeRows`).
 
     Returns
     -------
     scipy.sparse.csr_matrix, (P, P) float32
-        ``F[i, j]``: fraction of the energy leaving patch i that reaches patch j.
+        ``F[i, j]``: fraction of the energy leaving patch i that reaches patch j
+        (through panes: times their transmittance).
     """
-    return HemicubeRows(mesh, resolution, delta).matrix(progress=progress)
+    return HemicubeRows(mesh, resolution, delta,
+                        transmission=transmission).matrix(progress=progress)

@@ -11,6 +11,14 @@ random angle (``rotate``) and each ray moved to a random point of its pixel
 (``jitter``); both are seeded per patch, so results are deterministic and do
 not depend on chunking. The delta form factor of a jittered pixel is kept: it
 is the pixel's exact integral, and the sample point is uniform in it.
+
+Glass (``transmission``): a ray that meets a pane (either side) gives the pane
+its pixel as any patch, then goes on; each later patch it meets from the front
+receives the pixel's delta form factor times the luminance-weighted
+transmittance of the panes before it (:meth:`radiosity.rays.RayScene.luminous_transmittance`
+of the ray up to ``eps`` short of that patch, the light queries' own walk),
+until a ray meets an opaque patch or has crossed
+:data:`radiosity.rays.MAX_CROSSINGS` panes (docs/glass.md).
 """
 
 from __future__ import annotations
@@ -59,7 +67,8 @@ def hemicube_pixel_grid(res: int):
 
 def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = True,
                          jitter: bool = True, seed: int = 0, ray_scene=None,
-                         progress=None, chunk_rays: int = 1 << 20) -> sp.csr_matrix:
+                         progress=None, chunk_rays: int = 1 << 20,
+                         transmission=None) -> sp.csr_matrix:
     """Patch-to-patch form factors by tracing one ray per hemicube pixel.
 
     Parameters
@@ -75,6 +84,11 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
         Reuse an existing Embree scene of ``mesh.patches``.
     progress : callable, optional
         Called with the number of rows finished after each chunk.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (per channel: reduced to its
+        luminance-weighted mean); None or all 0: no glass, and the result is
+        bit for bit that of a scene without it. Ignored when ``ray_scene`` is
+        given (which carries its own).
 
     Returns
     -------
@@ -82,7 +96,11 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
     """
     from ..rays import RayScene
 
-    rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
+    if ray_scene is None:
+        ray_scene = RayScene(mesh.vertices, mesh.patches,
+                             transmission=_per_channel(transmission, mesh.n_patches))
+    rs = ray_scene
+    glass = _glass_cells(rs)
     n = mesh.n_patches
     resolution = hemicube_resolution(resolution, mesh.n_patches)
     dff = delta_form_factors(resolution)
@@ -110,13 +128,53 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
         dirs = np.einsum("spa,sab->spb", local, frames[senders])
         dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
         org = np.repeat(origins[senders], npix, axis=0)
-        cell, _, front = rs.intersect(org, dirs.reshape(-1, 3))
+        cell, t, front = rs.intersect(org, dirs.reshape(-1, 3))
         row = np.repeat(np.arange(len(senders)), npix)
         w = np.tile(dff, len(senders))
         ok = (cell >= 0) & front
         dense = np.bincount(row[ok] * n + cell[ok], weights=w[ok],
                             minlength=len(senders) * n).reshape(len(senders), n)
+        if glass is not None:
+            _through_panes(rs, glass, org, dirs.reshape(-1, 3), cell, t, row, w, dense)
         out.append(dense)
         if progress is not None:
             progress(len(senders))
     return out.tocsr()
+
+
+def _per_channel(transmission, n):
+    """(n, 3) transmission for a RayScene from (n,) or (n, 3); None without glass."""
+    if transmission is None:
+        return None
+    t = np.asarray(transmission, dtype=np.float64)
+    t = np.repeat(t.reshape(n, 1), 3, axis=1) if t.ndim == 1 else t.reshape(n, 3)
+    return t if np.any(t > 0) else None
+
+
+def _glass_cells(rs):
+    """(N,) bool: the cells of ``rs`` a ray goes on through (T > 0); None without glass."""
+    return rs.glass_cells if rs.has_glass else None
+
+
+def _through_panes(rs, glass, org, dirs, cell, t, row, w, dense):
+    """Add to ``dense`` (senders, P) what the rays in ``(org, dirs)`` deliver past the
+    panes they met first: each next patch met from the front gets the ray's delta form
+    factor ``w`` times the transmittance of the panes before it."""
+    from ..rays import MAX_CROSSINGS
+
+    n = dense.shape[1]
+    live = np.flatnonzero((cell >= 0) & glass[np.maximum(cell, 0)])
+    near = t[live]
+    for _ in range(MAX_CROSSINGS):
+        if len(live) == 0:
+            break
+        # on from eps past the pane: the step the light queries take (a two-sided
+        # pane's back copy, 1e-6 of the extent away, counts T = 1 and is skipped)
+        c, tt, fr = rs.intersect(org[live], dirs[live], near + rs.eps)
+        hit = c >= 0
+        live, c, tt, fr = live[hit], c[hit], tt[hit], fr[hit]
+        through = rs.luminous_transmittance(org[live], dirs[live], np.maximum(tt - rs.eps, 0.0))
+        get = fr & (through > 0)
+        np.add.at(dense.reshape(-1), row[live[get]] * n + c[get], w[live[get]] * through[get])
+        go = glass[c] & (through > 0)
+        live, near = live[go], tt[go]
