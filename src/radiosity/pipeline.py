@@ -357,6 +357,7 @@ def _resolution(settings: Settings, mesh: Mesh) -> int:
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     from .formfactors import form_factors
+    from .formfactors.direct_light import patch_transmission   # light crosses panes
     from .solvers import solve
 
     ff, so = settings.form_factors, settings.solve
@@ -382,7 +383,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         from .formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest
-        F = HemicubeRows(mesh, resolution)
+        F = HemicubeRows(mesh, resolution, transmission=patch_transmission(scene, mesh))
         timings["form_factors"] = 0.0
     else:
         with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
@@ -390,7 +391,8 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             notify("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, ff.method, resolution=resolution,
                              progress=lambda k: notify("form_factors", advance=k),
-                             reciprocity=ff.reciprocity)
+                             reciprocity=ff.reciprocity,
+                             transmission=patch_transmission(scene, mesh))
     options = {}
     callback = None
     if settings.render.progress_frames is not None:
@@ -599,7 +601,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
-        # glass stops links (an occluder like any other) but passes the lights
+        # glass passes the lights and, scaled by its luminance-weighted T, the links
         glass = scene.surface_transmission()
         ray_scene = RayScene(*h.root_mesh(), transmission=None if glass is None
                              else glass[h.surface[:h.n_roots]])

@@ -663,6 +663,14 @@ def _tally(owner, blocked, n, hits, valid):
             hits[owner[k]] += 1
 
 
+@njit
+def _tally_through(owner, through, hits, valid):
+    """:func:`_tally` with glass: a ray counts the fraction of light it carries."""
+    for k in range(len(owner)):
+        valid[owner[k]] += 1
+        hits[owner[k]] += through[k]
+
+
 #: Shadow rays held at once: candidates are traced in slices of at most this many rays,
 #: through buffers kept for the whole refinement (fresh pages are slow to fault in,
 #: several seconds a gigabyte on a virtual machine).
@@ -688,11 +696,17 @@ class _RayBuffers:
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
            split_close=True, var=None, buffers=None):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
-    the visible fraction."""
+    the visible fraction.
+
+    With glass in ``ray_scene`` a ray through panes counts as their luminance-weighted
+    transmittance (:meth:`radiosity.rays.RayScene.luminous_transmittance`), so the
+    hits are fractional and a link through a pane is partly visible (docs/glass.md).
+    """
     m = len(pr)
     var = np.ones(m) if var is None else var
     buffers = _RayBuffers() if buffers is None else buffers
-    hits = np.zeros(m, np.int32)
+    glass = bool(getattr(ray_scene, "has_glass", False))
+    hits = np.zeros(m, np.float64 if glass else np.int32)
     valid = np.zeros(m, np.int32)
     step = max(1, RAY_BATCH // n_rays)
     for a in range(0, m, step):
@@ -703,7 +717,11 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
                  h.cl_hi, h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed,
                  need_F, split_close, F[a:b], var[a:b], kind[a:b], org, dirs, tfar, a)
         n = _compact(kind[a:b], org, dirs, tfar, n_rays, org, dirs, tfar, owner)  # k <= j
-        if n:
+        if n and glass:
+            through = ray_scene.luminous_transmittance(org[:n], dirs[:n], tfar[:n])
+            links.rays += n
+            _tally_through(owner[:n], through, hits[a:b], valid[a:b])
+        elif n:
             blocked = ray_scene.occluded32(org[:n], dirs[:n], tfar[:n])
             links.rays += n
             _tally(owner[:n], blocked, b - a, hits[a:b], valid[a:b])
