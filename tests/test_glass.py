@@ -18,7 +18,7 @@ from radiosity.lights import PointLight
 from radiosity.meshing import mesh_scene
 from radiosity.raster import render_image
 from radiosity.raster.specular import pane_reflectance, specular_image
-from radiosity.rays import RayScene
+from radiosity.rays import LUMINANCE, RayScene
 from radiosity.scene import Camera, Material, Scene, Surface, expand_two_sided
 from radiosity.sky import Sky
 
@@ -254,10 +254,14 @@ def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method, cl
                                                transmission=patch_transmission(r.scene, m)))
     trans = patch_transmission(r.scene, m)
     refl = m.patch_reflectance
+    # between patches each side of the pane passes the luminance-weighted mean of T
+    t_ff = np.where(np.any(trans > 0, axis=1), t @ LUMINANCE, 0.0)[:, None]
     # B = rho (H + G): a patch takes in H + G = B / rho and absorbs (1 - rho) of it,
-    # except the direct light a pane passes on, T H, which the patches behind it take in
+    # except what a pane passes on to the patches behind it: T H of the direct light
+    # and T_ff G of the interreflected
+    g = r.patch_radiosity / refl - h
     absorbed = (m.patch_area[:, None] * ((1 - refl) / refl * r.patch_radiosity
-                                          - trans * h)).sum(axis=0)
+                                          - trans * h - t_ff * g)).sum(axis=0)
     assert absorbed == pytest.approx(np.full(3, 4 * math.pi * intensity), rel=0.01)
     # the pane does pass light: the floor under it is lit by T of the light
     floor = m.patch_surface == m.surface_names.index("floor")
