@@ -327,6 +327,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     _warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
+        from .formfactors.direct_light import patch_transmission
         from .refine import refine_h
         with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
                                        "--threshold"):
@@ -335,7 +336,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
                                        max_elements=refine.max_elements,
                                        resolution=_resolution(settings, result.mesh),
                                        crease_angle_deg=settings.render.crease_angle_deg,
-                                       irradiance=_light_irradiance(scene))
+                                       irradiance=_light_irradiance(scene),
+                                       transmission=patch_transmission(scene, result.mesh))
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
         if scene.textured:
             _retexture_refined(scene, result)

@@ -12,10 +12,12 @@ and point-to-point visibility (:meth:`RayScene.visible`); with glass
 Glass
 -----
 Cells given a ``transmission`` T > 0 are thin panes. The three queries above
-do not change: every cell, glass included, stops a ray there (the form factor
-stages use them, and see glass as an ordinary occluder: docs/glass.md). The
-light queries answer per RGB channel: 0 when an opaque cell lies on the
-segment, else the product of T over the glass cells it crosses. They use two
+do not change: every cell, glass included, stops a ray there (the ray-cast
+form factors walk on past panes themselves). The light queries answer per RGB
+channel: 0 when an opaque cell lies on the segment, else the product of T
+over the glass cells it crosses; the form factors' scalar ones
+(:meth:`RayScene.luminous_transmittance`, :meth:`RayScene.luminous_transmitted`)
+the same product of each pane's luminance-weighted T (docs/glass.md). They use two
 more Embree scenes built beside the full one: the opaque cells alone (one
 any-hit query, as :meth:`occluded`) and the glass cells alone, walked hit by
 hit (nearest hit, then on from ``eps`` past it, at most
@@ -380,6 +382,17 @@ class RayScene:
         live = tfar > tnear
         if np.any(live):
             out[live] = self.transmittance(a[live], unit[live], tfar[live], tnear)
+        return out
+
+    def luminous_transmitted(self, points_a, points_b, normals_a=None, normals_b=None,
+                             eps=None) -> np.ndarray:
+        """:meth:`transmitted` in one scalar per segment (N,):
+        :meth:`luminous_transmittance` of the same lifted segments."""
+        a, unit, tnear, tfar = self._segments(points_a, points_b, normals_a, normals_b, eps)
+        out = np.ones(len(a))
+        live = tfar > tnear
+        if np.any(live):
+            out[live] = self.luminous_transmittance(a[live], unit[live], tfar[live], tnear)
         return out
 
     def visible(self, points_a, points_b, normals_a=None, normals_b=None, eps=None) -> np.ndarray:

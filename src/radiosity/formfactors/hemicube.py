@@ -20,6 +20,18 @@ centre contributes its id; a receiver seen from behind is opaque and black (it
 hides what lies behind it and receives nothing), as in the path tracer.
 Coverage follows a top-left fill rule, so a pixel centre on an edge shared by two
 patches is counted exactly once.
+
+Glass (``transmission``, thin panes: docs/glass.md): a pane wins its pixels as
+any patch (its own diffuse radiosity sees its full solid angle). Pixels whose
+nearest cell is a pane, from either side, are then *peeled*: the hemicube is
+filled again keeping only fragments strictly beyond that pixel's depth, and
+the patch found there receives the pixel's delta form factor times the
+pane's luminance-weighted T; through a pane again, again, up to 8 panes in
+series (:data:`radiosity.rays.MAX_CROSSINGS`), each a product. This is exact
+for panes in series (depth peeling, float64 depths: a two-sided pane's back
+copy 1e-6 of the extent behind its front is a layer of its own, of T = 1), at
+the cost of one more pass over the receivers per layer for the hemicubes that
+see glass. Without glass nothing changes, bit for bit.
 """
 
 from __future__ import annotations

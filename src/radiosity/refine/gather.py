@@ -33,7 +33,8 @@ _CHUNK = 256
 _MAX_EMITTER_SAMPLES = 1024       # visibility samples per element over all emitting patches
 
 
-def element_rows(mesh, elements=None, *, resolution: int | None = None, progress=None) -> sp.csr_matrix:
+def element_rows(mesh, elements=None, *, resolution: int | None = None, progress=None,
+                 transmission=None) -> sp.csr_matrix:
     """Form factors ``F_ej`` from elements to patches, as CSR float32 (n, P).
 
     Parameters
@@ -45,11 +46,14 @@ def element_rows(mesh, elements=None, *, resolution: int | None = None, progress
         Hemicube resolution (default: :func:`radiosity.formfactors.auto_resolution`) (even).
     progress : callable, optional
         Called with the number of rows finished after each chunk.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch: light crosses panes
+        (:class:`radiosity.formfactors.HemicubeRows`).
     """
     from ..formfactors.hemicube import HemicubeRows
     from ..formfactors.sparse import CSRBuilder
 
-    rows = HemicubeRows(mesh, resolution, senders="elements")
+    rows = HemicubeRows(mesh, resolution, senders="elements", transmission=transmission)
     if elements is None:
         elements = np.arange(mesh.n_elements)
     elements = np.asarray(elements, dtype=np.int64)
@@ -62,7 +66,8 @@ def element_rows(mesh, elements=None, *, resolution: int | None = None, progress
     return out.tocsr()
 
 
-def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tuple:
+def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None,
+                         transmission=None) -> tuple:
     """Form factors from element centroids to the emitting patches, with shadows.
 
     Lambert's contour formula gives the unoccluded point-to-polygon form factor
@@ -72,7 +77,9 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
     ``cos cos / r^2`` (a ratio estimator: exact when the patch is wholly seen or
     wholly hidden). No pixels, so no aliasing of a small, bright light. With
     many emitting patches the pattern shrinks to keep about 1024 rays per
-    element.
+    element. With glass (``transmission``, per patch, for the ray scene built
+    when ``rays`` is not given), a ray through panes counts their
+    luminance-weighted transmittance: a lamp behind a glass cover is seen.
 
     Returns
     -------
@@ -100,7 +107,9 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
                       mesh.patch_normal[em]) > 0
     F = np.where(front & (F > 0), F, 0.0)
     if rays is None:
-        rays = RayScene(mesh.vertices, mesh.patches)
+        from ..formfactors.raycast import _per_channel
+        rays = RayScene(mesh.vertices, mesh.patches,
+                        transmission=_per_channel(transmission, mesh.n_patches))
     # stratified sample points on each emitting patch (quads bilinear, triangles folded)
     g = (np.arange(samples) + 0.5) / samples
     su, sv = [a.ravel() for a in np.meshgrid(g, g, indexing="ij")]
@@ -126,7 +135,8 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
         d = Q - P
         r2 = np.einsum("ij,ij->i", d, d)
         w = np.maximum(np.einsum("ij,ij->i", d, N), 0) * np.maximum(-(d @ nj), 0) / np.maximum(r2 * r2, 1e-300)
-        vis = rays.visible(P, Q, N, np.broadcast_to(nj, Q.shape))
+        vis = (rays.luminous_transmitted if rays.has_glass else rays.visible)(
+            P, Q, N, np.broadcast_to(nj, Q.shape))
         w = w.reshape(len(rows_j), -1)
         vis = vis.reshape(len(rows_j), -1)
         tot = w.sum(axis=1)
@@ -136,7 +146,7 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None) -> tupl
 
 def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | None = None,
                     rows=None, return_rows: bool = False, direct: str = "hemicube",
-                    direct_samples: int = 4, irradiance=None):
+                    direct_samples: int = 4, irradiance=None, transmission=None):
     """Element radiosity ``B_e = E_e + rho_e sum_j F_ej B_j`` from a patch solution.
 
     Parameters
@@ -162,6 +172,8 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         ``irradiance(mesh, elements) -> (n, 3)`` direct irradiance from lights
         that are not patches (point, spot, sun; W per square unit), added to
         what the element gathers: ``B_e = E_e + rho_e (H_e + sum_j F_ej B_j)``.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch: gathered light crosses panes.
 
     Returns
     -------
@@ -174,7 +186,7 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         elements = np.arange(mesh.n_elements)
     elements = np.asarray(elements, dtype=np.int64)
     if rows is None:
-        rows = element_rows(mesh, elements, resolution=resolution)
+        rows = element_rows(mesh, elements, resolution=resolution, transmission=transmission)
     surf = mesh.element_surface[elements]
     rho = mesh.reflectance[surf]
     emit = np.pi * mesh.emitted_radiance[surf]
@@ -182,7 +194,8 @@ def gather_elements(mesh, patch_radiosity, elements=None, *, resolution: int | N
         rho = rho.mean(axis=1, keepdims=True) * np.ones((1, B2.shape[1]))
         emit = emit.mean(axis=1, keepdims=True) * np.ones((1, B2.shape[1]))
     if direct == "exact":
-        em, Fd = emitter_form_factors(mesh, elements, samples=direct_samples)
+        em, Fd = emitter_form_factors(mesh, elements, samples=direct_samples,
+                                      transmission=transmission)
         keep = np.ones(mesh.n_patches)
         keep[em] = 0.0
         gathered = np.asarray(rows @ (B2 * keep[:, None])) + Fd @ B2[em]

@@ -258,7 +258,7 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
              max_level: int = 3, resolution: int | None = None, element_radiosity=None,
              criterion: str = "span", boundary_weight: float = 2.0,
              crease_angle_deg: float = 30.0, direct: str = "exact", progress=None,
-             irradiance=None):
+             irradiance=None, transmission=None):
     """h-refinement of the elements by gathering from a patch solution.
 
     The mesh carries the materials, and elements gather through hemicubes of
@@ -309,6 +309,9 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
         ``irradiance(mesh, elements) -> (n, 3)``: the direct irradiance of
         lights that are not patches (point, spot, sun), which every gathered
         element adds (:func:`radiosity.refine.gather.gather_elements`).
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (the patches do not change here):
+        gathered light crosses panes (docs/glass.md).
 
     Returns
     -------
@@ -335,7 +338,7 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
             element_radiosity = B.copy()
         else:
             element_radiosity = gather_elements(mesh, B, resolution=resolution, direct=direct,
-                                               irradiance=irradiance)
+                                               irradiance=irradiance, transmission=transmission)
     ref = _Refiner(mesh, element_radiosity)
     emitting = np.any(mesh.emitted_radiance > 0, axis=1)
     y0 = luminance(ref.values)
@@ -377,7 +380,7 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
         need = np.nonzero(ref.fresh)[0]
         if len(need):
             vals = gather_elements(ref.mesh(), B, need, resolution=resolution, direct=direct,
-                                  irradiance=irradiance)
+                                  irradiance=irradiance, transmission=transmission)
             ref.values[need] = vals.reshape(len(need), -1)
             ref.fresh[:] = False
         notify("refine", level=level, elements=len(ref.cells), split=n_split)
@@ -388,7 +391,8 @@ def refine_h(mesh: Mesh, patch_radiosity, *, threshold: float = 0.05,
     redo = np.nonzero(counts[parent] > 1)[0]
     if len(redo):
         vals[redo] = gather_elements(out, B, redo, resolution=resolution, direct=direct,
-                                     irradiance=irradiance).reshape(len(redo), -1)
+                                     irradiance=irradiance,
+                                     transmission=transmission).reshape(len(redo), -1)
     out = _compact(out)
     return out, vals
 
