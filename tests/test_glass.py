@@ -18,7 +18,7 @@ from radiosity.lights import PointLight
 from radiosity.meshing import mesh_scene
 from radiosity.raster import render_image
 from radiosity.raster.specular import pane_reflectance, specular_image
-from radiosity.rays import LUMINANCE, RayScene
+from radiosity.rays import RayScene
 from radiosity.scene import Camera, Material, Scene, Surface, expand_two_sided
 from radiosity.sky import Sky
 
@@ -254,11 +254,11 @@ def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method, cl
                                                transmission=patch_transmission(r.scene, m)))
     trans = patch_transmission(r.scene, m)
     refl = m.patch_reflectance
-    # between patches each side of the pane passes the luminance-weighted mean of T
-    t_ff = np.where(np.any(trans > 0, axis=1), t @ LUMINANCE, 0.0)[:, None]
+    # between patches each side of the pane passes T, per channel
+    t_ff = np.where(np.any(trans > 0, axis=1)[:, None], t, 0.0)
     # B = rho (H + G): a patch takes in H + G = B / rho and absorbs (1 - rho) of it,
     # except what a pane passes on to the patches behind it: T H of the direct light
-    # and T_ff G of the interreflected
+    # and T G of the interreflected
     g = r.patch_radiosity / refl - h
     absorbed = (m.patch_area[:, None] * ((1 - refl) / refl * r.patch_radiosity
                                           - trans * h - t_ff * g)).sum(axis=0)

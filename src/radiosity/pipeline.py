@@ -358,9 +358,11 @@ def _resolution(settings: Settings, mesh: Mesh) -> int:
 
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
-    from .formfactors import form_factors
+    from .formfactors import (channel_form_factors, form_factors, luminance_matrix,
+                              tinted_matrices)
     from .formfactors.direct_light import patch_transmission   # light crosses panes
     from .solvers import solve
+    from .solvers.channels import solve_channels
 
     ff, so = settings.form_factors, settings.solve
     if scene.textured:
@@ -386,15 +388,20 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest
         F = HemicubeRows(mesh, resolution, transmission=patch_transmission(scene, mesh))
+        channels = None                          # tinted glass: its luminance mean
         timings["form_factors"] = 0.0
     else:
+        trans = patch_transmission(scene, mesh)
+        tinted = tinted_matrices(trans)          # tinted glass: a matrix per channel
         with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
                     f"patches: {_fewer_patches(mesh, settings)}"):
-            notify("form_factors", total=mesh.n_patches)
-            F = form_factors(mesh, ff.method, resolution=resolution,
-                             progress=lambda k: notify("form_factors", advance=k),
-                             reciprocity=ff.reciprocity,
-                             transmission=patch_transmission(scene, mesh))
+            notify("form_factors", total=mesh.n_patches * max(tinted, 1))
+            kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
+                      progress=lambda k: notify("form_factors", advance=k))
+            channels = channel_form_factors(mesh, ff.method, trans, **kw) if tinted else None
+            # (tinted: the one matrix a Result holds is the channels' luminance mean)
+            F = form_factors(mesh, ff.method, transmission=trans, **kw) if not tinted else \
+                luminance_matrix(channels)
     options = {}
     callback = None
     if settings.render.progress_frames is not None:
@@ -414,9 +421,10 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     emission, element_direct = _light_emission(scene, mesh, timings)
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
-        sol = solve(F, mesh.patch_reflectance, emission, method=so.solver,
-                    tol=so.tol, max_iterations=so.max_iterations,
-                    areas=mesh.patch_area, callback=callback, **options)
+        sol = (solve if channels is None else solve_channels)(
+            F if channels is None else channels, mesh.patch_reflectance, emission,
+            method=so.solver, tol=so.tol, max_iterations=so.max_iterations,
+            areas=mesh.patch_area, callback=callback, **options)
     if frames is not None:
         frames.final(sol)
     _warn_if_unconverged(sol)

@@ -154,3 +154,22 @@ def test_a_lamp_under_a_glass_cover_lights_the_room_and_energy_balances(method, 
     np.testing.assert_allclose(shut, 1.0, rtol=0.05)
     # shut in by an opaque cover, the floor gets only what slips past its edges
     assert dark_floor < 0.02 * lit_floor
+
+
+def test_a_tinted_cover_passes_each_channel_as_a_grey_cover_of_that_channels_t(closed_box):
+    # the channels do not couple: channel c of a tinted pane is a grey pane of T_c
+    from radiosity.pipeline import Settings, solve_scene
+
+    settings = Settings(patches=200, method="hemicube", tol=1e-10, resolution=64)
+
+    def floor(t):
+        r = solve_scene(_covered_lamp(closed_box, t), settings)
+        m = r.mesh
+        f = m.patch_surface == m.surface_names.index("floor")
+        return np.average(r.patch_radiosity[f], axis=0, weights=m.patch_area[f])
+
+    tint = (0.8, 0.6, 0.4)
+    tinted = floor(tint)
+    grey = [floor((t,) * 3)[c] for c, t in enumerate(tint)]
+    np.testing.assert_allclose(tinted, grey, rtol=1e-6)
+    assert tinted[0] > tinted[1] > tinted[2]

@@ -16,12 +16,15 @@ methods), :mod:`.reciprocity` and :mod:`.aggregate`.
 
 from __future__ import annotations
 
+import numpy as np
+import scipy.sparse as sp
+
 from ..errors import RadiosityError
 from .aggregate import surface_view_factors
 from .hemicube import (HemicubeRows, auto_resolution, delta_form_factors, hemicube_form_factors,
                        hemicube_resolution)
 
-__all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
+__all__ = ["form_factors", "channel_form_factors", "tinted_matrices", "luminance_matrix", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
            "auto_resolution", "hemicube_resolution",
            "METHODS", "surface_view_factors"]
 
@@ -78,3 +81,57 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         from .reciprocity import make_reciprocal
         F = make_reciprocal(F, mesh.patch_area, reciprocity)
     return F
+
+
+def tinted_matrices(transmission) -> int:
+    """How many matrices :func:`channel_form_factors` computes for ``transmission``
+    (P, 3): the distinct channels of tinted glass, 0 for grey glass or none."""
+    if transmission is None:
+        return 0
+    t = np.asarray(transmission, dtype=np.float64).reshape(-1, 3)
+    if np.all(t == t[:, :1]):
+        return 0
+    return len({t[:, c].tobytes() for c in range(3)})
+
+
+def channel_form_factors(mesh, method: str, transmission, **kw):
+    """One form factor matrix per RGB channel where the glass is tinted; None otherwise.
+
+    With ``transmission`` (P, 3) whose glass patches pass the channels differently,
+    each channel's matrix is :func:`form_factors` with that channel's T as a grey
+    pane (channels of equal T share one matrix, computed once): the through part
+    per channel, exact, at up to three times the cost. For grey glass (or none)
+    the luminance-weighted scalar of :func:`form_factors` is already exact, and
+    None is returned.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    method : {"hemicube", "raycast", "exact"}
+    transmission : (P, 3) array_like or None
+    **kw
+        As :func:`form_factors` (resolution, progress, reciprocity).
+
+    Returns
+    -------
+    list of 3 scipy.sparse.csr_matrix, (P, P) float32, or None
+    """
+    if tinted_matrices(transmission) == 0:
+        return None
+    t = np.asarray(transmission, dtype=np.float64).reshape(mesh.n_patches, 3)
+    made = {}
+    out = []
+    for c in range(3):
+        key = t[:, c].tobytes()
+        if key not in made:
+            made[key] = form_factors(mesh, method, transmission=t[:, c], **kw)
+        out.append(made[key])
+    return out
+
+
+def luminance_matrix(matrices):
+    """The luminance-weighted mean (P, P) float32 CSR of three channels' matrices."""
+    from ..rays import LUMINANCE
+
+    out = sum(float(w) * m for w, m in zip(LUMINANCE, matrices))
+    return sp.csr_matrix(out, dtype=np.float32)
