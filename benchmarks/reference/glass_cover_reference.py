@@ -9,7 +9,10 @@ wall-to-wall two-sided glass cover at y = 0.8 under it (diffuse 0.1, T 0.8), as 
 of opacity 0.2 over a two-sided diffuse of reflectance 0.5: it reflects 0.1
 diffusely, passes 0.8 straight through at every angle and absorbs 0.1, our thin-pane
 model exactly (docs/glass.md). Per-surface mean outgoing radiance is estimated with
-probe rays (``make_lights_reference.probe_surface``). Prints one line per surface.
+probe rays (``make_lights_reference.probe_surface``). Prints one line per opaque
+surface (a probe of the cover would see the lamp through it). Measured (100,000
+probes a surface, about 1.1% standard error; ours at 1000 patches, hemicube): floor
++0.01%, ceiling -0.8%, walls -0.7% to -2.3% (their mean -1.5%); 40 s on 2 cores.
 Mitsuba is a benchmark-only dependency; the package never imports it.
 """
 
@@ -93,7 +96,9 @@ def mitsuba_means(sc, probes: int, seed: int = 1):
     out = {}
     for k, shape in enumerate(scene.shapes()):
         name = shape.id()
-        if name == "lamp":
+        # a probe at the cover sees through it (T times the lamp): not its diffuse radiosity
+        if name == "lamp" or np.any(np.asarray(sc.materials[
+                next(x.material for x in sc.surfaces if x.name == name)].transmission) > 0):
             continue
         L, misses, _ = probe_surface(mi, scene, shape, tri_sets[name], probes, 4096, seed, k,
                                      1e-4)
