@@ -327,6 +327,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     _warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
+        from .formfactors.direct_light import patch_transmission
         from .refine import refine_h
         with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
                                        "--threshold"):
@@ -335,7 +336,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
                                        max_elements=refine.max_elements,
                                        resolution=_resolution(settings, result.mesh),
                                        crease_angle_deg=settings.render.crease_angle_deg,
-                                       irradiance=_light_irradiance(scene))
+                                       irradiance=_light_irradiance(scene),
+                                       transmission=patch_transmission(scene, result.mesh))
         result.mesh, result.element_radiosity = fine, np.asarray(element_b, dtype=np.float64)
         if scene.textured:
             _retexture_refined(scene, result)
@@ -356,8 +358,11 @@ def _resolution(settings: Settings, mesh: Mesh) -> int:
 
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
-    from .formfactors import form_factors
+    from .formfactors import (channel_form_factors, form_factors, luminance_matrix,
+                              tinted_matrices)
+    from .formfactors.direct_light import patch_transmission   # light crosses panes
     from .solvers import solve
+    from .solvers.channels import solve_channels
 
     ff, so = settings.form_factors, settings.solve
     if scene.textured:
@@ -382,15 +387,21 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         from .formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest
-        F = HemicubeRows(mesh, resolution)
+        F = HemicubeRows(mesh, resolution, transmission=patch_transmission(scene, mesh))
+        channels = None                          # tinted glass: its luminance mean
         timings["form_factors"] = 0.0
     else:
+        trans = patch_transmission(scene, mesh)
+        tinted = tinted_matrices(trans)          # tinted glass: a matrix per channel
         with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
                     f"patches: {_fewer_patches(mesh, settings)}"):
-            notify("form_factors", total=mesh.n_patches)
-            F = form_factors(mesh, ff.method, resolution=resolution,
-                             progress=lambda k: notify("form_factors", advance=k),
-                             reciprocity=ff.reciprocity)
+            notify("form_factors", total=mesh.n_patches * max(tinted, 1))
+            kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
+                      progress=lambda k: notify("form_factors", advance=k))
+            channels = channel_form_factors(mesh, ff.method, trans, **kw) if tinted else None
+            # (tinted: the one matrix a Result holds is the channels' luminance mean)
+            F = form_factors(mesh, ff.method, transmission=trans, **kw) if not tinted else \
+                luminance_matrix(channels)
     options = {}
     callback = None
     if settings.render.progress_frames is not None:
@@ -410,9 +421,10 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     emission, element_direct = _light_emission(scene, mesh, timings)
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
-        sol = solve(F, mesh.patch_reflectance, emission, method=so.solver,
-                    tol=so.tol, max_iterations=so.max_iterations,
-                    areas=mesh.patch_area, callback=callback, **options)
+        sol = (solve if channels is None else solve_channels)(
+            F if channels is None else channels, mesh.patch_reflectance, emission,
+            method=so.solver, tol=so.tol, max_iterations=so.max_iterations,
+            areas=mesh.patch_area, callback=callback, **options)
     if frames is not None:
         frames.final(sol)
     _warn_if_unconverged(sol)
@@ -599,7 +611,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
-        # glass stops links (an occluder like any other) but passes the lights
+        # glass passes the lights and, scaled by its luminance-weighted T, the links
         glass = scene.surface_transmission()
         ray_scene = RayScene(*h.root_mesh(), transmission=None if glass is None
                              else glass[h.surface[:h.n_roots]])

@@ -16,12 +16,15 @@ methods), :mod:`.reciprocity` and :mod:`.aggregate`.
 
 from __future__ import annotations
 
+import numpy as np
+import scipy.sparse as sp
+
 from ..errors import RadiosityError
 from .aggregate import surface_view_factors
 from .hemicube import (HemicubeRows, auto_resolution, delta_form_factors, hemicube_form_factors,
                        hemicube_resolution)
 
-__all__ = ["form_factors", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
+__all__ = ["form_factors", "channel_form_factors", "tinted_matrices", "luminance_matrix", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
            "auto_resolution", "hemicube_resolution",
            "METHODS", "surface_view_factors"]
 
@@ -31,7 +34,7 @@ METHODS = ("hemicube", "raycast", "exact", "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
-                 reciprocity: str | None = None):
+                 reciprocity: str | None = None, transmission=None):
     """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
 
     Parameters
@@ -45,22 +48,29 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         Called with the number of rows finished.
     reciprocity : {None, "average", "upper"}
         Make the result reciprocal afterwards (see :mod:`.reciprocity`).
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (:func:`.direct_light.patch_transmission`):
+        light from patch i reaches the patches behind a pane k, times the
+        luminance-weighted mean of T_k (docs/glass.md). None or all 0: no glass.
 
     Returns
     -------
     scipy.sparse.csr_matrix, (P, P) float32
         ``F[i, j]``: the dimensionless fraction of the energy leaving patch i
-        that arrives at patch j; rows of a closed scene sum to 1.
+        that arrives at patch j; rows of a closed scene sum to 1 (with glass,
+        to more: 1 plus T times the fraction seen through panes).
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
     if method == "hemicube":
-        F = hemicube_form_factors(mesh, resolution, progress=progress)
+        F = hemicube_form_factors(mesh, resolution, progress=progress,
+                                  transmission=transmission)
     elif method == "raycast":
         from .raycast import raycast_form_factors
-        F = raycast_form_factors(mesh, resolution, progress=progress)
+        F = raycast_form_factors(mesh, resolution, progress=progress,
+                                 transmission=transmission)
     elif method == "exact":
         from .exact import exact_form_factors
-        F = exact_form_factors(mesh, progress=progress)
+        F = exact_form_factors(mesh, progress=progress, transmission=transmission)
     elif method == "hierarchical":
         raise RadiosityError("method 'hierarchical' has no patch-to-patch form factor matrix: "
                              "it links elements as it solves (radiosity.run or solve_scene)")
@@ -71,3 +81,57 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         from .reciprocity import make_reciprocal
         F = make_reciprocal(F, mesh.patch_area, reciprocity)
     return F
+
+
+def tinted_matrices(transmission) -> int:
+    """How many matrices :func:`channel_form_factors` computes for ``transmission``
+    (P, 3): the distinct channels of tinted glass, 0 for grey glass or none."""
+    if transmission is None:
+        return 0
+    t = np.asarray(transmission, dtype=np.float64).reshape(-1, 3)
+    if np.all(t == t[:, :1]):
+        return 0
+    return len({t[:, c].tobytes() for c in range(3)})
+
+
+def channel_form_factors(mesh, method: str, transmission, **kw):
+    """One form factor matrix per RGB channel where the glass is tinted; None otherwise.
+
+    With ``transmission`` (P, 3) whose glass patches pass the channels differently,
+    each channel's matrix is :func:`form_factors` with that channel's T as a grey
+    pane (channels of equal T share one matrix, computed once): the through part
+    per channel, exact, at up to three times the cost. For grey glass (or none)
+    the luminance-weighted scalar of :func:`form_factors` is already exact, and
+    None is returned.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    method : {"hemicube", "raycast", "exact"}
+    transmission : (P, 3) array_like or None
+    **kw
+        As :func:`form_factors` (resolution, progress, reciprocity).
+
+    Returns
+    -------
+    list of 3 scipy.sparse.csr_matrix, (P, P) float32, or None
+    """
+    if tinted_matrices(transmission) == 0:
+        return None
+    t = np.asarray(transmission, dtype=np.float64).reshape(mesh.n_patches, 3)
+    made = {}
+    out = []
+    for c in range(3):
+        key = t[:, c].tobytes()
+        if key not in made:
+            made[key] = form_factors(mesh, method, transmission=t[:, c], **kw)
+        out.append(made[key])
+    return out
+
+
+def luminance_matrix(matrices):
+    """The luminance-weighted mean (P, P) float32 CSR of three channels' matrices."""
+    from ..rays import LUMINANCE
+
+    out = sum(float(w) * m for w, m in zip(LUMINANCE, matrices))
+    return sp.csr_matrix(out, dtype=np.float32)
