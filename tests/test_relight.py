@@ -332,3 +332,27 @@ def test_relighting_a_saved_basis_loads_no_compiled_stage(basis, tmp_path):
                          check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
     assert (tmp_path / "r.png").is_file()
+
+
+@pytest.mark.parametrize("t", [0.7, (0.8, 0.6, 0.4)])
+def test_a_lamp_under_glass_relights_as_a_fresh_run(closed_box, t):
+    # light crosses the pane in the basis as in a run (grey: one matrix; tinted: one per channel)
+    from radiosity.scene import Material, Surface
+    lamp = Surface.from_polygons("lamp", "lamp", [[(0.3, 0.95, 0.3), (0.7, 0.95, 0.3),
+                                                   (0.7, 0.95, 0.7), (0.3, 0.95, 0.7)]])
+    cover = Surface.from_polygons("cover", "glass", [[(0, 0.8, 0), (1, 0.8, 0), (1, 0.8, 1),
+                                                      (0, 0.8, 1)]], two_sided=True)
+
+    def scene():
+        sc = closed_box(0.5, None, extra=[lamp, cover], materials={
+            "lamp": Material("lamp", diffuse=0.0, emission=1.0),
+            "glass": Material("glass", diffuse=0.1, transmission=t)})
+        sc.lights = (PointLight((0.5, 0.5, 0.5), 0.2, name="bulb"),)
+        return sc
+
+    cam = Camera((0.5, 0.4, 0.02), (0.5, 0.5, 1.0), (0, 1, 0), 80, 24, 24)
+    settings = Settings(patches=150, spp=1, discontinuities=False, tol=1e-10, camera=cam)
+    b = solve_basis(scene(), settings)
+    mix = {"lamp": 2.0, "bulb": 0.5}
+    fresh = run(scaled_scene(scene(), mix), settings).image
+    assert _rel_l1(relight(b, mix), fresh) < 1e-3

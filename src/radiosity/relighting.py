@@ -511,7 +511,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     timings: dict = {}
     mesh = _mesh(scene, settings, timings)
     pl._warn_if_silly(scene, mesh, settings)
-    F = _form_factors(scene, mesh, settings, notify, timings)
+    F, channels = _form_factors(scene, mesh, settings, notify, timings)
     k = len(groups)
     ones = np.eye(k)[:, :, None] * np.ones(3)          # (k, k, 3): group g alone at 1
     group_scenes, group_meshes, emissions, to_elements = [], [], [], []
@@ -526,7 +526,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         group_meshes.append(me)
         emissions.append(np.asarray(e, dtype=np.float64))
         to_elements.append(f)
-    patch_b = _solve_stacked(F, mesh, emissions, settings, notify, timings)
+    patch_b = _solve_stacked(F, mesh, emissions, settings, notify, timings, channels)
     element_b = np.empty((k, mesh.n_elements, 3))
     for g in range(k):
         eb = to_elements[g](patch_b[g])
@@ -589,20 +589,33 @@ def _form_factors(scene, mesh, settings, notify, timings):
     camera = camera_for(scene, settings.render.camera)
     check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
                  matrix_free=ff.matrix_free, width=camera.width, height=camera.height)
+    # as the pipeline: light crosses glass panes; tinted glass has a matrix per channel
+    from .formfactors import channel_form_factors, tinted_matrices
+    from .formfactors.direct_light import patch_transmission
+
+    trans = patch_transmission(scene, mesh)
     if ff.matrix_free:
         from .formfactors import HemicubeRows
         timings["form_factors"] = 0.0
-        return HemicubeRows(mesh, resolution)
+        return HemicubeRows(mesh, resolution, transmission=trans), None
+    tinted = tinted_matrices(trans)
     with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
                 f"patches: {_fewer_patches(mesh, settings)}"):
-        notify("form_factors", total=mesh.n_patches)
-        return form_factors(mesh, ff.method, resolution=resolution,
-                            progress=lambda n: notify("form_factors", advance=n),
-                            reciprocity=ff.reciprocity)
+        notify("form_factors", total=mesh.n_patches * max(tinted, 1))
+        kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
+                  progress=lambda n: notify("form_factors", advance=n))
+        if tinted:
+            from .formfactors import luminance_matrix
+            channels = channel_form_factors(mesh, ff.method, trans, **kw)
+            return luminance_matrix(channels), channels
+        return form_factors(mesh, ff.method, transmission=trans, **kw), None
 
 
-def _solve_stacked(F, mesh, emissions, settings, notify, timings) -> np.ndarray:
+def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None) -> np.ndarray:
     """(k, P, 3) radiosity of each group: one solve with the groups as extra channels.
+
+    ``channels``: with tinted glass, the three channels' matrices (each group's
+    channel c solved on matrix c).
 
     Each group's emission is divided by its largest value first, so that the
     solvers' stopping measures (relative to the largest emission over all
@@ -618,8 +631,14 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings) -> np.ndarray:
     rho = np.tile(np.asarray(mesh.patch_reflectance, dtype=np.float64), (1, k))
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
-        sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
-                    max_iterations=so.max_iterations, areas=mesh.patch_area)
+        if channels is None:
+            sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
+                        max_iterations=so.max_iterations, areas=mesh.patch_area)
+        else:
+            from .solvers.channels import solve_channels
+            sol = solve_channels(list(channels) * k, rho, stacked, method=so.solver,
+                                 tol=so.tol, max_iterations=so.max_iterations,
+                                 areas=mesh.patch_area)
     if sol.stopped:
         # Ctrl-C: a partial basis would relight wrongly ever after; nothing is kept
         raise KeyboardInterrupt
