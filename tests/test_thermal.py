@@ -110,6 +110,47 @@ def test_concentric_spheres_match_the_two_surface_enclosure():
     assert r.heat[1] == pytest.approx(-q1 * A1, rel=REL)
 
 
+def _prism(r, n, length, outward):
+    """The n side faces of a regular n-gon prism of circumradius r along z, facing out or in."""
+    a = 2 * np.pi * np.arange(n) / n
+    p = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    quads = [[(*p[k], 0.0), (*p[(k + 1) % n], 0.0), (*p[(k + 1) % n], length), (*p[k], length)]
+             for k in range(n)]
+    return [q if outward else q[::-1] for q in quads]
+
+
+def _annulus_caps(r1, r2, n, length):
+    """The two end rings between the prisms, facing into the gap."""
+    a = 2 * np.pi * np.arange(n) / n
+    pi_, po = (np.stack([r * np.cos(a), r * np.sin(a)], axis=1) for r in (r1, r2))
+    out = []
+    for z, up in ((0.0, True), (length, False)):
+        for k in range(n):
+            k1 = (k + 1) % n
+            q = [(*pi_[k], z), (*po[k], z), (*po[k1], z), (*pi_[k1], z)]
+            out.append(q if up else q[::-1])
+    return out
+
+
+@pytest.mark.slow
+def test_long_concentric_cylinders_match_the_infinite_two_surface_enclosure():
+    # regular 16-gon prisms r = 1 and 2, ten outer radii long, the gap closed at both ends
+    # by re-radiating rings; similar polygons: A1 / A2 = r1 / r2 as for circles. The rings'
+    # effect shrinks with the length (-0.34% here, -0.19% at twice the length, 24-gons)
+    n, length = 16, 20.0
+    T1, T2, e1, e2 = 1000.0, 500.0, 0.6, 0.3
+    sc = Scene([Surface.from_polygons("inner", "m", _prism(1.0, n, length, True)),
+                Surface.from_polygons("outer", "m", _prism(2.0, n, length, False)),
+                Surface.from_polygons("ends", "m", _annulus_caps(1.0, 2.0, n, length))],
+               {"m": Material("m")})
+    r = thermal(sc, {"inner": dict(emissivity=e1, temperature=T1),
+                     "outer": dict(emissivity=e2, temperature=T2),
+                     "ends": dict(emissivity=0.5, flux=0.0)}, method="exact", max_edge=5)
+    inner = r.surfaces.index("inner")
+    assert r.flux[inner] == pytest.approx(_spheres_q(T1, T2, e1, e2, 1.0, 2.0), rel=REL)
+    assert r.relative_balance < 1e-6
+
+
 def test_given_flux_gets_the_temperature_that_delivers_it():
     T1, T2, e1, e2 = 600.0, 300.0, 0.6, 0.3
     sc = _spheres()
