@@ -22,7 +22,7 @@ from ..geometry import tangent_frames
 from .hemicube import FACE_AXES, delta_form_factors, hemicube_resolution
 from .sparse import CSRBuilder
 
-__all__ = ["raycast_form_factors", "hemicube_pixel_grid"]
+__all__ = ["raycast_form_factors", "RaycastRows", "hemicube_pixel_grid"]
 
 
 def hemicube_pixel_grid(res: int):
@@ -57,6 +57,68 @@ def hemicube_pixel_grid(res: int):
     return np.concatenate(cs), np.concatenate(dus), np.concatenate(dvs)
 
 
+class RaycastRows:
+    """Ray-cast hemicube rows on demand: ``rows_dense(senders)`` traces their hemicubes.
+
+    Each row depends only on its sender and the seed (the rotation and jitter
+    are drawn from ``default_rng([seed, i])``), so any partition of the rows
+    into blocks (threads, chunks, cluster tasks) gives the same matrix.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Or anything with ``vertices``, ``patches``, ``patch_normal``,
+        ``patch_centroid`` and ``n_patches``.
+    resolution : int, optional
+        Hemicube pixels along a full face edge (even).
+    rotate, jitter : bool
+    seed : int
+    ray_scene : RayScene, optional
+        An Embree scene of ``mesh.patches`` to reuse.
+    """
+
+    def __init__(self, mesh, resolution: int | None = None, *, rotate: bool = True,
+                 jitter: bool = True, seed: int = 0, ray_scene=None):
+        from ..rays import RayScene
+
+        self.rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
+        self.n = mesh.n_patches
+        self.shape = (self.n, self.n)
+        self.resolution = hemicube_resolution(resolution, mesh.n_patches)
+        self.dff = delta_form_factors(self.resolution)
+        self.centres, self.du, self.dv = hemicube_pixel_grid(self.resolution)
+        first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
+        self.frames = tangent_frames(mesh.patch_normal, first_edge)     # rows t1, t2, n
+        self.origins = mesh.patch_centroid + self.rs.eps * mesh.patch_normal
+        self.rotate, self.jitter, self.seed = rotate, jitter, seed
+
+    def rows_dense(self, senders: np.ndarray) -> np.ndarray:
+        """Rows ``senders`` of F as a dense ``(len(senders), P)`` float64 block."""
+        n, npix, dff = self.n, len(self.dff), self.dff
+        senders = np.asarray(senders, dtype=np.int64)
+        local = np.broadcast_to(self.centres, (len(senders), npix, 3)).copy()
+        for k, i in enumerate(senders):
+            rng = np.random.default_rng([self.seed, int(i)])
+            if self.jitter:
+                a = rng.random((npix, 2)) - 0.5
+                local[k] += a[:, :1] * self.du + a[:, 1:] * self.dv
+            if self.rotate:
+                t = rng.random() * 2 * np.pi
+                c, s = np.cos(t), np.sin(t)
+                x, y = local[k, :, 0].copy(), local[k, :, 1].copy()
+                local[k, :, 0], local[k, :, 1] = c * x - s * y, s * x + c * y
+        # patch frame to world: d = x t1 + y t2 + z n
+        dirs = np.einsum("spa,sab->spb", local, self.frames[senders])
+        dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+        org = np.repeat(self.origins[senders], npix, axis=0)
+        cell, _, front = self.rs.intersect(org, dirs.reshape(-1, 3))
+        row = np.repeat(np.arange(len(senders)), npix)
+        w = np.tile(dff, len(senders))
+        ok = (cell >= 0) & front
+        return np.bincount(row[ok] * n + cell[ok], weights=w[ok],
+                           minlength=len(senders) * n).reshape(len(senders), n)
+
+
 def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = True,
                          jitter: bool = True, seed: int = 0, ray_scene=None,
                          progress=None, chunk_rays: int = 1 << 20) -> sp.csr_matrix:
@@ -80,43 +142,13 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
     -------
     scipy.sparse.csr_matrix, (P, P) float32
     """
-    from ..rays import RayScene
-
-    rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
-    n = mesh.n_patches
-    resolution = hemicube_resolution(resolution, mesh.n_patches)
-    dff = delta_form_factors(resolution)
-    centres, du, dv = hemicube_pixel_grid(resolution)
-    npix = len(dff)
-    first_edge = mesh.vertices[mesh.patches[:, 1]] - mesh.vertices[mesh.patches[:, 0]]
-    frames = tangent_frames(mesh.patch_normal, first_edge)              # rows t1, t2, n
-    origins = mesh.patch_centroid + rs.eps * mesh.patch_normal
-    per_chunk = max(1, chunk_rays // npix)
+    rows = RaycastRows(mesh, resolution, rotate=rotate, jitter=jitter, seed=seed,
+                       ray_scene=ray_scene)
+    n = rows.n
+    per_chunk = max(1, chunk_rays // len(rows.dff))
     out = CSRBuilder((n, n))
     for start in range(0, n, per_chunk):
-        senders = np.arange(start, min(n, start + per_chunk))
-        local = np.broadcast_to(centres, (len(senders), npix, 3)).copy()
-        for k, i in enumerate(senders):
-            rng = np.random.default_rng([seed, int(i)])
-            if jitter:
-                a = rng.random((npix, 2)) - 0.5
-                local[k] += a[:, :1] * du + a[:, 1:] * dv
-            if rotate:
-                t = rng.random() * 2 * np.pi
-                c, s = np.cos(t), np.sin(t)
-                x, y = local[k, :, 0].copy(), local[k, :, 1].copy()
-                local[k, :, 0], local[k, :, 1] = c * x - s * y, s * x + c * y
-        # patch frame to world: d = x t1 + y t2 + z n
-        dirs = np.einsum("spa,sab->spb", local, frames[senders])
-        dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
-        org = np.repeat(origins[senders], npix, axis=0)
-        cell, _, front = rs.intersect(org, dirs.reshape(-1, 3))
-        row = np.repeat(np.arange(len(senders)), npix)
-        w = np.tile(dff, len(senders))
-        ok = (cell >= 0) & front
-        dense = np.bincount(row[ok] * n + cell[ok], weights=w[ok],
-                            minlength=len(senders) * n).reshape(len(senders), n)
-        out.append(dense)
+        out.append(rows.rows_dense(np.arange(start, min(n, start + per_chunk))))
         if progress is not None:
-            progress(len(senders))
+            progress(min(n, start + per_chunk) - start)
     return out.tocsr()
