@@ -68,7 +68,7 @@ from ..jit import njit
 from ..rays import RayScene
 from .lambert import contour_sum
 
-__all__ = ["exact_form_factors", "unoccluded_form_factor"]
+__all__ = ["exact_form_factors", "ExactRows", "unoccluded_form_factor"]
 
 _PLANE_TOL = 1e-6
 # 4-D R-sequence (Roberts 2018): alpha_d = phi^-d, phi the real root of x^5 = x + 1
@@ -378,7 +378,8 @@ def _pair_factor(i, j, corners, nvert, normal, area, nu, nv, adaptive, gx, gw, t
 
 @njit(parallel=True)
 def _unoccluded(rows, indptr, indices, corners, nvert, normal, area, centroid, radius, thick,
-                len_u, len_v, near, max_split, gx, gw, tol, rtol, max_refine, data):
+                len_u, len_v, near, max_split, gx, gw, tol, rtol, max_refine, data, base):
+    """``data[e - base]`` = the unoccluded factor of every entry e of ``rows``."""
     for r in nb.prange(rows.shape[0]):
         i = rows[r]
         work = np.empty((5, 8, 3))
@@ -390,7 +391,7 @@ def _unoccluded(rows, indptr, indices, corners, nvert, normal, area, centroid, r
             f = _pair_factor(i, j, corners, nvert, normal, area, nu, nv, close and rtol > 0.0,
                              gx, gw, tol, rtol, max_refine, work, dist)
             # a front-facing receiver gives f >= 0; clamp rounding below zero
-            data[e] = f if f > 0.0 else 0.0
+            data[e - base] = f if f > 0.0 else 0.0
 
 
 def unoccluded_form_factor(corners_i, corners_j, *, quadrature: int = 4, split=(1, 1),
@@ -603,63 +604,124 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
         ``F[i, j]``: fraction of the energy leaving patch i that reaches patch j.
         Sorted indices, no explicit zeros.
     """
-    if quadrature < 1:
-        raise ValueError("quadrature must be at least 1")
-    if visibility_samples < 0:
-        raise ValueError("visibility_samples must be >= 0")
-    if not near > 0:
-        raise ValueError("near must be positive")
-    seed = int(seed) & 0xFFFFFFFFFFFFFFFF
-    verts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
-    cells = np.ascontiguousarray(mesh.patches, dtype=np.int64)
-    n = len(cells)
-    g = _patch_geometry(verts, cells)
-    corners, nvert, normal = g["corners"], g["nvert"], g["normal"]
-    offset = np.einsum("ij,ij->i", normal, g["centroid"])
-    lo, hi = verts.min(axis=0), verts.max(axis=0)
-    tol = _PLANE_TOL * float(np.linalg.norm(hi - lo))
-
-    row_count, behind_count = _pair_counts(corners, nvert, normal, offset, tol)
-    indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(row_count, out=indptr[1:])
-    nnz = int(indptr[-1])
-    indices = np.empty(nnz, np.int64)
-    need = np.zeros(nnz, np.bool_)
-    _pair_fill(corners, nvert, normal, offset, tol, indptr, behind_count, indices, need)
-    if not cull_rays:
-        need[:] = True
-
-    gx, gw = _gauss(quadrature)
-    data = np.zeros(nnz)
+    rows = ExactRows(mesh, quadrature=quadrature, visibility_samples=visibility_samples,
+                     seed=seed, near=near, max_split=max_split, rtol=rtol,
+                     max_refine=max_refine, cull_rays=cull_rays, ray_scene=ray_scene)
+    n = rows.shape[0]
+    data = np.empty(rows.nnz)
     block = max(1, min(n, 256))
     for start in range(0, n, block):
-        rows = np.arange(start, min(n, start + block), dtype=np.int64)
-        _unoccluded(rows, indptr, indices, corners, nvert, normal, g["area"], g["centroid"],
-                    g["radius"], g["thick"], g["len_u"], g["len_v"], float(near), int(max_split),
-                    gx, gw, tol, float(rtol), int(max_refine), data)
+        stop = min(n, start + block)
+        data[rows.indptr[start]:rows.indptr[stop]] = rows.block(start, stop)
         if progress is not None:
-            progress(len(rows))
+            progress(stop - start)
+    per = rows.pairs_per_chunk
+    pairs = rows.ray_pairs()
+    for s in range(0, pairs, per):
+        rows.apply_visibility(data, s, min(pairs, s + per), rows.visibility(s, min(pairs, s + per)))
+    return rows.finish(data)
 
-    if visibility_samples > 0 and need.any():
-        pi, pj, eij, eji = _upper_needing_rays(indptr, indices, need)
-        rs = ray_scene if ray_scene is not None else RayScene(verts, cells)
-        per = max(1, _RAY_CHUNK // visibility_samples)
-        for s in range(0, len(pi), per):
-            sl = slice(s, min(len(pi), s + per))
-            m = sl.stop - sl.start
-            nr = m * visibility_samples
-            org = np.empty((nr, 3), np.float32)
-            dirs = np.empty((nr, 3), np.float32)
-            tfar = np.empty(nr, np.float32)
-            weight = np.empty(nr)
-            _make_rays(pi[sl], pj[sl], visibility_samples, seed, corners, normal, _ALPHA,
-                       float(rs.eps), org, dirs, tfar, weight)
-            blocked = rs.occluded32(org, dirs, tfar)
-            vis = _visibility(m, visibility_samples, weight, blocked)
-            data[eij[sl]] *= vis
-            data[eji[sl]] *= vis
 
-    out = sp.csr_matrix((data.astype(np.float32), indices.astype(np.int32), indptr), shape=(n, n))
-    out.eliminate_zeros()
-    out.has_sorted_indices = True
-    return out
+class ExactRows:
+    """The exact method in parts: the pair lists, then rows and visibility by blocks.
+
+    :func:`exact_form_factors` runs the parts in one process; the cluster
+    (:mod:`.distributed`) runs :meth:`block` and :meth:`visibility` as tasks.
+    Every entry depends on its own pair only (the ray samples are seeded by
+    the seed and the pair), so any partition gives the same matrix.
+
+    Parameters are those of :func:`exact_form_factors`; ``mesh`` may be
+    anything with ``vertices`` and ``patches``.
+    """
+
+    def __init__(self, mesh, *, quadrature: int = 4, visibility_samples: int = 16,
+                 seed: int = 0, near: float = 1.0, max_split: int = 8, rtol: float = 1e-5,
+                 max_refine: int = 64, cull_rays: bool = True,
+                 ray_scene: RayScene | None = None, visibility: bool = True):
+        if quadrature < 1:
+            raise ValueError("quadrature must be at least 1")
+        if visibility_samples < 0:
+            raise ValueError("visibility_samples must be >= 0")
+        if not near > 0:
+            raise ValueError("near must be positive")
+        self.seed = int(seed) & 0xFFFFFFFFFFFFFFFF
+        self.verts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self.cells = np.ascontiguousarray(mesh.patches, dtype=np.int64)
+        n = len(self.cells)
+        self.shape = (n, n)
+        g = self.g = _patch_geometry(self.verts, self.cells)
+        corners, nvert, normal = g["corners"], g["nvert"], g["normal"]
+        offset = np.einsum("ij,ij->i", normal, g["centroid"])
+        lo, hi = self.verts.min(axis=0), self.verts.max(axis=0)
+        self.tol = _PLANE_TOL * float(np.linalg.norm(hi - lo))
+
+        row_count, behind_count = _pair_counts(corners, nvert, normal, offset, self.tol)
+        self.indptr = np.zeros(n + 1, np.int64)
+        np.cumsum(row_count, out=self.indptr[1:])
+        self.nnz = int(self.indptr[-1])
+        self.indices = np.empty(self.nnz, np.int64)
+        self.need = np.zeros(self.nnz, np.bool_)
+        _pair_fill(corners, nvert, normal, offset, self.tol, self.indptr, behind_count,
+                   self.indices, self.need)
+        if not cull_rays:
+            self.need[:] = True
+        self.gx, self.gw = _gauss(quadrature)
+        self.near, self.max_split = float(near), int(max_split)
+        self.rtol, self.max_refine = float(rtol), int(max_refine)
+        self.samples = int(visibility_samples)
+        self.pairs_per_chunk = max(1, _RAY_CHUNK // max(1, self.samples))
+        self._rs = ray_scene
+        self._pairs = None
+
+    def block(self, start: int, stop: int) -> np.ndarray:
+        """Unoccluded factors of the entries of rows ``start:stop`` (float64, row order)."""
+        g, lo = self.g, int(self.indptr[start])
+        data = np.zeros(int(self.indptr[stop]) - lo)
+        _unoccluded(np.arange(start, stop, dtype=np.int64), self.indptr, self.indices,
+                    g["corners"], g["nvert"], g["normal"], g["area"], g["centroid"],
+                    g["radius"], g["thick"], g["len_u"], g["len_v"], self.near,
+                    self.max_split, self.gx, self.gw, self.tol, self.rtol, self.max_refine,
+                    data, lo)
+        return data
+
+    def ray_pairs(self) -> int:
+        """Number of unordered pairs whose visibility is traced (0: none is)."""
+        if self._pairs is None:
+            if self.samples > 0 and self.need.any():
+                self._pairs = _upper_needing_rays(self.indptr, self.indices, self.need)
+            else:
+                self._pairs = (np.empty(0, np.int64),) * 4
+        return len(self._pairs[0])
+
+    def visibility(self, start: int, stop: int) -> np.ndarray:
+        """Visibility ``V`` of ray pairs ``start:stop``, (stop - start,) float64 in [0, 1]."""
+        self.ray_pairs()
+        if self._rs is None:
+            self._rs = RayScene(self.verts, self.cells)
+        rs, k = self._rs, self.samples
+        pi, pj = self._pairs[0][start:stop], self._pairs[1][start:stop]
+        m = stop - start
+        nr = m * k
+        org = np.empty((nr, 3), np.float32)
+        dirs = np.empty((nr, 3), np.float32)
+        tfar = np.empty(nr, np.float32)
+        weight = np.empty(nr)
+        _make_rays(pi, pj, k, self.seed, self.g["corners"], self.g["normal"], _ALPHA,
+                   float(rs.eps), org, dirs, tfar, weight)
+        blocked = rs.occluded32(org, dirs, tfar)
+        return _visibility(m, k, weight, blocked)
+
+    def apply_visibility(self, data: np.ndarray, start: int, stop: int, vis: np.ndarray) -> None:
+        """Scale both entries (i, j) and (j, i) of ray pairs ``start:stop`` by ``vis``."""
+        self.ray_pairs()
+        data[self._pairs[2][start:stop]] *= vis
+        data[self._pairs[3][start:stop]] *= vis
+
+    def finish(self, data: np.ndarray) -> sp.csr_matrix:
+        """The matrix from all entries' values: CSR float32, sorted, no explicit zeros."""
+        n = self.shape[0]
+        out = sp.csr_matrix((data.astype(np.float32), self.indices.astype(np.int32),
+                             self.indptr), shape=(n, n))
+        out.eliminate_zeros()
+        out.has_sorted_indices = True
+        return out

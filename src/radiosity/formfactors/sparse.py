@@ -121,6 +121,39 @@ class CSRBuilder:
         self._rows += k
         self._nnz = need
 
+    def append_sparse(self, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> None:
+        """Add the next ``k`` rows given in CSR form (a block computed elsewhere).
+
+        Parameters
+        ----------
+        indptr : (k + 1,) int array
+            Offsets of each row's entries in ``indices`` and ``data``, from 0.
+        indices : (nnz,) int array
+            Column of each entry, sorted within each row.
+        data : (nnz,) float array
+            Values; rounded to the builder's dtype.
+        """
+        indptr = np.asarray(indptr, dtype=np.int64)
+        k, nnz = len(indptr) - 1, int(indptr[-1])
+        if k < 0 or indptr[0] != 0 or len(indices) != nnz or len(data) != nnz:
+            raise ValueError("indptr must start at 0 and end at len(indices) == len(data)")
+        if self._rows + k > self.shape[0]:
+            raise ValueError(f"{self._rows + k} rows appended to a matrix of {self.shape[0]}")
+        need = self._nnz + nnz
+        if self._capacity is None:
+            self._capacity = int(nnz / max(k, 1) * self.shape[0] * 1.1) + 1024
+            self._indices = np.empty(max(self._capacity, need), np.int32)
+            self._data = np.empty(len(self._indices), self._data.dtype)
+        elif need > len(self._data):
+            grow = max(need, int(len(self._data) * _GROWTH))
+            self._indices = _grow(self._indices, grow)
+            self._data = _grow(self._data, grow)
+        self._indices[self._nnz:need] = indices
+        self._data[self._nnz:need] = data
+        self._indptr[self._rows + 1:self._rows + k + 1] = self._nnz + indptr[1:]
+        self._rows += k
+        self._nnz = need
+
     def tocsr(self) -> sp.csr_matrix:
         """The matrix: ``(n_rows, n_cols)`` CSR, sorted indices, no explicit zeros.
 
