@@ -31,7 +31,7 @@ METHODS = ("hemicube", "raycast", "exact", "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
-                 reciprocity: str | None = None):
+                 reciprocity: str | None = None, cluster=None):
     """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
 
     Parameters
@@ -45,6 +45,10 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         Called with the number of rows finished.
     reciprocity : {None, "average", "upper"}
         Make the result reciprocal afterwards (see :mod:`.reciprocity`).
+    cluster : int or str or distributed.Client, optional
+        Compute the rows in blocks on a Dask cluster (:mod:`.distributed`): N
+        local worker processes, a scheduler address, or a Client. The same
+        matrix, bit for bit. None: this process only, and Dask is not imported.
 
     Returns
     -------
@@ -53,7 +57,12 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         that arrives at patch j; rows of a closed scene sum to 1.
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
-    if method == "hemicube":
+    if cluster is not None and method in ("hemicube", "raycast", "exact"):
+        from .distributed import connect, distributed_form_factors
+        with connect(cluster) as client:
+            F = distributed_form_factors(mesh, method, client, resolution=resolution,
+                                         progress=progress)
+    elif method == "hemicube":
         F = hemicube_form_factors(mesh, resolution, progress=progress)
     elif method == "raycast":
         from .raycast import raycast_form_factors
