@@ -5,7 +5,7 @@ A :class:`Settings` is made of five groups, in the order the stages run:
 - ``settings.mesh`` (:class:`MeshOptions`): max_edge, patches, element_split,
   discontinuities, two_sided;
 - ``settings.form_factors`` (:class:`FormFactorOptions`): method, resolution,
-  reciprocity, matrix_free, and for ``method="hierarchical"`` epsilon,
+  reciprocity, matrix_free, cluster, and for ``method="hierarchical"`` epsilon,
   min_area, link_rays, passes, max_links;
 - ``settings.solve`` (:class:`SolveOptions`): solver, tol, max_iterations;
 - ``settings.refine`` (:class:`RefineOptions`): adaptive, threshold,
@@ -36,6 +36,7 @@ import dataclasses
 import difflib
 import math
 import os
+import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, get_args
@@ -351,6 +352,39 @@ def parse_two_sided(value) -> bool | tuple[str, ...] | None:
     return tuple(dict.fromkeys(names))
 
 
+#: Most local worker processes ``cluster=N`` starts.
+MAX_LOCAL_WORKERS = 512
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+                      r":(\d{1,5})$|^inproc://\S+$")
+
+
+def cluster_problem(value) -> str | None:
+    """What is wrong with a ``cluster`` value (None: nothing), without importing Dask.
+
+    Accepted: None, a whole number of local workers in 1..MAX_LOCAL_WORKERS, a
+    scheduler address ``[tcp://]HOST:PORT``, a ``distributed.Client``, or a
+    cluster object (anything with a ``scheduler_address``).
+    """
+    if value is None:
+        return None
+    what = ("cluster must be a number of local workers (1..%d), a scheduler address like "
+            "tcp://HOST:PORT, or a dask.distributed Client" % MAX_LOCAL_WORKERS)
+    if isinstance(value, (bool, float)):
+        return f"{what}, got {value!r}"
+    if _is_int(value):
+        return None if 1 <= value <= MAX_LOCAL_WORKERS else f"{what}, got {value!r}"
+    if isinstance(value, str):
+        m = _ADDRESS.match(value.strip())
+        if m and (m.group(1) is None or 0 < int(m.group(1)) < 65536):
+            return None
+        return f"{what}, got {value!r}"
+    kind = type(value)
+    if (kind.__module__.split(".")[0] == "distributed" and kind.__name__ == "Client") \
+            or hasattr(value, "scheduler_address"):
+        return None
+    return f"{what}, got a {kind.__name__} object"
+
+
 @dataclass(frozen=True)
 class FormFactorOptions(_Options):
     """How the form factors are computed (:mod:`radiosity.formfactors`).
@@ -391,6 +425,14 @@ class FormFactorOptions(_Options):
     max_links : int, optional
         Link budget, >= 1: refinement stops there (and says so). None: what
         the memory available holds (:func:`radiosity.budget.default_max_links`).
+    cluster : int or str or distributed.Client, optional
+        Compute the matrix's rows on a Dask cluster (:mod:`radiosity.formfactors.distributed`,
+        hemicube, raycast and exact; the same matrix bit for bit): a whole
+        number N >= 1 starts a local cluster of N worker processes for the run,
+        a string is the address of a running scheduler (``tcp://HOST:PORT``),
+        a ``dask.distributed.Client`` (or a cluster object with a
+        ``scheduler_address``) is used as it is. None: this process only, and
+        Dask is not imported.
     """
 
     method: FormFactorMethod | None = None
@@ -402,6 +444,7 @@ class FormFactorOptions(_Options):
     link_rays: int = 4
     passes: int = 3
     max_links: int | None = None
+    cluster: object = None
 
     def _check(self, c):
         from .formfactors import hemicube_resolution
@@ -420,6 +463,20 @@ class FormFactorOptions(_Options):
         c.integer("link_rays", 1, MAX_LINK_RAYS)
         c.integer("passes", 1, MAX_PASSES)
         c.integer("max_links", 1, optional=True)
+        problem = cluster_problem(self.cluster)
+        if problem:
+            c.problems.append(problem)
+        elif self.cluster is not None:
+            if isinstance(self.cluster, str):
+                c.set("cluster", self.cluster.strip())
+            elif _is_int(self.cluster):
+                c.set("cluster", int(self.cluster))
+            if self.method == "hierarchical":
+                c.problems.append("cluster does not apply with method 'hierarchical' (its links "
+                                  "are refined in this process): use hemicube, raycast or exact")
+            if self.matrix_free is True:
+                c.problems.append("cluster does not apply with matrix_free (rows on demand "
+                                  "are computed in this process, one per shot)")
         if self.method == "hierarchical" and self.reciprocity is not None:
             c.problems.append("reciprocity does not apply with method 'hierarchical' (it "
                               "stores links, not a form factor matrix)")
@@ -626,8 +683,8 @@ class Settings:
         ``max_edge``, ``patches``, ``element_split``, ``discontinuities``,
         ``two_sided``.
     form_factors : FormFactorOptions, optional
-        ``method``, ``resolution``, ``reciprocity``, ``matrix_free``;
-        hierarchical: ``epsilon``, ``min_area``, ``link_rays``, ``passes``,
+        ``method``, ``resolution``, ``reciprocity``, ``matrix_free``,
+        ``cluster``; hierarchical: ``epsilon``, ``min_area``, ``link_rays``, ``passes``,
         ``max_links``.
     solve : SolveOptions, optional
         ``solver``, ``tol``, ``max_iterations``.

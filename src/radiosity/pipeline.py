@@ -234,7 +234,7 @@ def choose_method(scene: Scene, settings: Settings) -> Settings:
     :data:`AUTO_HIERARCHICAL_POLYGONS` polygons, unless an option only the
     matrix methods take is set (a patch count or edge, element splits, a
     hemicube resolution, reciprocity, matrix-free, adaptive refinement,
-    discontinuity lines asked for) or the scene has a sky (which hierarchical
+    discontinuity lines asked for, a cluster) or the scene has a sky (which hierarchical
     does not take); else ``"hemicube"``, the lecture's method.
     """
     ff, mo = settings.form_factors, settings.mesh
@@ -243,7 +243,8 @@ def choose_method(scene: Scene, settings: Settings) -> Settings:
     matrix_options = (mo.patches is not None or mo.max_edge is not None
                       or mo.element_split != 1 or mo.discontinuities is True
                       or ff.resolution is not None or ff.reciprocity is not None
-                      or ff.matrix_free or settings.refine.adaptive is not None)
+                      or ff.matrix_free or settings.refine.adaptive is not None
+                      or ff.cluster is not None)
     big = sum(s.n_faces for s in scene.surfaces) > AUTO_HIERARCHICAL_POLYGONS
     hierarchical = big and not matrix_options and getattr(scene, "sky", None) is None
     return settings.replace(method="hierarchical" if hierarchical else "hemicube")
@@ -390,7 +391,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             notify("form_factors", total=mesh.n_patches)
             F = form_factors(mesh, ff.method, resolution=resolution,
                              progress=lambda k: notify("form_factors", advance=k),
-                             reciprocity=ff.reciprocity)
+                             reciprocity=ff.reciprocity, cluster=ff.cluster)
     options = {}
     callback = None
     if settings.render.progress_frames is not None:
