@@ -144,6 +144,34 @@ def _user_errors():
         warnings.showwarning = old
 
 
+def cluster_option(workers: Optional[int], scheduler: Optional[str]):
+    """The ``cluster`` of ``--workers`` / ``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``).
+
+    None when neither is given and the variable is unset or empty: then
+    nothing of Dask is imported. Both given: an OptionsError (exit 2).
+    """
+    if workers is not None and scheduler is not None:
+        raise OptionsError("give either --workers or --scheduler, not both")
+    if workers is not None:
+        return workers
+    if scheduler is None:
+        scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if scheduler is not None:
+        from .options import cluster_problem
+        if cluster_problem(scheduler) is not None or _is_number_text(scheduler):
+            raise OptionsError(f"--scheduler must be an address like tcp://HOST:PORT, "
+                               f"got {scheduler!r}")
+    return scheduler
+
+
+def _is_number_text(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _vec3(text: Optional[str], name: str):
     if text is None:
         return None
@@ -483,6 +511,8 @@ def render(
     light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light (repeatable): point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I, I in W/sr (one number or r,g,b), cone half-angles in degrees."),
     sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
     sky: Optional[str] = typer.Option(None, "--sky", help="Light through the openings by a sky (+y up): uniform:L, overcast:Lz or clear:azimuth,elevation:Lz, radiance in W/(sr m^2) or E=Eh the horizontal irradiance in W/m^2; then optional :sun=E :ground=rho :rays=N (per element)."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Light SCENE by radiosity and render it to an image."""
@@ -503,7 +533,7 @@ def render(
                             specular=not no_specular, seed=seed,
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements,
-                            two_sided=two_sided)
+                            two_sided=two_sided, cluster=cluster_option(workers, scheduler))
         added = parse_lights(light, sun, sky)
         if sky is not None and settings.form_factors.method == "hierarchical":
             from .sky import SKY_HIERARCHICAL_REFUSAL
@@ -673,6 +703,8 @@ def viewfactors(
     patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
     two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
 ):
     """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
@@ -686,7 +718,7 @@ def viewfactors(
         # every option and output before the scene is read
         checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
                            resolution=resolution, reciprocity=_value(reciprocity),
-                           two_sided=two_sided)
+                           two_sided=two_sided, cluster=cluster_option(workers, scheduler))
         mo, ff = checked.mesh, checked.form_factors
         if ff.method == "hierarchical":
             raise OptionsError("--method hierarchical has no patch-to-patch matrix: use "
@@ -729,7 +761,7 @@ def viewfactors(
             try:
                 F = form_factors(mesh, method, resolution=resolution,
                                  progress=lambda k: progress("form_factors", advance=k),
-                                 reciprocity=ff.reciprocity)
+                                 reciprocity=ff.reciprocity, cluster=ff.cluster)
             except MemoryError:
                 raise OutOfMemory(f"out of memory computing the form factors of "
                                   f"{mesh.n_patches} patches: use fewer patches (--patches)"
@@ -771,6 +803,8 @@ def thermal(
     max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
     ambient_temperature: Optional[float] = typer.Option(None, "--ambient-temperature", help="Black surroundings beyond the openings, K (needed for an open scene)."),
     allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
 ):
     """Net radiative heat exchange between grey diffuse surfaces of SCENE.
 
@@ -802,6 +836,7 @@ def thermal(
         if Path(surfaces).resolve() == output.resolve():
             raise OptionsError(f"-o/--output {output}: the same file as --surfaces")
         specs = read_spec(surfaces, OptionsError)
+        cluster = cluster_option(workers, scheduler)
 
         from .formfactors import form_factors
         from .io.atomic import atomic_write_text
@@ -811,7 +846,7 @@ def thermal(
         check_not_read([("-o/--output", output)], sc)
         check_spec(specs, [s.name for s in sc.surfaces], OptionsError, str(surfaces))
         mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
-        F = form_factors(mesh, method)
+        F = form_factors(mesh, method, cluster=cluster)
         r = solve_thermal(mesh, F, specs, ambient_temperature=ambient_temperature)
         buf = _io.StringIO()
         w = csv.writer(buf)
