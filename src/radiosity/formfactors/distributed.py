@@ -279,7 +279,8 @@ def distributed_form_factors(mesh, method: str, client, *, resolution: int | Non
         params = (hemicube_resolution(resolution, n), int(seed))
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
     try:
-        [data] = client.scatter([arrays], broadcast=True, hash=True)
+        # a fresh key per job: a hashed one can meet its own release from the last job
+        [data] = client.scatter([arrays], broadcast=True, hash=False)
     except (OSError, TimeoutError) as e:
         raise ClusterError(f"lost the Dask cluster while sending the mesh ({_reason(e)})"
                            ) from None
