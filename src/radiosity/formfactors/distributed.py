@@ -229,6 +229,11 @@ def _gather_in_order(distributed, futures, blocks, on_result, progress):
                 nxt += 1
             if progress is not None:
                 progress(blocks[i][1] - blocks[i][0])
+    except distributed.KilledWorker as e:
+        # the scheduler gives up on a task that was running on several workers as they died
+        raise ClusterError(f"the workers running one form factor task died too often (out of "
+                           f"memory? more workers, or fewer rows per task) ({_reason(e)})"
+                           ) from None
     except (distributed.client.FutureCancelledError, OSError, TimeoutError) as e:
         raise ClusterError(f"lost the Dask cluster during the form factors ({_reason(e)})"
                            ) from None
