@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "radiosity"
 # The data flow, first to last. A room may import rooms above it, never below.
 ORDER = [
     "errors", "jit", "geometry", "lights", "sky", "texture", "scene", "io", "rays", "meshing", "formfactors", "solvers",
-    "refine", "shading", "raster", "budget", "options", "pipeline", "outputs", "viewer", "cli",
+    "refine", "shading", "raster", "budget", "options", "pipeline", "outputs", "batch", "viewer", "cli",
     "__main__",
 ]
 

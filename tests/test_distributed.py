@@ -164,6 +164,54 @@ def test_an_unreachable_scheduler_is_one_cluster_error(monkeypatch):
     assert "\n" not in str(e.value)
 
 
+JOBS = """
+[defaults]
+patches = 60
+resolution = 8
+spp = 1
+width = 16
+height = 16
+
+[[job]]
+name = "gs"
+scene = "cornell-box"
+
+[[job]]
+name = "progressive"
+scene = "cornell-box"
+solver = "progressive"
+"""
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[[job]]\nscene = 'cornell-box'\nspp = 0\n", "job 'job-1': spp"),
+    ("[[job]]\nname = 'a/b'\nscene = 'cornell-box'\n", "plain folder name"),
+    ("[[job]]\nname = 'a'\nscene = 'cornell-box'\n[[job]]\nname = 'a'\nscene = 'x'\n",
+     "used twice"),
+    ("[[job]]\npatches = 10\n", "needs scene"),
+    ("[defaults]\npatches = 10\n", "no jobs"),
+    ("[[job]\n", "not valid TOML"),
+])
+def test_a_jobs_file_that_cannot_run_is_refused_whole(tmp_path, text, match):
+    from radiosity.batch import read_jobs
+    (tmp_path / "jobs.toml").write_text(text)
+    with pytest.raises(OptionsError, match=match):
+        read_jobs(tmp_path / "jobs.toml")
+
+
+def test_a_batch_on_the_cluster_writes_what_it_writes_alone(client, tmp_path):
+    from radiosity.batch import read_jobs, run_batch
+    (tmp_path / "jobs.toml").write_text(JOBS)
+    jobs = read_jobs(tmp_path / "jobs.toml")
+    alone = run_batch(jobs, tmp_path / "alone")
+    there = run_batch(jobs, tmp_path / "there", cluster=client)
+    assert [p.name for p in there] == ["gs", "progressive"]
+    for a, b in zip(alone, there):
+        assert (a / "image.png").read_bytes() == (b / "image.png").read_bytes()
+        sa, sb = (json.loads((p / "stats.json").read_text()) for p in (a, b))
+        assert sa["surfaces"] == sb["surfaces"] and sa["iterations"] == sb["iterations"]
+
+
 def test_a_killed_worker_costs_a_retry_and_the_matrix_is_the_same(client, mesh):
     """Kept last of the module's cluster tests: the nanny restarts the worker it loses."""
     from radiosity.formfactors import form_factors

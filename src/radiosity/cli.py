@@ -867,6 +867,28 @@ def thermal(
 
 
 @app.command()
+def batch(
+    jobs: Path = typer.Argument(..., help="A TOML jobs file: optional [defaults], then one [[job]] table per run with name, scene and any render setting (docs/distributed.md#batches)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Folder of the results, NAME/image.png and NAME/stats.json per job (default: the jobs file's path without .toml)."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Run the jobs on a local Dask cluster of N worker processes, one job a task (needs the dask extra)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Run the jobs on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Run every job of a TOML jobs file, each into its own result folder."""
+    with _user_errors():
+        from .batch import read_jobs, run_batch
+
+        cluster = cluster_option(workers, scheduler)
+        todo = read_jobs(jobs)
+        out = output if output is not None else jobs.with_suffix("")
+        if out.exists() and not out.is_dir():
+            raise OptionsError(f"-o/--output {out}: exists and is not a folder")
+        with _progress_for(quiet) as progress:
+            folders = run_batch(todo, out, cluster=cluster, progress=progress)
+        typer.echo(f"wrote {len(folders)} job folders under {out}", err=True)
+
+
+@app.command()
 def view(
     model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
                                  ".gltf with embedded buffers."),

@@ -37,7 +37,7 @@ import time
 import types
 from pathlib import Path
 
-__all__ = ["njit", "source_key", "cache_dir"]
+__all__ = ["njit", "source_key", "cache_dir", "set_threads"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 #: Key directories kept besides the current one (other checkouts, recent edits),
@@ -177,3 +177,16 @@ def njit(*args, cache: bool = True, **options):
     if args:
         raise TypeError("radiosity.jit.njit takes no signatures: kernels compile lazily")
     return decorate
+
+
+def set_threads(n: int | None) -> None:
+    """Run the calling thread's parallel kernels on ``n`` numba threads (None: leave it).
+
+    At most numba's pool (``NUMBA_NUM_THREADS``, all cores by default). A Dask
+    worker of a local cluster calls it so that N workers share the cores
+    rather than each taking them all. Kept here so that the modules calling it
+    need not import numba (which would make them part of :func:`source_key`).
+    """
+    if n:
+        import numba
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))

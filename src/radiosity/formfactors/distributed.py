@@ -38,6 +38,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from ..errors import RadiosityError
+from ..jit import set_threads
 from .sparse import CSRBuilder
 
 __all__ = ["ClusterError", "connect", "distributed_form_factors", "DISTRIBUTED_METHODS",
@@ -179,15 +180,9 @@ def _engine(key, arrays, method: str, params: tuple):
     return eng
 
 
-def _threads(threads):
-    if threads:
-        import numba
-        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
-
-
 def _row_block(arrays, key, method, params, start, stop, threads=None):
     """Rows ``start:stop`` of F: ``(indptr, indices, data)`` of that block, CSR float32."""
-    _threads(threads)
+    set_threads(threads)
     eng = _engine(key, arrays, method, params)
     if method == "exact":
         return eng.block(start, stop)
@@ -201,7 +196,7 @@ def _row_block(arrays, key, method, params, start, stop, threads=None):
 
 def _visibility_block(arrays, key, params, start, stop, threads=None):
     """Visibility of the exact method's ray pairs ``start:stop`` (float64)."""
-    _threads(threads)
+    set_threads(threads)
     return _engine(key, arrays, "exact", params).visibility(start, stop)
 
 
