@@ -38,6 +38,7 @@ def _same_csr(a, b) -> None:
 
 # ------------------------------------------------------------------ no cluster, no Dask
 
+@pytest.mark.slow
 def test_a_run_without_a_cluster_imports_no_dask():
     code = ("import sys, radiosity\n"
             "from radiosity.pipeline import default_camera\n"
@@ -199,6 +200,7 @@ def test_a_jobs_file_that_cannot_run_is_refused_whole(tmp_path, text, match):
         read_jobs(tmp_path / "jobs.toml")
 
 
+@pytest.mark.slow
 def test_a_batch_on_the_cluster_writes_what_it_writes_alone(client, tmp_path):
     from radiosity.batch import read_jobs, run_batch
     (tmp_path / "jobs.toml").write_text(JOBS)
@@ -212,6 +214,7 @@ def test_a_batch_on_the_cluster_writes_what_it_writes_alone(client, tmp_path):
         assert sa["surfaces"] == sb["surfaces"] and sa["iterations"] == sb["iterations"]
 
 
+@pytest.mark.slow
 def test_a_killed_worker_costs_a_retry_and_the_matrix_is_the_same(client, mesh):
     """Kept last of the module's cluster tests: the nanny restarts the worker it loses."""
     from radiosity.formfactors import form_factors

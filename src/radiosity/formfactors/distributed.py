@@ -30,6 +30,7 @@ module that imports Dask.
 from __future__ import annotations
 
 import logging
+import numbers
 import os
 import pickle
 from collections import OrderedDict
@@ -97,14 +98,17 @@ def connect(cluster):
     if isinstance(cluster, distributed.Client):
         yield cluster
         return
-    local = None
-    if isinstance(cluster, int) and not isinstance(cluster, bool):
-        local = distributed.LocalCluster(
-            n_workers=cluster, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.ERROR)
+    local = threads = None
+    if isinstance(cluster, numbers.Integral) and not isinstance(cluster, bool):
+        where = f"a local cluster of {int(cluster)} workers"
+        try:
+            local = distributed.LocalCluster(
+                n_workers=int(cluster), threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR)
+        except Exception as e:   # noqa: BLE001 - ports, processes, memory: one line whatever
+            raise ClusterError(f"cannot start {where} ({_reason(e)})") from None
         # each worker's numba kernels get their share of the cores, not all of them
-        local.radiosity_threads = local_threads(cluster)
-        where = f"a local cluster of {cluster} workers"
+        threads = local_threads(int(cluster))
         target = local
     else:
         target = getattr(cluster, "scheduler_address", cluster)
@@ -112,7 +116,7 @@ def connect(cluster):
     try:
         client = distributed.Client(target, timeout=f"{CONNECT_TIMEOUT_S}s",
                                     set_as_default=False)
-        client.radiosity_threads = getattr(local, "radiosity_threads", None)
+        client.radiosity_threads = threads
     except (OSError, TimeoutError) as e:
         if local is not None:
             local.close()
