@@ -258,7 +258,7 @@ def distributed_form_factors(mesh, method: str, client, *, resolution: int | Non
         visibility rays), as in the single-process functions.
     progress : callable, optional
         Called with the rows of each block as its task finishes, anywhere on
-        the cluster (exact: then once more per block of visibility pairs, with 0).
+        the cluster (exact: the rows of its unoccluded factors; its visibility rays follow).
     block_rows : int, optional
         Rows per task; default about eight tasks per worker (32..2048 rows).
     stats : dict, optional
