@@ -514,6 +514,8 @@ def render(
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
+    light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
     """Light SCENE by radiosity and render it to an image."""
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
@@ -546,6 +548,7 @@ def render(
                       lightmap_resolution=lightmap_resolution, export_exposure=export_exposure,
                       progress_frames=settings.render.progress_frames, scene=scene,
                       lightmap_quantity=lightmap_quantity)
+        groups = _basis_options(settings, save_result, light_groups, output, scene)
 
         from .pipeline import camera_for, display_exposure, render_result, solve_scene
         from .raster.image import write_image
@@ -566,8 +569,12 @@ def render(
         method = "hierarchical" if settings.form_factors.method == "hierarchical" \
             else settings.solve.solver
         with _progress_for(quiet, method) as progress:
-            result = solve_scene(sc, settings, progress)
-            image = render_result(result, settings)
+            if save_result is None:
+                result = solve_scene(sc, settings, progress)
+                image = render_result(result, settings)
+            else:
+                basis = _solve_basis(sc, settings, groups, progress, save_result)
+                result, image = basis.result, basis.result.image
         ro = settings.render
         png = output.suffix.lower() == ".png"
         stops, whose = display_exposure(sc, image, settings) if png else (0.0, "")
@@ -589,6 +596,8 @@ def render(
             stop += f" <= tol {tol:.2g}" if reached else f", not converged (tol {tol:.2g})"
         elif not reached:
             stop += ", not converged"
+        if getattr(sol, "gather_sweeps", 0):
+            stop += f", then {sol.gather_sweeps} gathering sweeps"
         shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
         typer.echo(f"wrote {output} ({camera.width}x{camera.height}, {result.mesh.n_patches} patches, "
                    f"{sol.iterations} iterations, {stop}{shown}, "
@@ -668,14 +677,8 @@ def info(
         con.print(f"facing away: {away_camera} of {n_faces} polygons from the camera, "
                   f"{away_centre} from the centre of the bounds (lit on their "
                   "counter-clockwise side)", markup=False)
-        try:
-            from .pipeline import back_face_fraction, camera_for
-            seen = back_face_fraction(sc, mesh, camera_for(sc))
-            con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
-                      markup=False)
-        except (ValueError, ImportError):          # no cells, or no ray tracer: no check
-            pass
-        from .pipeline import framed_camera
+        from .pipeline import back_face_fraction, framed_camera
+        # framing traces the scene: once, for both the camera line and the back-face check
         if sc.camera:
             c, whose = sc.camera, "the file's" if sc.source_files else "the scene's"
         else:
@@ -684,6 +687,12 @@ def info(
                      if how == "inside" else
                      "chosen (none in the file): from outside, the side that shows the most "
                      "front faces")
+        try:
+            seen = back_face_fraction(sc, mesh, c)
+            con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
+                      markup=False)
+        except (ValueError, ImportError):          # no cells, or no ray tracer: no check
+            pass
         con.print(f"camera: {whose}; position {_fmt(c.position)}, look-at {_fmt(c.look_at)}, "
                   f"up {_fmt(c.up)}, fov {c.fov:.4g} deg, {c.width}x{c.height}")
         con.print("exposure (PNG): " + (f"{sc.exposure:+g} stops (the scene's)"
@@ -889,6 +898,108 @@ def batch(
 
 
 @app.command()
+def photometry(
+    scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file, in metres."),
+    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m. Photometric outputs need metres."),
+    work_plane: Optional[float] = typer.Option(None, "--work-plane", help="Height of the work plane above the lowest floor, m (> 0)."),
+    spacing: Optional[float] = typer.Option(None, "--spacing", help="Work plane: largest grid spacing, m (default EN 12464-1's 0.2*5^log10(d))."),
+    work_plane_surface: Optional[str] = typer.Option(None, "--work-plane-surface", help="Sample the work plane over this surface's top (a desk) instead of the floor; --work-plane is then the height above it (default 0)."),
+    border: Optional[float] = typer.Option(None, "--border", help="Work plane: band along the edges left out, m (>= 0; default 0.5 over the floor, 0 over a surface)."),
+    work_plane_csv: Optional[Path] = typer.Option(None, "--work-plane-csv", help="Write the work plane's points, lux and W/m^2 as CSV."),
+    false_colour: Optional[Path] = typer.Option(None, "--false-colour", help="Write the work plane as a false-colour PNG with scale, iso-lines and figures."),
+    surfaces_csv: Optional[Path] = typer.Option(None, "--surfaces", help="Write each surface's luminance (cd/m^2) and illuminance (lux) as CSV."),
+    luminance: Optional[Path] = typer.Option(None, "--luminance", help="Render the view and write its luminance as a false-colour PNG (log scale)."),
+    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
+    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
+    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+):
+    """Photometric outputs of SCENE: a work plane's illuminance (average, minimum,
+    uniformity), per-surface lux and cd/m^2, false-colour pictures.
+
+    Luminous efficacy 683 lm/W with the Rec. 709 weighting Y = 0.2126 R + 0.7152 G
+    + 0.0722 B of the RGB channels, each taken as radiometric W (docs/photometry.md).
+    """
+    with _user_errors():
+        import math
+
+        from .options import Settings
+        from .scene import LENGTH_UNITS
+
+        # every option and output before the scene is read
+        if units is not None and units not in LENGTH_UNITS:
+            raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+        if work_plane is None and work_plane_surface is not None:
+            work_plane = 0.0
+        if work_plane is not None and not (math.isfinite(work_plane) and (
+                work_plane > 0 or (work_plane == 0 and work_plane_surface is not None))):
+            raise OptionsError(f"--work-plane must be a height > 0 m (>= 0 over a "
+                               f"--work-plane-surface), got {work_plane}")
+        if spacing is not None and not (math.isfinite(spacing) and spacing > 0):
+            raise OptionsError(f"--spacing must be > 0 m, got {spacing}")
+        if border is not None and not (math.isfinite(border) and border >= 0):
+            raise OptionsError(f"--border must be >= 0 m, got {border}")
+        if work_plane is None and (work_plane_csv or false_colour):
+            raise OptionsError("--work-plane-csv and --false-colour need --work-plane HEIGHT")
+        files = [(label, Path(p)) for label, p in (("--work-plane-csv", work_plane_csv),
+                                                     ("--false-colour", false_colour),
+                                                     ("--surfaces", surfaces_csv),
+                                                     ("--luminance", luminance)) if p is not None]
+        if not files and work_plane is None:
+            raise OptionsError("nothing to do: give --work-plane HEIGHT, --surfaces CSV or "
+                               "--luminance PNG")
+        for label, path in files:
+            want = ".png" if label in ("--false-colour", "--luminance") else ".csv"
+            if path.suffix.lower() != want:
+                raise OptionsError(f"{label} {path}: must be a {want} file")
+            _check_file(label, path)
+        if len({p.resolve() for _, p in files}) != len(files):
+            raise OptionsError("two outputs are the same file")
+        check_not_input(files, scene)
+        settings = Settings(patches=patches, max_edge=max_edge)
+        added = parse_lights(light, sun, None)
+
+        from . import photometry as ph
+        from .io.images import write_pixels
+        from .pipeline import render_result, solve_scene
+
+        sc = _load(scene, allow_outside_files)
+        check_not_read(files, sc)
+        if units is not None:
+            if sc.units is not None and sc.units != units:
+                raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
+            sc.units = units
+        ph.check_metres(sc)
+        sc.lights = (*sc.lights, *added)
+        if work_plane is not None:      # the grid's own refusals, before the solve
+            ph.work_plane_grid(sc, work_plane, spacing=spacing, border=border,
+                               surface=work_plane_surface)
+        with _progress_for(quiet) as progress:
+            result = solve_scene(sc, settings, progress)
+        if work_plane is not None:
+            wp = ph.work_plane(result, work_plane, spacing=spacing, border=border,
+                               surface=work_plane_surface)
+            s = wp.summary()
+            on = f" above '{work_plane_surface}'" if work_plane_surface else ""
+            typer.echo(f"work plane {work_plane:g} m{on} ({s['points']} points, {s['grid'][0]}x"
+                       f"{s['grid'][1]} grid): E_avg {s['average_lx']:.1f} lx, E_min "
+                       f"{s['minimum_lx']:.1f} lx, E_max {s['maximum_lx']:.1f} lx, "
+                       f"Uo {s['uniformity_min_avg']:.3f}, E_min/E_max {s['min_max']:.3f}")
+            if work_plane_csv is not None:
+                wp.write_csv(work_plane_csv)
+            if false_colour is not None:
+                write_pixels(false_colour, wp.picture())
+        if surfaces_csv is not None:
+            ph.write_surface_csv(surfaces_csv, result)
+        if luminance is not None:
+            write_pixels(luminance, ph.luminance_picture(render_result(result, settings)))
+        if files:
+            typer.echo("wrote " + ", ".join(str(p) for _, p in files), err=True)
+
+
+@app.command()
 def view(
     model: Path = typer.Argument(..., help="A .glb written by `radiosity render --export`, or a "
                                  ".gltf with embedded buffers."),
@@ -911,6 +1022,139 @@ def view(
                           echo=lambda line: console.print(line, markup=False, soft_wrap=True))
         except KeyboardInterrupt:
             pass
+
+
+# ------------------------------------------------------------------ relighting
+
+
+def _basis_options(settings, save_result, light_groups, output, scene):
+    """``render``'s --save-result and --light-groups, checked before the scene is read."""
+    if save_result is None:
+        if light_groups:
+            raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
+                               "what the saved basis holds)")
+        return None
+    from .relighting import check_basis_settings, parse_group
+
+    _check_file("--save-result", save_result)
+    if save_result.suffix.lower() != ".npz":
+        raise OptionsError(f"--save-result {save_result}: must be a .npz file")
+    if save_result.resolve() == Path(output).resolve():
+        raise OptionsError(f"--save-result {save_result}: the same file as -o/--output")
+    check_not_input([("--save-result", save_result)], scene)
+    check_basis_settings(settings)
+    groups = {}
+    for text in light_groups or ():
+        name, members = parse_group(text)
+        if name in groups:
+            raise OptionsError(f"--light-groups: group '{name}' is given twice")
+        groups[name] = members
+    return groups
+
+
+def _solve_basis(sc, settings, groups, progress, path):
+    from .relighting import save_basis, solve_basis
+
+    basis = solve_basis(sc, settings, groups, progress)
+    save_basis(basis, path)
+    typer.echo(f"wrote {path} (a relighting basis of {len(basis.groups)} light groups: "
+               f"{', '.join(basis.names)})", err=True)
+    return basis
+
+
+@app.command("relight")
+def relight_command(
+    result: Path = typer.Argument(..., help="A basis saved by `radiosity render SCENE --save-result FILE.npz`."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Image to write: .png, .exr or .hdr."),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help="A light group's strength (repeatable): GROUP=S (1: as solved) or GROUP=r,g,b, each >= 0; groups not set keep 1."),
+    list_groups: bool = typer.Option(False, "--list", help="Print the light groups and their emitters, and exit."),
+    export: Optional[Path] = typer.Option(None, "--export", help="Also write the lit mesh (.glb or .gltf) with each group's radiance as a vertex attribute, mixed at --set; `radiosity view` gives a slider per group."),
+    exposure: Optional[str] = typer.Option(None, "--exposure", callback=_exposure, metavar="EV|auto", help="PNG only: exposure in stops, or auto (default: as the solve's run)."),
+    tonemap: Optional[TonemapChoice] = typer.Option(None, "--tonemap", help="Tone curve (PNG only; default: as the solve's run)."),
+    width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width: another camera (re-rasterizes the mixed solution)."),
+    height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height: another camera."),
+    camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z: another camera."),
+    look_at: Optional[str] = typer.Option(None, "--look-at", help="x,y,z: another camera."),
+    up: Optional[str] = typer.Option(None, "--up", help="x,y,z: another camera."),
+    fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees: another camera."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="The scene the basis was solved from: needed for another camera when it has textures, a sky or specular materials."),
+    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="With --scene: let a trusted scene file read files outside its own folder."),
+):
+    """Render a saved basis with any mix of light group strengths, without solving again."""
+    import time
+
+    t0 = time.perf_counter()
+    cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
+                                 _vec3(look_at, "--look-at"), _vec3(up, "--up"))
+    with _user_errors():
+        from .options import camera_problems
+        from .relighting import parse_strength
+
+        strengths = {}
+        for text in set_ or ():
+            name, value = parse_strength(text)
+            if name in strengths:
+                raise OptionsError(f"--set: group '{name}' is given twice")
+            strengths[name] = value
+        given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
+        problems = camera_problems(**given, width=width, height=height)
+        if problems:
+            raise OptionsError(problems)
+        if output is None and export is None and not list_groups:
+            raise OptionsError("give -o/--output IMAGE, --export OUT.glb or --list")
+        check_outputs(output, export=export, scene=scene)
+        for label, path in (("-o/--output", output), ("--export", export)):
+            if path is not None and Path(path).resolve() == Path(result).resolve():
+                raise OptionsError(f"{label} {path}: the same file as the result file")
+        from .relighting import display_stops, load_basis, relight
+
+        basis = load_basis(result)
+        if list_groups:
+            for g in basis.groups:
+                typer.echo(f"{g.name}: {', '.join(g.members)}")
+            if output is None and export is None:
+                return
+        names = basis.names
+        unknown = [n for n in strengths if n not in names]
+        if unknown:
+            raise OptionsError(f"--set {unknown[0]}: no such light group in {result} (its "
+                               f"groups: {', '.join(names)})")
+        camera = None
+        changed = {k: v for k, v in dict(given, width=width, height=height).items()
+                   if v is not None}
+        if changed:
+            from .scene import Camera
+
+            base = basis.camera
+            view = {k: changed.get(k, getattr(base, k))
+                    for k in ("position", "look_at", "up", "fov", "width", "height")}
+            problems = camera_problems(**view)
+            if problems:
+                raise OptionsError(problems)
+            camera = Camera(**view)
+        sc = None if scene is None else _load(scene, allow_outside_files)
+        if sc is not None:
+            check_not_read([(label, Path(p)) for label, p in
+                            (("-o/--output", output), ("--export", export)) if p is not None], sc)
+        if export is not None:
+            from .relighting import export_basis
+
+            export_basis(basis, export, strengths)
+            typer.echo(f"wrote {export} ({len(names)} light groups: {', '.join(names)})",
+                       err=True)
+        if output is None:
+            return
+        image = relight(basis, strengths, camera, scene=sc)
+        from .raster.image import write_image
+
+        curve = _value(tonemap) if tonemap is not None else basis.render_option("tonemap")
+        png = Path(output).suffix.lower() == ".png"
+        stops, whose = display_stops(basis, image, exposure, curve) if png else (0.0, "")
+        write_image(output, image, exposure=stops, tonemap=curve)
+        mix = ", ".join(f"{n}={_fmt(strengths[n]) if n in strengths else 1}" for n in names)
+        shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
+        typer.echo(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, {mix}{shown}, "
+                   f"{time.perf_counter() - t0:.2f} s)", err=True)
 
 
 def _load(scene: str, allow_outside_files: bool):
