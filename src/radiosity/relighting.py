@@ -598,7 +598,7 @@ def _form_factors(scene, mesh, settings, notify, timings):
         notify("form_factors", total=mesh.n_patches)
         return form_factors(mesh, ff.method, resolution=resolution,
                             progress=lambda n: notify("form_factors", advance=n),
-                            reciprocity=ff.reciprocity)
+                            reciprocity=ff.reciprocity, cluster=ff.cluster)
 
 
 def _solve_stacked(F, mesh, emissions, settings, notify, timings) -> np.ndarray:
