@@ -215,7 +215,7 @@ def test_a_batch_on_the_cluster_writes_what_it_writes_alone(client, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_killed_worker_costs_a_retry_and_the_matrix_is_the_same(client, mesh):
+def test_a_worker_killed_after_the_first_task_leaves_the_matrix_unchanged(client, mesh):
     """Kept last of the module's cluster tests: the nanny restarts the worker it loses."""
     from radiosity.formfactors import form_factors
     from radiosity.formfactors.distributed import distributed_form_factors
