@@ -128,6 +128,18 @@ def test_rows_on_two_workers_are_the_single_process_matrix_bit_for_bit(client, m
     assert stats["tasks"] >= -(-mesh.n_patches // 13) and stats["workers"] == 2
 
 
+@pytest.mark.parametrize("method", ["hemicube", "raycast", "exact"])
+def test_rows_through_glass_on_two_workers_are_the_single_process_matrix(client, mesh, method):
+    from radiosity.formfactors import form_factors
+    # the tall block's faces as panes passing half the light
+    names = list(mesh.surface_names)
+    pane = np.isin(mesh.patch_surface, [k for k, n in enumerate(names) if "tall" in n])
+    assert pane.any()
+    t = np.where(pane, 0.5, 0.0)
+    alone = form_factors(mesh, method, resolution=16, transmission=t)
+    _same_csr(form_factors(mesh, method, resolution=16, transmission=t, cluster=client), alone)
+
+
 def test_the_sampled_method_does_not_depend_on_the_partition(client, mesh):
     from radiosity.formfactors.distributed import distributed_form_factors
     a = distributed_form_factors(mesh, "raycast", client, resolution=16, block_rows=7)

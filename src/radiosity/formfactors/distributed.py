@@ -152,9 +152,12 @@ class _Geometry:
         self.n_patches = len(self.patches)
 
 
-def _arrays(mesh) -> dict:
-    return {k: np.ascontiguousarray(getattr(mesh, k))
-            for k in ("vertices", "patches", "patch_normal", "patch_centroid")}
+def _arrays(mesh, transmission=None) -> dict:
+    out = {k: np.ascontiguousarray(getattr(mesh, k))
+           for k in ("vertices", "patches", "patch_normal", "patch_centroid")}
+    # glass rides with the geometry: the engines read it as the single-process methods do
+    out["transmission"] = None if transmission is None else np.asarray(transmission)
+    return out
 
 
 # One worker process, one cache: a job's engine is built by its first task there.
@@ -166,16 +169,16 @@ def _engine(key, arrays, method: str, params: tuple):
     ident = (key, method, params)
     eng = _ENGINES.get(ident)
     if eng is None:
-        geom = _Geometry(arrays)
+        geom, trans = _Geometry(arrays), arrays.get("transmission")
         if method == "hemicube":
             from .hemicube import HemicubeRows
-            eng = HemicubeRows(geom, params[0])
+            eng = HemicubeRows(geom, params[0], transmission=trans)
         elif method == "raycast":
             from .raycast import RaycastRows
-            eng = RaycastRows(geom, params[0], seed=params[1])
+            eng = RaycastRows(geom, params[0], seed=params[1], transmission=trans)
         else:
             from .exact import ExactRows
-            eng = ExactRows(geom, seed=params[0])
+            eng = ExactRows(geom, seed=params[0], transmission=trans)
         _ENGINES[ident] = eng
         while len(_ENGINES) > _KEEP:
             _ENGINES.popitem(last=False)
@@ -243,7 +246,7 @@ def _gather_in_order(distributed, futures, blocks, on_result, progress):
 
 def distributed_form_factors(mesh, method: str, client, *, resolution: int | None = None,
                              seed: int = 0, progress=None, block_rows: int | None = None,
-                             stats: dict | None = None):
+                             stats: dict | None = None, transmission=None):
     """Patch-to-patch form factors of ``mesh`` computed by the workers of ``client``.
 
     Parameters
@@ -261,6 +264,8 @@ def distributed_form_factors(mesh, method: str, client, *, resolution: int | Non
         the cluster (exact: the rows of its unoccluded factors; its visibility rays follow).
     block_rows : int, optional
         Rows per task; default about eight tasks per worker (32..2048 rows).
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch, as the single-process methods take it.
     stats : dict, optional
         Filled with ``tasks``, ``workers``, ``scattered_bytes`` (the geometry,
         sent once to each worker) and ``returned_bytes`` (all results).
@@ -275,7 +280,7 @@ def distributed_form_factors(mesh, method: str, client, *, resolution: int | Non
         raise RadiosityError(f"method {method!r} does not run on a cluster "
                              f"(choose from {', '.join(DISTRIBUTED_METHODS)})")
     n = mesh.n_patches
-    arrays = _arrays(mesh)
+    arrays = _arrays(mesh, transmission)
     if method == "exact":
         params = (int(seed),)
     else:

@@ -46,6 +46,12 @@ Which pairs are evaluated, and which need rays:
   or of j strictly behind its plane. In a convex enclosure (an empty box) or for
   two facing plates no pair needs rays and the result is exact to quadrature.
 
+Glass (``transmission``): a ray that crosses thin panes counts as the
+luminance-weighted product of their transmission instead of 0
+(:meth:`radiosity.rays.RayScene.luminous_transmittance`), so ``V_ij`` becomes
+the kernel-weighted mean transmittance between i and j, and light passes
+windows; a pane itself is a patch like any other (docs/glass.md).
+
 "Strictly" uses a tolerance of ``1e-6`` of the scene's bounding-box diagonal,
 the mesher's planarity tolerance, so nearly coplanar neighbours count as
 coplanar.
@@ -522,6 +528,22 @@ def _visibility(n_pairs, n_rays, weight, blocked):
     return vis
 
 
+@njit(parallel=True)
+def _visibility_through(n_pairs, n_rays, weight, through):
+    """:func:`_visibility` with a fraction of light ``through`` (0..1) per ray."""
+    vis = np.ones(n_pairs)
+    for p in nb.prange(n_pairs):
+        tot = 0.0
+        free = 0.0
+        for k in range(n_rays):
+            w = weight[p * n_rays + k]
+            tot += w
+            free += w * through[p * n_rays + k]
+        if tot > 0.0:
+            vis[p] = free / tot
+    return vis
+
+
 @njit
 def _upper_needing_rays(indptr, indices, need):
     """(i, j, entry of (i, j), entry of (j, i)) for i < j pairs that need rays."""
@@ -564,7 +586,8 @@ def _upper_needing_rays(indptr, indices, need):
 def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 16,
                        seed: int = 0, near: float = 1.0, max_split: int = 8,
                        rtol: float = 1e-5, max_refine: int = 64, cull_rays: bool = True,
-                       ray_scene: RayScene | None = None, progress=None) -> sp.csr_matrix:
+                       ray_scene: RayScene | None = None, progress=None,
+                       transmission=None) -> sp.csr_matrix:
     """Reference patch-to-patch form factors (see the module docstring for the method).
 
     Parameters
@@ -597,6 +620,10 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
     progress : callable, optional
         Called with the number of rows whose unoccluded factors are done, after
         each block of rows; visibility is applied afterwards.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch; rays cross panes (module notes).
+        None or all 0: no glass, bit for bit the result without it. Ignored
+        when ``ray_scene`` is given (which carries its own).
 
     Returns
     -------
@@ -606,7 +633,8 @@ def exact_form_factors(mesh, *, quadrature: int = 4, visibility_samples: int = 1
     """
     rows = ExactRows(mesh, quadrature=quadrature, visibility_samples=visibility_samples,
                      seed=seed, near=near, max_split=max_split, rtol=rtol,
-                     max_refine=max_refine, cull_rays=cull_rays, ray_scene=ray_scene)
+                     max_refine=max_refine, cull_rays=cull_rays, ray_scene=ray_scene,
+                     transmission=transmission)
     n = rows.shape[0]
     data = np.empty(rows.nnz)
     block = max(1, min(n, 256))
@@ -637,7 +665,8 @@ class ExactRows:
     def __init__(self, mesh, *, quadrature: int = 4, visibility_samples: int = 16,
                  seed: int = 0, near: float = 1.0, max_split: int = 8, rtol: float = 1e-5,
                  max_refine: int = 64, cull_rays: bool = True,
-                 ray_scene: RayScene | None = None, visibility: bool = True):
+                 ray_scene: RayScene | None = None, visibility: bool = True,
+                 transmission=None):
         if quadrature < 1:
             raise ValueError("quadrature must be at least 1")
         if visibility_samples < 0:
@@ -671,6 +700,7 @@ class ExactRows:
         self.samples = int(visibility_samples)
         self.pairs_per_chunk = max(1, _RAY_CHUNK // max(1, self.samples))
         self._rs = ray_scene
+        self._transmission = transmission
         self._pairs = None
 
     def block(self, start: int, stop: int) -> np.ndarray:
@@ -697,7 +727,9 @@ class ExactRows:
         """Visibility ``V`` of ray pairs ``start:stop``, (stop - start,) float64 in [0, 1]."""
         self.ray_pairs()
         if self._rs is None:
-            self._rs = RayScene(self.verts, self.cells)
+            from .raycast import _per_channel
+            self._rs = RayScene(self.verts, self.cells,
+                                transmission=_per_channel(self._transmission, self.shape[0]))
         rs, k = self._rs, self.samples
         pi, pj = self._pairs[0][start:stop], self._pairs[1][start:stop]
         m = stop - start
@@ -708,8 +740,9 @@ class ExactRows:
         weight = np.empty(nr)
         _make_rays(pi, pj, k, self.seed, self.g["corners"], self.g["normal"], _ALPHA,
                    float(rs.eps), org, dirs, tfar, weight)
-        blocked = rs.occluded32(org, dirs, tfar)
-        return _visibility(m, k, weight, blocked)
+        if rs.has_glass:
+            return _visibility_through(m, k, weight, rs.luminous_transmittance(org, dirs, tfar))
+        return _visibility(m, k, weight, rs.occluded32(org, dirs, tfar))
 
     def apply_visibility(self, data: np.ndarray, start: int, stop: int, vis: np.ndarray) -> None:
         """Scale both entries (i, j) and (j, i) of ray pairs ``start:stop`` by ``vis``."""

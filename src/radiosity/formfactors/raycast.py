@@ -11,6 +11,14 @@ random angle (``rotate``) and each ray moved to a random point of its pixel
 (``jitter``); both are seeded per patch, so results are deterministic and do
 not depend on chunking. The delta form factor of a jittered pixel is kept: it
 is the pixel's exact integral, and the sample point is uniform in it.
+
+Glass (``transmission``): a ray that meets a pane (either side) gives the pane
+its pixel as any patch, then goes on; each later patch it meets from the front
+receives the pixel's delta form factor times the luminance-weighted
+transmittance of the panes before it (:meth:`radiosity.rays.RayScene.luminous_transmittance`
+of the ray up to ``eps`` short of that patch, the light queries' own walk),
+until a ray meets an opaque patch or has crossed
+:data:`radiosity.rays.MAX_CROSSINGS` panes (docs/glass.md).
 """
 
 from __future__ import annotations
@@ -74,14 +82,20 @@ class RaycastRows:
     rotate, jitter : bool
     seed : int
     ray_scene : RayScene, optional
-        An Embree scene of ``mesh.patches`` to reuse.
+        An Embree scene of ``mesh.patches`` to reuse (it carries its own glass).
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch, as :func:`raycast_form_factors`.
     """
 
     def __init__(self, mesh, resolution: int | None = None, *, rotate: bool = True,
-                 jitter: bool = True, seed: int = 0, ray_scene=None):
+                 jitter: bool = True, seed: int = 0, ray_scene=None, transmission=None):
         from ..rays import RayScene
 
-        self.rs = ray_scene or RayScene(mesh.vertices, mesh.patches)
+        if ray_scene is None:
+            ray_scene = RayScene(mesh.vertices, mesh.patches,
+                                 transmission=_per_channel(transmission, mesh.n_patches))
+        self.rs = ray_scene
+        self.glass = _glass_cells(ray_scene)
         self.n = mesh.n_patches
         self.shape = (self.n, self.n)
         self.resolution = hemicube_resolution(resolution, mesh.n_patches)
@@ -111,17 +125,21 @@ class RaycastRows:
         dirs = np.einsum("spa,sab->spb", local, self.frames[senders])
         dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
         org = np.repeat(self.origins[senders], npix, axis=0)
-        cell, _, front = self.rs.intersect(org, dirs.reshape(-1, 3))
+        cell, t, front = self.rs.intersect(org, dirs.reshape(-1, 3))
         row = np.repeat(np.arange(len(senders)), npix)
         w = np.tile(dff, len(senders))
         ok = (cell >= 0) & front
-        return np.bincount(row[ok] * n + cell[ok], weights=w[ok],
-                           minlength=len(senders) * n).reshape(len(senders), n)
+        dense = np.bincount(row[ok] * n + cell[ok], weights=w[ok],
+                            minlength=len(senders) * n).reshape(len(senders), n)
+        if self.glass is not None:
+            _through_panes(self.rs, self.glass, org, dirs.reshape(-1, 3), cell, t, row, w, dense)
+        return dense
 
 
 def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = True,
                          jitter: bool = True, seed: int = 0, ray_scene=None,
-                         progress=None, chunk_rays: int = 1 << 20) -> sp.csr_matrix:
+                         progress=None, chunk_rays: int = 1 << 20,
+                         transmission=None) -> sp.csr_matrix:
     """Patch-to-patch form factors by tracing one ray per hemicube pixel.
 
     Parameters
@@ -137,13 +155,18 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
         Reuse an existing Embree scene of ``mesh.patches``.
     progress : callable, optional
         Called with the number of rows finished after each chunk.
+    transmission : (P,) or (P, 3) array_like, optional
+        Thin-pane transmission of each patch (per channel: reduced to its
+        luminance-weighted mean); None or all 0: no glass, and the result is
+        bit for bit that of a scene without it. Ignored when ``ray_scene`` is
+        given (which carries its own).
 
     Returns
     -------
     scipy.sparse.csr_matrix, (P, P) float32
     """
     rows = RaycastRows(mesh, resolution, rotate=rotate, jitter=jitter, seed=seed,
-                       ray_scene=ray_scene)
+                       ray_scene=ray_scene, transmission=transmission)
     n = rows.n
     per_chunk = max(1, chunk_rays // len(rows.dff))
     out = CSRBuilder((n, n))
@@ -152,3 +175,41 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
         if progress is not None:
             progress(min(n, start + per_chunk) - start)
     return out.tocsr()
+
+
+def _per_channel(transmission, n):
+    """(n, 3) transmission for a RayScene from (n,) or (n, 3); None without glass."""
+    if transmission is None:
+        return None
+    t = np.asarray(transmission, dtype=np.float64)
+    t = np.repeat(t.reshape(n, 1), 3, axis=1) if t.ndim == 1 else t.reshape(n, 3)
+    return t if np.any(t > 0) else None
+
+
+def _glass_cells(rs):
+    """(N,) bool: the cells of ``rs`` a ray goes on through (T > 0); None without glass."""
+    return rs.glass_cells if rs.has_glass else None
+
+
+def _through_panes(rs, glass, org, dirs, cell, t, row, w, dense):
+    """Add to ``dense`` (senders, P) what the rays in ``(org, dirs)`` deliver past the
+    panes they met first: each next patch met from the front gets the ray's delta form
+    factor ``w`` times the transmittance of the panes before it."""
+    from ..rays import MAX_CROSSINGS
+
+    n = dense.shape[1]
+    live = np.flatnonzero((cell >= 0) & glass[np.maximum(cell, 0)])
+    near = t[live]
+    for _ in range(MAX_CROSSINGS):
+        if len(live) == 0:
+            break
+        # on from eps past the pane: the step the light queries take (a two-sided
+        # pane's back copy, 1e-6 of the extent away, counts T = 1 and is skipped)
+        c, tt, fr = rs.intersect(org[live], dirs[live], near + rs.eps)
+        hit = c >= 0
+        live, c, tt, fr = live[hit], c[hit], tt[hit], fr[hit]
+        through = rs.luminous_transmittance(org[live], dirs[live], np.maximum(tt - rs.eps, 0.0))
+        get = fr & (through > 0)
+        np.add.at(dense.reshape(-1), row[live[get]] * n + c[get], w[live[get]] * through[get])
+        go = glass[c] & (through > 0)
+        live, near = live[go], tt[go]
