@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "radiosity"
 ORDER = [
     "errors", "jit", "geometry", "lights", "sky", "texture", "scene", "io", "rays", "meshing", "formfactors", "solvers",
     "refine", "shading", "raster", "budget", "options", "pipeline", "relighting", "outputs", "photometry",
-    "lighting_design", "viewer", "cli",
+    "lighting_design", "batch", "viewer", "cli",
     "__main__",
 ]
 

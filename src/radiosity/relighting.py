@@ -603,7 +603,7 @@ def _form_factors(scene, mesh, settings, notify, timings):
                 f"patches: {_fewer_patches(mesh, settings)}"):
         notify("form_factors", total=mesh.n_patches * max(tinted, 1))
         kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
-                  progress=lambda n: notify("form_factors", advance=n))
+                  progress=lambda n: notify("form_factors", advance=n), cluster=ff.cluster)
         if tinted:
             from .formfactors import luminance_matrix
             channels = channel_form_factors(mesh, ff.method, trans, **kw)

@@ -34,7 +34,7 @@ METHODS = ("hemicube", "raycast", "exact", "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
-                 reciprocity: str | None = None, transmission=None):
+                 reciprocity: str | None = None, transmission=None, cluster=None):
     """Patch-to-patch form factor matrix of ``mesh`` by ``method``.
 
     Parameters
@@ -52,6 +52,10 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         Thin-pane transmission of each patch (:func:`.direct_light.patch_transmission`):
         light from patch i reaches the patches behind a pane k, times the
         luminance-weighted mean of T_k (docs/glass.md). None or all 0: no glass.
+    cluster : int or str or distributed.Client, optional
+        Compute the rows in blocks on a Dask cluster (:mod:`.distributed`): N
+        local worker processes, a scheduler address, or a Client. The same
+        matrix, bit for bit. None: this process only, and Dask is not imported.
 
     Returns
     -------
@@ -61,7 +65,12 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         to more: 1 plus T times the fraction seen through panes).
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
-    if method == "hemicube":
+    if cluster is not None and method in ("hemicube", "raycast", "exact"):
+        from .distributed import connect, distributed_form_factors
+        with connect(cluster) as client:
+            F = distributed_form_factors(mesh, method, client, resolution=resolution,
+                                         progress=progress, transmission=transmission)
+    elif method == "hemicube":
         F = hemicube_form_factors(mesh, resolution, progress=progress,
                                   transmission=transmission)
     elif method == "raycast":
