@@ -926,11 +926,9 @@ def photometry(
         import math
 
         from .options import Settings
-        from .scene import LENGTH_UNITS
 
         # every option and output before the scene is read
-        if units is not None and units not in LENGTH_UNITS:
-            raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+        _check_units(units)
         if work_plane is None and work_plane_surface is not None:
             work_plane = 0.0
         if work_plane is not None and not (math.isfinite(work_plane) and (
@@ -967,10 +965,7 @@ def photometry(
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
-        if units is not None:
-            if sc.units is not None and sc.units != units:
-                raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
-            sc.units = units
+        _set_units(sc, units)
         ph.check_metres(sc)
         sc.lights = (*sc.lights, *added)
         if work_plane is not None:      # the grid's own refusals, before the solve
@@ -1028,14 +1023,12 @@ def design(
     with _user_errors():
         from .lighting_design import check_requirements, parse_requirement
         from .options import Settings
-        from .scene import LENGTH_UNITS
 
         reqs = check_requirements(
             [parse_requirement("target", t) for t in target or ()]
             + [parse_requirement("max", t) for t in maximum or ()]
             + [parse_requirement("uniformity", t) for t in uniformity or ()])
-        if units is not None and units not in LENGTH_UNITS:
-            raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+        _check_units(units)
         settings = Settings(patches=patches, max_edge=max_edge,
                             **({} if solver is None else {"solver": solver}))
         files = [(label, Path(p)) for label, p in (("-o/--output", output), ("--report", report),
@@ -1065,10 +1058,7 @@ def design(
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
-        if units is not None:
-            if sc.units is not None and sc.units != units:
-                raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
-            sc.units = units
+        _set_units(sc, units)
         check_metres(sc, "a lighting design in lux")
         sc.lights = (*sc.lights, *added)
         with _progress_for(quiet) as progress:
@@ -1254,6 +1244,22 @@ def relight_command(
         shown = f", exposure {stops:+.2f} stops ({whose})" if png else ""
         typer.echo(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, {mix}{shown}, "
                    f"{time.perf_counter() - t0:.2f} s)", err=True)
+
+
+def _check_units(units: Optional[str]) -> None:
+    """``--units``, before the scene is read."""
+    from .scene import LENGTH_UNITS
+
+    if units is not None and units not in LENGTH_UNITS:
+        raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
+
+
+def _set_units(sc, units: Optional[str]) -> None:
+    """Give a scene that states no length unit the ``--units`` one; a stated one must agree."""
+    if units is not None:
+        if sc.units is not None and sc.units != units:
+            raise OptionsError(f"--units {units}: the scene states its unit, {sc.units}")
+        sc.units = units
 
 
 def _load(scene: str, allow_outside_files: bool):

@@ -358,14 +358,19 @@ def _resolution(settings: Settings, mesh: Mesh) -> int:
     return hemicube_resolution(settings.form_factors.resolution, mesh.n_patches)
 
 
-def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
+def patch_form_factors(scene, mesh, settings, notify, timings):
+    """Textures averaged over the cells, the memory check, then the patch form factors.
+
+    The one form-factor step of a run and of a relighting basis. Returns ``(F,
+    channels)``: ``F`` the (P, P) CSR matrix, or the hemicube row oracle when
+    ``matrix_free``; ``channels`` None, or with tinted glass the three channels'
+    matrices (``F`` is then their luminance mean). Light crosses glass panes.
+    """
     from .formfactors import (channel_form_factors, form_factors, luminance_matrix,
                               tinted_matrices)
     from .formfactors.direct_light import patch_transmission   # light crosses panes
-    from .solvers import solve
-    from .solvers.channels import solve_channels
 
-    ff, so = settings.form_factors, settings.solve
+    ff = settings.form_factors
     if scene.textured:
         from .meshing.texture import texture_mesh
         with _Stage(timings, "textures", "averaging the textures over the elements: use "
@@ -383,26 +388,34 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
                  matrix_free=ff.matrix_free, width=camera.width, height=camera.height,
                  refine_rows=refine_rows, emitter_patches=emitter_patches)
     _announce_cost(notify, mesh, settings, resolution, camera)
+    trans = patch_transmission(scene, mesh)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
         from .formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
-        # per shot gives the shooter's row, reciprocity the rest
-        F = HemicubeRows(mesh, resolution, transmission=patch_transmission(scene, mesh))
-        channels = None                          # tinted glass: its luminance mean
+        # per shot gives the shooter's row, reciprocity the rest (tinted glass:
+        # its luminance mean)
         timings["form_factors"] = 0.0
-    else:
-        trans = patch_transmission(scene, mesh)
-        tinted = tinted_matrices(trans)          # tinted glass: a matrix per channel
-        with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
-                    f"patches: {_fewer_patches(mesh, settings)}"):
-            notify("form_factors", total=mesh.n_patches * max(tinted, 1))
-            kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
-                      progress=lambda k: notify("form_factors", advance=k), cluster=ff.cluster)
-            channels = channel_form_factors(mesh, ff.method, trans, **kw) if tinted else None
-            # (tinted: the one matrix a Result holds is the channels' luminance mean)
-            F = form_factors(mesh, ff.method, transmission=trans, **kw) if not tinted else \
-                luminance_matrix(channels)
+        return HemicubeRows(mesh, resolution, transmission=trans), None
+    tinted = tinted_matrices(trans)              # tinted glass: a matrix per channel
+    with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
+                f"patches: {_fewer_patches(mesh, settings)}"):
+        notify("form_factors", total=mesh.n_patches * max(tinted, 1))
+        kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
+                  progress=lambda k: notify("form_factors", advance=k), cluster=ff.cluster)
+        if tinted:
+            # the one matrix a Result holds is the channels' luminance mean
+            channels = channel_form_factors(mesh, ff.method, trans, **kw)
+            return luminance_matrix(channels), channels
+        return form_factors(mesh, ff.method, transmission=trans, **kw), None
+
+
+def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
+    from .solvers import solve
+    from .solvers.channels import solve_channels
+
+    so = settings.solve
+    F, channels = patch_form_factors(scene, mesh, settings, notify, timings)
     options = {}
     callback = None
     if settings.render.progress_frames is not None:

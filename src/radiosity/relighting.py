@@ -511,7 +511,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     timings: dict = {}
     mesh = _mesh(scene, settings, timings)
     pl._warn_if_silly(scene, mesh, settings)
-    F, channels = _form_factors(scene, mesh, settings, notify, timings)
+    F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
     k = len(groups)
     ones = np.eye(k)[:, :, None] * np.ones(3)          # (k, k, 3): group g alone at 1
     group_scenes, group_meshes, emissions, to_elements = [], [], [], []
@@ -571,44 +571,6 @@ def _mesh(scene, settings, timings):
                                       element_split=mo.element_split)
         return mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
                           element_split=mo.element_split)
-
-
-def _form_factors(scene, mesh, settings, notify, timings):
-    """Textures averaged over the cells, the memory check, then the form factors (or rows)."""
-    from .budget import check_memory
-    from .formfactors import form_factors
-    from .pipeline import _fewer_patches, _resolution, _Stage, camera_for
-
-    ff = settings.form_factors
-    if scene.textured:
-        from .meshing.texture import texture_mesh
-        with _Stage(timings, "textures", "averaging the textures over the elements: use "
-                                         "fewer patches (--patches)"):
-            texture_mesh(scene, mesh)
-    resolution = _resolution(settings, mesh)
-    camera = camera_for(scene, settings.render.camera)
-    check_memory(mesh.n_patches, None if ff.method == "exact" else resolution,
-                 matrix_free=ff.matrix_free, width=camera.width, height=camera.height)
-    # as the pipeline: light crosses glass panes; tinted glass has a matrix per channel
-    from .formfactors import channel_form_factors, tinted_matrices
-    from .formfactors.direct_light import patch_transmission
-
-    trans = patch_transmission(scene, mesh)
-    if ff.matrix_free:
-        from .formfactors import HemicubeRows
-        timings["form_factors"] = 0.0
-        return HemicubeRows(mesh, resolution, transmission=trans), None
-    tinted = tinted_matrices(trans)
-    with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
-                f"patches: {_fewer_patches(mesh, settings)}"):
-        notify("form_factors", total=mesh.n_patches * max(tinted, 1))
-        kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
-                  progress=lambda n: notify("form_factors", advance=n), cluster=ff.cluster)
-        if tinted:
-            from .formfactors import luminance_matrix
-            channels = channel_form_factors(mesh, ff.method, trans, **kw)
-            return luminance_matrix(channels), channels
-        return form_factors(mesh, ff.method, transmission=trans, **kw), None
 
 
 def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None) -> np.ndarray:

@@ -513,24 +513,9 @@ def _make_rays(pi, pj, n_rays, seed, corners, normal, alpha, eps, org, dirs, tfa
 
 
 @njit(parallel=True)
-def _visibility(n_pairs, n_rays, weight, blocked):
-    vis = np.ones(n_pairs)
-    for p in nb.prange(n_pairs):
-        tot = 0.0
-        free = 0.0
-        for k in range(n_rays):
-            w = weight[p * n_rays + k]
-            tot += w
-            if not blocked[p * n_rays + k]:
-                free += w
-        if tot > 0.0:
-            vis[p] = free / tot
-    return vis
-
-
-@njit(parallel=True)
 def _visibility_through(n_pairs, n_rays, weight, through):
-    """:func:`_visibility` with a fraction of light ``through`` (0..1) per ray."""
+    """Weighted share (n_pairs,) of each pair's rays that gets through: ``through``
+    (0..1) per ray, 0 or 1 where nothing but opaque cells can stop it."""
     vis = np.ones(n_pairs)
     for p in nb.prange(n_pairs):
         tot = 0.0
@@ -742,7 +727,8 @@ class ExactRows:
                    float(rs.eps), org, dirs, tfar, weight)
         if rs.has_glass:
             return _visibility_through(m, k, weight, rs.luminous_transmittance(org, dirs, tfar))
-        return _visibility(m, k, weight, rs.occluded32(org, dirs, tfar))
+        # w * 1.0 and w * 0.0 sum as w and nothing: the same as counting the free rays
+        return _visibility_through(m, k, weight, 1.0 - rs.occluded32(org, dirs, tfar))
 
     def apply_visibility(self, data: np.ndarray, start: int, stop: int, vis: np.ndarray) -> None:
         """Scale both entries (i, j) and (j, i) of ray pairs ``start:stop`` by ``vis``."""

@@ -108,18 +108,23 @@ class CSRBuilder:
         counts = _row_counts(rows)
         ends = self._nnz + np.cumsum(counts)
         need = int(ends[-1])
+        self._reserve(need, need / k)
+        _scatter_rows(rows, ends - counts, self._indices, self._data)
+        self._indptr[self._rows + 1:self._rows + k + 1] = ends
+        self._rows += k
+        self._nnz = need
+
+    def _reserve(self, need: int, per_row: float) -> None:
+        """Room for ``need`` entries; the first block sizes the buffers for the whole
+        matrix from its ``per_row`` entries (10% spare), later ones grow them."""
         if self._capacity is None:
-            self._capacity = int(need / k * self.shape[0] * 1.1) + 1024
+            self._capacity = int(per_row * self.shape[0] * 1.1) + 1024
             self._indices = np.empty(max(self._capacity, need), np.int32)
             self._data = np.empty(len(self._indices), self._data.dtype)
         elif need > len(self._data):
             grow = max(need, int(len(self._data) * _GROWTH))
             self._indices = _grow(self._indices, grow)
             self._data = _grow(self._data, grow)
-        _scatter_rows(rows, ends - counts, self._indices, self._data)
-        self._indptr[self._rows + 1:self._rows + k + 1] = ends
-        self._rows += k
-        self._nnz = need
 
     def append_sparse(self, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> None:
         """Add the next ``k`` rows given in CSR form (a block computed elsewhere).
@@ -140,14 +145,7 @@ class CSRBuilder:
         if self._rows + k > self.shape[0]:
             raise ValueError(f"{self._rows + k} rows appended to a matrix of {self.shape[0]}")
         need = self._nnz + nnz
-        if self._capacity is None:
-            self._capacity = int(nnz / max(k, 1) * self.shape[0] * 1.1) + 1024
-            self._indices = np.empty(max(self._capacity, need), np.int32)
-            self._data = np.empty(len(self._indices), self._data.dtype)
-        elif need > len(self._data):
-            grow = max(need, int(len(self._data) * _GROWTH))
-            self._indices = _grow(self._indices, grow)
-            self._data = _grow(self._data, grow)
+        self._reserve(need, nnz / max(k, 1))
         self._indices[self._nnz:need] = indices
         self._data[self._nnz:need] = data
         self._indptr[self._rows + 1:self._rows + k + 1] = self._nnz + indptr[1:]
