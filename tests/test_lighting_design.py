@@ -116,6 +116,7 @@ def test_requirements_are_checked_before_any_work():
 
 
 @pytest.mark.cli
+@pytest.mark.slow
 def test_design_command_reports_and_writes_its_outputs(tmp_path):
     import subprocess
     import sys
