@@ -1059,7 +1059,7 @@ def design(
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
         _set_units(sc, units)
-        check_metres(sc, "a lighting design in lux")
+        check_metres(sc, "lighting designs in lux")
         sc.lights = (*sc.lights, *added)
         with _progress_for(quiet) as progress:
             got = run_design(sc, reqs, settings, groups or None, progress=progress)

@@ -306,7 +306,7 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
                                  uniformity_constraint)
 
     reqs = check_requirements(requirements)
-    check_metres(scene, "a lighting design in lux")
+    check_metres(scene, "lighting designs in lux")
     if basis is None:
         # names are checked against the scene before the solve
         names = {s.name for s in scene.surfaces} | {s.material for s in scene.surfaces}
