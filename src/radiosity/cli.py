@@ -631,9 +631,27 @@ def info(
         from .meshing import mesh_scene
         from .scene import expand_two_sided
 
+        from .pipeline import back_face_fraction, framed_camera
+        from .raster.camera import scene_rays
+
         sc = _load(scene, allow_outside_files)
-        away_camera, away_centre, n_faces = _facing_away(sc)
+        original = sc
         sc = expand_two_sided(sc, mo.two_sided, OptionsError)
+        # one ray scene of the polygons (as the run sees them) for the framing and the
+        # back-face check
+        try:
+            rays = scene_rays(sc)
+        except (ValueError, ImportError):          # no polygons, or no ray tracer
+            rays = None
+        if sc.camera:
+            c, whose = sc.camera, "the file's" if sc.source_files else "the scene's"
+        else:
+            c, how = framed_camera(sc, rays=rays)
+            whose = ("chosen (none in the file): from inside, near a corner, towards the centre"
+                     if how == "inside" else
+                     "chosen (none in the file): from outside, the side that shows the most "
+                     "front faces")
+        away_camera, away_centre, n_faces = _facing_away(original, c)
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
@@ -677,18 +695,10 @@ def info(
         con.print(f"facing away: {away_camera} of {n_faces} polygons from the camera, "
                   f"{away_centre} from the centre of the bounds (lit on their "
                   "counter-clockwise side)", markup=False)
-        from .pipeline import back_face_fraction, framed_camera
-        # framing traces the scene: once, for both the camera line and the back-face check
-        if sc.camera:
-            c, whose = sc.camera, "the file's" if sc.source_files else "the scene's"
-        else:
-            c, how = framed_camera(sc)
-            whose = ("chosen (none in the file): from inside, near a corner, towards the centre"
-                     if how == "inside" else
-                     "chosen (none in the file): from outside, the side that shows the most "
-                     "front faces")
         try:
-            seen = back_face_fraction(sc, mesh, c)
+            if rays is None:
+                raise ValueError("nothing to trace")
+            seen = back_face_fraction(sc, mesh, c, rays=rays)
             con.print(f"seen from behind (black): {seen:.0%} of what the camera sees",
                       markup=False)
         except (ValueError, ImportError):          # no cells, or no ray tracer: no check
@@ -1269,18 +1279,16 @@ def _load(scene: str, allow_outside_files: bool):
     return io.load_scene(scene, allow_outside_files=allow_outside_files)
 
 
-def _facing_away(sc) -> tuple[int, int, int]:
+def _facing_away(sc, camera) -> tuple[int, int, int]:
     """Polygons whose front turns away from the camera, and from the bounds' centre; how many.
 
     A polygon faces away from a point when the point lies behind its plane
-    (its own corners' mean on the plane); the camera is the run's
-    (the file's, else the default framing).
+    (its own corners' mean on the plane); ``camera`` is the run's (the file's,
+    else the default framing).
     """
     import numpy as np
 
-    from .pipeline import camera_for
-
-    eye = np.asarray(camera_for(sc).position, dtype=np.float64)
+    eye = np.asarray(camera.position, dtype=np.float64)
     lo, hi = sc.bounds
     centre = 0.5 * (lo + hi)
     cam = ctr = total = 0

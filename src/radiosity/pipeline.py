@@ -143,8 +143,14 @@ def _image_advice(camera: Camera, spp: int) -> str:
             "use a smaller --width/--height or fewer --spp")
 
 
-def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32) -> float:
-    """Of the surfaces a ``n`` x ``n`` grid of camera rays meets, the fraction met from behind."""
+def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32, *,
+                       rays=None) -> float:
+    """Of the surfaces a ``n`` x ``n`` grid of camera rays meets, the fraction met from behind.
+
+    ``rays``: :func:`radiosity.raster.camera.scene_rays` of the scene, if built
+    already (the scene's polygons: a patch faces the way its polygon does);
+    else the mesh's patches are traced.
+    """
     from .rays import RayScene
 
     r, u, f = camera.basis()
@@ -153,7 +159,7 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32) ->
     s = (np.arange(n) + 0.5) / n * 2 - 1
     sx, sy = np.meshgrid(s * half * aspect, s * half)
     d = f + sx.reshape(-1, 1) * r + sy.reshape(-1, 1) * u
-    rs = RayScene(mesh.vertices, mesh.patches)
+    rs = RayScene(mesh.vertices, mesh.patches) if rays is None else rays
     cell, _, front = rs.intersect(np.broadcast_to(camera.position, d.shape), d)
     hit = cell >= 0
     return float((~front[hit]).sum() / hit.sum()) if hit.any() else 0.0
@@ -165,7 +171,11 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
         warnings.warn("the scene has no emitter (no material emits light): the image will be "
                       "black", stacklevel=3)
     try:
-        back = back_face_fraction(scene, mesh, camera_for(scene, settings.render.camera))
+        # one ray scene of the polygons for the framing (if it is still to do) and this check
+        from .raster.camera import scene_rays
+        rays = scene_rays(scene)
+        camera = settings.render.camera or scene.camera or framed_camera(scene, rays=rays)[0]
+        back = back_face_fraction(scene, mesh, camera, rays=rays)
     except (ValueError, ImportError):             # no cells, or no ray tracer: no check
         return
     if back > 0.5:
@@ -865,15 +875,19 @@ def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
     return framed_camera(scene, width, height)[0]
 
 
-def framed_camera(scene: Scene, width: int = 256, height: int = 256) -> tuple[Camera, str]:
-    """:func:`default_camera` and how it was placed: ``"inside"`` or ``"outside"``."""
+def framed_camera(scene: Scene, width: int = 256, height: int = 256, *, rays=None
+                  ) -> tuple[Camera, str]:
+    """:func:`default_camera` and how it was placed: ``"inside"`` or ``"outside"``.
+
+    ``rays``: the scene's :func:`radiosity.raster.camera.scene_rays`, if built already.
+    """
     from .raster.camera import frame_scene
 
     key = (width, height, len(scene.surfaces), sum(s.n_faces for s in scene.surfaces),
            tuple(np.concatenate(scene.bounds).tolist()))
     kept = getattr(scene, "_framing", None)
     if kept is None or kept[0] != key:
-        kept = (key, frame_scene(scene, width, height))
+        kept = (key, frame_scene(scene, width, height, rays=rays))
         scene._framing = kept
     return kept[1]
 

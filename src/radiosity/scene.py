@@ -413,31 +413,62 @@ def first_copies(surfaces) -> list[np.ndarray]:
     # here, not at the top: geometry brings numba in, and a Scene is made without it
     from .geometry import unique_rows
 
-    corners = [s.vertices[s.face_vertices] for s in surfaces]
-    counts = [np.diff(s.face_offsets) for s in surfaces]
-    if not corners or sum(len(c) for c in counts) < 2:
-        return [np.ones(len(c), bool) for c in counts]
-    allc = np.concatenate(corners)
-    cnt = np.concatenate(counts)
-    # corner ids by exact position: the bits of each coordinate (-0.0 made 0.0 first)
-    _, cid = unique_rows(np.ascontiguousarray(allc + 0.0).view(np.int64))
-    face = np.repeat(np.arange(len(cnt)), cnt)
-    surf = np.repeat(np.arange(len(counts)), [len(c) for c in counts])
-    av = np.concatenate([polygon_area_vectors(s.vertices, s.face_vertices, s.face_offsets)
-                         for s in surfaces])
-    # the front: the sign of the area vector's largest component
-    big = np.argmax(np.abs(av), axis=1)
-    side = np.sign(av[np.arange(len(av)), big]).astype(np.int64)
-    keep = np.ones(len(cnt), bool)
-    for k in np.unique(cnt):
-        fk = np.flatnonzero(cnt == k)
-        ids = np.sort(cid[np.isin(face, fk)].reshape(-1, k), axis=1)
-        rows = np.column_stack([surf[fk], ids, big[fk], side[fk]])
-        first, _ = unique_rows(rows)
-        mask = np.zeros(len(fk), bool)
-        mask[first] = True
-        keep[fk[~mask]] = False
-    return np.split(keep, np.cumsum([len(c) for c in counts])[:-1])
+    keep = [np.ones(s.n_faces, bool) for s in surfaces]
+    for si, s in enumerate(surfaces):
+        cnt = np.diff(s.face_offsets)
+        if len(cnt) < 2:
+            continue
+        # corner ids by exact position: the bits of each coordinate (-0.0 made 0.0 first)
+        _, vid = unique_rows(np.ascontiguousarray(s.vertices + 0.0).view(np.int64))
+        cid = vid[s.face_vertices]
+        for k in np.unique(cnt):
+            fk = np.flatnonzero(cnt == k)
+            at = s.face_offsets[fk][:, None] + np.arange(k)       # (m, k) corner slots
+            ids = np.sort(cid[at], axis=1)
+            cand = _repeated_rows(ids)
+            if not len(cand):
+                continue
+            # among the repeats, the same front: the sign of the area vector's largest component
+            c = s.vertices[s.face_vertices[at[cand]]]
+            av = 0.5 * np.cross(c, np.roll(c, -1, axis=1)).sum(axis=1)
+            big = np.argmax(np.abs(av), axis=1)
+            side = np.sign(av[np.arange(len(av)), big]).astype(np.int64)
+            first, _ = unique_rows(np.column_stack([ids[cand], big, side]))
+            first_copy = np.zeros(len(cand), bool)
+            first_copy[first] = True
+            keep[si][fk[cand[~first_copy]]] = False
+    return keep
+
+
+#: Odd 64-bit multipliers of a row hash (fixed: the same file gives the same answer).
+_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9,
+                  0xD6E8FEB86659FD93, 0xFF51AFD7ED558CCD, 0xC4CEB9FE1A85EC53,
+                  0x94D049BB133111EB, 0xBF58476D1CE4E5B9], dtype=np.uint64)
+
+
+def _repeated_rows(ids: np.ndarray) -> np.ndarray:
+    """Sorted indices of the rows of ``ids`` (m, k) int whose hash another row shares.
+
+    Every row that equals another is among them (and, rarely, rows whose hashes
+    collide: the caller compares the candidates exactly). One sort of m hashes,
+    instead of a lexicographic sort of all m rows, for files that repeat nothing.
+    """
+    m, k = ids.shape
+    if m < 2:
+        return np.zeros(0, np.int64)
+    mult = np.resize(_HASH, k)
+    with np.errstate(over="ignore"):
+        h = (ids.astype(np.uint64) * mult).sum(axis=1, dtype=np.uint64)
+        h ^= h >> np.uint64(29)
+    order = np.argsort(h, kind="stable")
+    hs = h[order]
+    eq = hs[1:] == hs[:-1]
+    if not eq.any():
+        return np.zeros(0, np.int64)
+    dup = np.zeros(m, bool)
+    dup[order[1:][eq]] = True
+    dup[order[:-1][eq]] = True
+    return np.flatnonzero(dup)
 
 
 @dataclass(frozen=True)

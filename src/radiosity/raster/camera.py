@@ -219,7 +219,19 @@ def _has_floor(scene: Scene, lo: np.ndarray, hi: np.ndarray) -> bool:
     return size[1] > 0 and covered >= 0.25 * size[0] * size[2]
 
 
-def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Camera, str]:
+def scene_rays(scene: Scene):
+    """A :class:`radiosity.rays.RayScene` of the scene's polygons (fanned into triangles).
+
+    What the framing traces; a caller that also traces the scene otherwise (the
+    back-face check) builds it once and hands it to both. Raises ImportError
+    without a ray tracer and ValueError for a scene without polygons.
+    """
+    from ..rays import RayScene
+    return RayScene(*_scene_triangles(scene))
+
+
+def frame_scene(scene: Scene, width: int = 256, height: int = 256, *, rays=None
+                ) -> tuple[Camera, str]:
     """A camera for a scene that has none, and how it was placed.
 
     A scene that encloses points near its centre (from one of nine probe
@@ -241,6 +253,8 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
     scene : Scene
     width, height : int
         Pixels of the camera made.
+    rays : RayScene, optional
+        :func:`scene_rays` of the scene, if the caller has it already.
 
     Returns
     -------
@@ -260,11 +274,11 @@ def frame_scene(scene: Scene, width: int = 256, height: int = 256) -> tuple[Came
              (np.array([0, -1.0, 0]), np.array([0, 0, 1.0]))]
     outside = [Camera(tuple(centre + dist * side), tuple(centre), tuple(up), OUTSIDE_FOV,
                       width, height) for side, up in sides]
-    try:
-        from ..rays import RayScene
-        rays = RayScene(*_scene_triangles(scene))
-    except (ImportError, ValueError):
-        return outside[0], "outside"
+    if rays is None:
+        try:
+            rays = scene_rays(scene)
+        except (ImportError, ValueError):
+            return outside[0], "outside"
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
     probes = np.concatenate([centre[None], centre + 0.5 * (lo + corners * (hi - lo) - centre)])
     front, escape, reach = _sphere_hits(rays, probes)
