@@ -1054,13 +1054,7 @@ def design(
         if len({p.resolve() for _, p in files}) != len(files):
             raise OptionsError("two outputs are the same file")
         check_not_input(files, scene)
-        groups = {}
-        from .relighting import parse_group
-        for text in light_groups or ():
-            name, members = parse_group(text)
-            if name in groups:
-                raise OptionsError(f"--light-groups: group '{name}' is given twice")
-            groups[name] = members
+        groups = _light_groups(light_groups)
         added = parse_lights(light, sun, None)
 
         from .lighting_design import design as run_design
@@ -1133,7 +1127,7 @@ def _basis_options(settings, save_result, light_groups, output, scene):
             raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
                                "what the saved basis holds)")
         return None
-    from .relighting import check_basis_settings, parse_group
+    from .relighting import check_basis_settings
 
     _check_file("--save-result", save_result)
     if save_result.suffix.lower() != ".npz":
@@ -1142,8 +1136,15 @@ def _basis_options(settings, save_result, light_groups, output, scene):
         raise OptionsError(f"--save-result {save_result}: the same file as -o/--output")
     check_not_input([("--save-result", save_result)], scene)
     check_basis_settings(settings)
+    return _light_groups(light_groups)
+
+
+def _light_groups(texts) -> dict:
+    """``--light-groups NAME=EMITTER,...`` (repeatable) as a mapping, each name once."""
+    from .relighting import parse_group
+
     groups = {}
-    for text in light_groups or ():
+    for text in texts or ():
         name, members = parse_group(text)
         if name in groups:
             raise OptionsError(f"--light-groups: group '{name}' is given twice")
