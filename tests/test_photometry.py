@@ -66,6 +66,26 @@ def test_emissive_ceiling_over_a_black_floor_is_the_parallel_rectangle_form_fact
     assert np.allclose(wp.illuminance, expected, rtol=1e-7)
 
 
+def test_an_emissive_ceiling_seen_through_a_tinted_pane_gives_t_times_its_light():
+    L, H, h, a, b = 2.0, 2.5, 0.75, 3.0, 2.0
+    t = (0.8, 0.6, 0.4)
+    ceiling = [[0, H, 0], [a, H, 0], [a, H, b], [0, H, b]]      # faces -y (down)
+    pane = [[-1, 1.5, -1], [a + 1, 1.5, -1], [a + 1, 1.5, b + 1], [-1, 1.5, b + 1]]
+    mats = {**BLACK, "panel": Material("panel", diffuse=[0, 0, 0], emission=[L, L, L]),
+            "glass": Material("glass", diffuse=[0, 0, 0], transmission=t)}
+
+    def plane(with_pane):
+        extra = [Surface.from_polygons("pane", "glass", [pane])] if with_pane else []
+        sc = Scene([Surface.from_polygons("floor", "black", [[[0, 0, 0], [0, 0, b], [a, 0, b],
+                                                              [a, 0, 0]]]),
+                    Surface.from_polygons("ceiling", "panel", [ceiling]), *extra], mats,
+                   units="m")
+        return work_plane(solved(sc, patches=60), h, spacing=0.4, border=0.2).irradiance
+
+    # black pane and floor: the panel's light reaches the plane only straight through
+    np.testing.assert_allclose(plane(True), plane(False) * np.array(t), rtol=1e-9)
+
+
 def test_element_luminance_and_illuminance_agree_with_the_emission_and_the_light():
     I, H = 10.0, 2.0
     light = PointLight([0.0, H, 0.0], [I, I, I])

@@ -247,6 +247,12 @@ def irradiance_at(result, points, normals, *, visibility_samples: int = 3,
             ic, jc = i[c:c + chunk], j[c:c + chunk]
             ii, jj = np.repeat(ic, k), np.repeat(jc, k)
             q = samples[jc].reshape(-1, 3)
+            if getattr(rays, "has_glass", False):
+                # through glass: what the panes pass, per channel, as the form factors do
+                seen = rays.transmitted(p[ii], q, normals_a=n[ii], normals_b=en[jj])
+                v = np.einsum("pkc,pk->pc", seen.reshape(-1, k, 3), weights[jc])
+                np.add.at(out, s + ic, F[ic, jc][:, None] * v * B[jc])
+                continue
             seen = rays.visible(p[ii], q, normals_a=n[ii], normals_b=en[jj]).reshape(-1, k)
             v = np.einsum("pk,pk->p", seen.astype(np.float64), weights[jc])
             np.add.at(out, s + ic, (F[ic, jc] * v)[:, None] * B[jc])
