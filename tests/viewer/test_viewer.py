@@ -489,7 +489,8 @@ def test_textured_export_is_drawn_from_its_texture_with_sharp_squares(tmp_path, 
 
 @pytest.mark.slow
 @pytest.mark.browser
-def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot):
+@pytest.mark.parametrize("lamps", [1, 8])      # 2 groups: mixed in the shader; 9: on the CPU
+def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot, lamps):
     """The viewer's group strengths (?strengths=) show what an export of that mix shows."""
     from PIL import Image
 
@@ -498,20 +499,23 @@ def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot)
     from radiosity.relighting import export_basis, solve_basis
 
     sc = radiosity.load("cornell-box")
-    sc.lights = (PointLight((278, 420, 220), 3e4, name="lamp"),)
+    sc.lights = tuple(PointLight((100 + 45 * k, 420, 220), 3e4 / lamps, name=f"lamp{k}")
+                      for k in range(lamps))
     basis = solve_basis(sc, radiosity.Settings(patches=60, spp=1, discontinuities=False))
+    strengths = {"light": 0.25, **{f"lamp{k}": 2 - 0.1 * k for k in range(lamps)}}
     both, mixed = export_basis(basis, tmp_path / "both.glb"), \
-        export_basis(basis, tmp_path / "mixed.glb", {"light": 0.25, "lamp": 2})
+        export_basis(basis, tmp_path / "mixed.glb", strengths)
     a, b = tmp_path / "a.png", tmp_path / "b.png"
-    report = screenshot(both, {"0,0,1": a}, query="?ui=0&strengths=0.25,2")
-    assert report["info"]["groups"] == ["light", "lamp"]
+    query = ",".join(f"{strengths[n]:g}" for n in basis.names)
+    report = screenshot(both, {"0,0,1": a}, query=f"?ui=0&strengths={query}")
+    assert report["info"]["groups"] == basis.names == ["light", *(f"lamp{k}" for k in range(lamps))]
     assert report["info"]["colourSource"] == ["light groups"]
     screenshot(mixed, {"0,0,1": b}, query="?ui=0")
     one, two = (np.asarray(Image.open(p).convert("RGB"), dtype=int) for p in (a, b))
     assert np.abs(one - two).max() <= 2
     # every group at 0: the room is black where the surfaces are, lit ones before
     dark = tmp_path / "dark.png"
-    screenshot(both, {"0,0,1": dark}, query="?ui=0&strengths=0,0")
+    screenshot(both, {"0,0,1": dark}, query="?ui=0&strengths=" + ",".join(["0"] * len(strengths)))
     dark = np.asarray(Image.open(dark).convert("RGB"), dtype=int)
     h, w = dark.shape[:2]
     centre = (slice(h // 3, 2 * h // 3), slice(w // 3, 2 * w // 3))

@@ -19,8 +19,9 @@
 // Light groups (`radiosity relight RESULT --export OUT.glb`): asset.extras.radiosity
 // .light_groups lists each group's name and its vertex attribute (_RADIANCE_<k>, the
 // group's radiance at strength 1); the panel gets a strength slider per group, and the
-// displayed radiance is the sum of the groups' attributes times their strengths
-// (mixed per vertex when a slider moves, uploaded to the colour buffer: mixGroups).
+// displayed radiance is the sum of the groups' attributes times their strengths, mixed
+// live in the vertex shader (up to SHADER_GROUPS groups, each its own vertex attribute;
+// more are mixed per vertex on the CPU and uploaded to the colour buffer: mixGroups).
 // Hooks: window.viewerSetGroup(index, strength) sets a slider, the page's ?strengths=S0,S1,...
 // sets them all at load; viewerInfo.groups names them.
 //
@@ -36,6 +37,8 @@
   const COMPONENTS = { SCALAR: 1, VEC2: 2, VEC3: 3, VEC4: 4, MAT2: 4, MAT3: 9, MAT4: 16 };
   const COMPONENT_BYTES = { 5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4 };
   const ATTR_POSITION = 0, ATTR_COLOR = 1, ATTR_TEXCOORD = 2;   // TEXCOORD_0: lightmaps
+  const ATTR_GROUP = 3;                       // light group k's radiance: attribute 3 + k
+  const SHADER_GROUPS = 8;                    // groups mixed in the shader (11 of 16 attributes)
   const GROUP_MAX = 4;                                           // a group slider's top
 
   const canvas = document.getElementById("view");
@@ -258,11 +261,28 @@
     layout(location = 0) in vec3 aPosition;
     layout(location = 1) in vec3 aColor;
     layout(location = 2) in vec2 aTexcoord;
+    layout(location = 3) in vec3 aGroup0;
+    layout(location = 4) in vec3 aGroup1;
+    layout(location = 5) in vec3 aGroup2;
+    layout(location = 6) in vec3 aGroup3;
+    layout(location = 7) in vec3 aGroup4;
+    layout(location = 8) in vec3 aGroup5;
+    layout(location = 9) in vec3 aGroup6;
+    layout(location = 10) in vec3 aGroup7;
     uniform mat4 uModel, uView, uProjection;
+    uniform int uGroups;             // light groups mixed here (0: aColor as it is)
+    uniform vec3 uStrength[8];       // each group's strength per channel
     out vec3 vColor;
     out vec2 vTexcoord;
     void main() {
-      vColor = aColor;
+      if (uGroups > 0) {
+        // unused groups' attributes are disabled: they read 0
+        vColor = uStrength[0] * aGroup0 + uStrength[1] * aGroup1 + uStrength[2] * aGroup2
+          + uStrength[3] * aGroup3 + uStrength[4] * aGroup4 + uStrength[5] * aGroup5
+          + uStrength[6] * aGroup6 + uStrength[7] * aGroup7;
+      } else {
+        vColor = aColor;
+      }
       vTexcoord = aTexcoord;
       gl_Position = uProjection * uView * uModel * vec4(aPosition, 1.0);
     }`;
@@ -305,7 +325,8 @@
       throw new Error("shader link: " + gl.getProgramInfoLog(program));
     }
     const u = {};
-    for (const name of ["uModel", "uView", "uProjection", "uScale", "uUseLightmap", "uLightmap"]) {
+    for (const name of ["uModel", "uView", "uProjection", "uScale", "uUseLightmap", "uLightmap",
+                        "uGroups", "uStrength"]) {
       u[name] = gl.getUniformLocation(program, name);
     }
     return { program, u };
@@ -472,12 +493,16 @@
     attribute(ATTR_POSITION, pos.data, 3);
     const colorBuffer = attribute(ATTR_COLOR, colors, 3);
     if (lightmap) attribute(ATTR_TEXCOORD, texcoords, 2);
+    // few enough groups: each its own attribute, mixed in the shader by the sliders' uniforms
+    const shaderGroups = !!groupColors && groupColors.length <= SHADER_GROUPS;
+    if (shaderGroups) groupColors.forEach((values, k) => attribute(ATTR_GROUP + k, values, 3));
     const ebo = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ebo);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, indices, gl.STATIC_DRAW);
     gl.bindVertexArray(null);
     return { vao, count: indices.length, positions: pos.data, source, exposureOffset,
-             doubleSided: !!material.doubleSided, lightmap, colors, colorBuffer, groupColors };
+             doubleSided: !!material.doubleSided, lightmap, colors, colorBuffer, groupColors,
+             shaderGroups };
   }
 
   function toVec3(acc) {
@@ -531,13 +556,14 @@
     return { draws, fileExposure, groups: draws.some((d) => d.prim.groupColors) ? groups : [] };
   }
 
-  // The displayed radiance of each primitive with light groups: sum_k s_k x _RADIANCE_k.
+  // The displayed radiance of each primitive with light groups: sum_k s_k x _RADIANCE_k
+  // (in the shader: draw() sets uStrength; here only for more than SHADER_GROUPS groups).
   function mixGroups() {
     const strengths = state.groups.map((g) => g.strength);
     const done = new Set();
     for (const d of state.draws) {
       const p = d.prim;
-      if (!p.groupColors || done.has(p)) continue;
+      if (!p.groupColors || p.shaderGroups || done.has(p)) continue;
       done.add(p);
       p.colors.fill(0);
       p.groupColors.forEach((values, k) => {
@@ -672,10 +698,14 @@
     gl.uniformMatrix4fv(u.uProjection, false,
                         new Float32Array(perspective(FOV_Y, canvas.width / canvas.height, near, far)));
     gl.uniform1i(u.uLightmap, 0);
+    const strength = new Float32Array(3 * SHADER_GROUPS);
+    (state.groups || []).slice(0, SHADER_GROUPS).forEach((g, k) => strength.set(g.strength, 3 * k));
+    gl.uniform3fv(u.uStrength, strength);
     gl.enable(gl.DEPTH_TEST);
     for (const d of state.draws) {
       const p = d.prim;
       gl.uniformMatrix4fv(u.uModel, false, d.model);
+      gl.uniform1i(u.uGroups, p.shaderGroups ? p.groupColors.length : 0);
       gl.uniform1f(u.uScale, Math.pow(2, state.ev - p.exposureOffset));
       gl.uniform1i(u.uUseLightmap, p.lightmap ? 1 : 0);
       if (p.lightmap) {
