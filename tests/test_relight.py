@@ -161,9 +161,35 @@ def test_bad_strengths_and_groups_are_option_errors(basis):
 
 
 def test_methods_without_a_basis_are_refused_before_any_work():
-    for settings in (Settings(method="hierarchical"), Settings(adaptive="h")):
+    for settings in (Settings(adaptive="h"), Settings(adaptive="r")):
         with pytest.raises(OptionsError):
             solve_basis(_scene(), settings)
+
+
+HIER = Settings(method="hierarchical", epsilon=1e-3, spp=1, discontinuities=False, camera=CAMERA)
+
+
+@pytest.fixture(scope="module")
+def hier_basis():
+    return solve_basis(_scene(), HIER)
+
+
+def test_hierarchical_groups_solved_on_the_runs_links_sum_to_a_fresh_run(hier_basis):
+    # every strength doubled: the refinement (relative to the power) makes the same
+    # links, so the fresh run is the mix, to the sweeps' tolerance (1e-4 of the light)
+    mix = {"light": 2.0, "lamp": 2.0}
+    fresh = run(scaled_scene(_scene(), mix), HIER)
+    assert fresh.mesh.n_patches == hier_basis.mesh.n_patches
+    assert _rel_l1(relight(hier_basis, mix), fresh.image) < 1e-3
+    assert _rel_l1(relight(hier_basis, mix, OTHER), run(scaled_scene(_scene(), mix),
+                                                        HIER.replace(camera=OTHER)).image) < 1e-3
+
+
+def test_hierarchical_mixes_are_within_the_link_tolerance_of_a_fresh_run(hier_basis):
+    # another mix: a fresh run refines its own links; the two differ by the refinement
+    mix = {"light": 0.5, "lamp": 2.0}
+    fresh = run(scaled_scene(_scene(), mix), HIER).image
+    assert _rel_l1(relight(hier_basis, mix), fresh) < 0.02
 
 
 def _invoke(*args):

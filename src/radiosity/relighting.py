@@ -17,10 +17,10 @@ keep a basis in an open ``.npz`` file (docs/relight.md describes the format);
 :func:`export_basis` writes a glTF carrying each group's radiance as a vertex
 attribute, which the viewer mixes with a slider per group.
 
-Not every method has a basis: the hierarchical solve refines its links by the
-light, and adaptive refinement refines the mesh by the solution, so neither is
-linear in the strengths; both are refused (OptionsError) rather than mixed
-approximately.
+The hierarchical solve refines its links by the light, so its basis refines
+them once (every group at strength 1) and solves each group alone on them.
+Adaptive refinement refines the mesh by the solution, which is not linear in
+the strengths: it is refused (OptionsError) rather than mixed approximately.
 
 This module imports only numpy at load time; the solve and rendering stages
 come in when a function needs them, so relighting a saved basis with the
@@ -34,6 +34,7 @@ import hashlib
 import json
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Iterable, Mapping
 
@@ -437,15 +438,12 @@ def scene_hash(scene: "Scene") -> str:
 def check_basis_settings(settings: "Settings") -> None:
     """Refuse (OptionsError) settings a basis cannot be solved with, before any work.
 
-    The hierarchical method refines its links by the light and adaptive
-    refinement its mesh by the solution: neither solution is linear in the
-    strengths. Progress frames would show every group at once.
+    Adaptive refinement refines its mesh by the solution, which is not linear
+    in the strengths. Progress frames would show every group at once. (The
+    hierarchical method refines its links once, for every group at strength 1,
+    and solves each group on them: :func:`solve_basis`.)
     """
     problems = []
-    if settings.form_factors.method == "hierarchical":
-        problems.append("the hierarchical method refines its links by the light, so its "
-                        "solution is not linear in the strengths: a relighting basis needs "
-                        "method hemicube, raycast or exact")
     if settings.refine.adaptive is not None:
         problems.append(f"adaptive refinement ({settings.refine.adaptive!r}) refines by the "
                         "solution, which is not linear in the light: a relighting basis "
@@ -468,11 +466,17 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     settings : Settings, optional
         As for :func:`radiosity.pipeline.solve_scene`; its camera (None: the
         scene's, else the framed one) is the camera of the group images. The
-        hemicube, ray-cast and exact form factors with any solver; not
-        ``method="hierarchical"`` nor adaptive refinement (their meshes and
-        links follow the light, so the solution is not linear in it;
-        :func:`check_basis_settings`). A method left open is the hemicube,
-        whatever the scene's size.
+        hemicube, ray-cast and exact form factors with any solver, and the
+        hierarchical method; not adaptive refinement (its mesh follows the
+        light, so the solution is not linear in it; :func:`check_basis_settings`).
+        A method left open is chosen as a run chooses it
+        (:func:`radiosity.pipeline.choose_method`: hierarchical for a big scene).
+        Hierarchical: the hierarchy and links are refined once with every group
+        at strength 1 (that run is ``Basis.result``), then each group is solved
+        alone on those links (:func:`radiosity.solvers.hierarchical.solve_on_links`);
+        the mixes are exact on that hierarchy, and a fresh run of another mix
+        refines its own links (its difference from the mix is of the order of
+        the link tolerance ``epsilon``).
     light_groups_ : mapping of str to iterable of str, optional
         As for :func:`light_groups`.
     progress : callable, optional
@@ -504,11 +508,12 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     check_basis_settings(settings)
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method is None:
-        # not choose_method's hierarchical for a big scene: it has no basis
-        settings = settings.replace(method="hemicube")
+        settings = pl.choose_method(scene, settings)      # as a run of the scene would
     camera = pl.camera_for(scene, settings.render.camera)
     settings = settings.replace(camera=camera)
     timings: dict = {}
+    if settings.form_factors.method == "hierarchical":
+        return _basis_hierarchical(scene, settings, groups, notify, timings, camera)
     mesh = _mesh(scene, settings, timings)
     pl._warn_if_silly(scene, mesh, settings)
     F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
@@ -549,6 +554,69 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
                        image=images.sum(axis=0), element_radiosity=element_b.sum(axis=0),
                        settings=settings)
     return Basis(groups, mesh, patch_b, element_b, images, camera, settings, scene=scene,
+                 scene_hash=scene_hash(scene), scene_exposure=scene.exposure,
+                 needs_scene=needs, result=result, timings=timings)
+
+
+def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Basis:
+    """:func:`solve_basis` by the hierarchical method: links refined with every group
+    at 1, then each group's light alone on them."""
+    from . import pipeline as pl
+    from .meshing.leaves import leaf_mesh
+    from .rays import RayScene
+    from .refine.topology import conforming_fans
+    from .solvers.hierarchical import lights_direct, solve_on_links
+
+    result = pl._solve_hierarchical(scene, settings, notify, timings)
+    sol = result.solution
+    if sol.stopped:
+        raise KeyboardInterrupt            # a partial basis would relight wrongly ever after
+    h, links = sol.hierarchy, sol.links
+    leaves = h.leaves()
+    mesh0, ids = leaf_mesh(h, scene, leaves)
+    glass = scene.surface_transmission()
+    rays = RayScene(*h.root_mesh(), transmission=None if glass is None
+                    else glass[h.surface[:h.n_roots]])
+    _, light_names = emitter_names(scene)
+    by_name = dict(zip(light_names, scene.lights))
+    k = len(groups)
+    ones = np.eye(k)[:, :, None] * np.ones(3)
+    so = settings.solve
+    kw = {} if so.tol is None else {"tol": so.tol}
+    if so.max_iterations is not None:
+        kw["max_sweeps"] = max(so.max_iterations, 1)
+    patch_b, element_b, images, fine = [], [], [], None
+    with pl._Stage(timings, "group_solves", "solving each light group on the links: use a "
+                                            "larger --epsilon"):
+        for g, grp in enumerate(groups):
+            sc = _scale(scene, groups, ones[g], drop_dark=True)
+            emission = np.pi * sc.surface_optics()[1]
+            lights = [by_name[n] for n in grp.lights if n in by_name]
+            direct = lights_direct(h, lights, rays) if lights else None
+            B, _, converged = solve_on_links(h, links, emission, direct, **kw)
+            if not converged:
+                warnings.warn(f"light group '{grp.name}': its solve on the links stopped "
+                              "before converging (--max-iterations)", stacklevel=3)
+            pb = np.asarray(B[ids], dtype=np.float64)
+            fine, eb, _ = conforming_fans(mesh0, pb)
+            patch_b.append(pb)
+            element_b.append(np.asarray(eb, dtype=np.float64))
+    patch_b, element_b = np.stack(patch_b), np.stack(element_b)
+    for g in range(k):
+        t: dict = {}
+        sc = _scale(scene, groups, ones[g], drop_dark=True)
+        part = pl.Result(sc, fine, links, sol, patch_b[g], t, element_radiosity=element_b[g],
+                         settings=settings, hierarchy_ids=ids)
+        images.append(pl._render(part, settings, t))
+        for name, v in t.items():
+            timings[name] = timings.get(name, 0.0) + v
+    images = np.stack(images).astype(np.float32)
+    from .raster.specular import has_specular
+
+    needs = bool(scene.textured or scene.sky is not None
+                 or (settings.render.specular and has_specular(scene)))
+    result.image = images.sum(axis=0)
+    return Basis(groups, fine, patch_b, element_b, images, camera, settings, scene=scene,
                  scene_hash=scene_hash(scene), scene_exposure=scene.exposure,
                  needs_scene=needs, result=result, timings=timings)
 

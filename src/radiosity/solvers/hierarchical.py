@@ -37,11 +37,13 @@ from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, clus
                                         directional_exitance, link_transfer, node_exitance,
                                         refine_links)
 from ..formfactors.direct_light import cell_irradiance, cell_irradiance_spread
+from ..errors import RadiosityError
 from ..jit import njit
 from ..lights import DirectionalLight, light_power
 from ..meshing.hierarchy import Hierarchy, subdivide_all
 
-__all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep"]
+__all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep", "solve_on_links",
+           "lights_direct"]
 
 
 @njit
@@ -446,3 +448,75 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                     if name is not None:
                         setattr(links, name, getattr(links, name)[keep])
     return sol
+
+
+def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: float = 1e-4,
+                   max_sweeps: int = 500) -> tuple[np.ndarray, int, bool]:
+    """The gather on a refined hierarchy and its links, for another emission.
+
+    With the links fixed the solve is linear in the sources, so a light group's
+    radiosity is this solve with the group's emission and direct light alone
+    (the relighting basis of a hierarchical run: the groups' solutions sum to
+    the run's, to the sweeps' tolerance). Nothing is refined.
+
+    Parameters
+    ----------
+    h : Hierarchy
+        As :func:`solve_hierarchical` left it; ``h.emission`` and ``h.direct``
+        are swapped for the call's and put back.
+    links : Links
+    emission : (S, 3) array_like
+        Emitted radiosity per surface, W m^-2 (``h.emission``'s shape).
+    direct : (capacity, 3) array_like, optional
+        Each element's direct irradiance from the lights (parents the area mean
+        of their children), W m^-2; None: no lights.
+    tol, max_sweeps
+        As for :func:`solve_hierarchical`.
+
+    Returns
+    -------
+    B : (capacity, 3) float64
+        Radiosity of every element (leaves and parents).
+    sweeps : int
+    converged : bool
+    """
+    emission = np.ascontiguousarray(emission, dtype=np.float64)
+    if emission.shape != h.emission.shape:
+        raise RadiosityError(f"emission must have shape {h.emission.shape}, got {emission.shape}")
+    H = np.zeros((h.capacity, 3)) if direct is None else np.ascontiguousarray(direct, np.float64)
+    saved = h.emission, h.direct
+    try:
+        h.emission, h.direct = emission, H
+        B = np.zeros((h.capacity, 3))
+        Q = np.zeros((len(h.cl_first), 6, 3))
+        _initial(h.n, B, h.area, h.parent, h.child, h.surface, emission, h.reflectance,
+                 np.zeros(3), H)
+        _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
+        G, down = np.zeros((h.n, 3)), np.zeros((h.n, 3))
+        sweeps, converged = 0, False
+        while sweeps < max_sweeps:
+            change, reflected = sweep(h, links, B, Q, G, down)
+            sweeps += 1
+            if change <= tol * max(reflected, 1e-300):
+                converged = True
+                break
+    finally:
+        h.emission, h.direct = saved
+    return B, sweeps, converged
+
+
+def lights_direct(h: Hierarchy, lights, rays) -> np.ndarray:
+    """(capacity, 3) direct irradiance of ``lights`` at every element of ``h``, W m^-2
+    (leaves by quadrature, parents the area mean of their children); ``h.direct``
+    is left as it was."""
+    saved = None if h.direct is None else (h.direct.copy(), h.direct_spread.copy())
+    try:
+        d = _Direct(h, lights, rays)
+        d(0, h.n)
+        _pull_elements(h.n, h.direct, h.area, h.child)
+        return h.direct.copy()
+    finally:
+        if saved is None:
+            h.direct = h.direct_spread = None
+        else:
+            h.direct, h.direct_spread = saved
