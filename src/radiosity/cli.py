@@ -1139,17 +1139,22 @@ def _basis_options(settings, save_result, light_groups, output, scene):
     return _light_groups(light_groups)
 
 
+def _named(texts, parse, option: str) -> dict:
+    """Repeatable ``NAME=...`` options parsed by ``parse`` into a mapping, each name once."""
+    out = {}
+    for text in texts or ():
+        name, value = parse(text)
+        if name in out:
+            raise OptionsError(f"{option}: group '{name}' is given twice")
+        out[name] = value
+    return out
+
+
 def _light_groups(texts) -> dict:
     """``--light-groups NAME=EMITTER,...`` (repeatable) as a mapping, each name once."""
     from .relighting import parse_group
 
-    groups = {}
-    for text in texts or ():
-        name, members = parse_group(text)
-        if name in groups:
-            raise OptionsError(f"--light-groups: group '{name}' is given twice")
-        groups[name] = members
-    return groups
+    return _named(texts, parse_group, "--light-groups")
 
 
 def _solve_basis(sc, settings, groups, progress, path):
@@ -1190,12 +1195,7 @@ def relight_command(
         from .options import camera_problems
         from .relighting import parse_strength
 
-        strengths = {}
-        for text in set_ or ():
-            name, value = parse_strength(text)
-            if name in strengths:
-                raise OptionsError(f"--set: group '{name}' is given twice")
-            strengths[name] = value
+        strengths = _named(set_, parse_strength, "--set")
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
         if problems:

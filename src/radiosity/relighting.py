@@ -537,25 +537,37 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         eb = to_elements[g](patch_b[g])
         element_b[g] = patch_b[g][mesh.element_patch] if eb is None else eb
     sol = timings.pop("_solution")
-    images = []
-    for g in range(k):
-        t: dict = {}
-        part = pl.Result(group_scenes[g], group_meshes[g], F, sol, patch_b[g], t,
-                         element_radiosity=element_b[g], settings=settings)
-        images.append(pl._render(part, settings, t))
-        for name, v in t.items():
-            timings[name] = timings.get(name, 0.0) + v
-    images = np.stack(images).astype(np.float32)
-    from .raster.specular import has_specular
-
-    needs = bool(scene.textured or scene.sky is not None
-                 or (settings.render.specular and has_specular(scene)))
+    images = _group_images([pl.Result(group_scenes[g], group_meshes[g], F, sol, patch_b[g], {},
+                                      element_radiosity=element_b[g], settings=settings)
+                            for g in range(k)], settings, timings)
+    needs = _needs_scene(scene, settings)
     result = pl.Result(scene, mesh, F, sol, patch_b.sum(axis=0), timings,
                        image=images.sum(axis=0), element_radiosity=element_b.sum(axis=0),
                        settings=settings)
     return Basis(groups, mesh, patch_b, element_b, images, camera, settings, scene=scene,
                  scene_hash=scene_hash(scene), scene_exposure=scene.exposure,
                  needs_scene=needs, result=result, timings=timings)
+
+
+def _group_images(parts, settings, timings) -> np.ndarray:
+    """(k, H, W, 3) float32: each group's Result rendered through the run's camera; the
+    render stages' seconds added to ``timings``."""
+    from . import pipeline as pl
+
+    images = []
+    for part in parts:
+        images.append(pl._render(part, settings, part.timings))
+        for name, v in part.timings.items():
+            timings[name] = timings.get(name, 0.0) + v
+    return np.stack(images).astype(np.float32)
+
+
+def _needs_scene(scene, settings) -> bool:
+    """Whether rendering another camera needs the scene (textures, a sky, gloss), not only the mesh."""
+    from .raster.specular import has_specular
+
+    return bool(scene.textured or scene.sky is not None
+                or (settings.render.specular and has_specular(scene)))
 
 
 def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Basis:
@@ -585,7 +597,7 @@ def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Bas
     kw = {} if so.tol is None else {"tol": so.tol}
     if so.max_iterations is not None:
         kw["max_sweeps"] = max(so.max_iterations, 1)
-    patch_b, element_b, images, fine = [], [], [], None
+    patch_b, element_b, fine = [], [], None
     with pl._Stage(timings, "group_solves", "solving each light group on the links: use a "
                                             "larger --epsilon"):
         for g, grp in enumerate(groups):
@@ -602,19 +614,11 @@ def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Bas
             patch_b.append(pb)
             element_b.append(np.asarray(eb, dtype=np.float64))
     patch_b, element_b = np.stack(patch_b), np.stack(element_b)
-    for g in range(k):
-        t: dict = {}
-        sc = _scale(scene, groups, ones[g], drop_dark=True)
-        part = pl.Result(sc, fine, links, sol, patch_b[g], t, element_radiosity=element_b[g],
-                         settings=settings, hierarchy_ids=ids)
-        images.append(pl._render(part, settings, t))
-        for name, v in t.items():
-            timings[name] = timings.get(name, 0.0) + v
-    images = np.stack(images).astype(np.float32)
-    from .raster.specular import has_specular
-
-    needs = bool(scene.textured or scene.sky is not None
-                 or (settings.render.specular and has_specular(scene)))
+    images = _group_images([pl.Result(_scale(scene, groups, ones[g], drop_dark=True), fine,
+                                      links, sol, patch_b[g], {}, element_radiosity=element_b[g],
+                                      settings=settings, hierarchy_ids=ids)
+                            for g in range(k)], settings, timings)
+    needs = _needs_scene(scene, settings)
     result.image = images.sum(axis=0)
     return Basis(groups, fine, patch_b, element_b, images, camera, settings, scene=scene,
                  scene_hash=scene_hash(scene), scene_exposure=scene.exposure,
