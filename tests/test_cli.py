@@ -64,6 +64,9 @@ def test_info(tmp_path):
     p = run("info", "cornell-box", "--patches", "200")
     assert p.returncode == 0, p.stderr
     assert "tall_block" in p.stdout and "emitters: light" in p.stdout
+    # the default light groups (one per emitting material and light), and the length unit
+    assert "light groups (render --save-result, relight, design): light\n" in p.stdout
+    assert "units: mm (photometric outputs in lux and cd/m^2 need metres)" in p.stdout
 
 
 @pytest.mark.slow

@@ -687,6 +687,15 @@ def info(
                        "will be black", err=True)
         for lt in sc.lights:
             con.print(f"light: {lt}", markup=False, soft_wrap=True)
+        from .relighting import emitter_names
+        materials, light_names = emitter_names(sc)
+        if materials or light_names:
+            con.print("light groups (render --save-result, relight, design): "
+                      + ", ".join(materials + light_names), markup=False)
+        con.print("units: " + (f"{sc.units} (photometric outputs in lux and cd/m^2"
+                               + (")" if sc.units == "m" else " need metres)")
+                               if sc.units else "not stated (--units m for photometric outputs)"),
+                  markup=False)
         con.print(f"patches: {mesh.n_patches}, elements: {mesh.n_elements}")
         two = [s.name for s in sc.surfaces if s.two_sided and s.back_of is None]
         con.print(f"two-sided: {', '.join(two)} (each side its own patches)" if two else
