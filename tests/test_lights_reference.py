@@ -5,7 +5,7 @@ stored beside it as lights_reference.json) gives each surface's mean outgoing ra
 for two scenes of the Cornell box geometry with its ceiling light switched off: one lit
 by a point light and a spot light (glTF cone falloff, part of the box outside the cone),
 one by the sun alone through the box's open front. The scenes are rebuilt here from the
-JSON's definition; Mitsuba is never imported.
+JSON's definition by the script's own builder; Mitsuba is never imported.
 
 The runs use the default settings with discontinuity meshing: on the uniform mesh the
 floor's patches straddle the blocks' footprints and the lights' hard shadow lines, so
@@ -19,36 +19,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radiosity.io import load_scene
-from radiosity.lights import DirectionalLight, PointLight, SpotLight, sun_direction
 from radiosity.pipeline import Settings, run
-from radiosity.scene import Material
 
 REF = Path(__file__).resolve().parents[1] / "benchmarks" / "reference" / "lights_reference.json"
 META = json.loads(REF.read_text())
 CASES = sorted(META["cases"])
 
 
-def scene_from_definition(case: dict):
-    """The case's scene in our terms: base scene, material overrides, lights."""
-    sc = load_scene(case["base_scene"])
-    for name, m in case["material_overrides"].items():
-        sc.materials[name] = Material(name, diffuse=m["diffuse"], emission=m["emission"])
-    lights = []
-    for li in case["lights"]:
-        if li["type"] == "point":
-            lights.append(PointLight(li["position"], li["intensity"]))
-        elif li["type"] == "spot":
-            axis = np.subtract(li["target"], li["position"])
-            lights.append(SpotLight(li["position"], axis, li["intensity"], li["inner_deg"],
-                                    li["outer_deg"]))
-        else:
-            assert li["type"] == "directional"
-            lights.append(DirectionalLight(sun_direction(li["azimuth_deg"], li["elevation_deg"]),
-                                           li["irradiance"]))
-    sc.lights = tuple(lights)
-    sc.validate()
-    return sc
+def _reference_script():
+    """The reference script as a module (numpy only at import; Mitsuba only in its run)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_lights_reference", REF.with_name(
+        "make_lights_reference.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+#: The case's scene in our terms (base scene, material overrides, lights), as the
+#: reference script built it beside Mitsuba's.
+scene_from_definition = _reference_script().our_scene
 
 
 def scale(ref):
