@@ -352,27 +352,39 @@ def picture(path: Path, mits: dict, ours: dict | None):
 
 # --------------------------------------------------------------------------- main
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def probe_arguments(argv, doc: str, *, target: float, pilot: int, max_samples: int, batch: int,
+                    seed: int, image_spp: int, png: str, quick: tuple[int, int, int]):
+    """The options of a per-surface probe reference (this script's and the real scenes'),
+    parsed; ``--quick`` sets pilot, most and batch probes to ``quick``, 4 spp images,
+    and needs an ``--out-dir`` (it must not overwrite the reference)."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variant", default="scalar_rgb")
-    ap.add_argument("--target-rel-stderr", type=float, default=0.0025,
+    ap.add_argument("--target-rel-stderr", type=float, default=target,
                     help="aim of each surface's relative standard error (its worst channel)")
-    ap.add_argument("--pilot", type=int, default=1 << 14, help="pilot probes per surface")
-    ap.add_argument("--max-samples", type=int, default=1 << 22, help="most probes per surface")
-    ap.add_argument("--batch", type=int, default=1 << 14, help="probes per batch (batch-mean stderr)")
+    ap.add_argument("--pilot", type=int, default=pilot, help="pilot probes per surface")
+    ap.add_argument("--max-samples", type=int, default=max_samples, help="most probes per surface")
+    ap.add_argument("--batch", type=int, default=batch, help="probes per batch (batch-mean stderr)")
     ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--seed", type=int, default=20240714)
-    ap.add_argument("--image-spp", type=int, default=256)
+    ap.add_argument("--seed", type=int, default=seed)
+    ap.add_argument("--image-spp", type=int, default=image_spp)
     ap.add_argument("--no-images", action="store_true")
     ap.add_argument("--out-dir", type=Path, default=HERE)
-    ap.add_argument("--png", type=Path, default=REPO / "docs" / "images" / "lights_reference.png")
-    ap.add_argument("--quick", action="store_true", help="2^13 probes per surface, 4 spp images")
+    ap.add_argument("--png", type=Path, default=REPO / "docs" / "images" / png)
+    ap.add_argument("--quick", action="store_true",
+                    help=f"2^{quick[1].bit_length() - 1} probes per surface, 4 spp images")
     args = ap.parse_args(argv)
     if args.quick:
-        args.pilot, args.max_samples, args.batch, args.image_spp = 1 << 11, 1 << 13, 1 << 10, 4
+        (args.pilot, args.max_samples, args.batch), args.image_spp = quick, 4
         if args.out_dir == HERE:
             raise SystemExit("--quick needs --out-dir (it must not overwrite the reference)")
-        args.png = args.out_dir / "lights_reference.png"
+        args.png = args.out_dir / png
+    return args
+
+
+def main(argv=None):
+    args = probe_arguments(argv, __doc__, target=0.0025, pilot=1 << 14, max_samples=1 << 22,
+                           batch=1 << 14, seed=20240714, image_spp=256,
+                           png="lights_reference.png", quick=(1 << 11, 1 << 13, 1 << 10))
 
     import drjit as dr
     import mitsuba as mi

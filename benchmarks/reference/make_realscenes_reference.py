@@ -27,7 +27,6 @@ ours at the defaults (right), same camera, same exposure.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import multiprocessing as mp
@@ -45,7 +44,7 @@ sys.path.insert(0, str(HERE))
 
 from make_cornell_reference import (  # noqa: E402
     _geometry_fingerprint, _triangles, build_scene, check_orientation, machine_info, write_png)
-from make_lights_reference import probe_surface  # noqa: E402
+from make_lights_reference import probe_arguments, probe_surface  # noqa: E402
 
 # scene files, relative to the repository root; the test loads the same paths
 SCENES = {
@@ -158,26 +157,9 @@ def ours_images():
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--variant", default="scalar_rgb")
-    ap.add_argument("--target-rel-stderr", type=float, default=0.003,
-                    help="aim of each surface's relative standard error (its worst channel)")
-    ap.add_argument("--pilot", type=int, default=1 << 12)
-    ap.add_argument("--max-samples", type=int, default=1 << 19)
-    ap.add_argument("--batch", type=int, default=1 << 12)
-    ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--seed", type=int, default=20240901)
-    ap.add_argument("--image-spp", type=int, default=64)
-    ap.add_argument("--no-images", action="store_true")
-    ap.add_argument("--out-dir", type=Path, default=HERE)
-    ap.add_argument("--png", type=Path, default=REPO / "docs" / "images" / "realscenes_reference.png")
-    ap.add_argument("--quick", action="store_true", help="2^11 probes per surface, 4 spp images")
-    args = ap.parse_args(argv)
-    if args.quick:
-        args.pilot, args.max_samples, args.batch, args.image_spp = 1 << 9, 1 << 11, 1 << 9, 4
-        if args.out_dir == HERE:
-            raise SystemExit("--quick needs --out-dir (it must not overwrite the reference)")
-        args.png = args.out_dir / "realscenes_reference.png"
+    args = probe_arguments(argv, __doc__, target=0.003, pilot=1 << 12, max_samples=1 << 19,
+                           batch=1 << 12, seed=20240901, image_spp=64,
+                           png="realscenes_reference.png", quick=(1 << 9, 1 << 11, 1 << 9))
 
     import drjit as dr
     import mitsuba as mi
