@@ -3,8 +3,9 @@ the view pass and the energy balance."""
 
 from __future__ import annotations
 
-import base64
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from radiosity.raster.specular import pane_reflectance, specular_image
 from radiosity.rays import RayScene
 from radiosity.scene import Camera, Material, Scene, Surface, expand_two_sided
 from radiosity.sky import Sky
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "io"))
+from gltf_doc import SQUARE_TRIS, Gltf  # noqa: E402
 
 
 # --------------------------------------------------------------------------- model and readers
@@ -60,23 +64,14 @@ def test_mtl_dissolve_gives_one_minus_d_and_an_opaque_tf_is_ignored():
 
 
 def _gltf(material):
-    pos = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
-    idx = np.array([0, 1, 2, 0, 2, 3], np.uint16)
-    buf = pos.tobytes() + idx.tobytes()
-    return {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
-            "nodes": [{"mesh": 0}],
-            "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1,
-                                        "material": 0}]}],
-            "materials": [material],
-            "buffers": [{"byteLength": len(buf), "uri": "data:application/octet-stream;base64,"
-                         + base64.b64encode(buf).decode()}],
-            "bufferViews": [{"buffer": 0, "byteLength": 48},
-                            {"buffer": 0, "byteOffset": 48, "byteLength": 12}],
-            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
-                           "min": [-1, 0, -1], "max": [1, 0, 1]},
-                          {"bufferView": 1, "componentType": 5123, "count": 6,
-                           "type": "SCALAR"}],
-            "extensionsUsed": ["KHR_materials_transmission", "KHR_materials_ior"]}
+    """A 2 x 2 floor of ``material`` (a glTF material object)."""
+    g = Gltf()
+    g.doc["materials"].append(material)
+    floor = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
+    g.node(mesh=g.mesh(g.primitive(floor, SQUARE_TRIS, index_dtype="<u2")))
+    doc = g.finish()
+    doc["extensionsUsed"] = ["KHR_materials_transmission", "KHR_materials_ior"]
+    return doc
 
 
 def test_gltf_transmission_is_the_factor_times_the_base_colour_and_ior_is_read():

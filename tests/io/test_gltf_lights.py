@@ -1,7 +1,8 @@
 """glTF KHR_lights_punctual: lights on nodes, placed by the node transforms."""
 
-import base64
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,12 @@ import pytest
 from radiosity.errors import SceneError
 from radiosity.io.gltf import parse_gltf
 from radiosity.lights import DirectionalLight, PointLight, SpotLight
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gltf_doc import SQUARE_TRIS, Gltf  # noqa: E402
+
+#: A 2 x 2 floor at y = 0, facing up.
+FLOOR = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
 
 
 def _quat(axis, degrees):
@@ -20,25 +27,14 @@ def _quat(axis, degrees):
 
 def _doc(nodes, lights, roots=None, required=False):
     """A square floor (node 0) plus ``nodes``, with ``lights`` in the root extension."""
-    pos = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
-    idx = np.array([0, 1, 2, 0, 2, 3], np.uint16)
-    buf = pos.tobytes() + idx.tobytes()
-    all_nodes = [{"mesh": 0}, *nodes]
-    doc = {"asset": {"version": "2.0"}, "scene": 0,
-           "scenes": [{"nodes": roots if roots is not None else list(range(len(all_nodes)))}],
-           "nodes": all_nodes,
-           "extensions": {"KHR_lights_punctual": {"lights": lights}},
-           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1,
-                                       "material": 0}]}],
-           "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1]}}],
-           "buffers": [{"byteLength": len(buf), "uri": "data:application/octet-stream;base64,"
-                        + base64.b64encode(buf).decode()}],
-           "bufferViews": [{"buffer": 0, "byteLength": 48},
-                           {"buffer": 0, "byteOffset": 48, "byteLength": 12}],
-           "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
-                          "min": [-1, 0, -1], "max": [1, 0, 1]},
-                         {"bufferView": 1, "componentType": 5123, "count": 6,
-                          "type": "SCALAR"}]}
+    g = Gltf()
+    g.material(base=(0.5, 0.5, 0.5))
+    g.node(mesh=g.mesh(g.primitive(FLOOR, SQUARE_TRIS, index_dtype="<u2")))
+    for node in nodes:
+        g.node(root=False, **node)
+    g.doc["scenes"][0]["nodes"] = roots if roots is not None else list(range(len(g.doc["nodes"])))
+    g.doc["extensions"] = {"KHR_lights_punctual": {"lights": lights}}
+    doc = g.finish()
     if required:
         doc["extensionsRequired"] = doc["extensionsUsed"] = ["KHR_lights_punctual"]
     return doc
