@@ -144,11 +144,15 @@ def _resolve(mesh, reqs: list[Requirement]) -> tuple[dict[str, np.ndarray], set]
         out[r.surface] = idx
         if top:
             tops.add(r.surface)
-    if missing:
-        names = sorted(set(mesh.surface_names) | set(mesh.surface_materials))
-        raise OptionsError(f"no surface or material named {', '.join(map(repr, missing))} "
-                           f"(the scene has: {', '.join(names)})")
+    _refuse_missing(missing, set(mesh.surface_names) | set(mesh.surface_materials))
     return out, tops
+
+
+def _refuse_missing(missing, names) -> None:
+    """One OptionsError line naming the requirements' unknown names and the known ones."""
+    if missing:
+        raise OptionsError(f"no surface or material named {', '.join(map(repr, missing))} "
+                           f"(the scene has: {', '.join(sorted(names))})")
 
 
 def group_power(basis: "Basis", scene: "Scene") -> np.ndarray:
@@ -310,10 +314,7 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     if basis is None:
         # names are checked against the scene before the solve
         names = {s.name for s in scene.surfaces} | {s.material for s in scene.surfaces}
-        missing = sorted({r.surface for r in reqs} - names)
-        if missing:
-            raise OptionsError(f"no surface or material named {', '.join(map(repr, missing))} "
-                               f"(the scene has: {', '.join(sorted(names))})")
+        _refuse_missing(sorted({r.surface for r in reqs} - names), names)
         basis = solve_basis(scene, settings, light_groups, progress=progress)
     mesh = basis.get_mesh()
     where, tops = _resolve(mesh, reqs)

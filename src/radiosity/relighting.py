@@ -509,13 +509,14 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
     if settings.form_factors.method is None:
         settings = pl.choose_method(scene, settings)      # as a run of the scene would
-    camera = pl.camera_for(scene, settings.render.camera)
-    settings = settings.replace(camera=camera)
     timings: dict = {}
     if settings.form_factors.method == "hierarchical":
-        return _basis_hierarchical(scene, settings, groups, notify, timings, camera)
+        return _basis_hierarchical(scene, settings, groups, notify, timings)
     mesh = _mesh(scene, settings, timings)
+    # first: it frames the scene (if it has no camera) on the ray scene it traces anyway
     pl._warn_if_silly(scene, mesh, settings)
+    camera = pl.camera_for(scene, settings.render.camera)
+    settings = settings.replace(camera=camera)
     F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
     k = len(groups)
     ones = np.eye(k)[:, :, None] * np.ones(3)          # (k, k, 3): group g alone at 1
@@ -570,7 +571,7 @@ def _needs_scene(scene, settings) -> bool:
                 or (settings.render.specular and has_specular(scene)))
 
 
-def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Basis:
+def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
     """:func:`solve_basis` by the hierarchical method: links refined with every group
     at 1, then each group's light alone on them."""
     from . import pipeline as pl
@@ -583,6 +584,9 @@ def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Bas
     sol = result.solution
     if sol.stopped:
         raise KeyboardInterrupt            # a partial basis would relight wrongly ever after
+    camera = pl.camera_for(scene, settings.render.camera)       # framed by the run
+    settings = settings.replace(camera=camera)
+    result.settings = settings
     h, links = sol.hierarchy, sol.links
     leaves = h.leaves()
     mesh0, ids = leaf_mesh(h, scene, leaves)
@@ -598,11 +602,11 @@ def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Bas
     if so.max_iterations is not None:
         kw["max_sweeps"] = max(so.max_iterations, 1)
     patch_b, element_b, fine = [], [], None
+    group_scenes = [_scale(scene, groups, ones[g], drop_dark=True) for g in range(k)]
     with pl._Stage(timings, "group_solves", "solving each light group on the links: use a "
                                             "larger --epsilon"):
         for g, grp in enumerate(groups):
-            sc = _scale(scene, groups, ones[g], drop_dark=True)
-            emission = np.pi * sc.surface_optics()[1]
+            emission = np.pi * group_scenes[g].surface_optics()[1]
             lights = [by_name[n] for n in grp.lights if n in by_name]
             direct = lights_direct(h, lights, rays) if lights else None
             B, _, converged = solve_on_links(h, links, emission, direct, **kw)
@@ -614,9 +618,9 @@ def _basis_hierarchical(scene, settings, groups, notify, timings, camera) -> Bas
             patch_b.append(pb)
             element_b.append(np.asarray(eb, dtype=np.float64))
     patch_b, element_b = np.stack(patch_b), np.stack(element_b)
-    images = _group_images([pl.Result(_scale(scene, groups, ones[g], drop_dark=True), fine,
-                                      links, sol, patch_b[g], {}, element_radiosity=element_b[g],
-                                      settings=settings, hierarchy_ids=ids)
+    images = _group_images([pl.Result(group_scenes[g], fine, links, sol, patch_b[g], {},
+                                      element_radiosity=element_b[g], settings=settings,
+                                      hierarchy_ids=ids)
                             for g in range(k)], settings, timings)
     needs = _needs_scene(scene, settings)
     result.image = images.sum(axis=0)
