@@ -405,18 +405,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                      np.zeros(3), H)
             _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
         t1 = time.perf_counter()
-        G = np.zeros((h.n, 3))
-        down = np.zeros((h.n, 3))
-        sweeps = 0
-        scale = 1.0
-        while sweeps < max_sweeps:
-            change, reflected = sweep(h, links, B, Q, G, down)
-            sweeps += 1
-            scale = max(reflected, 1e-300)
-            if change <= tol * scale:
-                break
+        sweeps, sol.residual = _converge(h, links, B, Q, tol, max_sweeps)
         sol.iterations += sweeps
-        sol.residual = change / scale
         sol.converged = sol.residual <= tol
         sol.passes = p + 1
         sol.radiosity, sol.Q = B, Q
@@ -448,6 +438,20 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                     if name is not None:
                         setattr(links, name, getattr(links, name)[keep])
     return sol
+
+
+def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int) -> tuple[int, float]:
+    """Sweeps in place until no leaf changes by more than ``tol`` times the largest
+    reflected leaf radiosity (or ``max_sweeps``); the sweeps and that relative change."""
+    G, down = np.zeros((h.n, 3)), np.zeros((h.n, 3))
+    sweeps, change, scale = 0, np.inf, 1.0
+    while sweeps < max_sweeps:
+        change, reflected = sweep(h, links, B, Q, G, down)
+        sweeps += 1
+        scale = max(reflected, 1e-300)
+        if change <= tol * scale:
+            break
+    return sweeps, change / scale
 
 
 def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: float = 1e-4,
@@ -492,17 +496,10 @@ def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: fl
         _initial(h.n, B, h.area, h.parent, h.child, h.surface, emission, h.reflectance,
                  np.zeros(3), H)
         _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
-        G, down = np.zeros((h.n, 3)), np.zeros((h.n, 3))
-        sweeps, converged = 0, False
-        while sweeps < max_sweeps:
-            change, reflected = sweep(h, links, B, Q, G, down)
-            sweeps += 1
-            if change <= tol * max(reflected, 1e-300):
-                converged = True
-                break
+        sweeps, residual = _converge(h, links, B, Q, tol, max_sweeps)
     finally:
         h.emission, h.direct = saved
-    return B, sweeps, converged
+    return B, sweeps, residual <= tol
 
 
 def lights_direct(h: Hierarchy, lights, rays) -> np.ndarray:
