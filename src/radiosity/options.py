@@ -60,6 +60,7 @@ SolverAlias = Literal["shooting", "gs", "gauss_seidel", "gaussseidel"]
 Adaptive = Literal["h", "r"]
 Interpolation = Literal["flat", "gouraud", "cubic"]
 Tonemap = Literal["clamp", "reinhard", "aces"]
+ImagePass = Literal["direct", "mesh"]
 
 #: Most shadow rays per candidate link, and most refinement passes (hierarchical).
 MAX_LINK_RAYS = 64
@@ -568,6 +569,15 @@ class RenderOptions(_Options):
         Progressive: shots between frame checks, >= 1; None: 1.
     ambient : bool, default False
         Show unshot energy as an ambient term in progressive frames.
+    image_pass : {"direct", "mesh"}, default "direct"
+        ``"direct"``: direct light computed at each pixel sample, the mesh
+        carrying only the reflected light (docs/accuracy.md, "The image pass");
+        ``"mesh"``: everything from the mesh, interpolated.
+    light_samples : int, default 1
+        Direct pass: shadow rays to the area lights per pixel sample, >= 1.
+    final_gather : int, default 0
+        Direct pass: rays per pixel sample that gather the first bounce from the
+        solution where they land (0: the mesh's interpolated indirect light).
     """
 
     interpolation: Interpolation = "gouraud"
@@ -581,9 +591,15 @@ class RenderOptions(_Options):
     progress_frames: Path | None = None
     frames_every: int | None = None
     ambient: bool = False
+    image_pass: ImagePass = "direct"
+    light_samples: int = 1
+    final_gather: int = 0
 
     def _check(self, c):
         c.choice("interpolation", interpolations())
+        c.choice("image_pass", get_args(ImagePass))
+        c.integer("light_samples", 1, 4096)
+        c.integer("final_gather", 0, 4096)
         c.number("crease_angle_deg", 0.0, 180.0, what=" of degrees")
         c.integer("spp", 1, max_spp())
         if self.camera is not None:

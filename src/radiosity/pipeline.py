@@ -785,9 +785,14 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
     advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
-    with _Stage(timings, "render", advice):
-        image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
-                                result.element_radiance)
+    rays = None
+    if ro.image_pass == "direct" and result.hierarchy_ids is None:
+        # direct light per pixel sample; the mesh shows the reflected light only
+        image, rays = _render_direct(result, settings, timings, advice)
+    else:
+        with _Stage(timings, "render", advice):
+            image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
+                                    result.element_radiance)
     sky = result.scene.sky
     if sky is not None:
         # camera rays that leave the scene see the sky (the raster leaves them black)
@@ -803,10 +808,31 @@ def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
-                                           camera, spp=ro.spp, seed=ro.seed,
+                                           camera, spp=ro.spp, seed=ro.seed, ray_scene=rays,
                                            interpolation=interp,
                                            crease_angle_deg=ro.crease_angle_deg)
     return image
+
+
+def _render_direct(result: Result, settings: Settings, timings: dict, advice: str):
+    """The direct image pass (:mod:`radiosity.raster.direct_pass`): the mesh drawn with
+    its reflected light only, plus the direct light at each pixel sample. Returns the
+    image and the ray scene over the elements (for the specular pass)."""
+    from .raster.direct_pass import (direct_image, element_rays, indirect_element_radiance,
+                                     indirect_irradiance)
+
+    ro, scene, mesh = settings.render, result.scene, result.mesh
+    with _Stage(timings, "render", advice):
+        rays = element_rays(scene, mesh)
+        h_ind = indirect_irradiance(scene, mesh, result.form_factors, result.patch_radiosity,
+                                    rays)
+        image = render_radiance(scene, mesh, result.patch_radiance, settings,
+                                indirect_element_radiance(mesh, h_ind))
+    with _Stage(timings, "direct", advice):
+        image = image + direct_image(scene, mesh, camera_for(scene, ro.camera), spp=ro.spp,
+                                     light_samples=ro.light_samples, seed=ro.seed,
+                                     rays=rays).astype(np.float32)
+    return image, rays
 
 
 class _FrameWriter:
