@@ -76,6 +76,10 @@ class Result:
         The settings the run used (None for a Result built by hand).
     hierarchy_ids : ndarray, (P,), int64, optional
         Hierarchical: the hierarchy element id of each patch (leaf); None otherwise.
+    direct_irradiance : ndarray, (P, 3), float64, optional
+        Solved for the direct image pass: each patch's mean direct irradiance
+        from the area emitters and the punctual lights (W per square unit), the
+        part the image computes per pixel; None otherwise.
     """
 
     scene: Scene
@@ -88,6 +92,7 @@ class Result:
     element_radiosity: np.ndarray | None = None   # (E, 3) B; None: each element shows its patch
     settings: Settings | None = None
     hierarchy_ids: np.ndarray | None = None      # (P,) hierarchical: element id of each leaf
+    direct_irradiance: np.ndarray | None = None  # (P, 3) direct pass: H from emitters and lights
 
     @property
     def patch_radiance(self) -> np.ndarray:
@@ -442,7 +447,11 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         def callback(state):
             watch(state, tol)
             return True if frames is None else frames(state)
-    emission, element_direct = _light_emission(scene, mesh, timings)
+    # the direct image pass: the emitters' direct light sampled at the elements, like the lights'
+    emission, element_direct, direct_h = _light_emission(
+        scene, mesh, timings, area=settings.render.image_pass == "direct")
+    if frames is not None and direct_h is not None:
+        frames.emitted = mesh.patch_emitted_radiosity
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
         notify("solve", total=None)
         sol = (solve if channels is None else solve_channels)(
@@ -453,10 +462,15 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         frames.final(sol)
     _warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
+    if direct_h is not None:
+        # solved for the reflected light R (emission rho H): B = E + R
+        radiosity = radiosity + mesh.patch_emitted_radiosity
+        sol.radiosity = radiosity if np.ndim(sol.radiosity) == 2 else radiosity.reshape(
+            np.shape(sol.radiosity))
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings, settings=settings,
-                  element_radiosity=element_direct(radiosity))
+                  element_radiosity=element_direct(radiosity), direct_irradiance=direct_h)
 
 
 def _light_irradiance(scene):
@@ -469,12 +483,17 @@ def _light_irradiance(scene):
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
-def _light_emission(scene, mesh, timings):
-    """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
-    function of the patch solution giving the element radiosity (None: the patches').
+def _light_emission(scene, mesh, timings, area=False):
+    """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, a
+    function of the patch solution giving the element radiosity (None: the patches'),
+    and (``area``) the patch irradiance the direct image pass computes per pixel.
 
     The elements show their own direct light on the patch's indirect light,
-    ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements.
+    ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements. With
+    ``area`` the emitters' direct light is sampled at the elements too
+    (:func:`radiosity.formfactors.area_lights.element_area_irradiance`) and
+    the emission is ``rho H`` alone: the solve gives the reflected light R,
+    and the caller adds E (``B = E + R``), so no form factor carries direct light.
     """
     same = mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
                                                                 np.arange(mesh.n_patches))
@@ -482,12 +501,14 @@ def _light_emission(scene, mesh, timings):
     d_emit = 0.0 if same or mesh.element_emission is None else \
         np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
     textured = not same and mesh.element_albedo is not None
+    if area:
+        return _area_light_emission(scene, mesh, timings, same, d_emit, textured)
     if not scene.lights:
         if textured:
-            return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0)
+            return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0), None
         if np.isscalar(d_emit):
-            return mesh.patch_emitted_radiosity, lambda b: None
-        return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
+            return mesh.patch_emitted_radiosity, lambda b: None, None
+        return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit, None
     from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
     from .rays import RayScene
 
@@ -498,13 +519,43 @@ def _light_emission(scene, mesh, timings):
         h_e = element_irradiance(mesh, scene.lights, rays=rays)
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
+    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p), None
+
+
+def _element_function(mesh, same, textured, d_emit, h_e, h_p):
+    """:func:`_light_emission`'s second value: the element B from the patch B (None
+    where the elements are the patches)."""
     if same:
-        return emission, lambda b: None
+        return lambda b: None
     if textured:
-        return emission, _textured_elements(mesh, d_emit, h_e, h_p)
+        return _textured_elements(mesh, d_emit, h_e, h_p)
     rho_e = mesh.element_reflectance
-    return emission, lambda b: (b[mesh.element_patch] + d_emit
-                                + rho_e * (h_e - h_p[mesh.element_patch]))
+    return lambda b: (b[mesh.element_patch] + d_emit + rho_e * (h_e - h_p[mesh.element_patch]))
+
+
+def _area_light_emission(scene, mesh, timings, same, d_emit, textured):
+    """:func:`_light_emission` with ``area``: emission ``rho H`` with H from the area
+    emitters (sampled) and every light, the element function, and the patch H of what
+    the image computes per pixel (area emitters and punctual lights: not a sky dome)."""
+    from .formfactors.area_lights import area_emitters, element_area_irradiance, \
+        punctual_lights
+    from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
+    from .rays import RayScene
+
+    with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
+                                         "patches (--patches)"):
+        rays = RayScene(mesh.vertices, mesh.patches,
+                        transmission=patch_transmission(scene, mesh))
+        h_px = element_area_irradiance(mesh, area_emitters(mesh, scene), rays)
+        punctual = punctual_lights(scene.lights)
+        if punctual:
+            h_px = h_px + element_irradiance(mesh, punctual, rays=rays)
+        h_e = h_px + (element_irradiance(mesh, [scene.sky], rays=rays)
+                      if scene.sky is not None else 0.0)
+        h_p = patch_irradiance(mesh, h_e)
+    emission = mesh.patch_reflectance * h_p
+    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p), \
+        patch_irradiance(mesh, h_px)
 
 
 def _textured_elements(mesh, d_emit, h_e, h_p):
@@ -819,19 +870,27 @@ def _render_direct(result: Result, settings: Settings, timings: dict, advice: st
     its reflected light only, plus the direct light at each pixel sample. Returns the
     image and the ray scene over the elements (for the specular pass)."""
     from .raster.direct_pass import (direct_image, element_rays, indirect_element_radiance,
-                                     indirect_irradiance)
+                                     indirect_irradiance, reflected_irradiance)
 
     ro, scene, mesh = settings.render, result.scene, result.mesh
     with _Stage(timings, "render", advice):
         rays = element_rays(scene, mesh)
-        h_ind = indirect_irradiance(scene, mesh, result.form_factors, result.patch_radiosity,
-                                    rays)
+        # with a final gather the first bounce is gathered per sample: the mesh shows L_e only
+        if ro.final_gather:
+            h_ind = 0.0
+        elif result.direct_irradiance is not None:
+            h_ind = reflected_irradiance(mesh, result.patch_radiosity, result.direct_irradiance)
+        else:
+            h_ind = indirect_irradiance(scene, mesh, result.form_factors, result.patch_radiosity,
+                                        rays)
         image = render_radiance(scene, mesh, result.patch_radiance, settings,
                                 indirect_element_radiance(mesh, h_ind))
     with _Stage(timings, "direct", advice):
+        reflected = result.element_radiance - mesh.element_emitted_radiance
         image = image + direct_image(scene, mesh, camera_for(scene, ro.camera), spp=ro.spp,
-                                     light_samples=ro.light_samples, seed=ro.seed,
-                                     rays=rays).astype(np.float32)
+                                     light_samples=ro.light_samples, seed=ro.seed, rays=rays,
+                                     final_gather=ro.final_gather,
+                                     element_reflected=reflected).astype(np.float32)
     return image, rays
 
 
@@ -853,11 +912,14 @@ class _FrameWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.count = 0
         self.next = 0
+        self.emitted = None
 
     def _write(self, radiosity) -> None:
         from .raster.image import write_image
 
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
+        if self.emitted is not None:          # solved for the reflected light only
+            radiance = radiance + self.emitted / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
         write_image(self.dir / f"frame_{self.count:04d}.png", image,
                     exposure=display_exposure(self.scene, image, self.settings)[0],

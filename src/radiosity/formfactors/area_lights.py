@@ -19,13 +19,16 @@ V the visibility. Two pieces make it cheap and quiet:
 - **Visibility by stratified solid-angle sampling.** Each sample picks a
   triangle with probability ``p_t ~ Phi_t lum(L_t)`` and a direction uniformly
   inside its spherical triangle (Arvo 1995, *Stratified sampling of spherical
-  triangles*), so its weight ``w_k = L_t cos(theta) Omega_t / p_t`` varies
-  only with the cosine. The estimate is the ratio
-  ``E = (sum_t Phi_t L_t) * sum_k V_k w_k / sum_k w_k``: exact wherever the
-  emitters are all seen (a lit wall has no noise at all), and in a penumbra
-  the visible fraction of the cosine-weighted solid angle, consistent as the
-  samples grow (its bias is of the order of the cosine's spread over one
-  sample's share of a light, over the number of samples).
+  triangles*), so its weight ``w_k = L_t cos(theta) Omega_t / p_t`` (an
+  unbiased estimate of the unoccluded irradiance) varies only with the
+  cosine. The closed form is the control variate:
+  ``E = sum_t Phi_t L_t - mean_k (1 - V_k) w_k``, unbiased, and exact wherever
+  every sample sees its light (a lit wall has no noise at all); only the
+  samples that are blocked add noise. (The ratio ``Phi sum V w / sum w``
+  would be exact there too but is biased low in a penumbra with few
+  samples: 1 to 2.5 % on the Cornell box's floor and blocks with one sample.)
+  A point in full shadow has mean 0 but single values of either sign; the
+  image pass averages a pixel's samples before anything is clamped.
 
 Triangles seen under less than :data:`MIN_SOLID_ANGLE` steradians are sampled
 by area instead (``w = L cos cos' A / (r^2 p_t)``), where Arvo's construction
@@ -56,16 +59,14 @@ from numba import prange
 from ..jit import njit
 
 __all__ = ["AreaEmitters", "area_emitters", "unoccluded_irradiance", "area_light_irradiance",
-           "direct_irradiance", "punctual_lights", "MIN_SOLID_ANGLE", "sample_sequence"]
+           "direct_irradiance", "punctual_lights", "MIN_SOLID_ANGLE", "sample_sequence",
+           "element_area_irradiance", "SOLVE_LIGHT_SAMPLES"]
 
 #: Below this solid angle (sr) a triangle is sampled by area, not by solid angle.
 MIN_SOLID_ANGLE = 1e-5
 # points per batch of shadow rays: bounds the temporary arrays
 _BATCH = 1 << 16
 _LUMA = np.array([0.2126, 0.7152, 0.0722])
-# 3-D R-sequence: 1/phi3^k, phi3 the real root of x^4 = x + 1
-_PHI3 = 1.2207440846057596
-_R3 = np.array([1 / _PHI3, 1 / _PHI3 ** 2, 1 / _PHI3 ** 3])
 
 
 @dataclass(frozen=True)
@@ -93,17 +94,39 @@ class AreaEmitters:
         return len(self.triangles)
 
 
-def area_emitters(mesh) -> AreaEmitters:
-    """The emissive elements of a mesh as triangles, each with its element's emitted radiance
-    (an emission map: its texels' mean over the element)."""
+def area_emitters(mesh, scene=None) -> AreaEmitters:
+    """The emissive surfaces of a mesh as triangles.
+
+    With ``scene``, a surface of uniform emission is its own polygons, fanned
+    (the fewest triangles: the mesh may cut a light into many elements); a
+    surface with an emission map, or every surface without ``scene``, is its
+    mesh elements, each with its element's emitted radiance (the map's texels'
+    mean over it).
+    """
     le = np.asarray(mesh.element_emitted_radiance, dtype=np.float64).reshape(mesh.n_elements, -1)
     if le.shape[1] == 1:
         le = np.repeat(le, 3, axis=1)
-    hot = np.flatnonzero(np.any(le > 0, axis=1))
+    hot = np.any(le > 0, axis=1)
+    tri, rad = [np.zeros((0, 3, 3))], [np.zeros((0, 3))]
+    if scene is not None:
+        from ..scene import fan_triangles
+
+        by_name = {s.name: s for s in scene.surfaces}
+        for k, name in enumerate(mesh.surface_names):
+            s = by_name.get(name)
+            mine = hot & (mesh.element_surface == k)
+            if s is None or not mine.any() or \
+                    getattr(scene.materials[s.material], "emission_map", None) is not None:
+                continue
+            corners, _ = fan_triangles(s)
+            tri.append(s.vertices[s.face_vertices[corners]])
+            rad.append(np.broadcast_to(np.asarray(mesh.emitted_radiance[k], dtype=np.float64),
+                                       (len(corners), 3)))
+            hot = hot & ~mine
     cells = np.asarray(mesh.elements, dtype=np.int64)[hot]
     v = np.asarray(mesh.vertices, dtype=np.float64)
-    tri = [np.stack([v[cells[:, 0]], v[cells[:, 1]], v[cells[:, 2]]], axis=1)]
-    rad = [le[hot]]
+    tri.append(np.stack([v[cells[:, 0]], v[cells[:, 1]], v[cells[:, 2]]], axis=1))
+    rad.append(le[hot])
     quad = cells[:, 3] >= 0
     tri.append(np.stack([v[cells[quad, 0]], v[cells[quad, 2]], v[cells[quad, 3]]], axis=1))
     rad.append(le[hot][quad])
@@ -119,15 +142,16 @@ def area_emitters(mesh) -> AreaEmitters:
 # --------------------------------------------------------------------------- kernels
 
 @njit(inline="always")
-def _polygon_factor(px, py, pz, nx, ny, nz, tri):
+def _polygon_factor(px, py, pz, nx, ny, nz, tri, buf):
     """``integral max(n . w, 0) dw`` (sr) over triangle ``tri`` (3, 3) seen from p, unoccluded.
 
     The triangle is clipped to the half space in front of the receiver
-    (Sutherland-Hodgman), then Lambert's edge sum is taken over the clipped polygon.
+    (Sutherland-Hodgman), then Lambert's edge sum is taken over the clipped
+    polygon; ``buf`` (3, 6) holds its corners (scratch: no allocation per call).
     """
-    cx = np.empty(6)
-    cy = np.empty(6)
-    cz = np.empty(6)
+    cx = buf[0]
+    cy = buf[1]
+    cz = buf[2]
     m = 0
     for j in range(3):
         k = (j + 1) % 3
@@ -197,7 +221,10 @@ def _hash(a, b):
 
 @njit(inline="always")
 def _sequence(seed, key, j, dim):
-    """Coordinate ``dim`` (0..2) of sample ``j`` of key ``key``: the R3 point, shifted."""
+    """Coordinate ``dim`` (0..2) of sample ``j`` of key ``key``: the R3 point, shifted.
+
+    The steps are ``1 / phi3^(dim + 1)``, phi3 = 1.2207440846... the real root of
+    ``x^4 = x + 1`` (Roberts 2018)."""
     if dim == 0:
         a = 0.8191725133961645
     elif dim == 1:
@@ -222,13 +249,14 @@ def sample_sequence(seed, keys, j):
 @njit(parallel=True)
 def _unoccluded(points, normals, tris, rad, out):
     """out[i] = sum_t Phi_t(x_i) L_t, the unoccluded direct irradiance."""
+    scratch = np.empty((points.shape[0], 3, 6))
     for i in prange(points.shape[0]):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
         for c in range(3):
             out[i, c] = 0.0
         for t in range(tris.shape[0]):
-            phi = _polygon_factor(px, py, pz, nx, ny, nz, tris[t])
+            phi = _polygon_factor(px, py, pz, nx, ny, nz, tris[t], scratch[i])
             if phi > 0.0:
                 for c in range(3):
                     out[i, c] += phi * rad[t, c]
@@ -241,10 +269,12 @@ def _sample(points, normals, keys, j0, n_l, seed, tris, rad, enormal, area, min_
     s = i * n_l + k the point ``ends[s]`` on a light, that light's normal and the
     unbiased weight ``weight[s]`` (3,) of the sample (0: none drawn)."""
     nt = tris.shape[0]
+    scratch = np.empty((points.shape[0], 3, 6))
+    cdfs = np.empty((points.shape[0], nt))
     for i in prange(points.shape[0]):
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
         nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-        cdf = np.empty(nt)
+        cdf = cdfs[i]
         acc = 0.0
         for c in range(3):
             phi_out[i, c] = 0.0
@@ -252,7 +282,8 @@ def _sample(points, normals, keys, j0, n_l, seed, tris, rad, enormal, area, min_
             # only a light's front emits: a receiver behind its plane gets nothing
             side = (enormal[t, 0] * (px - tris[t, 0, 0]) + enormal[t, 1] * (py - tris[t, 0, 1])
                     + enormal[t, 2] * (pz - tris[t, 0, 2]))
-            phi = _polygon_factor(px, py, pz, nx, ny, nz, tris[t]) if side > 0.0 else 0.0
+            phi = _polygon_factor(px, py, pz, nx, ny, nz, tris[t], scratch[i]) \
+                if side > 0.0 else 0.0
             for c in range(3):
                 phi_out[i, c] += phi * rad[t, c]
             acc += phi * (0.2126 * rad[t, 0] + 0.7152 * rad[t, 1] + 0.0722 * rad[t, 2])
@@ -342,17 +373,16 @@ def _sample(points, normals, keys, j0, n_l, seed, tris, rad, enormal, area, min_
 
 
 @njit(parallel=True)
-def _ratio(phi, weight, seen, n_l, out):
-    """out[i] = phi[i] * sum_k seen w / sum_k w, per channel (the ratio estimate)."""
+def _estimate(phi, weight, seen, n_l, out):
+    """out[i] = phi[i] - mean_k (1 - seen) w, per channel (the unoccluded closed form as
+    control variate: exact where every sample is seen, unbiased everywhere)."""
     for i in prange(phi.shape[0]):
         for c in range(3):
-            num = 0.0
-            den = 0.0
+            hidden = 0.0
             for k in range(n_l):
                 s = i * n_l + k
-                den += weight[s, c]
-                num += weight[s, c] * seen[s, c]
-            out[i, c] = phi[i, c] * num / den if den > 0.0 else 0.0
+                hidden += weight[s, c] * (1.0 - seen[s, c])
+            out[i, c] = phi[i, c] - hidden / n_l
 
 
 # --------------------------------------------------------------------------- drivers
@@ -406,7 +436,8 @@ def area_light_irradiance(points, normals, emitters: AreaEmitters, rays, *, samp
     first = np.zeros(n, dtype=np.int64) if first is None else \
         np.ascontiguousarray(first, dtype=np.int64).reshape(n)
     glass = getattr(rays, "has_glass", False)
-    step = max(1, _BATCH // n_l)
+    # the kernel's scratch is (points, triangles): bound it too
+    step = max(1, min(_BATCH // n_l, (1 << 24) // max(emitters.n, 1)))
     for s in range(0, n, step):
         sl = slice(s, min(n, s + step))
         m = sl.stop - sl.start
@@ -428,7 +459,7 @@ def area_light_irradiance(points, normals, emitters: AreaEmitters, rays, *, samp
             else:
                 seen[drawn] = rays.visible(a, ends[drawn], normals_a=na,
                                            normals_b=end_n[drawn])[:, None]
-        _ratio(phi, w, seen, n_l, out[sl])
+        _estimate(phi, w, seen, n_l, out[sl])
     return out
 
 
@@ -460,3 +491,36 @@ def direct_irradiance(points, normals, emitters: AreaEmitters, lights, rays, *,
     if punctual and len(out):
         out += point_irradiance(points, normals, punctual, rays)
     return out
+
+
+#: Shadow rays per quadrature point when the solve takes the area lights' direct
+#: light at the elements (:func:`element_area_irradiance`).
+SOLVE_LIGHT_SAMPLES = 16
+
+
+def element_area_irradiance(mesh, emitters: AreaEmitters, rays, *,
+                            samples: int = SOLVE_LIGHT_SAMPLES, points: int = 3,
+                            seed: int = 0) -> np.ndarray:
+    """(E, 3) area-mean direct irradiance of each element from the area emitters.
+
+    The mean over a ``points`` x ``points`` midpoint grid of each element
+    (:func:`radiosity.formfactors.direct_light.cell_samples`, as the punctual
+    lights' element irradiance), each point :func:`area_light_irradiance` with
+    ``samples`` shadow rays; W per square scene unit.
+    """
+    from .direct_light import cell_samples
+
+    out = np.zeros((mesh.n_elements, 3))
+    if emitters.n == 0 or mesh.n_elements == 0:
+        return out
+    k = points * points
+    step = max(1, _BATCH // k)
+    for s in range(0, mesh.n_elements, step):
+        sl = slice(s, min(mesh.n_elements, s + step))
+        pts, w = cell_samples(mesh.vertices, mesh.elements[sl], points)
+        nrm = np.repeat(mesh.element_normal[sl], k, axis=0)
+        keys = np.arange(sl.start * k, sl.stop * k, dtype=np.int64)
+        h = area_light_irradiance(pts.reshape(-1, 3), nrm, emitters, rays, samples=samples,
+                                  keys=keys, seed=seed)
+        out[sl] = np.einsum("ek,ekc->ec", w, h.reshape(-1, k, 3))
+    return np.maximum(out, 0.0)

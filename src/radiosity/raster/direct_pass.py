@@ -35,7 +35,8 @@ from ..scene import Camera, Scene
 from .camera import Projection
 from .rasterize import SUBPIXEL_BITS, sample_offsets
 
-__all__ = ["indirect_irradiance", "indirect_element_radiance", "direct_image", "element_rays",
+__all__ = ["indirect_irradiance", "reflected_irradiance", "indirect_element_radiance", "direct_image", "element_rays",
+           "gather_irradiance",
            "DEFAULT_LIGHT_SAMPLES"]
 
 #: Shadow rays to the area lights per camera sample.
@@ -110,11 +111,22 @@ def indirect_irradiance(scene: Scene, mesh: Mesh, form_factors, patch_radiosity,
     return np.maximum(gathered - direct, 0.0)
 
 
+def reflected_irradiance(mesh: Mesh, patch_radiosity, direct_irradiance) -> np.ndarray:
+    """(P, 3) irradiance from reflected light, from a solve that took the direct light
+    apart: ``(B - E) / rho - H_direct``, clamped at 0 (0 on black patches)."""
+    b = np.asarray(patch_radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
+    e = np.asarray(mesh.patch_emitted_radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
+    rho = np.asarray(mesh.patch_reflectance, dtype=np.float64).reshape(mesh.n_patches, -1)
+    gathered = np.divide(b - e, rho, out=np.zeros_like(b), where=rho > 0)
+    return np.maximum(gathered - np.asarray(direct_irradiance), 0.0)
+
+
 def indirect_element_radiance(mesh: Mesh, patch_indirect) -> np.ndarray:
     """(E, 3) ``L_e + rho_e H_ind / pi``: what the mesh draws under the direct pass."""
     le = np.asarray(mesh.element_emitted_radiance, dtype=np.float64).reshape(mesh.n_elements, -1)
     rho = np.asarray(mesh.element_reflectance, dtype=np.float64).reshape(mesh.n_elements, -1)
-    return le + rho * np.asarray(patch_indirect)[mesh.element_patch] / np.pi
+    h = np.asarray(patch_indirect, dtype=np.float64)
+    return le + rho * (h[mesh.element_patch] if h.ndim else h) / np.pi
 
 
 def _albedo(scene, mesh, cell, points):
@@ -134,9 +146,83 @@ def _albedo(scene, mesh, cell, points):
     return rho
 
 
+def _pixel_rays(proj, x, y):
+    """Unit directions (N, 3) through pixel coordinates, as ``Projection.pixel_rays``
+    (written out: a (N, 3) x (3, 3) product through BLAS threads is slower here)."""
+    a = (x - proj.cx) / proj.focal
+    b = (proj.cy - y) / proj.focal
+    r = proj.rotation
+    d = a[:, None] * r[0][None, :] + b[:, None] * r[1][None, :] + r[2][None, :]
+    return d / np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+
+
+def _frames(n):
+    """Two unit tangents (N, 3) completing unit normals (N, 3) to a frame."""
+    helper = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(helper, n)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
+def gather_irradiance(points, normals, rays, element_reflected, *, samples: int, keys, first,
+                      seed: int = 0, sky=None) -> np.ndarray:
+    """(N, 3) irradiance from reflected light at points, by ``samples`` cosine rays each.
+
+    Each ray reads the reflected radiance ``(B - E) / pi`` of the element it
+    meets from the front (no emission: that is the direct light, computed on
+    its own), 0 on a back face, the sky's radiance when it leaves the scene;
+    ``E = pi * mean``. Directions are stratified like the light samples
+    (:func:`radiosity.formfactors.area_lights.sample_sequence`), on a sequence
+    of their own (another seed).
+    """
+    from ..formfactors.area_lights import sample_sequence
+
+    n = len(points)
+    k = int(samples)
+    src = np.repeat(np.arange(n), k)
+    j = np.repeat(np.asarray(first, dtype=np.int64), k) + np.tile(np.arange(k), n)
+    u = sample_sequence(int(seed) + 0x5EED, np.repeat(np.asarray(keys, dtype=np.int64), k), j)
+    r = np.sqrt(u[:, 1])
+    phi = 2 * np.pi * u[:, 2]
+    z = np.sqrt(np.maximum(0.0, 1 - u[:, 1]))
+    t1, t2 = _frames(normals)
+    w = (r * np.cos(phi))[:, None] * t1[src] + (r * np.sin(phi))[:, None] * t2[src] \
+        + z[:, None] * normals[src]
+    o = points[src] + rays.eps * normals[src]
+    cell, _, front = _intersect(rays, o, w)
+    value = np.zeros((len(w), 3))
+    value[front] = element_reflected[cell[front]]
+    if sky is not None:
+        miss = cell < 0
+        value[miss] = sky.radiance(w[miss])
+    out = np.zeros((n, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(src, weights=value[:, c], minlength=n)
+    return out * (np.pi / k)
+
+
+def _intersect(rays, o, d, **kw):
+    """:meth:`RayScene.intersect` on both halves of a batch at once (Embree lets go
+    of the interpreter lock while it traces)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..rays import THREADS
+
+    n = len(d)
+    if THREADS < 2 or n < 1 << 14:
+        return rays.intersect(o, d, **kw)
+    bounds = np.linspace(0, n, THREADS + 1).astype(np.int64)
+    with ThreadPoolExecutor(THREADS) as pool:
+        parts = list(pool.map(lambda k: rays.intersect(o[bounds[k]:bounds[k + 1]],
+                                                       d[bounds[k]:bounds[k + 1]], **kw),
+                              range(THREADS)))
+    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+
+
 def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
                  light_samples: int = DEFAULT_LIGHT_SAMPLES, seed: int = 0, rays=None,
-                 emitters: AreaEmitters | None = None) -> np.ndarray:
+                 emitters: AreaEmitters | None = None, final_gather: int = 0,
+                 element_reflected=None) -> np.ndarray:
     """(H, W, 3) float64 radiance ``rho(x) E_direct(x) / pi`` per pixel, W m^-2 sr^-1.
 
     Parameters
@@ -156,7 +242,13 @@ def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
     rays : RayScene, optional
         Over ``mesh.elements`` (:func:`element_rays`); built when not given.
     emitters : AreaEmitters, optional
-        Default: the mesh's emissive elements.
+        Default: :func:`radiosity.formfactors.area_lights.area_emitters` of the mesh and scene.
+    final_gather : int
+        With > 0, ``rho(x) E_gather(x) / pi`` is added too: the first bounce
+        gathered at x with that many cosine rays per camera sample
+        (:func:`gather_irradiance`) reading ``element_reflected``.
+    element_reflected : (E, 3) array_like, optional
+        Reflected radiance ``(B - E) / pi`` per element, W m^-2 sr^-1 (final gather).
     """
     offsets = sample_offsets(spp)
     sub = 1 << SUBPIXEL_BITS
@@ -164,9 +256,12 @@ def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
     proj = Projection.from_camera(camera)
     h, w = proj.height, proj.width
     image = np.zeros((h * w, 3))
-    emitters = area_emitters(mesh) if emitters is None else emitters
-    if emitters.n == 0 and not punctual_lights(scene.lights):
+    emitters = area_emitters(mesh, scene) if emitters is None else emitters
+    gather = int(final_gather)
+    if emitters.n == 0 and not punctual_lights(scene.lights) and gather == 0:
         return image.reshape(h, w, 3)
+    if gather:
+        element_reflected = np.ascontiguousarray(element_reflected, dtype=np.float64)
     rays = element_rays(scene, mesh) if rays is None else rays
     normal = rays.cell_normal
     ns = len(offsets)
@@ -176,9 +271,9 @@ def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
         idx = np.arange(start, min(n_samples, start + _CHUNK))
         pix, s = np.divmod(idx, ns)
         py, px = np.divmod(pix, w)
-        d = proj.pixel_rays(np.stack([px + offsets[s, 0], py + offsets[s, 1]], axis=1))
+        d = _pixel_rays(proj, px + offsets[s, 0], py + offsets[s, 1])
         o = np.broadcast_to(proj.origin, d.shape)
-        cell, t, front = rays.intersect(o, d)
+        cell, t, front = _intersect(rays, o, d)
         # a two-sided surface's back copy lies a hair in front of its face: look past it
         back = np.flatnonzero((cell >= 0) & ~front)
         if len(back):
@@ -199,7 +294,12 @@ def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
         e = direct_irradiance(x[lit], normal[c[lit]], emitters, scene.lights, rays,
                               samples=n_l, keys=pix[hit[lit]], first=s[hit[lit]] * n_l,
                               seed=seed)
+        if gather:
+            e += gather_irradiance(x[lit], normal[c[lit]], rays, element_reflected,
+                                   samples=gather, keys=pix[hit[lit]], first=s[hit[lit]] * gather,
+                                   seed=seed, sky=scene.sky)
         contrib = rho[lit] * e / (np.pi * ns)
         for k in range(3):
             image[:, k] += np.bincount(pix[hit[lit]], weights=contrib[:, k], minlength=h * w)
-    return image.reshape(h, w, 3)
+    # a shadowed sample's estimate has mean 0 but either sign: clamp the pixel, not the sample
+    return np.maximum(image, 0.0).reshape(h, w, 3)
