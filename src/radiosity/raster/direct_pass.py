@@ -286,7 +286,9 @@ def direct_image(scene: Scene, mesh: Mesh, camera: Camera, *, spp: int = 16,
         if not len(hit):
             continue
         c = cell[hit]
-        x = o[hit] + t[hit, None] * d[hit]
+        # pulled back towards the eye by eps: a hit on (or, in float32, just past) a concave
+        # edge would otherwise sit behind the other face and see every light through it
+        x = o[hit] + (t[hit, None] - rays.eps) * d[hit]
         rho = _albedo(scene, mesh, c, x)
         lit = np.flatnonzero(np.any(rho > 0, axis=1))
         if not len(lit):
