@@ -30,7 +30,7 @@ from radiosity.pipeline import Settings, run
 REF = Path(__file__).resolve().parent / "reference"
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 # a window on the back wall, lit evenly, away from the blocks' shadows (rows, columns)
-WALL = (slice(40, 64), slice(116, 140))
+WALL = (slice(70, 94), slice(140, 164))
 
 
 def relative_l1(a, b):

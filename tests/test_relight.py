@@ -70,11 +70,18 @@ def test_all_groups_at_one_sum_to_the_ordinary_run(basis):
 
 
 def test_each_group_solves_the_radiosity_equation_alone(basis):
-    # B_g - R F B_g is what group g alone emits: the stacked solve kept the groups apart
+    # the direct pass's solve: R_g = B_g - E_g reflects each group's own direct light,
+    # R - rho F R = rho H_g >= 0: the stacked solve kept the groups apart
     F, mesh = basis.result.form_factors, basis.mesh
     rho, e = mesh.patch_reflectance, mesh.patch_emitted_radiosity
-    light, lamp = (b - rho * (F @ b) for b in basis.patch_radiosity)
-    assert np.allclose(light, e, rtol=0, atol=1e-6 * e.max())
+    light, lamp = (b - e * (g == 0) - rho * (F @ (b - e * (g == 0)))
+                   for g, b in enumerate(basis.patch_radiosity))
+    # the light's group: its direct light sampled at the elements, against the form
+    # factors' F E, in total over the room: two quadratures over 80 large patches (the
+    # hemicube from each centre, 3 x 3 points each), 3.6% apart
+    a = mesh.patch_area[:, None]
+    assert (light * a).sum() == pytest.approx((rho * (F @ e) * a).sum(), rel=0.05)
+    assert light.min() > -1e-6 * light.max()
     # the lamp is no polygon: its group emits only the reflected direct light rho H >= 0
     assert lamp.min() > -1e-6 * lamp.max() and lamp.max() > 0
     assert np.all(lamp[rho.max(axis=1) == 0] < 1e-9 * lamp.max())
@@ -106,8 +113,9 @@ def test_save_then_load_gives_identical_arrays(basis, tmp_path):
     assert back.names == basis.names and back.camera == basis.camera
     mix = {"light": (0.2, 0.4, 1.0), "lamp": 2}
     assert np.array_equal(relight(back, mix), relight(basis, mix))
-    assert np.allclose(relight(back, mix, OTHER), relight(basis, mix, OTHER), rtol=1e-6,
-                       atol=1e-7)
+    # through another camera the direct pass traces the scene's lights again: pass the scene
+    assert np.allclose(relight(back, mix, OTHER, scene=_scene()), relight(basis, mix, OTHER),
+                       rtol=1e-6, atol=1e-7)
 
 
 def _rewrite(src, dst, change):

@@ -448,8 +448,10 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             watch(state, tol)
             return True if frames is None else frames(state)
     # the direct image pass: the emitters' direct light sampled at the elements, like the lights'
-    emission, element_direct, direct_h = _light_emission(
-        scene, mesh, timings, area=settings.render.image_pass == "direct")
+    if settings.render.image_pass == "direct":
+        emission, element_direct, direct_h = _area_light_emission(scene, mesh, timings)
+    else:
+        (emission, element_direct), direct_h = _light_emission(scene, mesh, timings), None
     if frames is not None and direct_h is not None:
         frames.emitted = mesh.patch_emitted_radiosity
     with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
@@ -483,32 +485,31 @@ def _light_irradiance(scene):
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
-def _light_emission(scene, mesh, timings, area=False):
-    """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, a
-    function of the patch solution giving the element radiosity (None: the patches'),
-    and (``area``) the patch irradiance the direct image pass computes per pixel.
-
-    The elements show their own direct light on the patch's indirect light,
-    ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements. With
-    ``area`` the emitters' direct light is sampled at the elements too
-    (:func:`radiosity.formfactors.area_lights.element_area_irradiance`) and
-    the emission is ``rho H`` alone: the solve gives the reflected light R,
-    and the caller adds E (``B = E + R``), so no form factor carries direct light.
-    """
+def _element_setup(mesh):
+    """Whether the elements are the patches, each element's emission less its patch's
+    (an emission map; 0.0 without), and whether elements have their own albedo."""
     same = mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
                                                                 np.arange(mesh.n_patches))
-    # an emission map: each element emits its own texels' mean, not its patch's
     d_emit = 0.0 if same or mesh.element_emission is None else \
         np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
-    textured = not same and mesh.element_albedo is not None
-    if area:
-        return _area_light_emission(scene, mesh, timings, same, d_emit, textured)
+    return same, d_emit, not same and mesh.element_albedo is not None
+
+
+def _light_emission(scene, mesh, timings):
+    """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
+    function of the patch solution giving the element radiosity (None: the patches').
+
+    The elements show their own direct light on the patch's indirect light,
+    ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements.
+    """
+    # an emission map: each element emits its own texels' mean, not its patch's
+    same, d_emit, textured = _element_setup(mesh)
     if not scene.lights:
         if textured:
-            return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0), None
+            return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0)
         if np.isscalar(d_emit):
-            return mesh.patch_emitted_radiosity, lambda b: None, None
-        return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit, None
+            return mesh.patch_emitted_radiosity, lambda b: None
+        return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
     from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
     from .rays import RayScene
 
@@ -519,7 +520,7 @@ def _light_emission(scene, mesh, timings, area=False):
         h_e = element_irradiance(mesh, scene.lights, rays=rays)
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
-    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p), None
+    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p)
 
 
 def _element_function(mesh, same, textured, d_emit, h_e, h_p):
@@ -533,10 +534,15 @@ def _element_function(mesh, same, textured, d_emit, h_e, h_p):
     return lambda b: (b[mesh.element_patch] + d_emit + rho_e * (h_e - h_p[mesh.element_patch]))
 
 
-def _area_light_emission(scene, mesh, timings, same, d_emit, textured):
-    """:func:`_light_emission` with ``area``: emission ``rho H`` with H from the area
-    emitters (sampled) and every light, the element function, and the patch H of what
-    the image computes per pixel (area emitters and punctual lights: not a sky dome)."""
+def _area_light_emission(scene, mesh, timings):
+    """The solve's emission for the direct image pass: ``rho H`` (P, 3), H the direct
+    irradiance from the area emitters (sampled at the elements:
+    :func:`radiosity.formfactors.area_lights.element_area_irradiance`) and every
+    light, so the solve gives the reflected light R and the caller adds E
+    (``B = E + R``): no form factor carries direct light. Also the element function
+    (as :func:`_light_emission`'s) and the (P, 3) patch H of what the image computes
+    per pixel (area emitters and punctual lights, not a sky dome)."""
+    same, d_emit, textured = _element_setup(mesh)
     from .formfactors.area_lights import area_emitters, element_area_irradiance, \
         punctual_lights
     from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
@@ -837,7 +843,9 @@ def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
     advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
     rays = None
-    if ro.image_pass == "direct" and result.hierarchy_ids is None:
+    solved = result.settings or settings
+    if ro.image_pass == "direct" and result.hierarchy_ids is None and \
+            solved.form_factors.method != "hierarchical":
         # direct light per pixel sample; the mesh shows the reflected light only
         image, rays = _render_direct(result, settings, timings, advice)
     else:
@@ -878,8 +886,11 @@ def _render_direct(result: Result, settings: Settings, timings: dict, advice: st
         # with a final gather the first bounce is gathered per sample: the mesh shows L_e only
         if ro.final_gather:
             h_ind = 0.0
-        elif result.direct_irradiance is not None:
-            h_ind = reflected_irradiance(mesh, result.patch_radiosity, result.direct_irradiance)
+        elif result.direct_irradiance is not None or result.form_factors is None:
+            # no form factors kept (a relit basis): the direct part again, as the solve took it
+            h = result.direct_irradiance if result.direct_irradiance is not None else \
+                _area_light_emission(scene, mesh, {})[2]
+            h_ind = reflected_irradiance(mesh, result.patch_radiosity, h)
         else:
             h_ind = indirect_irradiance(scene, mesh, result.form_factors, result.patch_radiosity,
                                         rays)

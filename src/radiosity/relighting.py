@@ -520,12 +520,17 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
     k = len(groups)
     ones = np.eye(k)[:, :, None] * np.ones(3)          # (k, k, 3): group g alone at 1
-    group_scenes, group_meshes, emissions, to_elements = [], [], [], []
+    group_scenes, group_meshes, emissions, to_elements, direct_h = [], [], [], [], []
+    area = settings.render.image_pass == "direct"     # as a run solves for the direct pass
     for g in range(k):
         sc = _scale(scene, groups, ones[g], drop_dark=True)
         me = _scaled_mesh(mesh, _surface_scale(mesh, groups, ones[g]))
         direct: dict = {}
-        e, f = pl._light_emission(sc, me, direct)
+        if area:
+            e, f, h = pl._area_light_emission(sc, me, direct)
+            direct_h.append(h)
+        else:
+            e, f = pl._light_emission(sc, me, direct)
         if direct:
             timings["direct_light"] = timings.get("direct_light", 0.0) + direct["direct_light"]
         group_scenes.append(sc)
@@ -533,13 +538,17 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         emissions.append(np.asarray(e, dtype=np.float64))
         to_elements.append(f)
     patch_b = _solve_stacked(F, mesh, emissions, settings, notify, timings, channels)
+    if area:                       # solved for the reflected light: B = E + R, group by group
+        patch_b = patch_b + np.stack([np.broadcast_to(m.patch_emitted_radiosity, patch_b[0].shape)
+                                      for m in group_meshes])
     element_b = np.empty((k, mesh.n_elements, 3))
     for g in range(k):
         eb = to_elements[g](patch_b[g])
         element_b[g] = patch_b[g][mesh.element_patch] if eb is None else eb
     sol = timings.pop("_solution")
     images = _group_images([pl.Result(group_scenes[g], group_meshes[g], F, sol, patch_b[g], {},
-                                      element_radiosity=element_b[g], settings=settings)
+                                      element_radiosity=element_b[g], settings=settings,
+                                      direct_irradiance=direct_h[g] if area else None)
                             for g in range(k)], settings, timings)
     needs = _needs_scene(scene, settings)
     result = pl.Result(scene, mesh, F, sol, patch_b.sum(axis=0), timings,
@@ -564,10 +573,13 @@ def _group_images(parts, settings, timings) -> np.ndarray:
 
 
 def _needs_scene(scene, settings) -> bool:
-    """Whether rendering another camera needs the scene (textures, a sky, gloss), not only the mesh."""
+    """Whether rendering another camera needs the scene (textures, a sky, gloss, or the
+    direct image pass's lights and emitters), not only the mesh."""
     from .raster.specular import has_specular
 
-    return bool(scene.textured or scene.sky is not None
+    direct = settings.render.image_pass == "direct" and settings.form_factors.method != \
+        "hierarchical"
+    return bool(scene.textured or scene.sky is not None or direct
                 or (settings.render.specular and has_specular(scene)))
 
 
@@ -751,8 +763,8 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
     if sc is None:
         if basis.needs_scene:
             raise RadiosityError("rendering this basis through another camera needs its scene "
-                                 "(it has textures, a sky or specular materials): pass the "
-                                 "scene (--scene)")
+                                 "(it has textures, a sky, specular materials or the direct "
+                                 "image pass): pass the scene (--scene)")
         return _diffuse_image(basis.get_mesh(), element_b / np.pi, camera, settings)
     from .pipeline import Result, _render
 
