@@ -188,10 +188,20 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
         from .shading.lightmap import bake_lightmap
 
         try:
-            baked = (result.element_radiance if lightmap_quantity == "radiance"
-                     else element_irradiance(result.mesh, result.element_radiance))
+            direct = _direct_split(result)
+            shown = result.element_radiance if direct is None else direct
+            baked = (shown if lightmap_quantity == "radiance"
+                     else element_irradiance(result.mesh, shown))
             lm = bake_lightmap(result.mesh, baked,
                                resolution=lightmap_resolution, crease_angle_deg=crease_angle_deg)
+            if direct is not None:
+                # the direct image pass's split: the direct light per texel, on the bounces
+                from .raster.direct_pass import element_rays
+                from .shading.lightmap_direct import add_direct_light
+                lm = add_direct_light(lm, result.scene, result.mesh,
+                                      element_rays(result.scene, result.mesh),
+                                      weight=result.mesh.element_reflectance
+                                      if lightmap_quantity == "radiance" else None)
             # the display texture is encoded once: embedded, and written as the PNG atlas
             texture = lightmap_texture(lm, exposure, quantity=lightmap_quantity)
             radiance = None
@@ -213,6 +223,20 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     if stats is not None:
         written.append(write_stats(stats, result))
     return written
+
+
+def _direct_split(result):
+    """(E, 3) the radiance the mesh shows under the direct image pass (emission and the
+    reflected light: :func:`radiosity.raster.direct_pass.indirect_element_radiance`), or
+    None for a result not solved for it."""
+    settings = getattr(result, "settings", None)
+    if getattr(result, "direct_irradiance", None) is None or settings is None or \
+            settings.render.image_pass != "direct":
+        return None
+    from .raster.direct_pass import indirect_element_radiance, reflected_irradiance
+
+    return indirect_element_radiance(result.mesh, reflected_irradiance(
+        result.mesh, result.patch_radiosity, result.direct_irradiance))
 
 
 def element_irradiance(mesh, element_radiance) -> np.ndarray:
