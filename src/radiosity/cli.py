@@ -483,6 +483,9 @@ def render(
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", min=0, help="Sweeps (or shots) at most."),
     interpolation: InterpolationChoice = typer.Option("gouraud", "--interpolation", help="Shading across elements (cubic: C1 Clough-Tocher)."),
     spp: int = typer.Option(64, "--spp", min=1, help="Samples per pixel (antialiasing, box filter)."),
+    image_pass: Optional[str] = typer.Option(None, "--image-pass", metavar="direct|mesh", help="direct (default): direct light computed per pixel sample, the mesh carrying the reflected light; mesh: everything from the mesh."),
+    light_samples: Optional[int] = typer.Option(None, "--light-samples", help="Direct pass: shadow rays to the area lights per pixel sample (default 1)."),
+    final_gather: Optional[int] = typer.Option(None, "--final-gather", metavar="N", help="Direct pass: gather the first bounce per pixel sample with N rays (default 0: from the mesh)."),
     width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width in pixels."),
     height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height in pixels."),
     camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z"),
@@ -535,7 +538,11 @@ def render(
                             specular=not no_specular, seed=seed,
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements,
-                            two_sided=two_sided, cluster=cluster_option(workers, scheduler))
+                            two_sided=two_sided, cluster=cluster_option(workers, scheduler),
+                            **{k: v for k, v in dict(image_pass=image_pass,
+                                                     light_samples=light_samples,
+                                                     final_gather=final_gather).items()
+                               if v is not None})
         added = parse_lights(light, sun, sky)
         if sky is not None and settings.form_factors.method == "hierarchical":
             from .sky import SKY_HIERARCHICAL_REFUSAL
