@@ -55,9 +55,17 @@ def test_surface_radiance_within_2_percent(reference, result):
 
 
 @pytest.mark.slow
-def test_image_within_5_percent_l1(reference, result):
+def test_image_within_1_6_percent_l1(reference, result):
+    # the direct image pass (the default): 1.38% measured (the mesh pass: 2.52%)
     _, ref = reference
-    assert relative_l1(result.image, ref) < 0.05
+    assert relative_l1(result.image, ref) < 0.016
+
+
+@pytest.mark.slow
+def test_mesh_pass_image_within_2_8_percent_l1(reference):
+    _, ref = reference
+    mesh = run(load_scene("cornell-box"), Settings(image_pass="mesh"))
+    assert relative_l1(mesh.image, ref) < 0.028
 
 
 @pytest.fixture(scope="module")

@@ -128,8 +128,11 @@ def test_two_sided_back_copy_keeps_texture_coordinates_per_corner():
 
 
 def test_elements_of_a_textured_patch_reflect_its_irradiance_with_their_own_albedo():
-    # patches larger than the checker's squares, each split into 4 elements
-    r = solve_scene(lit_floor(True), radiosity.Settings(patches=16, element_split=3))
+    # patches larger than the checker's squares, each split into 4 elements; the mesh
+    # pass's solve, whose emitters light a patch through its form factors (the direct
+    # pass's samples the light at each element, so the irradiance varies inside a patch)
+    r = solve_scene(lit_floor(True), radiosity.Settings(patches=16, element_split=3,
+                                                        image_pass="mesh"))
     m = r.mesh
     on_floor = m.element_surface == 0
     b = r.element_radiance[on_floor, 0] * np.pi

@@ -205,8 +205,9 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
             # the display texture is encoded once: embedded, and written as the PNG atlas
             texture = lightmap_texture(lm, exposure, quantity=lightmap_quantity)
             radiance = None
-            if lightmap_quantity != "radiance":
-                # _RADIANCE stays radiance: the same Gouraud data, on the bake's vertices
+            if lightmap_quantity != "radiance" or direct is not None:
+                # _RADIANCE stays the solved radiance: the same Gouraud data, on the bake's
+                # vertices (the bake itself holds the reflected light only, under the direct pass)
                 from .shading import vertex_values
                 radiance = vertex_values(result.mesh, np.asarray(result.element_radiance),
                                          crease_angle_deg=crease_angle_deg)[2][lm.shading_vertex]
