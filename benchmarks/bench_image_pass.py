@@ -69,7 +69,12 @@ def main():
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--plot", type=Path, default=None)
     ap.add_argument("--json", type=Path, default=None, help="write the rows here too")
+    ap.add_argument("--from-json", type=Path, nargs="+", default=None,
+                    help="plot rows written by earlier runs (--json) instead of running")
     args = ap.parse_args()
+    if args.from_json:
+        plot([r for f in args.from_json for r in json.loads(f.read_text())], args.plot)
+        return
     meta = json.loads((REF / "cornell_reference.json").read_text())
     ref = np.load(REF / "cornell_reference.npy")
     scene = load_scene("cornell-box")
@@ -106,6 +111,12 @@ def main():
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     if args.plot:
+        plot(rows, args.plot)
+
+
+def plot(rows, path):
+    """Image error against time, one line per pass."""
+    if path is not None:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -115,18 +126,21 @@ def main():
                            ("direct pass", lambda r: r["image_pass"] == "direct"
                             and not r["final_gather"]),
                            ("direct + final gather", lambda r: r["final_gather"] > 0)):
-            pts = sorted((r["time"], r["l1"]) for r in rows if sel(r))
-            if pts:
-                ax.plot(*zip(*pts), "o-", label=label)
+            mine = [r for r in rows if sel(r)]
+            if mine:
+                ax.plot([r["time"] for r in mine], [r["l1"] for r in mine], "o", label=label)
+                for r in mine:
+                    ax.annotate(f"{r['patches']}/{r['spp']}", (r["time"], r["l1"]),
+                                textcoords="offset points", xytext=(4, 3), fontsize=7)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("run time, s (2 cores)")
+        ax.set_xlabel("run time, s (2 cores, shared: see docs/accuracy.md)")
         ax.set_ylabel("image relative L1 vs path tracer")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(title="patches / spp", fontsize=8)
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
-        print(f"wrote {args.plot}")
+        fig.savefig(path, dpi=110)
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":
