@@ -19,7 +19,7 @@ import numpy as np
 from PIL import Image
 
 from radiosity.io import load_scene
-from radiosity.pipeline import Settings, run
+from radiosity.pipeline.runner import Settings, run
 from radiosity.raster.tonemap import to_srgb8
 
 REF = Path(__file__).resolve().parent / "reference"

@@ -48,7 +48,7 @@ from radiosity.refine import refine_h, refine_r
 from radiosity.meshing.discontinuity import discontinuity_lines, discontinuity_mesh
 from radiosity.refine.gather import gather_elements
 from radiosity.formfactors import hemicube_resolution
-from radiosity.pipeline import Settings, render_radiance
+from radiosity.pipeline.runner import Settings, render_radiance
 from radiosity.solvers import solve
 
 HERE = Path(__file__).resolve().parent

@@ -7,7 +7,7 @@ and the lamp), ``--patches`` patches each cut into ``--split``^2 elements
 (the defaults: about 3,000 x 36 = 108,000 elements), 256x256 at 4 samples per
 pixel. Times, in seconds:
 
-- the basis: one solve of both groups (:func:`radiosity.relighting.solve_basis`);
+- the basis: one solve of both groups (:func:`radiosity.studies.relighting.solve_basis`);
 - a fresh run of one mix (the scene with its emitters scaled, solved again);
 - relight in memory, the same camera (the weighted sum of the group images);
 - load the saved ``.npz`` and relight, the same camera;
@@ -34,7 +34,7 @@ import numpy as np
 
 import radiosity
 from radiosity.lights import PointLight
-from radiosity.relighting import load_basis, relight, save_basis, scaled_scene, solve_basis
+from radiosity.studies.relighting import load_basis, relight, save_basis, scaled_scene, solve_basis
 from radiosity.scene import Camera
 
 

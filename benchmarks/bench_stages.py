@@ -15,7 +15,7 @@ import resource
 import time
 
 from radiosity.io import load_scene
-from radiosity.pipeline import Settings, render_result, solve_scene
+from radiosity.pipeline.runner import Settings, render_result, solve_scene
 
 
 def main():

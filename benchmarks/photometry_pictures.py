@@ -30,8 +30,8 @@ MIXES = {"panel + pendant (the reference)": (1.0, 1.0), "panel alone": (1.0, 0.0
 
 def main():
     from radiosity.io.images import write_pixels
-    from radiosity.photometry import luminance_picture, work_plane
-    from radiosity.pipeline import Settings, render_result, solve_scene
+    from radiosity.studies.photometry import luminance_picture, work_plane
+    from radiosity.pipeline.runner import Settings, render_result, solve_scene
 
     ref = json.loads((HERE / "reference" / "workplane_reference.json").read_text())
     out = REPO / "docs" / "images"

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from radiosity.io import load_scene
-from radiosity.pipeline import Settings, render_result, solve_scene
+from radiosity.pipeline.runner import Settings, render_result, solve_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -93,7 +93,7 @@ def tripwires(monkeypatch):
     """Loading, meshing or solving a scene fails the test: for options refused before any work."""
     import radiosity.io
     import radiosity.meshing
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     def wire(name):
         def reached(*a, **k):
@@ -102,7 +102,7 @@ def tripwires(monkeypatch):
 
     monkeypatch.setattr(radiosity.io, "load_scene", wire("load_scene"))
     monkeypatch.setattr(radiosity.meshing, "mesh_scene", wire("mesh_scene"))
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", wire("solve_scene"))
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", wire("solve_scene"))
 
 
 def _closed_box(rho, light, n=1.0, *, extra=(), materials=None):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from radiosity.io import load_scene
-from radiosity.pipeline import Settings, run
+from radiosity.pipeline.runner import Settings, run
 
 REF = Path(__file__).resolve().parents[1] / "benchmarks" / "reference"
 

@@ -145,12 +145,12 @@ BAD = {
 def test_a_bad_argument_is_one_radiosity_error_before_any_work(name, result, folder,
                                                                 monkeypatch):
     import radiosity.meshing
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     def reached(*a, **k):
         raise AssertionError("the work began")
 
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", reached)
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", reached)
     monkeypatch.setattr(radiosity.meshing, "mesh_scene", reached)
     before = sorted(folder.rglob("*"))
     with pytest.raises(radiosity.RadiosityError) as info:

@@ -14,13 +14,17 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "radiosity"
 
-# The data flow, first to last. A room may import rooms above it, never below.
-ORDER = [
-    "errors", "jit", "geometry", "lights", "sky", "texture", "scene", "io", "rays", "meshing", "formfactors", "solvers",
-    "refine", "shading", "raster", "budget", "options", "pipeline", "relighting", "outputs", "photometry",
-    "lighting_design", "batch", "viewer", "cli",
-    "__main__",
-]
+# The layers, first to last. A room may import rooms above it, never below.
+LAYERS = {
+    "infrastructure": ["errors", "jit", "geometry"],
+    "model": ["lights", "scene"],
+    "input": ["io"],
+    "stages": ["rays", "meshing", "formfactors", "solvers", "refine", "shading", "raster"],
+    "orchestration": ["pipeline"],
+    "applications": ["studies"],
+    "front ends": ["viewer", "cli", "__main__"],
+}
+ORDER = [room for rooms in LAYERS.values() for room in rooms]
 
 
 def _room(dotted: str) -> str | None:
@@ -89,6 +93,14 @@ def test_no_package_cycle():
     assert cycles == []
 
 
+def test_the_readme_table_lists_the_layers_in_order():
+    text = (PACKAGE.parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("## How it works", 1)[1].split("\n## ", 1)[0]
+    rows = [line.split("|")[1:3] for line in section.splitlines() if line.startswith("| ") and "`radiosity." in line]
+    table = [(layer.strip(), room.strip().strip("`").removeprefix("radiosity.")) for layer, room in rows]
+    assert table == [(layer, room) for layer, rooms in LAYERS.items() for room in rooms if room != "__main__"]
+
+
 def test_import_is_light():
     """``import radiosity`` loads no stage (and so neither numpy nor numba)."""
     code = ("import sys, radiosity; "
@@ -100,11 +112,11 @@ def test_import_is_light():
 @pytest.mark.parametrize("verb, module", [
     ("load", "radiosity.io"), ("mesh", "radiosity.meshing"),
     ("form_factors", "radiosity.formfactors"), ("solve", "radiosity.solvers"),
-    ("run", "radiosity.pipeline"), ("render", "radiosity.pipeline"),
-    ("export", "radiosity.outputs"), ("write_image", "radiosity.raster.image"),
-    ("relight", "radiosity.relighting"), ("solve_basis", "radiosity.relighting"),
-    ("design", "radiosity.lighting_design"), ("work_plane", "radiosity.photometry"),
-    ("thermal", "radiosity.solvers.thermal"),
+    ("run", "radiosity.pipeline.runner"), ("render", "radiosity.pipeline.runner"),
+    ("export", "radiosity.pipeline.outputs"), ("write_image", "radiosity.raster.image"),
+    ("relight", "radiosity.studies.relighting"), ("solve_basis", "radiosity.studies.relighting"),
+    ("design", "radiosity.studies.design"), ("work_plane", "radiosity.studies.photometry"),
+    ("thermal", "radiosity.studies.thermal"),
 ])
 def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, module):
     import importlib
@@ -112,7 +124,8 @@ def test_verbs_are_functions_that_importing_a_subpackage_cannot_rebind(verb, mod
     import radiosity
     importlib.import_module(module)
     for sub in ("io", "meshing", "formfactors", "solvers", "refine", "shading", "raster",
-                "pipeline", "relighting", "outputs", "photometry", "lighting_design"):
+                "pipeline.runner", "pipeline.outputs", "studies.relighting", "studies.photometry",
+                "studies.design", "studies.thermal"):
         importlib.import_module(f"radiosity.{sub}")
     value = getattr(radiosity, verb)
     assert callable(value) and not isinstance(value, type(radiosity))

@@ -4,8 +4,8 @@ import resource
 
 import pytest
 
-from radiosity import budget
-from radiosity.budget import OutOfMemory, check_memory, estimate, form_factor_nonzeros
+from radiosity.pipeline import budget
+from radiosity.pipeline.budget import OutOfMemory, check_memory, estimate, form_factor_nonzeros
 
 # measured on the Cornell box (patches, hemicube resolution, nonzeros per row); see budget.py
 MEASURED = [(301, 256, 0.454 * 301), (992, 256, 0.436 * 992), (3016, 128, 3592677 / 3016),
@@ -79,7 +79,7 @@ def test_a_run_whose_refinement_cannot_fit_is_refused_before_the_form_factors(
     import radiosity.formfactors
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
 
     def reached(*a, **k):
         raise AssertionError("form_factors was reached")

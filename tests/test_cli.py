@@ -255,7 +255,7 @@ def test_matrix_free_progressive_runs(tmp_path):
 def _invoke(*args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
@@ -330,7 +330,7 @@ def test_image_in_a_missing_directory_is_refused_first(tmp_path, tripwires):
 
 def test_cli_refusal_is_the_python_api_message(tripwires, tmp_path):
     from radiosity.errors import RadiosityError
-    from radiosity.pipeline import Settings
+    from radiosity.pipeline.runner import Settings
 
     for extra, kwargs in ((["--resolution", "33"], dict(resolution=33)),
                           (["--matrix-free", "--solver", "jacobi"],
@@ -344,13 +344,13 @@ def test_cli_refusal_is_the_python_api_message(tripwires, tmp_path):
 
 def test_up_parallel_to_the_scenes_view_is_refused_before_meshing(tmp_path, monkeypatch):
     import radiosity.meshing
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     def reached(*a, **k):
         raise AssertionError("meshing was reached")
 
     monkeypatch.setattr(radiosity.meshing, "mesh_scene", reached)
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", reached)
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", reached)
     # the Cornell box camera's up is +y: looking straight up makes them parallel
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png",
                 "--camera-position", "278,100,279", "--look-at", "278,500,279")
@@ -360,7 +360,7 @@ def test_up_parallel_to_the_scenes_view_is_refused_before_meshing(tmp_path, monk
 
 def _settings_the_cli_runs(monkeypatch, *args):
     """The Settings `render` hands the pipeline (which is stopped there)."""
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     got = []
 
@@ -368,7 +368,7 @@ def _settings_the_cli_runs(monkeypatch, *args):
         got.append(settings)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", stop)
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", stop)
     _invoke("render", "cornell-box", "-o", "unused.png", *args)
     assert len(got) == 1
     return got[0]
@@ -384,8 +384,9 @@ def test_cli_aliases_reach_the_pipeline_canonical(monkeypatch):
 
 
 def test_cli_choices_are_the_registries():
-    from radiosity import cli, formfactors, solvers
-    from radiosity.options import interpolations
+    from radiosity import formfactors, solvers
+    from radiosity.cli import app as cli
+    from radiosity.pipeline.options import interpolations
     from radiosity.raster.tonemap import TONEMAPS
 
     names = lambda choice: {m.value for m in choice}               # noqa: E731
@@ -559,7 +560,7 @@ def test_ctrl_c_before_the_solve_exits_130_writing_nothing(tmp_path, monkeypatch
 SIGTERM_IN_A_WRITE = """
 import sys, time
 import radiosity.io.atomic as atomic
-from radiosity.cli import app
+from radiosity.cli.app import app
 
 def slow_fsync(path):
     print("writing", flush=True)
@@ -623,14 +624,14 @@ def test_a_scene_out_of_scale_is_refused_with_the_range_that_works(tmp_path, sca
 
 
 def test_a_run_too_big_for_the_memory_is_refused_before_the_form_factors(tmp_path, monkeypatch):
-    import radiosity.budget
+    import radiosity.pipeline.budget
     import radiosity.formfactors
 
     def reached(*a, **k):
         raise AssertionError("form factors reached")
 
     monkeypatch.setattr(radiosity.formfactors, "form_factors", reached)
-    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 200 * 2 ** 20)
+    monkeypatch.setattr(radiosity.pipeline.budget, "available_memory", lambda: 200 * 2 ** 20)
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--patches", "6000",
                 "--quiet")
     assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
@@ -643,9 +644,9 @@ def test_a_run_too_big_for_the_memory_is_refused_before_the_form_factors(tmp_pat
 
 def test_a_lightmap_too_big_for_the_memory_is_refused_before_reading_the_scene(
         tmp_path, tripwires, monkeypatch):
-    import radiosity.budget
+    import radiosity.pipeline.budget
 
-    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 2 ** 30)
+    monkeypatch.setattr(radiosity.pipeline.budget, "available_memory", lambda: 2 ** 30)
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--export", tmp_path / "a.glb",
                 "--lightmap", "--lightmap-resolution", "16384")
     assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
@@ -655,7 +656,7 @@ def test_a_lightmap_too_big_for_the_memory_is_refused_before_reading_the_scene(
 
 
 def test_viewfactors_checks_the_memory_and_names_what_ran_out(tmp_path, monkeypatch):
-    import radiosity.budget
+    import radiosity.pipeline.budget
     import radiosity.formfactors
 
     def no_memory(*a, **k):
@@ -665,7 +666,7 @@ def test_viewfactors_checks_the_memory_and_names_what_ran_out(tmp_path, monkeypa
     r = _invoke("viewfactors", "cornell-box", "-o", tmp_path / "F.json", "--patches", "120")
     assert r.exit_code == 1 and r.stderr == ("error: out of memory computing the form factors "
                                              "of 121 patches: use fewer patches (--patches)\n")
-    monkeypatch.setattr(radiosity.budget, "available_memory", lambda: 100 * 2 ** 20)
+    monkeypatch.setattr(radiosity.pipeline.budget, "available_memory", lambda: 100 * 2 ** 20)
     r = _invoke("viewfactors", "cornell-box", "-o", tmp_path / "F.json", "--patches", "6000")
     assert r.exit_code == 1 and r.stderr.count("\n") == 1, r.stderr
     assert "100 MiB is available; about " in r.stderr and "matrix-free" not in r.stderr
@@ -797,7 +798,7 @@ def test_load_records_the_files_a_scene_reads(tmp_path):
 
 def test_api_export_refuses_the_scenes_own_files(tmp_path):
     import radiosity
-    from radiosity.pipeline import Result
+    from radiosity.pipeline.runner import Result
 
     scene = _gltf_with_external_files(tmp_path)
     stub = Result(radiosity.load(scene), None, None, None, None)   # refused before it is used

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from radiosity.options import OptionsError, Settings
+from radiosity.pipeline.options import OptionsError, Settings
 
 SMALL = dict(patches=150, resolution=16, spp=1)
 
@@ -41,7 +41,7 @@ def _same_csr(a, b) -> None:
 @pytest.mark.slow
 def test_a_run_without_a_cluster_imports_no_dask():
     code = ("import sys, radiosity\n"
-            "from radiosity.pipeline import default_camera\n"
+            "from radiosity.pipeline.runner import default_camera\n"
             "sc = radiosity.load('cornell-box')\n"
             "r = radiosity.run(sc, radiosity.Settings(patches=60, resolution=8, spp=1,"
             " camera=default_camera(sc, 16, 16)))\n"
@@ -78,7 +78,7 @@ def test_a_cluster_is_refused_with_hierarchical_and_matrix_free():
 def test_cluster_flags_that_cannot_work_are_usage_errors(tmp_path, args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     r = CliRunner().invoke(app, ["viewfactors", "cornell-box", "-o", str(tmp_path / "v.json"),
                                  *args])
     assert r.exit_code == 2
@@ -149,7 +149,7 @@ def test_the_sampled_method_does_not_depend_on_the_partition(client, mesh):
 
 def test_a_run_with_a_client_gives_the_single_process_radiosity_and_image(client):
     import radiosity
-    from radiosity.pipeline import default_camera
+    from radiosity.pipeline.runner import default_camera
     sc = radiosity.load("cornell-box")
     cam = default_camera(sc, 24, 24)
     alone = radiosity.run(sc, Settings(**SMALL, camera=cam))
@@ -206,7 +206,7 @@ solver = "progressive"
     ("[[job]\n", "not valid TOML"),
 ])
 def test_a_jobs_file_that_cannot_run_is_refused_whole(tmp_path, text, match):
-    from radiosity.batch import read_jobs
+    from radiosity.studies.batch import read_jobs
     (tmp_path / "jobs.toml").write_text(text)
     with pytest.raises(OptionsError, match=match):
         read_jobs(tmp_path / "jobs.toml")
@@ -214,7 +214,7 @@ def test_a_jobs_file_that_cannot_run_is_refused_whole(tmp_path, text, match):
 
 @pytest.mark.slow
 def test_a_batch_on_the_cluster_writes_what_it_writes_alone(client, tmp_path):
-    from radiosity.batch import read_jobs, run_batch
+    from radiosity.studies.batch import read_jobs, run_batch
     (tmp_path / "jobs.toml").write_text(JOBS)
     jobs = read_jobs(tmp_path / "jobs.toml")
     alone = run_batch(jobs, tmp_path / "alone")

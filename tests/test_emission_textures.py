@@ -13,9 +13,9 @@ from radiosity.io.gltf import parse_gltf
 from radiosity.io.obj import load_obj
 from radiosity.meshing import mesh_scene
 from radiosity.meshing.texture import texture_mesh
-from radiosity.pipeline import solve_scene
+from radiosity.pipeline.runner import solve_scene
 from radiosity.scene import Camera, Material, Scene, Surface
-from radiosity.texture import srgb_to_linear
+from radiosity.scene.texture import srgb_to_linear
 
 
 def half_white(res=16):

@@ -31,7 +31,7 @@ def _room(tmp_path, emission=1.0, lamp=True, name="room"):
 def _invoke(*args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
@@ -158,7 +158,7 @@ def test_info_says_a_built_in_scene_uses_its_own_camera():
 
 
 def test_log_progress_is_silent_for_short_stages_and_estimates_the_time_left(capsys):
-    from radiosity.cli import _LogProgress
+    from radiosity.cli.app import _LogProgress
 
     now = [0.0]
     log = _LogProgress(period=5.0, clock=lambda: now[0])
@@ -173,7 +173,7 @@ def test_log_progress_is_silent_for_short_stages_and_estimates_the_time_left(cap
 
 
 def test_log_progress_extrapolates_a_geometrically_falling_measure_to_the_tolerance(capsys):
-    from radiosity.cli import _LogProgress
+    from radiosity.cli.app import _LogProgress
 
     class State:
         def __init__(self, k, r):
@@ -202,7 +202,7 @@ class _Plans:
 
 def test_a_long_run_announces_its_timed_form_factor_cost_before_it_starts(monkeypatch):
     import radiosity
-    from radiosity import pipeline
+    from radiosity.pipeline import runner as pipeline
 
     monkeypatch.setattr(pipeline, "ANNOUNCE_SECONDS", 0.0)
     plans = _Plans()
@@ -218,7 +218,7 @@ def test_a_long_run_announces_its_timed_form_factor_cost_before_it_starts(monkey
 
 def test_a_short_run_announces_nothing():
     import radiosity
-    from radiosity import pipeline
+    from radiosity.pipeline import runner as pipeline
 
     plans = _Plans()
     pipeline.solve_scene(radiosity.load("cornell-box"), radiosity.Settings(patches=300),

@@ -21,7 +21,7 @@ from radiosity.raster import render_image
 from radiosity.raster.specular import pane_reflectance, specular_image
 from radiosity.rays import RayScene
 from radiosity.scene import Camera, Material, Scene, Surface, expand_two_sided
-from radiosity.sky import Sky
+from radiosity.lights.sky import Sky
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "io"))
 from gltf_doc import SQUARE_TRIS, Gltf  # noqa: E402
@@ -235,7 +235,7 @@ def test_pane_reflectance_is_the_slab_sum_of_fresnel_and_one_at_grazing():
 def test_a_closed_box_with_a_pane_absorbs_all_of_a_point_lights_power(method, closed_box):
     from radiosity.formfactors.direct_light import (element_irradiance, patch_irradiance,
                                                     patch_transmission)
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     rho, intensity, t = 0.6, 2.0, np.array([0.8, 0.6, 0.4])
     pane = Surface.from_polygons("pane", "glass", [[(0.2, 0.4, 0.2), (0.2, 0.4, 0.8),

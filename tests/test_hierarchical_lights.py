@@ -10,7 +10,7 @@ import pytest
 
 import radiosity
 from radiosity.lights import DirectionalLight, PointLight
-from radiosity.pipeline import Settings, solve_scene
+from radiosity.pipeline.runner import Settings, solve_scene
 from radiosity.scene import Camera, Material, Scene, Surface
 
 
@@ -144,7 +144,7 @@ def test_a_light_that_adds_nothing_changes_no_leaf_and_no_radiosity_bit_for_bit(
 def test_cli_renders_cornell_box_with_a_light_and_a_sun_hierarchically(tmp_path):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
 
     out, stats = tmp_path / "a.png", tmp_path / "s.json"
     r = CliRunner().invoke(app, ["render", "cornell-box", "-o", str(out), "--stats", str(stats),

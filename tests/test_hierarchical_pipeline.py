@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import radiosity
-from radiosity.budget import OutOfMemory, check_hierarchical_memory, default_max_links
+from radiosity.pipeline.budget import OutOfMemory, check_hierarchical_memory, default_max_links
 from radiosity.meshing.hierarchy import build_hierarchy
 from radiosity.meshing.leaves import leaf_mesh
-from radiosity.options import OptionsError
-from radiosity.pipeline import render_result, solve_scene
+from radiosity.pipeline.options import OptionsError
+from radiosity.pipeline.runner import render_result, solve_scene
 from radiosity.refine.topology import hanging_vertices
 
 REF = Path(__file__).resolve().parents[1] / "benchmarks" / "reference"
@@ -252,7 +252,7 @@ def _grid_scene(n):
 
 
 def test_a_scene_of_many_polygons_is_solved_hierarchically_when_the_method_is_open():
-    from radiosity.pipeline import AUTO_HIERARCHICAL_POLYGONS, choose_method
+    from radiosity.pipeline.runner import AUTO_HIERARCHICAL_POLYGONS, choose_method
     big = _grid_scene(72)
     assert sum(s.n_faces for s in big.surfaces) > AUTO_HIERARCHICAL_POLYGONS
     assert radiosity.Settings().form_factors.method is None
@@ -267,7 +267,7 @@ def test_a_scene_of_many_polygons_is_solved_hierarchically_when_the_method_is_op
 
 
 def test_the_open_method_says_when_it_chose_hierarchical(monkeypatch):
-    from radiosity import pipeline
+    from radiosity.pipeline import runner as pipeline
     monkeypatch.setattr(pipeline, "AUTO_HIERARCHICAL_POLYGONS", 10)
 
     class Plans:

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from radiosity.lighting_design import Requirement, design, parse_requirement
+from radiosity.studies.design import Requirement, design, parse_requirement
 from radiosity.lights import PointLight
-from radiosity.options import OptionsError, Settings
+from radiosity.pipeline.options import OptionsError, Settings
 from radiosity.scene import Material, Scene, Surface
 
 W, D, H = 4.0, 3.0, 2.8
@@ -48,12 +48,12 @@ SETTINGS = Settings(patches=600, tol=1e-8, discontinuities=False)
 
 @pytest.fixture(scope="module")
 def basis():
-    from radiosity.relighting import solve_basis
+    from radiosity.studies.relighting import solve_basis
     return solve_basis(room(), SETTINGS)
 
 
 def _mean_lux(result, surface):
-    from radiosity.photometry import element_illuminance
+    from radiosity.studies.photometry import element_illuminance
     mesh = result.mesh
     e = element_illuminance(result)
     sel = np.isin(mesh.element_surface, [mesh.surface_names.index(surface)])
@@ -61,8 +61,8 @@ def _mean_lux(result, surface):
 
 
 def test_hidden_strengths_are_recovered_from_a_forward_runs_light_levels(basis):
-    from radiosity.pipeline import solve_scene
-    from radiosity.relighting import scaled_scene
+    from radiosity.pipeline.runner import solve_scene
+    from radiosity.studies.relighting import scaled_scene
     hidden = {"panel": 2.0, "lamp": 0.5}
     forward = solve_scene(scaled_scene(room(), hidden), SETTINGS)
     reqs = [Requirement("target", s, _mean_lux(forward, s)) for s in ("desk", "floor", "walls")]
@@ -74,7 +74,7 @@ def test_hidden_strengths_are_recovered_from_a_forward_runs_light_levels(basis):
 
 def _rows(basis, surface):
     """(G,) area-mean illuminance of ``surface`` per unit strength of each group, lux."""
-    from radiosity.lighting_design import _group_illuminance
+    from radiosity.studies.design import _group_illuminance
     lux = _group_illuminance(basis, room())
     mesh = basis.get_mesh()
     sel = mesh.element_surface == mesh.surface_names.index(surface)

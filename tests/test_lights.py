@@ -52,7 +52,7 @@ def test_a_scene_takes_lights_and_refuses_other_things_as_lights():
     with pytest.raises(SceneError):
         Scene([sq], mats, lights=[(0, 1, 0)])
     sc.lights = (sc.lights[0], "sun")              # set after building: refused when run
-    from radiosity.pipeline import solve_scene
+    from radiosity.pipeline.runner import solve_scene
     with pytest.raises(SceneError, match="got str"):
         solve_scene(sc)
 
@@ -96,7 +96,7 @@ def test_bad_sun_spellings_are_refused(text):
 def _invoke(*args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
@@ -119,7 +119,7 @@ def test_two_bad_light_options_are_reported_together(tmp_path, tripwires):
 
 
 def test_cli_lights_are_added_to_the_scene(tmp_path, monkeypatch):
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     seen = {}
 
@@ -127,7 +127,7 @@ def test_cli_lights_are_added_to_the_scene(tmp_path, monkeypatch):
         seen["lights"] = scene.lights
         raise KeyboardInterrupt          # stop here: the lights are what is checked
 
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", solve)
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", solve)
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--light",
                 "point:278,400,280:1000", "--sun", "45,60:2", "--quiet")
     assert r.exit_code == 130
@@ -141,7 +141,7 @@ def test_cli_lights_are_added_to_the_scene(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("method", ["exact", "hemicube"])
 def test_a_point_light_in_a_closed_box_is_all_absorbed(method, closed_box):
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     rho, intensity = 0.6, 2.0
     sc = closed_box(rho, PointLight((0.5, 0.5, 0.5), intensity))
@@ -161,7 +161,7 @@ def test_a_point_light_in_a_closed_box_is_all_absorbed(method, closed_box):
 
 def test_a_scene_lit_only_by_a_light_is_not_refused_nor_warned_as_without_emitter(recwarn,
                                                                                  closed_box):
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     sc = closed_box(0.5, DirectionalLight((0, -1, 0), 1.0))     # a closed box: all shadow
     sc2 = closed_box(0.5, PointLight((0.5, 0.9, 0.5), 1.0))
@@ -173,7 +173,7 @@ def test_a_scene_lit_only_by_a_light_is_not_refused_nor_warned_as_without_emitte
 
 
 def test_h_refinement_gathers_the_lights_direct_part():
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     # one plane: nothing interreflects, so every element's radiosity is rho I h / r^3
     rho, intensity, h = 0.5, 4.0, 1.0

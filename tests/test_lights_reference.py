@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radiosity.pipeline import Settings, run
+from radiosity.pipeline.runner import Settings, run
 
 REF = Path(__file__).resolve().parents[1] / "benchmarks" / "reference" / "lights_reference.json"
 META = json.loads(REF.read_text())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
-from radiosity.options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, FormFactorOptions,
+from radiosity.pipeline.options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, FormFactorOptions,
                                Interpolation, MeshOptions, OptionsError, Reciprocity,
                                RefineOptions, RenderOptions, Settings, SolveOptions, SolverAlias,
                                SolverName, Tonemap, UnknownOptionError, camera_problems,
@@ -205,7 +205,7 @@ def test_camera_problems():
 
 def test_a_zero_up_vector_is_refused_in_parts_and_as_a_camera():
     from radiosity.errors import SceneError
-    from radiosity.options import camera_problems
+    from radiosity.pipeline.options import camera_problems
 
     assert any("up vector must not be zero" in p for p in camera_problems(up=(0.0, 0.0, 0.0)))
     with pytest.raises(SceneError, match="up vector"):

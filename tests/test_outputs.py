@@ -40,10 +40,10 @@ def test_one_output_directory_check_everywhere(tmp_path):
     """The CLI's option check, the export and stats writers and atomic writes: one rule, one line."""
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     from radiosity.io.atomic import atomic_write_bytes
-    from radiosity.outputs import check_export, write_stats
-    from radiosity.pipeline import Result
+    from radiosity.pipeline.outputs import check_export, write_stats
+    from radiosity.pipeline.runner import Result
 
     missing = tmp_path / "missing"
     (tmp_path / "folder.glb").mkdir()

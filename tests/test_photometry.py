@@ -8,10 +8,10 @@ import pytest
 
 from radiosity.formfactors.closed_forms import differential_to_rectangle_corner
 from radiosity.lights import PointLight
-from radiosity.photometry import (LUMINOUS_EFFICACY, PHOTOPIC_RGB, PhotometryError,
+from radiosity.studies.photometry import (LUMINOUS_EFFICACY, PHOTOPIC_RGB, PhotometryError,
                                   element_illuminance, element_luminance, en12464_spacing,
                                   luminous, work_plane, work_plane_grid)
-from radiosity.pipeline import Settings, solve_scene
+from radiosity.pipeline.runner import Settings, solve_scene
 from radiosity.scene import Material, Scene, Surface
 
 BLACK = {"black": Material("black", diffuse=[0, 0, 0])}
@@ -110,7 +110,7 @@ def test_photometric_outputs_refuse_a_scene_not_in_metres():
 
 
 def test_work_plane_grid_leaves_out_furniture_the_plane_cuts_and_keeps_the_spacing():
-    from radiosity.scene import SceneError
+    from radiosity.errors import SceneError
     # a 4 x 3 m floor and a 1 x 1 m, 1.5 m tall block without a bottom face in it
     x0, x1, z0, z1, top = 1.5, 2.5, 1.0, 2.0, 1.5
     block = [[[x0, top, z0], [x0, top, z1], [x1, top, z1], [x1, top, z0]],

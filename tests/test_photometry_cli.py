@@ -5,7 +5,7 @@ import csv
 import numpy as np
 from typer.testing import CliRunner
 
-from radiosity.cli import app
+from radiosity.cli.app import app
 
 DATA = __import__("pathlib").Path(__file__).resolve().parent / "data"
 

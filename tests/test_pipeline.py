@@ -1,11 +1,11 @@
-"""The wiring: stages composed by radiosity.pipeline give consistent results."""
+"""The wiring: stages composed by radiosity.pipeline.runner give consistent results."""
 
 import numpy as np
 import pytest
 
 from radiosity.formfactors import HemicubeRows
 from radiosity.meshing import mesh_scene
-from radiosity.pipeline import Settings, run, solve_scene
+from radiosity.pipeline.runner import Settings, run, solve_scene
 from radiosity.solvers import solve
 
 
@@ -78,7 +78,7 @@ def test_settings_must_be_settings(cornell_scene):
 
 
 def test_one_camera_fallback(cornell_scene):
-    from radiosity.pipeline import camera_for, default_camera
+    from radiosity.pipeline.runner import camera_for, default_camera
     from radiosity.scene import Camera, Scene
 
     own = Camera((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
@@ -107,14 +107,14 @@ def test_render_again_is_the_run_image_and_moves_with_the_camera():
 # --- issue 12: the pipeline's own checks, for the Python API as for the command line -----
 
 def _small(**kw):
-    from radiosity.options import Settings
+    from radiosity.pipeline.options import Settings
     return Settings(patches=120, resolution=32, spp=1, **kw)
 
 
 def test_the_pipeline_warns_of_an_unconverged_solve_and_a_dark_scene(cornell_scene):
     import dataclasses
 
-    from radiosity.pipeline import solve_scene
+    from radiosity.pipeline.runner import solve_scene
 
     with pytest.warns(UserWarning, match=r"stopped before converging, after 1 iteration .*"
                                          r"change per sweep [0-9.e+-]+ above the tolerance 1e-06"):
@@ -130,22 +130,22 @@ def test_the_pipeline_warns_of_an_unconverged_solve_and_a_dark_scene(cornell_sce
 def test_a_scene_out_of_scale_is_refused_before_meshing(cornell_scene, scale, monkeypatch):
     import copy
 
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
     from radiosity.errors import RadiosityError
 
     big = copy.deepcopy(cornell_scene)
     for s in big.surfaces:
         s.vertices = s.vertices * scale
-    monkeypatch.setattr(radiosity.pipeline, "mesh_scene", None)     # never reached
+    monkeypatch.setattr(radiosity.pipeline.runner, "mesh_scene", None)     # never reached
     with pytest.raises(RadiosityError, match=r"the scene's scale is out of range: it spans "
                                              r".* scenes from 1e-30 to 1e\+30 units across"):
-        radiosity.pipeline.solve_scene(big, _small())
+        radiosity.pipeline.runner.solve_scene(big, _small())
 
 
 def test_out_of_memory_in_a_stage_names_the_stage(cornell_scene, monkeypatch):
     import radiosity.formfactors
-    from radiosity.budget import OutOfMemory
-    from radiosity.pipeline import solve_scene
+    from radiosity.pipeline.budget import OutOfMemory
+    from radiosity.pipeline.runner import solve_scene
 
     def no_memory(*a, **k):
         raise MemoryError

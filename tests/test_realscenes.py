@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import radiosity
-from radiosity.pipeline import (Settings, back_face_fraction, camera_for, display_exposure, run,
+from radiosity.pipeline.runner import (Settings, back_face_fraction, camera_for, display_exposure, run,
                                 solve_scene)
 from radiosity.raster.tonemap import to_srgb8
 

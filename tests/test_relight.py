@@ -9,9 +9,9 @@ import pytest
 from radiosity.errors import RadiosityError
 from radiosity.io import load_scene
 from radiosity.lights import PointLight
-from radiosity.options import OptionsError, Settings
-from radiosity.pipeline import run
-from radiosity.relighting import (light_groups, load_basis, read_header, relight, save_basis,
+from radiosity.pipeline.options import OptionsError, Settings
+from radiosity.pipeline.runner import run
+from radiosity.studies.relighting import (light_groups, load_basis, read_header, relight, save_basis,
                                scaled_scene, solve_basis)
 from radiosity.scene import Camera
 
@@ -195,7 +195,7 @@ def test_hierarchical_mixes_are_within_the_link_tolerance_of_a_fresh_run(hier_ba
 def _invoke(*args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
@@ -229,7 +229,7 @@ def _open_room():
     """A room with a window under a sky with a sun, an emissive ceiling and a glossy floor:
     every pass a relit image sums (diffuse, direct sun and sky, sky seen, specular)."""
     from radiosity.scene import Material, Scene, Surface
-    from radiosity.sky import Sky
+    from radiosity.lights.sky import Sky
 
     def q(*p):
         return [tuple(float(x) for x in c) for c in p]
@@ -291,7 +291,7 @@ def _gltf_arrays(path):
 
 
 def test_export_carries_each_group_and_its_mix_is_the_radiance(basis, tmp_path):
-    from radiosity.relighting import export_basis
+    from radiosity.studies.relighting import export_basis
 
     mix = {"light": 0.5, "lamp": 2.0}
     doc, prims = _gltf_arrays(export_basis(basis, tmp_path / "g.gltf", mix))
@@ -348,12 +348,12 @@ def test_relighting_a_saved_basis_loads_no_compiled_stage(basis, tmp_path):
     path = save_basis(basis, tmp_path / "b.npz")
     code = (
         "import sys\n"
-        "from radiosity.cli import app\n"
+        "from radiosity.cli.app import app\n"
         f"app(['relight', {str(path)!r}, '-o', {str(tmp_path / 'r.png')!r}, '--set', 'lamp=2'],"
         " standalone_mode=False)\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'scipy')\n"
         "             or m.startswith(('radiosity.meshing', 'radiosity.formfactors',"
-        " 'radiosity.solvers', 'radiosity.pipeline'))))\n")
+        " 'radiosity.solvers', 'radiosity.pipeline.runner'))))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"

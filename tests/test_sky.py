@@ -1,4 +1,4 @@
-"""The sky model (radiosity.sky), its command-line spelling, and a sky through the pipeline."""
+"""The sky model (radiosity.lights.sky), its command-line spelling, and a sky through the pipeline."""
 
 import math
 
@@ -7,9 +7,9 @@ import pytest
 
 from radiosity.errors import SceneError
 from radiosity.lights import DirectionalLight, sun_direction
-from radiosity.options import OptionsError
+from radiosity.pipeline.options import OptionsError
 from radiosity.scene import Camera, Material, Scene, Surface
-from radiosity.sky import Sky, parse_sky, zenith_to_horizontal
+from radiosity.lights.sky import Sky, parse_sky, zenith_to_horizontal
 
 
 # --------------------------------------------------------------------------- model
@@ -130,7 +130,7 @@ def test_bad_sky_spellings_are_refused(text):
 def _invoke(*args):
     from typer.testing import CliRunner
 
-    from radiosity.cli import app
+    from radiosity.cli.app import app
     return CliRunner().invoke(app, [str(a) for a in args])
 
 
@@ -148,7 +148,7 @@ def test_bad_sky_options_exit_2_before_the_scene_is_read(tmp_path, tripwires, ex
 
 
 def test_the_cli_sky_is_added_to_the_scene(tmp_path, monkeypatch):
-    import radiosity.pipeline
+    import radiosity.pipeline.runner
 
     seen = {}
 
@@ -156,7 +156,7 @@ def test_the_cli_sky_is_added_to_the_scene(tmp_path, monkeypatch):
         seen["lights"] = scene.lights
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(radiosity.pipeline, "solve_scene", solve)
+    monkeypatch.setattr(radiosity.pipeline.runner, "solve_scene", solve)
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", "--sky",
                 "overcast:E=10000", "--sun", "45,60:2", "--quiet")
     assert r.exit_code == 130
@@ -193,7 +193,7 @@ def _room(window: bool):
 
 
 def _solve(window, sky, **kw):
-    from radiosity.pipeline import Settings, render_result, solve_scene
+    from radiosity.pipeline.runner import Settings, render_result, solve_scene
 
     surfaces, mats, cam = _room(window)
     sc = Scene(surfaces, mats, cam, lights=(sky,) if sky is not None else ())
@@ -247,7 +247,7 @@ def test_through_the_window_the_camera_sees_the_sky():
 
 def test_hierarchical_refuses_a_sky_before_any_work(monkeypatch):
     import radiosity.meshing.hierarchy
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     def reached(*a, **k):
         raise AssertionError("the hierarchy was built")

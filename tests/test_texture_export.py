@@ -12,11 +12,11 @@ import pytest
 from PIL import Image
 
 import radiosity
-from radiosity.options import OptionsError
+from radiosity.pipeline.options import OptionsError
 from radiosity.io.gltf import IRRADIANCE_ATTRIBUTE, RADIANCE_ATTRIBUTE
 from radiosity.lights import DirectionalLight
 from radiosity.scene import Camera, Material, Scene, Surface
-from radiosity.texture import sample_bilinear, srgb_to_linear
+from radiosity.scene.texture import sample_bilinear, srgb_to_linear
 
 sys.path.insert(0, str(Path(__file__).parent / "io"))
 from test_gltf_write import accessor, read_file, validate, _assert_clean  # noqa: E402
@@ -216,7 +216,7 @@ def test_lightmap_holds_radiance_or_irradiance(tmp_path, quantity, albedo_factor
 
 
 def test_irradiance_of_a_black_element_is_zero_and_emission_is_left_out():
-    from radiosity.outputs import element_irradiance
+    from radiosity.pipeline.outputs import element_irradiance
 
     mats = {"black": Material("black", diffuse=0.0), "glow": Material("glow", diffuse=0.5,
                                                                       emission=2.0)}

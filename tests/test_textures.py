@@ -7,12 +7,12 @@ import pytest
 
 import radiosity
 from radiosity.errors import SceneError
-from radiosity.pipeline import solve_scene
+from radiosity.pipeline.runner import solve_scene
 from radiosity.lights import DirectionalLight
 from radiosity.meshing import mesh_scene
 from radiosity.meshing.texture import element_albedo
 from radiosity.scene import Camera, Material, Scene, Surface
-from radiosity.texture import sample_bilinear
+from radiosity.scene.texture import sample_bilinear
 
 
 def checker(res=64, squares=8):

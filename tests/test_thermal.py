@@ -9,7 +9,7 @@ import pytest
 from radiosity.errors import RadiosityError
 from radiosity.formfactors.closed_forms import parallel_rectangles
 from radiosity.scene import Material, Scene, Surface
-from radiosity.solvers.thermal import SIGMA, parse_spec, thermal
+from radiosity.studies.thermal import SIGMA, parse_spec, thermal
 
 REL = 5e-3          # the tolerance against closed forms
 

@@ -9,8 +9,8 @@ from radiosity.errors import SceneError
 from radiosity.formfactors import form_factors
 from radiosity.formfactors.closed_forms import parallel_rectangles
 from radiosity.meshing import mesh_scene
-from radiosity.options import OptionsError, Settings
-from radiosity.pipeline import render_radiance, solve_scene
+from radiosity.pipeline.options import OptionsError, Settings
+from radiosity.pipeline.runner import render_radiance, solve_scene
 from radiosity.scene import (BACK_SUFFIX, Camera, Material, Scene, Surface, expand_two_sided,
                              two_sided_offset)
 

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from radiosity.lights import PointLight
-from radiosity.photometry import luminous, work_plane
-from radiosity.pipeline import Settings, solve_scene
+from radiosity.studies.photometry import luminous, work_plane
+from radiosity.pipeline.runner import Settings, solve_scene
 from radiosity.scene import Material, Scene, Surface
 
 REF = Path(__file__).resolve().parents[1] / "benchmarks" / "reference" / "workplane_reference.json"

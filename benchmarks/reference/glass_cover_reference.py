@@ -107,7 +107,7 @@ def mitsuba_means(sc, probes: int, seed: int = 1):
 
 
 def ours(sc, patches: int):
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     r = solve_scene(sc, Settings(patches=patches, tol=1e-10))
     m = r.mesh

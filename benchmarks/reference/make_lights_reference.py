@@ -328,7 +328,7 @@ def render_images(mi, dr, spp, seed, variant):
 
 def ours_images():
     try:
-        from radiosity.pipeline import Settings, run
+        from radiosity.pipeline.runner import Settings, run
     except ImportError:
         return None
     return {name: run(our_scene(case), Settings()).image for name, case in CASES.items()}

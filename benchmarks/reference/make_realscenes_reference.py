@@ -10,7 +10,7 @@ would (no edits), and the Mitsuba scene is built from that Scene by
 winding (so Mitsuba's face normals are our fronts, checked by ``check_orientation``),
 one-sided ``diffuse`` BSDFs with our RGB reflectances, an ``area`` emitter on each
 emissive material; the camera is the one the pipeline chooses
-(:func:`radiosity.pipeline.camera_for`), so the pictures match.
+(:func:`radiosity.pipeline.runner.camera_for`), so the pictures match.
 
 Per-surface mean outgoing radiance is estimated as in ``make_lights_reference`` (uniform
 points by area, a probe ray from ``p + delta n`` toward ``-n`` traced by the path
@@ -55,7 +55,7 @@ DELTA_REL = 2e-5
 
 def our_scene(path: str):
     import radiosity
-    from radiosity.pipeline import camera_for
+    from radiosity.pipeline.runner import camera_for
     sc = radiosity.load(REPO / path)
     return sc, camera_for(sc)
 
@@ -148,7 +148,7 @@ def picture(path: Path, mits: dict, ours: dict | None):
 
 
 def ours_images():
-    from radiosity.pipeline import Settings, display_exposure, run
+    from radiosity.pipeline.runner import Settings, display_exposure, run
     out = {}
     for name, path in SCENES.items():
         r = run(our_scene(path)[0], Settings())

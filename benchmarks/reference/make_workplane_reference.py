@@ -1,4 +1,4 @@
-"""Make the path-traced reference for the work plane (radiosity.photometry) with Mitsuba 3.
+"""Make the path-traced reference for the work plane (radiosity.studies.photometry) with Mitsuba 3.
 
     PYTHONPATH=src /work/mivenv/bin/python benchmarks/reference/make_workplane_reference.py
     PYTHONPATH=src python benchmarks/reference/make_workplane_reference.py --quick --out-dir /tmp/ref
@@ -9,7 +9,7 @@ our terms and stored in the JSON, from which the test rebuilds it): a closed 4 x
 box, a desk below the work plane, a 1.6 m high screen that the work plane cuts and that
 shadows part of it from a point light, an emissive ceiling panel, coloured walls.
 
-The probes: at every point of our work-plane grid (:func:`radiosity.photometry.work_plane_grid`
+The probes: at every point of our work-plane grid (:func:`radiosity.studies.photometry.work_plane_grid`
 at 0.8 m, its defaults: 0.5 m border, EN 12464-1 spacing) a 1 cm square facing up, of
 diffuse reflectance :data:`PROBE_RHO`, is added to the Mitsuba scene; its mean outgoing
 radiance L, estimated as in ``make_lights_reference`` (:func:`probe_surface`: uniform points
@@ -111,7 +111,7 @@ def mitsuba_scene(mi, dr, d: dict, points):
     """The room with its probes in Mitsuba: our camera and integrator (build_scene, given no
     surfaces), one-sided diffuse meshes (make_lights_reference._mesh), the panel an area
     emitter, the point lights Mitsuba's ``point``."""
-    from radiosity.pipeline import camera_for
+    from radiosity.pipeline.runner import camera_for
     from radiosity.scene import Material
     sc = scene_from_definition(d, probe_squares(points),
                                {"probe": Material("probe", diffuse=[PROBE_RHO] * 3)})
@@ -168,7 +168,7 @@ def main(argv=None):
 
     import drjit as dr
     import mitsuba as mi
-    from radiosity.photometry import PHOTOPIC_RGB, luminous, work_plane_grid
+    from radiosity.studies.photometry import PHOTOPIC_RGB, luminous, work_plane_grid
     mi.set_variant(args.variant)
     t_start = time.perf_counter()
     load0 = os.getloadavg()
@@ -194,10 +194,10 @@ def main(argv=None):
     lux_se = 683.0 * np.sqrt(se ** 2 @ PHOTOPIC_RGB ** 2)     # channels independent at worst
     data = {
         "what": "Path-traced irradiance (Mitsuba 3) at the points of the work plane of a small "
-                "room, for radiosity.photometry.work_plane. Made by "
+                "room, for radiosity.studies.photometry.work_plane. Made by "
                 "benchmarks/reference/make_workplane_reference.py.",
         "scene": d,
-        "work_plane": {"height_m": HEIGHT, "grid": "radiosity.photometry.work_plane_grid defaults",
+        "work_plane": {"height_m": HEIGHT, "grid": "radiosity.studies.photometry.work_plane_grid defaults",
                        "points": points.tolist(), "grid_shape": list(grid.inside.shape),
                        "irradiance_W_m2": E.tolist(), "irradiance_stderr": se.tolist(),
                        "illuminance_lx": lux.tolist(), "illuminance_stderr_lx": lux_se.tolist(),

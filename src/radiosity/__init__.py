@@ -3,9 +3,12 @@
 The data flow is one way, one subpackage per stage::
 
     scene (io) -> mesh (meshing) -> form factors (formfactors) -> solution (solvers)
-          -> refinement (refine) -> shading (shading) -> image (raster) -> files (outputs)
+          -> refinement (refine) -> shading (shading) -> image (raster) -> files (pipeline.outputs)
 
-and :mod:`radiosity.pipeline` wires them. The names below are the stable public
+on the model of :mod:`radiosity.scene` and :mod:`radiosity.lights`;
+:mod:`radiosity.pipeline` wires the stages, :mod:`radiosity.studies` holds the
+applications composed of them (relighting, design, thermal, photometry,
+batch) and :mod:`radiosity.cli` the command line. The names below are the stable public
 surface; everything is imported on first use, so ``import radiosity`` is fast.
 
 >>> import radiosity                                        # doctest: +SKIP
@@ -41,7 +44,7 @@ design(scene, [Requirement("target", "desk", 500), ...], settings) -> DesignResu
     The light group strengths that meet target light levels best (docs/design.md).
 work_plane(result, height, ...) -> WorkPlane
     Illuminance (lux) on a grid over the floor, its average and uniformity
-    (:mod:`radiosity.photometry`; scenes in metres).
+    (:mod:`radiosity.studies.photometry`; scenes in metres).
 
 Types
 -----
@@ -60,28 +63,28 @@ _LAZY = {
     "mesh": ("radiosity.meshing", "mesh"),
     "form_factors": ("radiosity.formfactors", "form_factors"),
     "solve": ("radiosity.solvers", "solve"),
-    "run": ("radiosity.pipeline", "run"),
-    "render": ("radiosity.pipeline", "render"),
-    "export": ("radiosity.outputs", "export"),
+    "run": ("radiosity.pipeline.runner", "run"),
+    "render": ("radiosity.pipeline.runner", "render"),
+    "export": ("radiosity.pipeline.outputs", "export"),
     "write_image": ("radiosity.raster.image", "write_image"),
-    "thermal": ("radiosity.solvers.thermal", "thermal"),
-    "solve_basis": ("radiosity.relighting", "solve_basis"),
-    "relight": ("radiosity.relighting", "relight"),
-    "save_basis": ("radiosity.relighting", "save_basis"),
-    "load_basis": ("radiosity.relighting", "load_basis"),
-    "work_plane": ("radiosity.photometry", "work_plane"),
-    "design": ("radiosity.lighting_design", "design"),
-    "Requirement": ("radiosity.lighting_design", "Requirement"),
+    "thermal": ("radiosity.studies.thermal", "thermal"),
+    "solve_basis": ("radiosity.studies.relighting", "solve_basis"),
+    "relight": ("radiosity.studies.relighting", "relight"),
+    "save_basis": ("radiosity.studies.relighting", "save_basis"),
+    "load_basis": ("radiosity.studies.relighting", "load_basis"),
+    "work_plane": ("radiosity.studies.photometry", "work_plane"),
+    "design": ("radiosity.studies.design", "design"),
+    "Requirement": ("radiosity.studies.design", "Requirement"),
     "Scene": ("radiosity.scene", "Scene"),
     "Material": ("radiosity.scene", "Material"),
     "Camera": ("radiosity.scene", "Camera"),
     "PointLight": ("radiosity.lights", "PointLight"),
     "SpotLight": ("radiosity.lights", "SpotLight"),
     "DirectionalLight": ("radiosity.lights", "DirectionalLight"),
-    "Sky": ("radiosity.sky", "Sky"),
+    "Sky": ("radiosity.lights.sky", "Sky"),
     "Mesh": ("radiosity.meshing", "Mesh"),
-    "Settings": ("radiosity.pipeline", "Settings"),
-    "Result": ("radiosity.pipeline", "Result"),
+    "Settings": ("radiosity.pipeline.options", "Settings"),
+    "Result": ("radiosity.pipeline.runner", "Result"),
     "Solution": ("radiosity.solvers", "Solution"),
     "RadiosityError": ("radiosity.errors", "RadiosityError"),
     "SceneError": ("radiosity.errors", "SceneError"),

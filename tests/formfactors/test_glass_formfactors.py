@@ -143,7 +143,7 @@ def _balance(r, t):
 
 @pytest.mark.parametrize("method", ["hemicube", pytest.param("raycast", marks=pytest.mark.slow)])
 def test_a_lamp_under_a_glass_cover_lights_the_room_and_energy_balances(method, closed_box):
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     settings = Settings(patches=300, method=method, tol=1e-10, resolution=128)
     shut, dark_floor = _balance(solve_scene(_covered_lamp(closed_box, 0.0), settings), 0.0)
@@ -158,7 +158,7 @@ def test_a_lamp_under_a_glass_cover_lights_the_room_and_energy_balances(method, 
 
 def test_a_tinted_cover_passes_each_channel_as_a_grey_cover_of_that_channels_t(closed_box):
     # the channels do not couple: channel c of a tinted pane is a grey pane of T_c
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     settings = Settings(patches=200, method="hemicube", tol=1e-10, resolution=64)
 

@@ -11,7 +11,7 @@ from radiosity.formfactors.sky_light import directions_per_point
 from radiosity.meshing import mesh_scene
 from radiosity.rays import RayScene
 from radiosity.scene import Material, Scene, Surface
-from radiosity.sky import Sky
+from radiosity.lights.sky import Sky
 
 MAT = {"m": Material("m", diffuse=0.5)}
 

@@ -200,7 +200,7 @@ def test_a_file_named_like_a_size_is_read_as_a_file(tmp_path, monkeypatch):
 def test_office_2_renders_quickly_and_not_black():
     import dataclasses
 
-    from radiosity.pipeline import Settings, run
+    from radiosity.pipeline.runner import Settings, run
     scene = load_scene("office:2")
     cam = dataclasses.replace(scene.camera, width=64, height=48)
     # max_edge, not patches: finding the edge for a patch count costs 1.3 s here (meshing's search)

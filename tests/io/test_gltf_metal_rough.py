@@ -7,7 +7,7 @@ import pytest
 
 import radiosity
 from radiosity.io.gltf import GLOSSY_ROUGHNESS, metal_rough, parse_gltf
-from radiosity.pipeline import solve_scene
+from radiosity.pipeline.runner import solve_scene
 from radiosity.raster.specular import specular_kind
 from radiosity.scene import Material, Scene, Surface
 

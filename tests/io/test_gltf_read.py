@@ -870,7 +870,7 @@ def test_fuzz_buffer_uri_never_reads_outside(segments, absolute):
 
 def test_a_double_sided_plate_between_two_lamps_is_lit_on_each_side():
     from radiosity.formfactors.closed_forms import parallel_rectangles
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
 
     g = Gltf()
     g.material("grey", base=(0.6, 0.6, 0.6))

@@ -11,7 +11,7 @@ from PIL import Image
 
 from radiosity.errors import SceneError
 from radiosity.io.gltf import load_gltf, parse_gltf
-from radiosity.texture import srgb_to_linear
+from radiosity.scene.texture import srgb_to_linear
 
 
 def png(rgb8) -> bytes:

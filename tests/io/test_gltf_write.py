@@ -1,4 +1,4 @@
-"""glTF / GLB export of a lit mesh (radiosity.io.gltf writer, radiosity.outputs)."""
+"""glTF / GLB export of a lit mesh (radiosity.io.gltf writer, radiosity.pipeline.outputs)."""
 
 from __future__ import annotations
 
@@ -15,10 +15,10 @@ import pytest
 
 from radiosity.errors import RadiosityError
 from radiosity.io.gltf import load_gltf, parse_gltf
-from radiosity.outputs import lightmap_texture, write_result_gltf
+from radiosity.pipeline.outputs import lightmap_texture, write_result_gltf
 from radiosity.io.gltf import (RADIANCE_ATTRIBUTE, UNLIT_MATERIAL, check_export_path,
                                gltf_document, write_gltf)
-from radiosity.pipeline import Result
+from radiosity.pipeline.runner import Result
 
 JS = Path(__file__).resolve().parents[1] / "js"
 SETUP = "run .ci/setup-web to install it"
@@ -445,7 +445,7 @@ def test_lightmap_document_structure(baked, tmp_path, ext):
 def test_lightmap_texture_is_the_tone_mapped_atlas(baked, tmp_path, exposure):
     """The PNG holds min(L * 2**exposure, 1), sRGB encoded, as write_lightmap_images writes."""
     from radiosity.raster.tonemap import srgb_encode, to_srgb8
-    from radiosity.outputs import write_lightmap_images
+    from radiosity.pipeline.outputs import write_lightmap_images
     mesh, lm = baked
     doc, binary = read_file(export_lightmap(mesh, lm, tmp_path / "lm.glb", exposure=exposure))
     pixels = embedded_png(doc, binary)

@@ -462,7 +462,7 @@ def test_polygon_left_with_two_vertices_is_dropped_with_the_zero_area_count():
 
 
 def test_repeated_vertex_polygon_solves(tmp_path):
-    from radiosity.pipeline import Settings, solve_scene
+    from radiosity.pipeline.runner import Settings, solve_scene
     text = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
             "v 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
             "mtllib m.mtl\nusemtl wall\n"

@@ -8,7 +8,7 @@ from PIL import Image
 
 from radiosity.errors import SceneError
 from radiosity.io.obj import load_obj
-from radiosity.texture import srgb_to_linear
+from radiosity.scene.texture import srgb_to_linear
 
 QUAD = ("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 0 -1\nv 0 0 -1\n"
         "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl tex\nf 1/1 2/2 3/3 4/4\n")
@@ -71,7 +71,7 @@ def test_a_file_that_is_not_an_image_warns_and_keeps_the_colour(tmp_path):
 
 
 def test_a_texture_of_absurd_size_is_refused_before_decoding(tmp_path, monkeypatch):
-    import radiosity.texture as texture
+    import radiosity.scene.texture as texture
 
     monkeypatch.setattr(texture, "MAX_TEXTURE_PIXELS", 15)
     write_png(tmp_path / "big.png", np.zeros((4, 4, 3)))

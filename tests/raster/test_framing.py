@@ -5,7 +5,7 @@ import pytest
 
 from radiosity.io.obj import parse_obj
 from radiosity.meshing import mesh_scene
-from radiosity.pipeline import back_face_fraction, camera_for, framed_camera
+from radiosity.pipeline.runner import back_face_fraction, camera_for, framed_camera
 
 pytest.importorskip("embreex")
 

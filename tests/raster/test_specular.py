@@ -5,7 +5,7 @@ import pytest
 
 from radiosity.errors import RadiosityError
 from radiosity.meshing import mesh_scene
-from radiosity.pipeline import Settings, render_radiance
+from radiosity.pipeline.runner import Settings, render_radiance
 from radiosity.rays import RayScene
 from radiosity.raster import project, render_image
 from radiosity.scene import Camera, Material, Scene, Surface

@@ -12,7 +12,7 @@ pytest.importorskip("xatlas")
 
 from radiosity.errors import RadiosityError  # noqa: E402
 from radiosity.shading import vertex_values  # noqa: E402
-from radiosity.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
+from radiosity.pipeline.outputs import lightmap_image_paths, write_lightmap_images  # noqa: E402
 from radiosity.geometry import triangulate_cells  # noqa: E402
 from radiosity.shading.lightmap import Lightmap, bake_lightmap, check_lightmap_setup  # noqa: E402
 
@@ -344,7 +344,7 @@ def test_viewer_draws_the_lightmap_like_the_vertex_colours(cornell, tmp_path, sc
     """The same Gouraud radiance, as a texture and as vertex radiance, looks the same."""
     from PIL import Image
 
-    from radiosity.outputs import lightmap_texture
+    from radiosity.pipeline.outputs import lightmap_texture
     from radiosity.io.gltf import write_gltf
     mesh, radiance = cornell
     lm = bake_lightmap(mesh, radiance, resolution=512)

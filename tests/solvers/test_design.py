@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from radiosity.errors import RadiosityError
-from radiosity.solvers.design import max_constraint, solve_design, uniformity_constraint
+from radiosity.studies.design_solve import max_constraint, solve_design, uniformity_constraint
 
 
 def _basis(seed=0, T=5, G=3):
@@ -70,7 +70,7 @@ def test_bad_shapes_and_values_are_refused():
 def test_best_uniformity_is_what_the_even_mix_reaches():
     # group 0 lights two equal elements 10:0, group 1 lights them 2:6; the mix s0 (10, 0)
     # + s1 (2, 6) is most even when both elements are equal: 10 s0 + 2 s1 = 6 s1, s1 = 2.5 s0
-    from radiosity.solvers.design import best_uniformity
+    from radiosity.studies.design_solve import best_uniformity
     u, s = best_uniformity([[10.0, 2.0], [0.0, 6.0]], [1.0, 1.0])
     assert u == pytest.approx(1.0, abs=1e-9)
     assert s[1] / s[0] == pytest.approx(2.5, rel=1e-9)

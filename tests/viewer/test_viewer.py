@@ -496,7 +496,7 @@ def test_light_group_sliders_mix_as_the_export_of_that_mix(tmp_path, screenshot,
 
     import radiosity
     from radiosity.lights import PointLight
-    from radiosity.relighting import export_basis, solve_basis
+    from radiosity.studies.relighting import export_basis, solve_basis
 
     sc = radiosity.load("cornell-box")
     sc.lights = tuple(PointLight((100 + 45 * k, 420, 220), 3e4 / lamps, name=f"lamp{k}")

@@ -32,7 +32,7 @@ or nothing as with the centroid alone, and the vertex averages Gouraud
 shading draws show where the edge runs to within a cell. The smooth part is
 integrated with error O(h^2) in the cell size h.
 
-A :class:`radiosity.sky.Sky` among the lights is sampled at the same points
+A :class:`radiosity.lights.sky.Sky` among the lights is sampled at the same points
 by :mod:`radiosity.formfactors.sky_light` (its sun, if it has one, is a
 directional light here), so every function below takes it too.
 """
@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from ..lights import DirectionalLight, SpotLight
-from ..sky import Sky
+from ..lights.sky import Sky
 from .sky_light import sky_cell_irradiance, sky_point_irradiance
 
 __all__ = ["cell_samples", "point_irradiance", "patch_transmission", "cell_irradiance", "cell_irradiance_spread",

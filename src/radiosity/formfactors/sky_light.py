@@ -1,4 +1,4 @@
-"""Direct irradiance from the sky (:class:`radiosity.sky.Sky`) at the mesh's cells.
+"""Direct irradiance from the sky (:class:`radiosity.lights.sky.Sky`) at the mesh's cells.
 
 At a receiver point x with front normal n the sky sends
 
@@ -36,7 +36,7 @@ import warnings
 
 import numpy as np
 
-from ..sky import Sky
+from ..lights.sky import Sky
 
 __all__ = ["directions_per_point", "sky_point_irradiance", "sky_cell_irradiance"]
 

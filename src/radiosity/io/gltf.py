@@ -132,7 +132,7 @@ names and geometry, to float32 rounding (``tests/test_gltf_export.py``).
 
 Lightmaps (textures)
 ~~~~~~~~~~~~~~~~~~~~
-With ``texture`` (a :class:`GltfTexture`; :func:`radiosity.outputs.lightmap_texture`
+With ``texture`` (a :class:`GltfTexture`; :func:`radiosity.pipeline.outputs.lightmap_texture`
 makes one from a baked :class:`radiosity.shading.lightmap.Lightmap`) the geometry
 passed in must be the lightmap's own (``lightmap.vertices``, ``lightmap.cells``,
 ``lightmap.vertex_radiance``, ``lightmap.cell_surface``; xatlas splits
@@ -145,7 +145,7 @@ vertices at chart seams, so it differs from the display mesh), and then:
   ``baseColorFactor`` [1, 1, 1, 1] and ``baseColorTexture`` 0;
 - the texture is the atlas as an 8-bit sRGB PNG holding the display value
   ``min(L * 2 ** exposure, 1)`` (clamp, then the sRGB curve, ordered dither:
-  the same pixels as :func:`~radiosity.outputs.write_lightmap_images`
+  the same pixels as :func:`~radiosity.pipeline.outputs.write_lightmap_images`
   writes at that exposure), stored in a bufferView of the binary buffer (in a
   ``.glb`` the BIN chunk, in a ``.gltf`` the embedded ``data:`` buffer), with
   a sampler ``LINEAR`` / ``LINEAR`` (no mipmaps: a mip level would average
@@ -158,7 +158,7 @@ The built-in viewer draws such a primitive from the texture (``viewer.js``:
 
 Albedo textures
 ~~~~~~~~~~~~~~~
-With ``albedo`` (a :class:`GltfAlbedo`; :func:`radiosity.outputs.albedo_export`
+With ``albedo`` (a :class:`GltfAlbedo`; :func:`radiosity.pipeline.outputs.albedo_export`
 makes one with its arrays from a solved textured scene) each surface that has
 an image gets: ``TEXCOORD_0`` (VEC2 float32, glTF's ``v`` down, any range);
 ``COLOR_0`` the irradiance term ``min(scale x H / pi x 2 ** exposure, 1)``;
@@ -191,7 +191,7 @@ from ..errors import RadiosityError, SceneError
 from ..geometry import triangulate_cells
 from ..lights import light_from_gltf
 from ..scene import MAX_REFLECTANCE, Camera, Material, Scene, Surface
-from ..texture import TextureTooLarge
+from ..scene.texture import TextureTooLarge
 from .atomic import as_path, atomic_write_bytes
 from .images import decode_texture
 from .confine import (MAX_SCENE_FILE_BYTES, FileAccessError, read_limited, read_whole,
@@ -1343,7 +1343,7 @@ class GltfAlbedo:
     A surface ``s`` with ``surface_image[s] = k >= 0`` is written with the
     image ``pngs[k]`` as its base colour texture and ``COLOR_0`` the
     irradiance term, so an unlit viewer's ``texture x COLOR_0`` is its
-    radiance with the texture's detail (:func:`radiosity.outputs.albedo_export`
+    radiance with the texture's detail (:func:`radiosity.pipeline.outputs.albedo_export`
     makes one from a solved result).
 
     Attributes
@@ -1630,7 +1630,7 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         ``min(radiance * 2 ** exposure, 1)``; ``_RADIANCE`` is
         ``vertex_radiance`` whatever the exposure.
     texture : GltfTexture, optional
-        A base-colour texture (a baked lightmap, from :func:`radiosity.outputs.
+        A base-colour texture (a baked lightmap, from :func:`radiosity.pipeline.outputs.
         lightmap_texture`): write ``TEXCOORD_0`` and the texture instead of
         ``COLOR_0``. The other arrays must then be the lightmap's own
         (``vertices``, ``cells``, ``vertex_radiance``, ``cell_surface``).
@@ -1641,7 +1641,7 @@ def write_gltf(path, vertices, cells, vertex_radiance, cell_surface, surface_nam
         unclipped. Not with ``texture``.
     vertex_attributes : dict of str to (W, 3) array_like, optional
         More per-vertex float VEC3 attributes, each name starting with ``_``
-        (the light groups' radiance: :func:`radiosity.relighting.export_basis`).
+        (the light groups' radiance: :func:`radiosity.studies.relighting.export_basis`).
     extras : dict, optional
         More fields of ``asset.extras.radiosity`` (JSON values; the fields
         written here take precedence).

@@ -189,16 +189,16 @@ def decode_texture(data: bytes, what: str) -> np.ndarray:
     """An albedo texture from PNG or JPEG file bytes: (H, W, 3) float32 *linear* RGB.
 
     The file's 8-bit (or 16-bit) values are taken as sRGB-encoded and decoded
-    (:func:`radiosity.texture.srgb_to_linear`); grey and palette images become
+    (:func:`radiosity.scene.texture.srgb_to_linear`); grey and palette images become
     RGB, alpha is dropped. The size is read from the header first: an image of
-    more than :data:`radiosity.texture.MAX_TEXTURE_PIXELS` pixels is refused
+    more than :data:`radiosity.scene.texture.MAX_TEXTURE_PIXELS` pixels is refused
     before it is decoded (Pillow's decompression-bomb guard as well).
 
     Raises
     ------
     SceneError
         One line starting with ``what``: not an image Pillow reads, or
-        corrupt; :class:`radiosity.texture.TextureTooLarge` for one too large.
+        corrupt; :class:`radiosity.scene.texture.TextureTooLarge` for one too large.
     """
     import io
     import warnings
@@ -206,7 +206,7 @@ def decode_texture(data: bytes, what: str) -> np.ndarray:
     from PIL import Image, UnidentifiedImageError
 
     from ..errors import SceneError
-    from .. import texture
+    from ..scene import texture
 
     try:
         with warnings.catch_warnings():

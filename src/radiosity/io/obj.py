@@ -67,7 +67,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..scene import Material, Scene, Surface
-from ..texture import TextureTooLarge
+from ..scene.texture import TextureTooLarge
 from .confine import MAX_SCENE_FILE_BYTES, read_whole, resolve_reference
 from .images import decode_texture
 

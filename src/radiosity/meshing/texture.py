@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from ..rays import RayScene
 from ..scene import Scene, Surface, fan_triangles
-from ..texture import sample_nearest, samples_per_side, triangle_points
+from ..scene.texture import sample_nearest, samples_per_side, triangle_points
 from .mesh import Mesh
 
 __all__ = ["UVLocator", "element_albedo", "element_emission", "texture_mesh",

@@ -1,7 +1,7 @@
 """What the camera sees where it sees no surface: the sky, if the scene has one.
 
 The rasterizer leaves such pixels black (:func:`radiosity.raster.render_image`).
-With a :class:`radiosity.sky.Sky` the pixel's samples (the same sub-pixel
+With a :class:`radiosity.lights.sky.Sky` the pixel's samples (the same sub-pixel
 positions the rasterizer uses, :func:`sample_offsets`) are cast as rays
 through the scene's cells; a ray that meets nothing shows the sky's radiance
 in its direction (the ground's below the horizon), and the pixel takes the
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rays import RayScene
-from ..sky import Sky
+from ..lights.sky import Sky
 from .camera import Projection
 from .rasterize import sample_offsets
 

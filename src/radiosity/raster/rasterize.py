@@ -288,7 +288,7 @@ def _span(c, d, k0, k1):
 @njit
 def _texel(data, off, w, h, u, v, k):
     """Bilinear, repeating lookup of channel k of texture (off, w, h) at (u, v):
-    u right, v up, as :func:`radiosity.texture.sample_bilinear`."""
+    u right, v up, as :func:`radiosity.scene.texture.sample_bilinear`."""
     x = u * w - 0.5
     y = (1.0 - v) * h - 0.5
     x0 = math.floor(x)
@@ -479,7 +479,7 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
         coordinate of any vertex (depth is stored as 1/z in float64, so a
         small near distance costs no depth precision).
     textures : list of (H, W, 3) float32, optional
-        Albedo maps (:mod:`radiosity.texture`). Then the values have 9
+        Albedo maps (:mod:`radiosity.scene.texture`). Then the values have 9
         channels, ``a`` (3), ``b`` (3), ``u``, ``v`` and the texture's index
         + 1 (0: none, a constant over each cell), and each sample shows
         ``b + albedo(u, v) * a`` (for radiance: ``a`` the irradiance over pi,

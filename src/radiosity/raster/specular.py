@@ -27,7 +27,7 @@ vertices of :func:`radiosity.shading.vertex_values`, exactly what the
 rasterizer draws there; flat: the element's value), which includes emission, so
 highlights of the lights come out by themselves; plus, when the surface hit is
 specular too, its own specular term, recursively, up to ``max_depth``
-reflections. Misses see the scene's sky (:meth:`radiosity.sky.Sky.radiance`)
+reflections. Misses see the scene's sky (:meth:`radiosity.lights.sky.Sky.radiance`)
 when it has one, else black; backs of surfaces see black.
 
 **Glass** (a material with ``transmission`` T > 0, thin panes: docs/glass.md)

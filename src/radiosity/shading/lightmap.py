@@ -44,9 +44,9 @@ are written as they are.
 
 The atlas holds linear radiance ``L = B / pi`` in W sr^-1 m^-2 per channel,
 the same units as ``Result.element_radiance``. This module bakes and writes no
-file: :func:`radiosity.outputs.write_lightmap_images` writes the atlas as
+file: :func:`radiosity.pipeline.outputs.write_lightmap_images` writes the atlas as
 OpenEXR (linear float, as is) and PNG (exposure, clamp, sRGB), and
-:func:`radiosity.outputs.write_result_gltf` embeds the PNG form as the base
+:func:`radiosity.pipeline.outputs.write_result_gltf` embeds the PNG form as the base
 colour texture of an unlit material.
 """
 

@@ -316,7 +316,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         ``epsilon`` times the scene's emitted power (luminance-weighted).
     min_area : float, optional
         Smallest element, scene units^2; default 1e-6 of the scene's area (the
-        defaults are those of :class:`radiosity.options.FormFactorOptions`).
+        defaults are those of :class:`radiosity.pipeline.options.FormFactorOptions`).
     tol : float
         Sweeps stop when no leaf changes by more than ``tol`` times the largest
         reflected radiosity (B - E) of a leaf.

@@ -65,8 +65,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
-from .lights import DirectionalLight, _numbers, _rgb, sun_direction
+from ..errors import SceneError
+from .punctual import DirectionalLight, _numbers, _rgb, sun_direction
 
 __all__ = ["Sky", "SKY_MODELS", "SKY_HIERARCHICAL_REFUSAL", "DEFAULT_RAYS", "DEFAULT_MAX_RAYS",
            "CLEAR_SKY_COEFFICIENTS", "parse_sky", "zenith_to_horizontal", "relative_radiance"]

@@ -70,7 +70,7 @@ from __future__ import annotations
 import os
 import resource
 
-from .errors import RadiosityError
+from ..errors import RadiosityError
 
 __all__ = ["OutOfMemory", "MemoryEstimate", "estimate", "available_memory", "check_memory",
            "estimate_hierarchical", "check_hierarchical_memory", "default_max_links",

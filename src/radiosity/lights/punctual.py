@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
 
 __all__ = ["PointLight", "SpotLight", "DirectionalLight", "Light", "LIGHT_KINDS",
            "parse_light", "parse_sun", "sun_direction", "light_from_gltf", "light_power"]

@@ -1,9 +1,9 @@
 """Lighting design backwards: from target light levels to the light groups' strengths.
 
-A relighting basis (:func:`radiosity.relighting.solve_basis`) holds each light
+A relighting basis (:func:`radiosity.studies.relighting.solve_basis`) holds each light
 group's radiosity at unit strength; the illuminance on every element is linear
 in the strengths, so asking for light levels is the small problem of
-:mod:`radiosity.solvers.design` in the ``G`` group strengths. Requirements
+:mod:`radiosity.studies.design_solve` in the ``G`` group strengths. Requirements
 name a surface (or a material: every surface made of it) and ask for
 
 * ``target``: its area-mean illuminance, lux (the sum of squared relative
@@ -15,7 +15,7 @@ name a surface (or a material: every surface made of it) and ask for
 The answer is rendered as a relit image of the basis (no second solve), and
 reported per requirement (asked, reached, the miss), per group (strength,
 the power it costs) and with the constraints that hold the targets back.
-Illuminance needs a scene in metres (:func:`radiosity.photometry.check_metres`).
+Illuminance needs a scene in metres (:func:`radiosity.studies.photometry.check_metres`).
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ from typing import TYPE_CHECKING, Iterable, Mapping
 
 import numpy as np
 
-from .errors import RadiosityError
-from .options import OptionsError
+from ..errors import RadiosityError
+from ..pipeline.options import OptionsError
 
 if TYPE_CHECKING:
     from .relighting import Basis
-    from .scene import Scene
-    from .options import Settings
+    from ..scene import Scene
+    from ..pipeline.options import Settings
 
 __all__ = ["Requirement", "DesignResult", "parse_requirement", "check_requirements",
            "design", "group_power"]
@@ -162,7 +162,7 @@ def group_power(basis: "Basis", scene: "Scene") -> np.ndarray:
     included); point and spot lights: :func:`radiosity.lights.light_power`; a
     sun or sky has no finite power (NaN).
     """
-    from .lights import light_power
+    from ..lights import light_power
     from .relighting import emitter_names
 
     mesh = basis.get_mesh()
@@ -256,7 +256,7 @@ class DesignResult:
 def _group_illuminance(basis: "Basis", scene: "Scene") -> np.ndarray:
     """(G, E) illuminance on each element from each group at unit strength, lux."""
     from .photometry import element_illuminance
-    from .pipeline import Result
+    from ..pipeline.runner import Result
     from .relighting import _scaled_mesh, _surface_scale
 
     mesh = basis.get_mesh()
@@ -284,9 +284,9 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     requirements : iterable of Requirement
         At least one target.
     settings : Settings, optional
-        As for :func:`radiosity.relighting.solve_basis`.
+        As for :func:`radiosity.studies.relighting.solve_basis`.
     light_groups : mapping, optional
-        As for :func:`radiosity.relighting.light_groups`.
+        As for :func:`radiosity.studies.relighting.light_groups`.
     basis : Basis, optional
         A basis solved from ``scene`` already (skips the solve).
     progress : callable, optional
@@ -306,7 +306,7 @@ def design(scene: "Scene", requirements: Iterable[Requirement],
     """
     from .photometry import check_metres, luminous
     from .relighting import relight, solve_basis
-    from .solvers.design import (best_uniformity, max_constraint, solve_design,
+    from .design_solve import (best_uniformity, max_constraint, solve_design,
                                  uniformity_constraint)
 
     reqs = check_requirements(requirements)

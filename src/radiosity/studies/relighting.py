@@ -40,15 +40,15 @@ from typing import TYPE_CHECKING, Iterable, Mapping
 
 import numpy as np
 
-from . import __version__
-from .errors import ArgumentError, RadiosityError, type_name
-from .options import OptionsError
+from .. import __version__
+from ..errors import ArgumentError, RadiosityError, type_name
+from ..pipeline.options import OptionsError
 
 if TYPE_CHECKING:
-    from .meshing import Mesh
-    from .pipeline import Result
-    from .options import Settings
-    from .scene import Camera, Scene
+    from ..meshing import Mesh
+    from ..pipeline.runner import Result
+    from ..pipeline.options import Settings
+    from ..scene import Camera, Scene
 
 __all__ = ["LightGroup", "Basis", "light_groups", "scaled_scene", "solve_basis", "relight",
            "save_basis", "load_basis", "export_basis", "check_basis_settings", "read_header",
@@ -244,8 +244,8 @@ def _strengths(names: list[str], strengths) -> np.ndarray:
 
 
 def _scaled_light(light, s: np.ndarray):
-    from .lights import DirectionalLight
-    from .sky import Sky
+    from ..lights import DirectionalLight
+    from ..lights.sky import Sky
 
     if isinstance(light, Sky):
         sun = None if light.sun is None else tuple(np.asarray(light.sun) * s)
@@ -385,7 +385,7 @@ class Basis:
         """The settings, built from the file's record the first time for a loaded basis:
         its render options, two-sided surfaces and camera (the rest is kept as a record)."""
         if self.settings is None:
-            from .options import Settings
+            from ..pipeline.options import Settings
 
             r = self.settings_record["render"]
             two = self.settings_record["mesh"].get("two_sided")
@@ -399,7 +399,7 @@ class Basis:
     def get_mesh(self) -> "Mesh":
         """The mesh, built from the file's arrays the first time for a loaded basis."""
         if self.mesh is None:
-            from .meshing import Mesh
+            from ..meshing import Mesh
 
             a = self.mesh_arrays
             self.mesh = Mesh(*(a[n] for n in _MESH_ARRAYS[:5]), list(a["surface_names"]),
@@ -464,13 +464,13 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     ----------
     scene : Scene
     settings : Settings, optional
-        As for :func:`radiosity.pipeline.solve_scene`; its camera (None: the
+        As for :func:`radiosity.pipeline.runner.solve_scene`; its camera (None: the
         scene's, else the framed one) is the camera of the group images. The
         hemicube, ray-cast and exact form factors with any solver, and the
         hierarchical method; not adaptive refinement (its mesh follows the
         light, so the solution is not linear in it; :func:`check_basis_settings`).
         A method left open is chosen as a run chooses it
-        (:func:`radiosity.pipeline.choose_method`: hierarchical for a big scene).
+        (:func:`radiosity.pipeline.runner.choose_method`: hierarchical for a big scene).
         Hierarchical: the hierarchy and links are refined once with every group
         at strength 1 (that run is ``Basis.result``), then each group is solved
         alone on those links (:func:`radiosity.solvers.hierarchical.solve_on_links`);
@@ -480,7 +480,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     light_groups_ : mapping of str to iterable of str, optional
         As for :func:`light_groups`.
     progress : callable, optional
-        As for :func:`radiosity.pipeline.solve_scene`.
+        As for :func:`radiosity.pipeline.runner.solve_scene`.
 
     Returns
     -------
@@ -492,10 +492,10 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     OptionsError
         Bad groups, or a method without a basis; before any work.
     RadiosityError
-        As for :func:`radiosity.pipeline.solve_scene`.
+        As for :func:`radiosity.pipeline.runner.solve_scene`.
     """
-    from . import pipeline as pl
-    from .scene import Scene, check_scale, expand_two_sided
+    from ..pipeline import runner as pl
+    from ..scene import Scene, check_scale, expand_two_sided
 
     settings = pl._settings(settings)
     notify = pl._progress(progress)
@@ -553,7 +553,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
 def _group_images(parts, settings, timings) -> np.ndarray:
     """(k, H, W, 3) float32: each group's Result rendered through the run's camera; the
     render stages' seconds added to ``timings``."""
-    from . import pipeline as pl
+    from ..pipeline import runner as pl
 
     images = []
     for part in parts:
@@ -565,7 +565,7 @@ def _group_images(parts, settings, timings) -> np.ndarray:
 
 def _needs_scene(scene, settings) -> bool:
     """Whether rendering another camera needs the scene (textures, a sky, gloss), not only the mesh."""
-    from .raster.specular import has_specular
+    from ..raster.specular import has_specular
 
     return bool(scene.textured or scene.sky is not None
                 or (settings.render.specular and has_specular(scene)))
@@ -574,11 +574,11 @@ def _needs_scene(scene, settings) -> bool:
 def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
     """:func:`solve_basis` by the hierarchical method: links refined with every group
     at 1, then each group's light alone on them."""
-    from . import pipeline as pl
-    from .meshing.leaves import leaf_mesh
-    from .rays import RayScene
-    from .refine.topology import conforming_fans
-    from .solvers.hierarchical import lights_direct, solve_on_links
+    from ..pipeline import runner as pl
+    from ..meshing.leaves import leaf_mesh
+    from ..rays import RayScene
+    from ..refine.topology import conforming_fans
+    from ..solvers.hierarchical import lights_direct, solve_on_links
 
     result = pl._solve_hierarchical(scene, settings, notify, timings)
     sol = result.solution
@@ -630,19 +630,19 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
 
 
 def _mesh(scene, settings, timings):
-    """The mesh :func:`radiosity.pipeline.solve_scene` makes (no adaptive refinement)."""
-    from .meshing import mesh_scene
-    from .pipeline import _Stage
+    """The mesh :func:`radiosity.pipeline.runner.solve_scene` makes (no adaptive refinement)."""
+    from ..meshing import mesh_scene
+    from ..pipeline.runner import _Stage
 
     mo = settings.mesh
     with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
                                  "--max-edge"):
         lines = mo.discontinuities
         if lines is None:
-            from .meshing.shadows import auto_discontinuities
+            from ..meshing.shadows import auto_discontinuities
             lines = auto_discontinuities(scene)
         if lines:
-            from .meshing.discontinuity import discontinuity_mesh
+            from ..meshing.discontinuity import discontinuity_mesh
             return discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
                                       element_split=mo.element_split)
         return mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
@@ -659,8 +659,8 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
     solvers' stopping measures (relative to the largest emission over all
     channels) hold each group to the same relative accuracy, however weak.
     """
-    from .pipeline import _fewer_patches, _Stage, _warn_if_unconverged
-    from .solvers import solve
+    from ..pipeline.runner import _fewer_patches, _Stage, _warn_if_unconverged
+    from ..solvers import solve
 
     so = settings.solve
     k, n = len(emissions), mesh.n_patches
@@ -673,7 +673,7 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
             sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
                         max_iterations=so.max_iterations, areas=mesh.patch_area)
         else:
-            from .solvers.channels import solve_channels
+            from ..solvers.channels import solve_channels
             sol = solve_channels(list(channels) * k, rho, stacked, method=so.solver,
                                  tol=so.tol, max_iterations=so.max_iterations,
                                  areas=mesh.patch_area)
@@ -733,7 +733,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
         # radiance is linear in the strengths: the group images, weighted
         image = np.einsum("khwc,kc->hwc", basis.images, s.astype(np.float32))
         return np.ascontiguousarray(image, dtype=np.float32)
-    from .scene import Camera
+    from ..scene import Camera
 
     if not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
@@ -742,7 +742,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
     settings = basis.get_settings().replace(camera=camera)
     sc = basis.scene
     if sc is None and scene is not None:
-        from .scene import expand_two_sided
+        from ..scene import expand_two_sided
 
         sc = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
         if scene_hash(sc) != basis.scene_hash:
@@ -754,7 +754,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
                                  "(it has textures, a sky or specular materials): pass the "
                                  "scene (--scene)")
         return _diffuse_image(basis.get_mesh(), element_b / np.pi, camera, settings)
-    from .pipeline import Result, _render
+    from ..pipeline.runner import Result, _render
 
     mix = _scale(sc, basis.groups, s, drop_dark=True)
     mesh = basis.get_mesh()
@@ -766,8 +766,8 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
 
 def _diffuse_image(mesh, element_radiance, camera, settings) -> np.ndarray:
     """The diffuse pass alone (an untextured scene without sky or specular materials)."""
-    from .raster import render_image
-    from .shading import shade
+    from ..raster import render_image
+    from ..shading import shade
 
     ro = settings.render
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
@@ -827,7 +827,7 @@ def save_basis(basis: Basis, path) -> "os.PathLike":
     Path
         The path written.
     """
-    from .io.atomic import atomic_path, check_output_path
+    from ..io.atomic import atomic_path, check_output_path
 
     if not isinstance(basis, Basis):
         raise ArgumentError(f"basis must be a radiosity relight Basis, got {type_name(basis)}")
@@ -879,7 +879,7 @@ def read_header(path) -> tuple[dict, dict]:
     format version or program version (stale: solve again), or arrays that
     differ from what the header says (a damaged or changed file).
     """
-    from .io.atomic import as_path
+    from ..io.atomic import as_path
 
     path = as_path(path, "result file")
     if not path.is_file():
@@ -929,7 +929,7 @@ def load_basis(path) -> Basis:
     :func:`relight` mixes its images, or renders its mesh through another
     camera (with the scene where ``needs_scene``).
     """
-    from .scene import Camera
+    from ..scene import Camera
 
     header, arrays = read_header(path)
     try:
@@ -994,8 +994,8 @@ def export_basis(basis: Basis, path, strengths: Mapping | None = None, *,
     -------
     Path
     """
-    from .io.gltf import write_gltf
-    from .shading import shade
+    from ..io.gltf import write_gltf
+    from ..shading import shade
 
     if not isinstance(basis, Basis):
         raise ArgumentError(f"basis must be a radiosity relight Basis, got {type_name(basis)}")
@@ -1028,8 +1028,8 @@ def export_basis(basis: Basis, path, strengths: Mapping | None = None, *,
 
 def display_stops(basis: Basis, image: np.ndarray, exposure=None, tonemap: str = "clamp"
                   ) -> tuple[float, str]:
-    """Stops a PNG of a relit image is written with, as :func:`radiosity.pipeline.display_exposure`."""
-    from .raster.tonemap import resolve_exposure
+    """Stops a PNG of a relit image is written with, as :func:`radiosity.pipeline.runner.display_exposure`."""
+    from ..raster.tonemap import resolve_exposure
 
     if exposure is None:
         exposure = basis.render_option("exposure")

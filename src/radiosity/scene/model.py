@@ -32,9 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
-from .lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
-from .sky import Sky
+from ..errors import SceneError
+from ..lights import LIGHT_KINDS, DirectionalLight, PointLight, SpotLight
+from ..lights.sky import Sky
 from .texture import check_texture, sample_nearest, samples_per_side, triangle_points
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
@@ -91,7 +91,7 @@ class Material:
     texture : (H, W, 3) array_like, optional
         A diffuse-reflectance map, *linear* RGB in [0, 1], row 0 at the top
         (MTL ``map_Kd``, glTF ``baseColorTexture``, decoded from sRGB by the
-        readers: :func:`radiosity.texture.srgb_to_linear`). The reflectance at
+        readers: :func:`radiosity.scene.texture.srgb_to_linear`). The reflectance at
         texture coordinate ``uv`` is ``diffuse * texture(uv)``, capped at
         :data:`MAX_REFLECTANCE` (:attr:`albedo_texture`): ``diffuse`` is the
         factor that multiplies the map (glTF ``baseColorFactor``, MTL ``Kd``),
@@ -279,7 +279,7 @@ class Surface:
         Texture coordinates of each polygon corner (one row per entry of
         ``face_vertices``: OBJ's ``v/vt`` corners index positions and
         coordinates separately), ``u`` right and ``v`` up
-        (:mod:`radiosity.texture`); interpolated linearly over each triangle of
+        (:mod:`radiosity.scene.texture`); interpolated linearly over each triangle of
         a polygon's fan. None: the surface shows its material's plain colour.
     normals : (K, 3) float64, optional
         Shading normals of each polygon corner (OBJ ``vn``, glTF ``NORMAL``),
@@ -411,7 +411,7 @@ def first_copies(surfaces) -> list[np.ndarray]:
     surfaces (an object placed twice) are kept: each surface is named by the file.
     """
     # here, not at the top: geometry brings numba in, and a Scene is made without it
-    from .geometry import unique_rows
+    from ..geometry import unique_rows
 
     keep = [np.ones(s.n_faces, bool) for s in surfaces]
     for si, s in enumerate(surfaces):
@@ -585,8 +585,8 @@ class Scene:
     lights : tuple of PointLight, SpotLight, DirectionalLight or Sky
         Lights that are not polygons (:mod:`radiosity.lights`): intensity
         W sr^-1, irradiance W m^-2; a scene lit by them alone needs no
-        emissive material. At most one :class:`radiosity.sky.Sky`
-        (:mod:`radiosity.sky`), seen through the scene's openings.
+        emissive material. At most one :class:`radiosity.lights.sky.Sky`
+        (:mod:`radiosity.lights.sky`), seen through the scene's openings.
     exposure : float, optional
         Stops the scene is meant to be shown at in display images, when the
         run gives none; None: automatic exposure. The built-in scenes say 0
@@ -595,7 +595,7 @@ class Scene:
         The length unit, where the scene states one (:data:`LENGTH_UNITS`):
         ``"m"`` for glTF (metres by specification) and the procedural rooms,
         ``"mm"`` for the Cornell box; None for OBJ, which has no notion of
-        units. Photometric outputs (lux, cd/m^2: :mod:`radiosity.photometry`)
+        units. Photometric outputs (lux, cd/m^2: :mod:`radiosity.studies.photometry`)
         need ``"m"``.
 
     Raises
@@ -659,7 +659,7 @@ class Scene:
 
     @property
     def sky(self) -> Sky | None:
-        """The :class:`radiosity.sky.Sky` among ``lights``, or None."""
+        """The :class:`radiosity.lights.sky.Sky` among ``lights``, or None."""
         return next((light for light in self.lights if isinstance(light, Sky)), None)
 
     @property
@@ -750,7 +750,7 @@ def surface_mean_map(surface: Surface, tex: np.ndarray, default) -> np.ndarray:
 
     Each fan triangle (:func:`fan_triangles`) is sampled at the centroids of
     n^2 equal sub-triangles, n from its size in texels
-    (:func:`radiosity.texture.samples_per_side`), so the mean is the texel
+    (:func:`radiosity.scene.texture.samples_per_side`), so the mean is the texel
     mean over the surface to within a fraction of a texel at the edges.
     """
     corners, _ = fan_triangles(surface)
@@ -849,7 +849,7 @@ def expand_two_sided(scene: "Scene", two_sided=None, error=SceneError) -> "Scene
         and those of the named materials.
     error : type
         The exception raised for a material name the scene does not have
-        (the pipeline passes :class:`~radiosity.options.OptionsError`).
+        (the pipeline passes :class:`~radiosity.pipeline.options.OptionsError`).
 
     Returns
     -------

@@ -41,11 +41,11 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, get_args
 
-from .errors import RadiosityError
-from .raster import MAX_EXPOSURE
+from ..errors import RadiosityError
+from ..raster import MAX_EXPOSURE
 
 if TYPE_CHECKING:
-    from .scene import Camera
+    from ..scene import Camera
 
 __all__ = ["Settings", "MeshOptions", "FormFactorOptions", "SolveOptions", "RefineOptions",
            "RenderOptions", "OptionsError", "UnknownOptionError", "camera_problems",
@@ -87,7 +87,7 @@ class UnknownOptionError(OptionsError, TypeError):
 
 def form_factor_methods() -> tuple[str, ...]:
     """Form factor methods, from :data:`radiosity.formfactors.METHODS`."""
-    from .formfactors import METHODS
+    from ..formfactors import METHODS
     return tuple(METHODS)
 
 
@@ -101,31 +101,31 @@ def reciprocity_modes() -> tuple[str, ...]:
 
 def solver_methods() -> tuple[str, ...]:
     """Solver methods, from :data:`radiosity.solvers.METHODS`."""
-    from .solvers import METHODS
+    from ..solvers import METHODS
     return tuple(METHODS)
 
 
 def solver_aliases() -> dict[str, str]:
     """Alias -> canonical solver name, as :func:`radiosity.solvers.solve` resolves them."""
-    from . import solvers
+    from .. import solvers
     return dict(solvers.ALIASES)
 
 
 def interpolations() -> tuple[str, ...]:
     """Interpolation modes, the keys of :data:`radiosity.shading.INTERPOLATIONS`."""
-    from .shading import INTERPOLATIONS
+    from ..shading import INTERPOLATIONS
     return tuple(INTERPOLATIONS)
 
 
 def tonemaps() -> tuple[str, ...]:
     """Tone curves, the keys of :data:`radiosity.raster.tonemap.TONEMAPS`."""
-    from .raster.tonemap import TONEMAPS
+    from ..raster.tonemap import TONEMAPS
     return tuple(TONEMAPS)
 
 
 def max_spp() -> int:
     """Most samples per pixel the rasterizer takes."""
-    from .raster.rasterize import MAX_SPP
+    from ..raster.rasterize import MAX_SPP
     return int(MAX_SPP)
 
 
@@ -296,7 +296,7 @@ class MeshOptions(_Options):
     two_sided: bool | tuple[str, ...] | None = None
 
     def _check(self, c):
-        from .meshing import check_element_split, check_mesh_size
+        from ..meshing import check_element_split, check_mesh_size
 
         kinds_ok = True
         if self.patches is not None and not _is_int(self.patches):
@@ -393,7 +393,7 @@ class FormFactorOptions(_Options):
     ----------
     method : {"hemicube", "raycast", "exact", "hierarchical"} or None, default None
         None: chosen for the scene when it is solved
-        (:func:`radiosity.pipeline.choose_method`): ``"hierarchical"`` for a
+        (:func:`radiosity.pipeline.runner.choose_method`): ``"hierarchical"`` for a
         scene of more than ``AUTO_HIERARCHICAL_POLYGONS`` polygons (every one
         would be a patch of an all-pairs matrix) when no option says otherwise,
         else ``"hemicube"``.
@@ -424,7 +424,7 @@ class FormFactorOptions(_Options):
         Refinement passes (refine, solve, refine ...), 1..20.
     max_links : int, optional
         Link budget, >= 1: refinement stops there (and says so). None: what
-        the memory available holds (:func:`radiosity.budget.default_max_links`).
+        the memory available holds (:func:`radiosity.pipeline.budget.default_max_links`).
     cluster : int or str or distributed.Client, optional
         Compute the matrix's rows on a Dask cluster (:mod:`radiosity.formfactors.distributed`,
         hemicube, raycast and exact; the same matrix bit for bit): a whole
@@ -447,7 +447,7 @@ class FormFactorOptions(_Options):
     cluster: object = None
 
     def _check(self, c):
-        from .formfactors import hemicube_resolution
+        from ..formfactors import hemicube_resolution
 
         c.choice("method", form_factor_methods(), optional=True)
         if self.resolution is not None:
@@ -549,7 +549,7 @@ class RenderOptions(_Options):
     spp : int, default 64
         Samples per pixel, 1..:data:`radiosity.raster.rasterize.MAX_SPP`.
     camera : Camera, optional
-        None: the scene's camera, else :func:`radiosity.pipeline.default_camera`.
+        None: the scene's camera, else :func:`radiosity.pipeline.runner.default_camera`.
     specular : bool, default True
         Add the ray-traced specular pass where a material has Ks > 0.
     seed : int, default 0
@@ -587,7 +587,7 @@ class RenderOptions(_Options):
         c.number("crease_angle_deg", 0.0, 180.0, what=" of degrees")
         c.integer("spp", 1, max_spp())
         if self.camera is not None:
-            from .scene import Camera
+            from ..scene import Camera
             if not isinstance(self.camera, Camera):
                 c.problems.append(f"camera must be a radiosity.Camera or None, "
                                   f"got {type(self.camera).__name__}")

@@ -1,6 +1,6 @@
 """A solved result to files: lit glTF meshes, lightmap atlases (the ``export`` verb).
 
-The one place a :class:`radiosity.pipeline.Result` becomes files other than
+The one place a :class:`radiosity.pipeline.runner.Result` becomes files other than
 the rendered image; the command line (``--export``, ``--lightmap``) and the
 library (:func:`radiosity.export`) both call :func:`export`. It shades (the
 interpolation registry of :mod:`radiosity.shading`), bakes
@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from .budget import OutOfMemory
-from .errors import ArgumentError, RadiosityError, type_name
-from .io.atomic import as_path, atomic_write_bytes, check_output_path
-from .io.gltf import GltfAlbedo, GltfTexture, check_export_path, write_gltf
-from .io.images import IMAGE_FORMATS, check_image_path
+from ..errors import ArgumentError, RadiosityError, type_name
+from ..io.atomic import as_path, atomic_write_bytes, check_output_path
+from ..io.gltf import GltfAlbedo, GltfTexture, check_export_path, write_gltf
+from ..io.images import IMAGE_FORMATS, check_image_path
 from .options import OptionsError, RenderOptions
-from .raster.image import display_png, write_image
-from .raster.tonemap import check_exposure
+from ..raster.image import display_png, write_image
+from ..raster.tonemap import check_exposure
 
 __all__ = ["export", "check_export", "check_not_sources", "same_file", "write_result_gltf", "write_lightmap_images",
            "lightmap_image_paths", "lightmap_texture", "run_stats", "hierarchical_stats",
@@ -99,7 +99,7 @@ def check_export(path, *, lightmap: bool = False, lightmap_resolution: int = 102
     check_output_path(path)
     check_exposure(exposure)
     if lightmap:
-        from .shading.lightmap import check_lightmap_setup
+        from ..shading.lightmap import check_lightmap_setup
         check_lightmap_setup(lightmap_resolution)
         for p in lightmap_image_paths(path):
             check_image_path(p)
@@ -114,7 +114,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
 
     Parameters
     ----------
-    result : radiosity.pipeline.Result
+    result : radiosity.pipeline.runner.Result
         A solved run (:func:`radiosity.run`).
     path : str or Path, optional
         ``.glb`` (binary) or ``.gltf`` (self-contained JSON).
@@ -152,7 +152,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
     RadiosityError
         One line, before anything is written where the request itself is bad.
     """
-    from .pipeline import Result
+    from .runner import Result
 
     if not isinstance(result, Result):
         raise ArgumentError(f"result must be a radiosity Result (from radiosity.run), "
@@ -185,7 +185,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
         written.append(write_result_gltf(path, result, interpolation=interpolation,
                                          crease_angle_deg=crease_angle_deg, exposure=exposure))
     elif path is not None:
-        from .shading.lightmap import bake_lightmap
+        from ..shading.lightmap import bake_lightmap
 
         try:
             baked = (result.element_radiance if lightmap_quantity == "radiance"
@@ -197,7 +197,7 @@ def export(result, path=None, *, stats=None, interpolation: str = "gouraud",
             radiance = None
             if lightmap_quantity != "radiance":
                 # _RADIANCE stays radiance: the same Gouraud data, on the bake's vertices
-                from .shading import vertex_values
+                from ..shading import vertex_values
                 radiance = vertex_values(result.mesh, np.asarray(result.element_radiance),
                                          crease_angle_deg=crease_angle_deg)[2][lm.shading_vertex]
             written.append(write_result_gltf(path, result, exposure=exposure, lightmap=lm,
@@ -265,7 +265,7 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
                       crease_angle_deg: float = 30.0, exposure: float = 0.0,
                       lightmap=None, texture: GltfTexture | None = None,
                       lightmap_radiance=None) -> Path:
-    """Export a solved :class:`radiosity.pipeline.Result` (radiance L = B / pi).
+    """Export a solved :class:`radiosity.pipeline.runner.Result` (radiance L = B / pi).
 
     ``gouraud`` (default) averages element radiance to the vertices, split at
     creases, as the renderer interpolates it; ``flat`` gives every element its
@@ -301,7 +301,7 @@ def write_result_gltf(path, result, *, interpolation: str = "gouraud",
             vertices, cells, radiance, cell_surface, albedo = parts
             return write_gltf(path, vertices, cells, radiance, cell_surface, mesh.surface_names,
                               exposure=exposure, albedo=albedo)
-    from .shading import shade
+    from ..shading import shade
 
     element_radiance = np.asarray(result.element_radiance)
     sh = shade(mesh, element_radiance, interpolation, crease_angle_deg=crease_angle_deg)
@@ -318,8 +318,8 @@ def _albedo_png(texture: np.ndarray) -> tuple[bytes, float]:
     Rounded, not dithered: the texels are reflectances to be multiplied, and a
     dither pattern would show as texture detail.
     """
-    from .io.images import png_bytes
-    from .raster.tonemap import quantize, srgb_encode
+    from ..io.images import png_bytes
+    from ..raster.tonemap import quantize, srgb_encode
 
     tex = np.asarray(texture, dtype=np.float64)
     top = float(tex.max(initial=0.0))
@@ -350,9 +350,9 @@ def albedo_export(scene, mesh, element_radiance, *, interpolation: str = "gourau
         ``(vertices (W, 3), cells (N, 4), vertex_radiance (W, 3),
         cell_surface (N,), GltfAlbedo)``; None when no surface qualifies.
     """
-    from .meshing.texture import UVLocator
-    from .raster.textured import element_irradiance_radiance
-    from .shading import shade
+    from ..meshing.texture import UVLocator
+    from ..raster.textured import element_irradiance_radiance
+    from ..shading import shade
 
     L = np.asarray(element_radiance, dtype=np.float64).reshape(mesh.n_elements, -1)
     if L.shape[1] == 1:
@@ -494,7 +494,7 @@ def run_stats(result) -> dict:
     radiance = result.surface_radiance()
     ff = None
     if settings is not None:
-        from .formfactors import hemicube_resolution
+        from ..formfactors import hemicube_resolution
 
         fo = settings.form_factors
         hier = fo.method == "hierarchical"
@@ -579,7 +579,7 @@ def write_stats(path, result) -> Path:
     """Write :func:`run_stats` of ``result`` as indented JSON, atomically."""
     import json
 
-    from .io.atomic import atomic_write_text
+    from ..io.atomic import atomic_write_text
 
     path = Path(path)
     check_output_path(path)

@@ -3,7 +3,7 @@
 scene -> mesh -> form factors -> solution -> (refinement) -> shading -> image.
 Each stage is timed; the command line and the library both call :func:`run`
 (or :func:`solve_scene` then :func:`render_result`). What a run is told is a
-:class:`~radiosity.options.Settings`, checked in full when it is built.
+:class:`~radiosity.pipeline.options.Settings`, checked in full when it is built.
 """
 
 from __future__ import annotations
@@ -18,20 +18,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .budget import OutOfMemory, check_memory
-from .errors import ArgumentError, RadiosityError, type_name
-from .sky import SKY_HIERARCHICAL_REFUSAL
-from .formfactors.hemicube import hemicube_resolution
-from .meshing import Mesh, mesh_scene
+from ..errors import ArgumentError, RadiosityError, type_name
+from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
+from ..formfactors.hemicube import hemicube_resolution
+from ..meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
-from .scene import Camera, Scene, check_scale, expand_two_sided
+from ..scene import Camera, Scene, check_scale, expand_two_sided
 
 if TYPE_CHECKING:
     import scipy.sparse
 
-    from .formfactors import HemicubeRows
-    from .formfactors.hierarchical import Links
-    from .solvers import Solution
-    from .solvers.hierarchical import HierarchicalSolution
+    from ..formfactors import HemicubeRows
+    from ..formfactors.hierarchical import Links
+    from ..solvers import Solution
+    from ..solvers.hierarchical import HierarchicalSolution
 
 __all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
            "camera_for", "default_camera", "framed_camera", "display_exposure"]
@@ -151,7 +151,7 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32, *,
     already (the scene's polygons: a patch faces the way its polygon does);
     else the mesh's patches are traced.
     """
-    from .rays import RayScene
+    from ..rays import RayScene
 
     r, u, f = camera.basis()
     half = np.tan(np.radians(camera.fov) / 2)
@@ -172,7 +172,7 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
                       "black", stacklevel=3)
     try:
         # one ray scene of the polygons for the framing (if it is still to do) and this check
-        from .raster.camera import scene_rays
+        from ..raster.camera import scene_rays
         rays = scene_rays(scene)
         camera = settings.render.camera or scene.camera or framed_camera(scene, rays=rays)[0]
         back = back_face_fraction(scene, mesh, camera, rays=rays)
@@ -187,7 +187,7 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
 def _warn_if_unconverged(sol) -> None:
     if not sol.converged and not sol.stopped:
         n = sol.iterations
-        from .solvers import stopping_measure
+        from ..solvers import stopping_measure
         name, value, tol, _ = stopping_measure(sol)
         above = f" above the tolerance {tol:.2g}" if tol is not None else ""
         warnings.warn(f"the solve stopped before converging, after {n} iteration"
@@ -326,10 +326,10 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
                                  "--max-edge"):
         lines = mo.discontinuities
         if lines is None:
-            from .meshing.shadows import auto_discontinuities
+            from ..meshing.shadows import auto_discontinuities
             lines = refine.adaptive != "r" and auto_discontinuities(scene)
         if lines:
-            from .meshing.discontinuity import discontinuity_mesh
+            from ..meshing.discontinuity import discontinuity_mesh
             mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
                                       element_split=mo.element_split)
         else:
@@ -338,8 +338,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
     _warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
-        from .formfactors.direct_light import patch_transmission
-        from .refine import refine_h
+        from ..formfactors.direct_light import patch_transmission
+        from ..refine import refine_h
         with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
                                        "--threshold"):
             fine, element_b = refine_h(result.mesh, result.patch_radiosity,
@@ -353,7 +353,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         if scene.textured:
             _retexture_refined(scene, result)
     elif refine.adaptive == "r":
-        from .refine import refine_r
+        from ..refine import refine_r
         with _Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
                              max_edge=mo.max_edge, patches=mo.patches)
@@ -376,13 +376,13 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
     ``matrix_free``; ``channels`` None, or with tinted glass the three channels'
     matrices (``F`` is then their luminance mean). Light crosses glass panes.
     """
-    from .formfactors import (channel_form_factors, form_factors, luminance_matrix,
+    from ..formfactors import (channel_form_factors, form_factors, luminance_matrix,
                               tinted_matrices)
-    from .formfactors.direct_light import patch_transmission   # light crosses panes
+    from ..formfactors.direct_light import patch_transmission   # light crosses panes
 
     ff = settings.form_factors
     if scene.textured:
-        from .meshing.texture import texture_mesh
+        from ..meshing.texture import texture_mesh
         with _Stage(timings, "textures", "averaging the textures over the elements: use "
                                          "fewer patches (--patches)"):
             texture_mesh(scene, mesh)
@@ -401,7 +401,7 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
     trans = patch_transmission(scene, mesh)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
-        from .formfactors import HemicubeRows
+        from ..formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest (tinted glass:
         # its luminance mean)
@@ -421,8 +421,8 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
 
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
-    from .solvers import solve
-    from .solvers.channels import solve_channels
+    from ..solvers import solve
+    from ..solvers.channels import solve_channels
 
     so = settings.solve
     F, channels = patch_form_factors(scene, mesh, settings, notify, timings)
@@ -436,7 +436,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     watch = getattr(notify, "solve_state", None)
     if watch is not None:
         # a progress object that follows the solve: each state, with the tolerance
-        from .solvers import DEFAULT_TOL
+        from ..solvers import DEFAULT_TOL
         tol = so.tol if so.tol is not None else DEFAULT_TOL[so.solver]
 
         def callback(state):
@@ -463,7 +463,7 @@ def _light_irradiance(scene):
     """``irradiance(mesh, elements)`` of the scene's lights for h-refinement; None without."""
     if not scene.lights:
         return None
-    from .formfactors.direct_light import element_irradiance, patch_transmission
+    from ..formfactors.direct_light import element_irradiance, patch_transmission
 
     return lambda mesh, elements: element_irradiance(
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
@@ -488,8 +488,8 @@ def _light_emission(scene, mesh, timings):
         if np.isscalar(d_emit):
             return mesh.patch_emitted_radiosity, lambda b: None
         return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
-    from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
-    from .rays import RayScene
+    from ..formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
+    from ..rays import RayScene
 
     with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
                                          "patches (--patches)"):
@@ -536,7 +536,7 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     The time is measured, not modelled: ``SAMPLE_ROWS`` hemicubes spread over
     the patches are timed (a fraction of a percent of the work of any run long
     enough to be announced), and the memory is the estimate the memory check
-    made (:func:`radiosity.budget.estimate`).
+    made (:func:`radiosity.pipeline.budget.estimate`).
     """
     plan = getattr(notify, "plan", None)
     ff = settings.form_factors
@@ -545,7 +545,7 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     import time
 
     from .budget import estimate
-    from .formfactors import HemicubeRows
+    from ..formfactors import HemicubeRows
 
     n = mesh.n_patches
     sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_ROWS)).astype(np.int64))
@@ -566,7 +566,7 @@ def _retexture_refined(scene, result) -> None:
     """After h-refinement: the fine elements' own texel means, and their radiosity
     ``E_e + rho (B - E) / rho_gathered`` (the gather used each surface's mean
     reflectance and emission E; E_e the element's own texels' emission)."""
-    from .meshing.texture import texture_mesh
+    from ..meshing.texture import texture_mesh
 
     fine = result.mesh
     rho_used = fine.reflectance[fine.element_surface]
@@ -580,8 +580,8 @@ def _retexture_refined(scene, result) -> None:
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):
     """The conforming leaf mesh, the leaves' radiosity (P, 3), per element (E, 3), leaf ids."""
-    from .meshing.leaves import leaf_mesh
-    from .refine.topology import conforming_fans
+    from ..meshing.leaves import leaf_mesh
+    from ..refine.topology import conforming_fans
 
     mesh, ids = leaf_mesh(h, scene, leaves)
     patch_b = np.asarray(radiosity[ids], dtype=np.float64)
@@ -624,10 +624,10 @@ class _PassKeeper:
 def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Result:
     """Hierarchical radiosity with clustering: hierarchy, links and solve, the leaves as mesh."""
     from .budget import check_hierarchical_memory, default_max_links
-    from .meshing.hierarchy import build_hierarchy
-    from .meshing.leaves import leaf_mesh
-    from .rays import RayScene
-    from .solvers.hierarchical import solve_hierarchical
+    from ..meshing.hierarchy import build_hierarchy
+    from ..meshing.leaves import leaf_mesh
+    from ..rays import RayScene
+    from ..solvers.hierarchical import solve_hierarchical
 
     ff, so, ro = settings.form_factors, settings.solve, settings.render
     simpler = "use a larger --min-area or --epsilon, or a lower --max-links"
@@ -697,8 +697,8 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                     settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
     """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
-    from .raster import render_image
-    from .shading import shade
+    from ..raster import render_image
+    from ..shading import shade
 
     camera = camera_for(scene, settings.render.camera)
     if element_radiance is None:
@@ -706,7 +706,7 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
     ro = settings.render
     if scene.textured:
         # texture x irradiance per sample: detail sharper than the mesh
-        from .raster.textured import render_textured
+        from ..raster.textured import render_textured
         return render_textured(camera, scene, mesh, element_radiance,
                                interpolation=ro.interpolation,
                                crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
@@ -754,7 +754,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
         Whose ``render`` group to start from; None: the settings the run used
         (``result.settings``), else ``Settings()``.
     **render_options
-        Fields of :class:`radiosity.options.RenderOptions` to change, checked
+        Fields of :class:`radiosity.pipeline.options.RenderOptions` to change, checked
         before any work: ``interpolation`` ("flat", "gouraud", "cubic"),
         ``crease_angle_deg``, ``spp``, ``specular``, ``seed``.
 
@@ -791,12 +791,12 @@ def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     sky = result.scene.sky
     if sky is not None:
         # camera rays that leave the scene see the sky (the raster leaves them black)
-        from .raster.background import sky_background
+        from ..raster.background import sky_background
         with _Stage(timings, "sky", advice):
             image = image + sky_background(camera_for(result.scene, ro.camera),
                                            result.mesh.vertices, result.mesh.patches, sky,
                                            spp=ro.spp)
-    from .raster.specular import has_specular, specular_image
+    from ..raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):
         with _Stage(timings, "specular", "in the specular pass, " + advice):
@@ -829,7 +829,7 @@ class _FrameWriter:
         self.next = 0
 
     def _write(self, radiosity) -> None:
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
@@ -840,7 +840,7 @@ class _FrameWriter:
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
         """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
                                 self.settings, np.asarray(element_radiosity) / np.pi)
@@ -881,7 +881,7 @@ def framed_camera(scene: Scene, width: int = 256, height: int = 256, *, rays=Non
 
     ``rays``: the scene's :func:`radiosity.raster.camera.scene_rays`, if built already.
     """
-    from .raster.camera import frame_scene
+    from ..raster.camera import frame_scene
 
     key = (width, height, len(scene.surfaces), sum(s.n_faces for s in scene.surfaces),
            tuple(np.concatenate(scene.bounds).tolist()))
@@ -902,7 +902,7 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     for the settings' tone curve. (Progress frames under auto exposure are
     each metered on their own.)
     """
-    from .raster.tonemap import resolve_exposure
+    from ..raster.tonemap import resolve_exposure
 
     ro = _settings(settings).render
     return resolve_exposure(image, ro.exposure, ro.tonemap, getattr(scene, "exposure", None))
@@ -948,7 +948,7 @@ def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> 
         if not isinstance(scene, (str, os.PathLike)):
             raise ArgumentError(f"scene must be a radiosity Scene, a file path or a built-in "
                                 f"scene's name, got {type_name(scene)}")
-        from .io import load_scene
+        from ..io import load_scene
         scene = load_scene(scene)
     result = solve_scene(scene, settings, progress)
     render_result(result, settings)

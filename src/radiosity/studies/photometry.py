@@ -63,13 +63,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RadiosityError
-from .io.atomic import atomic_write_text
-from .formfactors.direct_light import cell_samples, patch_transmission, point_irradiance
-from .formfactors.lambert import point_to_polygons
-from .raster.falsecolour import false_colour, grid_picture
-from .rays import RayScene
-from .scene import LENGTH_UNITS, Scene, fan_triangles
+from ..errors import RadiosityError
+from ..io.atomic import atomic_write_text
+from ..formfactors.direct_light import cell_samples, patch_transmission, point_irradiance
+from ..formfactors.lambert import point_to_polygons
+from ..raster.falsecolour import false_colour, grid_picture
+from ..rays import RayScene
+from ..scene import LENGTH_UNITS, Scene, fan_triangles
 
 __all__ = ["LUMINOUS_EFFICACY", "PHOTOPIC_RGB", "PhotometryError", "check_metres", "luminous",
            "element_luminance", "element_illuminance", "surface_photometry", "irradiance_at",
@@ -154,7 +154,7 @@ def element_illuminance(result) -> np.ndarray:
     E = np.divide(reflected, rho, out=np.zeros_like(reflected), where=rho > 0)
     black = np.nonzero(~np.all(rho > 0, axis=1))[0]
     if len(black):
-        from .geometry import cell_geometry
+        from ..geometry import cell_geometry
         _, normal, centroid = cell_geometry(mesh.vertices, mesh.elements[black])
         gathered = irradiance_at(result, centroid + 1e-6 * normal, normal)
         E[black] = np.where(rho[black] > 0, E[black], gathered)
@@ -204,7 +204,7 @@ def irradiance_at(result, points, normals, *, visibility_samples: int = 3,
 
     Parameters
     ----------
-    result : radiosity.pipeline.Result
+    result : radiosity.pipeline.runner.Result
     points : (N, 3) array_like
         Receiver points, scene units (need not lie on a surface).
     normals : (N, 3) array_like

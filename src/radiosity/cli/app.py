@@ -2,7 +2,7 @@
 
 Exit status: 0 on success; 2 on a usage error, found before any scene is read
 or meshed: a value outside its choices or range (refused by the parser), an
-option the :class:`~radiosity.options.Settings` refuses (the same one line as
+option the :class:`~radiosity.pipeline.options.Settings` refuses (the same one line as
 the Python API gives), or an output in a directory that is missing; 1 on a
 failure (a scene that cannot be read or solved, an unsupported file type, a
 write that fails, a run that would not fit the memory), reported as one
@@ -27,9 +27,9 @@ from typing import List, Optional, get_args
 
 import typer
 
-from . import __version__
-from .errors import RadiosityError
-from .options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
+from .. import __version__
+from ..errors import RadiosityError
+from ..pipeline.options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
                       Reciprocity, SolverAlias, SolverName, Tonemap)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -58,7 +58,7 @@ def _choice(name: str, *literals) -> type[Enum]:
     return Enum(name, {v: v for v in names}, type=str)
 
 
-# the names options.py allows (kept equal to the stages' registries by a test);
+# the names pipeline/options.py allows (kept equal to the stages' registries by a test);
 # the parser refuses anything else as a usage error
 MethodChoice = _choice("MethodChoice", FormFactorMethod)
 ReciprocityChoice = _choice("ReciprocityChoice", Reciprocity)
@@ -157,7 +157,7 @@ def cluster_option(workers: Optional[int], scheduler: Optional[str]):
     if scheduler is None:
         scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if scheduler is not None:
-        from .options import cluster_problem
+        from ..pipeline.options import cluster_problem
         if cluster_problem(scheduler) is not None or _is_number_text(scheduler):
             raise OptionsError(f"--scheduler must be an address like tcp://HOST:PORT, "
                                f"got {scheduler!r}")
@@ -245,11 +245,11 @@ def parse_lights(lights=None, suns=None, sky=None) -> list:
     OptionsError (exit 2).
 
     Spellings: :func:`radiosity.lights.parse_light`, :func:`radiosity.lights.parse_sun`
-    and :func:`radiosity.sky.parse_sky`.
+    and :func:`radiosity.lights.sky.parse_sky`.
     """
-    from .errors import SceneError
-    from .lights import parse_light, parse_sun
-    from .sky import parse_sky
+    from ..errors import SceneError
+    from ..lights import parse_light, parse_sun
+    from ..lights.sky import parse_sky
 
     out, problems = [], []
     for flag, parse, values in (("--light", parse_light, lights), ("--sun", parse_sun, suns),
@@ -330,7 +330,7 @@ class _LogProgress:
         if st["measure"] is not None:
             import math
 
-            from .solvers import MEASURES
+            from ..solvers import MEASURES
             k, value, tol, (t1, m1) = st["measure"]
             parts.append(f"iteration {k}, {MEASURES.get(self.method, 'measure')} {value:.2e} "
                          f"(tol {tol:.2g})")
@@ -355,7 +355,7 @@ def _progress_for(quiet: bool, method: str = "gauss-seidel"):
 
 def _check_file(label: str, path: Path) -> Path:
     """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
-    from .io.atomic import check_output_path
+    from ..io.atomic import check_output_path
     return check_output_path(path, label, OptionsError)
 
 
@@ -368,7 +368,7 @@ def check_not_input(files, scene: Optional[str]) -> None:
     """
     if scene is None or not Path(scene).is_file():
         return                                # a built-in scene, or none to protect
-    from .outputs import check_not_sources
+    from ..pipeline.outputs import check_not_sources
     check_not_sources(files, [scene])
 
 
@@ -378,7 +378,7 @@ def check_not_read(files, sc) -> None:
     The scene file, its glTF buffers and images, its OBJ MTL libraries
     (``Scene.source_files``): checked right after loading, before any work.
     """
-    from .outputs import check_not_sources
+    from ..pipeline.outputs import check_not_sources
     check_not_sources(files, getattr(sc, "source_files", ()))
 
 
@@ -386,7 +386,7 @@ def _output_files(image, export, stats, lightmap) -> list[tuple[str, Path]]:
     """``(label, path)`` of every file ``render`` writes (already checked by check_outputs)."""
     files = [("-o/--output", Path(image))]
     if export is not None:
-        from .outputs import lightmap_image_paths
+        from ..pipeline.outputs import lightmap_image_paths
         files.append(("--export", Path(export)))
         if lightmap:
             files += [("--lightmap", p) for p in lightmap_image_paths(export)]
@@ -410,7 +410,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
     file, nor the input ``scene`` file (else OptionsError, a usage error, exit 2).
     Returns the files that will be written, in order.
     """
-    from .io.images import check_image_path
+    from ..io.images import check_image_path
 
     files: list[tuple[str, Path]] = []
     if image is not None:
@@ -419,21 +419,21 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
     if lightmap and export is None:
         raise OptionsError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
     if lightmap_quantity is not None:
-        from .outputs import check_lightmap_quantity
+        from ..pipeline.outputs import check_lightmap_quantity
         check_lightmap_quantity(lightmap_quantity)
         if not lightmap:
             raise OptionsError("--lightmap-quantity needs --lightmap (it chooses what the "
                                "lightmap holds)")
     if lightmap:
-        from .shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
+        from ..shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
         if not MIN_RESOLUTION <= lightmap_resolution <= MAX_RESOLUTION:
             raise OptionsError(f"--lightmap-resolution must be between {MIN_RESOLUTION} and "
                                f"{MAX_RESOLUTION}, got {lightmap_resolution}")
-        from .budget import check_memory
+        from ..pipeline.budget import check_memory
         check_memory(0, None, width=0, height=0, lightmap_resolution=lightmap_resolution)
     if export is not None:
-        from .io.gltf import check_export_path
-        from .outputs import lightmap_image_paths
+        from ..io.gltf import check_export_path
+        from ..pipeline.outputs import lightmap_image_paths
         check_export_path(export)
         files.append(("--export", Path(export)))
         if lightmap:
@@ -444,7 +444,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         _check_file(label, path)
     check_not_input(files, scene)
     if export is not None:
-        from .outputs import check_export
+        from ..pipeline.outputs import check_export
         check_export(export, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                      exposure=export_exposure)
     seen: dict[Path, str] = {}
@@ -521,7 +521,7 @@ def render(
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
-        from .options import Settings, camera_problems
+        from ..pipeline.options import Settings, camera_problems
 
         # every option, then every output, before the scene is read
         settings = Settings(max_edge=max_edge, patches=patches, method=_value(method),
@@ -538,7 +538,7 @@ def render(
                             two_sided=two_sided, cluster=cluster_option(workers, scheduler))
         added = parse_lights(light, sun, sky)
         if sky is not None and settings.form_factors.method == "hierarchical":
-            from .sky import SKY_HIERARCHICAL_REFUSAL
+            from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
             raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
@@ -550,9 +550,9 @@ def render(
                       lightmap_quantity=lightmap_quantity)
         groups = _basis_options(settings, save_result, light_groups, output, scene)
 
-        from .pipeline import camera_for, display_exposure, render_result, solve_scene
-        from .raster.image import write_image
-        from .scene import Camera
+        from ..pipeline.runner import camera_for, display_exposure, render_result, solve_scene
+        from ..raster.image import write_image
+        from ..scene import Camera
 
         sc = _load(scene, allow_outside_files)
         check_not_read(_output_files(output, export, stats, lightmap), sc)
@@ -580,16 +580,16 @@ def render(
         stops, whose = display_exposure(sc, image, settings) if png else (0.0, "")
         write_image(output, image, exposure=stops, tonemap=ro.tonemap)
         if export is not None:
-            from .outputs import export as export_result
+            from ..pipeline.outputs import export as export_result
             export_result(result, export, interpolation=ro.interpolation,
                           crease_angle_deg=ro.crease_angle_deg, exposure=export_exposure,
                           lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                           lightmap_quantity=lightmap_quantity or "radiance")
         if stats is not None:
-            from .outputs import write_stats
+            from ..pipeline.outputs import write_stats
             write_stats(stats, result)
         sol = result.solution
-        from .solvers import stopping_measure
+        from ..solvers import stopping_measure
         measure, value, tol, reached = stopping_measure(sol)
         stop = f"{measure} {value:.2e}"
         if tol is not None:
@@ -620,7 +620,7 @@ def info(
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
-        from .options import Settings
+        from ..pipeline.options import Settings
 
         mo = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided).mesh
 
@@ -628,11 +628,11 @@ def info(
         from rich.console import Console
         from rich.table import Table
 
-        from .meshing import mesh_scene
-        from .scene import expand_two_sided
+        from ..meshing import mesh_scene
+        from ..scene import expand_two_sided
 
-        from .pipeline import back_face_fraction, framed_camera
-        from .raster.camera import scene_rays
+        from ..pipeline.runner import back_face_fraction, framed_camera
+        from ..raster.camera import scene_rays
 
         sc = _load(scene, allow_outside_files)
         original = sc
@@ -687,7 +687,7 @@ def info(
                        "will be black", err=True)
         for lt in sc.lights:
             con.print(f"light: {lt}", markup=False, soft_wrap=True)
-        from .relighting import emitter_names
+        from ..studies.relighting import emitter_names
         materials, light_names = emitter_names(sc)
         if materials or light_names:
             con.print("light groups (render --save-result, relight, design): "
@@ -741,7 +741,7 @@ def viewfactors(
     over its area) that reaches surface j directly.
     """
     with _user_errors():
-        from .options import Settings
+        from ..pipeline.options import Settings
 
         # every option and output before the scene is read
         checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
@@ -768,12 +768,12 @@ def viewfactors(
 
         import numpy as np
 
-        from .formfactors import form_factors, hemicube_resolution, surface_view_factors
-        from .io.atomic import atomic_write_text
-        from .meshing import mesh_scene
+        from ..formfactors import form_factors, hemicube_resolution, surface_view_factors
+        from ..io.atomic import atomic_write_text
+        from ..meshing import mesh_scene
 
         method, resolution = ff.method or "hemicube", ff.resolution
-        from .scene import expand_two_sided
+        from ..scene import expand_two_sided
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", out) for out in outputs], sc)
@@ -781,7 +781,7 @@ def viewfactors(
         mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
-        from .budget import OutOfMemory, check_memory
+        from ..pipeline.budget import OutOfMemory, check_memory
         check_memory(mesh.n_patches, resolution if method != "exact" else None,
                      width=0, height=0, suggest_matrix_free=False)
         with _progress_for(quiet) as progress:
@@ -794,7 +794,7 @@ def viewfactors(
                 raise OutOfMemory(f"out of memory computing the form factors of "
                                   f"{mesh.n_patches} patches: use fewer patches (--patches)"
                                   ) from None
-        from .formfactors.reciprocity import closure_error, reciprocity_error
+        from ..formfactors.reciprocity import closure_error, reciprocity_error
 
         agg = surface_view_factors(mesh, F)
         checks = {"reciprocity_error": reciprocity_error(F, mesh.patch_area),
@@ -845,7 +845,7 @@ def thermal(
         import io as _io
         import math
 
-        from .solvers.thermal import check_spec, read_spec, solve_thermal
+        from ..studies.thermal import check_spec, read_spec, solve_thermal
 
         # every option, the spec and the output before the scene is read
         if method not in ("exact", "hemicube", "raycast"):
@@ -866,9 +866,9 @@ def thermal(
         specs = read_spec(surfaces, OptionsError)
         cluster = cluster_option(workers, scheduler)
 
-        from .formfactors import form_factors
-        from .io.atomic import atomic_write_text
-        from .meshing import mesh_scene
+        from ..formfactors import form_factors
+        from ..io.atomic import atomic_write_text
+        from ..meshing import mesh_scene
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", output)], sc)
@@ -904,7 +904,7 @@ def batch(
 ):
     """Run every job of a TOML jobs file, each into its own result folder."""
     with _user_errors():
-        from .batch import read_jobs, run_batch
+        from ..studies.batch import read_jobs, run_batch
 
         cluster = cluster_option(workers, scheduler)
         todo = read_jobs(jobs)
@@ -944,7 +944,7 @@ def photometry(
     with _user_errors():
         import math
 
-        from .options import Settings
+        from ..pipeline.options import Settings
 
         # every option and output before the scene is read
         _check_units(units)
@@ -978,9 +978,9 @@ def photometry(
         settings = Settings(patches=patches, max_edge=max_edge)
         added = parse_lights(light, sun, None)
 
-        from . import photometry as ph
-        from .io.images import write_pixels
-        from .pipeline import render_result, solve_scene
+        from ..studies import photometry as ph
+        from ..io.images import write_pixels
+        from ..pipeline.runner import render_result, solve_scene
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
@@ -1040,8 +1040,8 @@ def design(
     reported per requirement and group, with the constraints that hold it back.
     """
     with _user_errors():
-        from .lighting_design import check_requirements, parse_requirement
-        from .options import Settings
+        from ..studies.design import check_requirements, parse_requirement
+        from ..pipeline.options import Settings
 
         reqs = check_requirements(
             [parse_requirement("target", t) for t in target or ()]
@@ -1066,8 +1066,8 @@ def design(
         groups = _light_groups(light_groups)
         added = parse_lights(light, sun, None)
 
-        from .lighting_design import design as run_design
-        from .photometry import check_metres
+        from ..studies.design import design as run_design
+        from ..studies.photometry import check_metres
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
@@ -1078,7 +1078,7 @@ def design(
             got = run_design(sc, reqs, settings, groups or None, progress=progress)
         typer.echo(got.report())
         if report is not None:
-            from .io.atomic import atomic_write_text
+            from ..io.atomic import atomic_write_text
 
             rows = ["kind,name,asked,reached"]
             rows += [f"{r.kind},{r.surface},{r.value:.6g},{v:.6g}"
@@ -1086,12 +1086,12 @@ def design(
             rows += [f"strength,{n},,{s:.6g}" for n, s in got.strengths.items()]
             atomic_write_text(report, "\n".join(rows) + "\n")
         if save_result is not None:
-            from .relighting import save_basis
+            from ..studies.relighting import save_basis
 
             save_basis(got.basis, save_result)
         if output is not None:
-            from .raster.image import write_image
-            from .relighting import display_stops
+            from ..raster.image import write_image
+            from ..studies.relighting import display_stops
 
             curve = got.basis.render_option("tonemap")
             png = Path(output).suffix.lower() == ".png"
@@ -1114,7 +1114,7 @@ def view(
     with _user_errors():
         from rich.console import Console
 
-        from .viewer import serve_forever      # checks the model (one check: viewer.check_model)
+        from ..viewer import serve_forever      # checks the model (one check: viewer.check_model)
 
         console = Console(stderr=True)
         try:
@@ -1136,7 +1136,7 @@ def _basis_options(settings, save_result, light_groups, output, scene):
             raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
                                "what the saved basis holds)")
         return None
-    from .relighting import check_basis_settings
+    from ..studies.relighting import check_basis_settings
 
     _check_file("--save-result", save_result)
     if save_result.suffix.lower() != ".npz":
@@ -1161,13 +1161,13 @@ def _named(texts, parse, option: str) -> dict:
 
 def _light_groups(texts) -> dict:
     """``--light-groups NAME=EMITTER,...`` (repeatable) as a mapping, each name once."""
-    from .relighting import parse_group
+    from ..studies.relighting import parse_group
 
     return _named(texts, parse_group, "--light-groups")
 
 
 def _solve_basis(sc, settings, groups, progress, path):
-    from .relighting import save_basis, solve_basis
+    from ..studies.relighting import save_basis, solve_basis
 
     basis = solve_basis(sc, settings, groups, progress)
     save_basis(basis, path)
@@ -1201,8 +1201,8 @@ def relight_command(
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
-        from .options import camera_problems
-        from .relighting import parse_strength
+        from ..pipeline.options import camera_problems
+        from ..studies.relighting import parse_strength
 
         strengths = _named(set_, parse_strength, "--set")
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
@@ -1215,7 +1215,7 @@ def relight_command(
         for label, path in (("-o/--output", output), ("--export", export)):
             if path is not None and Path(path).resolve() == Path(result).resolve():
                 raise OptionsError(f"{label} {path}: the same file as the result file")
-        from .relighting import display_stops, load_basis, relight
+        from ..studies.relighting import display_stops, load_basis, relight
 
         basis = load_basis(result)
         if list_groups:
@@ -1232,7 +1232,7 @@ def relight_command(
         changed = {k: v for k, v in dict(given, width=width, height=height).items()
                    if v is not None}
         if changed:
-            from .scene import Camera
+            from ..scene import Camera
 
             base = basis.camera
             view = {k: changed.get(k, getattr(base, k))
@@ -1246,7 +1246,7 @@ def relight_command(
             check_not_read([(label, Path(p)) for label, p in
                             (("-o/--output", output), ("--export", export)) if p is not None], sc)
         if export is not None:
-            from .relighting import export_basis
+            from ..studies.relighting import export_basis
 
             export_basis(basis, export, strengths)
             typer.echo(f"wrote {export} ({len(names)} light groups: {', '.join(names)})",
@@ -1254,7 +1254,7 @@ def relight_command(
         if output is None:
             return
         image = relight(basis, strengths, camera, scene=sc)
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         curve = _value(tonemap) if tonemap is not None else basis.render_option("tonemap")
         png = Path(output).suffix.lower() == ".png"
@@ -1268,7 +1268,7 @@ def relight_command(
 
 def _check_units(units: Optional[str]) -> None:
     """``--units``, before the scene is read."""
-    from .scene import LENGTH_UNITS
+    from ..scene import LENGTH_UNITS
 
     if units is not None and units not in LENGTH_UNITS:
         raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
@@ -1284,7 +1284,7 @@ def _set_units(sc, units: Optional[str]) -> None:
 
 def _load(scene: str, allow_outside_files: bool):
     """The scene, through the ``radiosity.io.load_scene`` of the moment (tests patch it)."""
-    from . import io
+    from .. import io
 
     return io.load_scene(scene, allow_outside_files=allow_outside_files)
 

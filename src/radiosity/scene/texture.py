@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
 
 __all__ = ["MAX_TEXTURE_PIXELS", "TextureTooLarge", "srgb_to_linear", "check_texture", "sample_bilinear", "sample_nearest",
            "triangle_points", "samples_per_side"]

@@ -16,14 +16,14 @@ A jobs file is TOML (read with the standard library's ``tomllib``)::
     patches = 3000
     solver = "progressive"
 
-Every other key is a :class:`~radiosity.options.Settings` field by its flat
+Every other key is a :class:`~radiosity.pipeline.options.Settings` field by its flat
 name (``patches``, ``method``, ``solver``, ``tol``, ``spp``, ``tonemap`` ...),
 plus ``width`` and ``height`` of the image. Everything is checked before any
 job runs: an unknown key or a bad value is one :class:`OptionsError` line that
 names the job.
 
 Each job writes ``OUT/NAME/image.png`` (exposed as ``radiosity render``
-would) and ``OUT/NAME/stats.json`` (:func:`radiosity.outputs.run_stats`).
+would) and ``OUT/NAME/stats.json`` (:func:`radiosity.pipeline.outputs.run_stats`).
 Without a cluster the jobs run one after the other in this process; with one
 (``cluster=`` as :func:`radiosity.formfactors.distributed.connect` takes it)
 each job is one task on a worker, which returns its image and statistics, and
@@ -38,9 +38,9 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import RadiosityError
-from .jit import set_threads
-from .options import OptionsError, Settings
+from ..errors import RadiosityError
+from ..jit import set_threads
+from ..pipeline.options import OptionsError, Settings
 
 __all__ = ["Job", "read_jobs", "run_batch", "run_job"]
 
@@ -121,7 +121,7 @@ def read_jobs(path) -> list[Job]:
 
 
 def _builtin(scene: str) -> bool:
-    from .io.builtin import BUILTIN_SCENES
+    from ..io.builtin import BUILTIN_SCENES
     return scene.split(":")[0] in BUILTIN_SCENES
 
 
@@ -133,9 +133,9 @@ def run_job(job: Job, threads: int | None = None) -> dict:
     given.
     """
     set_threads(threads)
-    from .io import load_scene
-    from .outputs import run_stats
-    from .pipeline import camera_for, display_exposure, run
+    from ..io import load_scene
+    from ..pipeline.outputs import run_stats
+    from ..pipeline.runner import camera_for, display_exposure, run
 
     scene = load_scene(job.scene)
     settings = job.settings()
@@ -152,8 +152,8 @@ def run_job(job: Job, threads: int | None = None) -> dict:
 
 
 def _write(out_dir: Path, done: dict) -> Path:
-    from .io.atomic import atomic_write_text
-    from .raster.image import write_image
+    from ..io.atomic import atomic_write_text
+    from ..raster.image import write_image
 
     folder = out_dir / done["name"]
     folder.mkdir(parents=True, exist_ok=True)
@@ -193,7 +193,7 @@ def run_batch(jobs: list[Job], out_dir, *, cluster=None, progress=None) -> list[
         return [folders[j.name] for j in jobs]
     import distributed
 
-    from .formfactors.distributed import RETRIES, ClusterError, connect
+    from ..formfactors.distributed import RETRIES, ClusterError, connect
 
     with connect(cluster) as client:
         threads = getattr(client, "radiosity_threads", None)
