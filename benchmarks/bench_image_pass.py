@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from radiosity.io import load_scene
-from radiosity.pipeline import Settings, run
+from radiosity.pipeline.runner import Settings, run
 
 REF = Path(__file__).resolve().parent / "reference"
 LUMA = np.array([0.2126, 0.7152, 0.0722])

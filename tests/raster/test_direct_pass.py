@@ -7,8 +7,8 @@ import pytest
 
 from radiosity.formfactors.closed_forms import differential_to_rectangle_corner
 from radiosity.lights import PointLight
-from radiosity.options import OptionsError
-from radiosity.pipeline import Settings, run
+from radiosity.pipeline.options import OptionsError
+from radiosity.pipeline.runner import Settings, run
 from radiosity.raster.camera import Projection
 from radiosity.scene import Camera, Material, Scene, Surface
 

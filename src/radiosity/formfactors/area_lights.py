@@ -466,7 +466,7 @@ def area_light_irradiance(points, normals, emitters: AreaEmitters, rays, *, samp
 def punctual_lights(lights) -> list:
     """The point, spot and directional lights of ``lights``, a sky's sun among them
     (the lights :func:`direct_irradiance` computes exactly; a sky dome is not one)."""
-    from ..sky import Sky
+    from ..lights.sky import Sky
 
     out = []
     for light in lights or ():

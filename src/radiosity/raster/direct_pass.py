@@ -135,7 +135,7 @@ def _albedo(scene, mesh, cell, points):
     if not scene.textured:
         return rho
     from ..meshing.texture import UVLocator, textured_surfaces
-    from ..texture import sample_bilinear
+    from ..scene.texture import sample_bilinear
 
     surf = mesh.element_surface[cell]
     for k, (surface, tex) in textured_surfaces(scene, mesh).items():
