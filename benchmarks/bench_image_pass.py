@@ -63,6 +63,8 @@ def main():
     ap.add_argument("--patches", type=int, nargs="+", default=[150, 300, 600, 1200, 3000])
     ap.add_argument("--spp", type=int, nargs="+", default=[16])
     ap.add_argument("--light-samples", type=int, nargs="+", default=[1])
+    ap.add_argument("--direct-spp", type=int, default=None,
+                    help="camera samples of the direct pass (default: the program's)")
     ap.add_argument("--gather", type=int, nargs="+", default=[0])
     ap.add_argument("--passes", nargs="+", default=["mesh", "direct"])
     ap.add_argument("--resolution", type=int, default=None)
@@ -80,9 +82,9 @@ def main():
     scene = load_scene("cornell-box")
     run(scene, Settings(patches=50, spp=1, final_gather=1))        # load the kernels
     print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
-    print("| pass | patches | spp | light samples | gather | time s | image rel. L1 "
+    print("| pass | patches | spp | direct spp | light samples | gather | time s | image rel. L1 "
           "| worst surface | flat wall |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for image_pass in args.passes:
         for n in args.patches:
@@ -95,6 +97,8 @@ def main():
                                   light_samples=ls)
                         if args.resolution:
                             kw["resolution"] = args.resolution
+                        if args.direct_spp:
+                            kw["direct_spp"] = args.direct_spp
                         times = []
                         for _ in range(args.repeat):
                             t0 = time.perf_counter()
@@ -105,7 +109,8 @@ def main():
                                    surface=surface_error(res, meta),
                                    wall=wall_noise(res.image), timings=res.timings)
                         rows.append(row)
-                        print(f"| {image_pass} | {res.mesh.n_patches} | {spp} | {ls} | {g} | "
+                        dspp = min(res.settings.render.direct_spp, spp)
+                        print(f"| {image_pass} | {res.mesh.n_patches} | {spp} | {dspp} | {ls} | {g} | "
                               f"{dt:.2f} | {row['l1']:.4f} | {row['surface']:.2%} | "
                               f"{row['wall']:.2%} |", flush=True)
     if args.json:

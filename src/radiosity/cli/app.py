@@ -484,7 +484,8 @@ def render(
     interpolation: InterpolationChoice = typer.Option("gouraud", "--interpolation", help="Shading across elements (cubic: C1 Clough-Tocher)."),
     spp: int = typer.Option(64, "--spp", min=1, help="Samples per pixel (antialiasing, box filter)."),
     image_pass: Optional[str] = typer.Option(None, "--image-pass", metavar="direct|mesh", help="direct (default): direct light computed per pixel sample, the mesh carrying the reflected light; mesh: everything from the mesh."),
-    light_samples: Optional[int] = typer.Option(None, "--light-samples", help="Direct pass: shadow rays to the area lights per pixel sample (default 1)."),
+    direct_spp: Optional[int] = typer.Option(None, "--direct-spp", help="Direct pass: camera samples per pixel that compute the direct light, at most --spp (default 16)."),
+    light_samples: Optional[int] = typer.Option(None, "--light-samples", help="Direct pass: shadow rays to the area lights per camera sample (default 1)."),
     final_gather: Optional[int] = typer.Option(None, "--final-gather", metavar="N", help="Direct pass: gather the first bounce per pixel sample with N rays (default 0: from the mesh)."),
     width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width in pixels."),
     height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height in pixels."),
@@ -539,7 +540,7 @@ def render(
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements,
                             two_sided=two_sided, cluster=cluster_option(workers, scheduler),
-                            **{k: v for k, v in dict(image_pass=image_pass,
+                            **{k: v for k, v in dict(image_pass=image_pass, direct_spp=direct_spp,
                                                      light_samples=light_samples,
                                                      final_gather=final_gather).items()
                                if v is not None})

@@ -573,8 +573,11 @@ class RenderOptions(_Options):
         ``"direct"``: direct light computed at each pixel sample, the mesh
         carrying only the reflected light (docs/accuracy.md, "The image pass");
         ``"mesh"``: everything from the mesh, interpolated.
+    direct_spp : int, default 16
+        Direct pass: camera samples per pixel that compute the direct light
+        (at most ``spp``; the rasterized part keeps ``spp``).
     light_samples : int, default 1
-        Direct pass: shadow rays to the area lights per pixel sample, >= 1.
+        Direct pass: shadow rays to the area lights per camera sample, >= 1.
     final_gather : int, default 0
         Direct pass: rays per pixel sample that gather the first bounce from the
         solution where they land (0: the mesh's interpolated indirect light).
@@ -592,12 +595,14 @@ class RenderOptions(_Options):
     frames_every: int | None = None
     ambient: bool = False
     image_pass: ImagePass = "direct"
+    direct_spp: int = 16
     light_samples: int = 1
     final_gather: int = 0
 
     def _check(self, c):
         c.choice("interpolation", interpolations())
         c.choice("image_pass", get_args(ImagePass))
+        c.integer("direct_spp", 1, max_spp())
         c.integer("light_samples", 1, 4096)
         c.integer("final_gather", 0, 4096)
         c.number("crease_angle_deg", 0.0, 180.0, what=" of degrees")

@@ -898,7 +898,8 @@ def _render_direct(result: Result, settings: Settings, timings: dict, advice: st
                                 indirect_element_radiance(mesh, h_ind))
     with _Stage(timings, "direct", advice):
         reflected = result.element_radiance - mesh.element_emitted_radiance
-        image = image + direct_image(scene, mesh, camera_for(scene, ro.camera), spp=ro.spp,
+        image = image + direct_image(scene, mesh, camera_for(scene, ro.camera),
+                                     spp=min(ro.direct_spp, ro.spp),
                                      light_samples=ro.light_samples, seed=ro.seed, rays=rays,
                                      final_gather=ro.final_gather,
                                      element_reflected=reflected).astype(np.float32)
