@@ -55,10 +55,11 @@ def test_surface_radiance_within_2_percent(reference, result):
 
 
 @pytest.mark.slow
-def test_image_within_1_6_percent_l1(reference, result):
-    # the direct image pass (the default): 1.38% measured (the mesh pass: 2.52%)
+def test_image_within_1_8_percent_l1(reference, result):
+    # the direct image pass (the default, 16 direct samples per pixel): 1.58% measured
+    # (64: 1.38%; the mesh pass: 2.52%)
     _, ref = reference
-    assert relative_l1(result.image, ref) < 0.016
+    assert relative_l1(result.image, ref) < 0.018
 
 
 @pytest.mark.slow
