@@ -252,7 +252,7 @@ def _grid_scene(n):
 
 
 def test_a_scene_of_many_polygons_is_solved_hierarchically_when_the_method_is_open():
-    from radiosity.pipeline.runner import AUTO_HIERARCHICAL_POLYGONS, choose_method
+    from radiosity.pipeline.stages import AUTO_HIERARCHICAL_POLYGONS, choose_method
     big = _grid_scene(72)
     assert sum(s.n_faces for s in big.surfaces) > AUTO_HIERARCHICAL_POLYGONS
     assert radiosity.Settings().form_factors.method is None
@@ -267,8 +267,8 @@ def test_a_scene_of_many_polygons_is_solved_hierarchically_when_the_method_is_op
 
 
 def test_the_open_method_says_when_it_chose_hierarchical(monkeypatch):
-    from radiosity.pipeline import runner as pipeline
-    monkeypatch.setattr(pipeline, "AUTO_HIERARCHICAL_POLYGONS", 10)
+    from radiosity.pipeline import runner, stages
+    monkeypatch.setattr(stages, "AUTO_HIERARCHICAL_POLYGONS", 10)
 
     class Plans:
         lines = []
@@ -280,7 +280,7 @@ def test_the_open_method_says_when_it_chose_hierarchical(monkeypatch):
             pass
 
     plans = Plans()
-    result = pipeline.solve_scene(radiosity.load("cornell-box"),
+    result = runner.solve_scene(radiosity.load("cornell-box"),
                                   radiosity.Settings(epsilon=1e-3, min_area=1e-4), progress=plans)
     assert result.settings.form_factors.method == "hierarchical"
     assert any("solved hierarchically" in line for line in plans.lines)

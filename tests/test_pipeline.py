@@ -130,13 +130,14 @@ def test_the_pipeline_warns_of_an_unconverged_solve_and_a_dark_scene(cornell_sce
 def test_a_scene_out_of_scale_is_refused_before_meshing(cornell_scene, scale, monkeypatch):
     import copy
 
+    import radiosity.meshing
     import radiosity.pipeline.runner
     from radiosity.errors import RadiosityError
 
     big = copy.deepcopy(cornell_scene)
     for s in big.surfaces:
         s.vertices = s.vertices * scale
-    monkeypatch.setattr(radiosity.pipeline.runner, "mesh_scene", None)     # never reached
+    monkeypatch.setattr(radiosity.meshing, "mesh_scene", None)     # never reached
     with pytest.raises(RadiosityError, match=r"the scene's scale is out of range: it spans "
                                              r".* scenes from 1e-30 to 1e\+30 units across"):
         radiosity.pipeline.runner.solve_scene(big, _small())

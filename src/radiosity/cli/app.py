@@ -622,21 +622,18 @@ def info(
     with _user_errors():
         from ..pipeline.options import Settings
 
-        mo = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided).mesh
+        settings = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided)
 
         import numpy as np
         from rich.console import Console
         from rich.table import Table
 
-        from ..meshing import mesh_scene
-        from ..scene import expand_two_sided
-
+        from ..pipeline import stages
         from ..pipeline.runner import back_face_fraction, framed_camera
         from ..raster.camera import scene_rays
 
-        sc = _load(scene, allow_outside_files)
-        original = sc
-        sc = expand_two_sided(sc, mo.two_sided, OptionsError)
+        prepared = stages.prepare_scene(_load(scene, allow_outside_files), settings)
+        sc, original = prepared.scene, prepared.loaded
         # one ray scene of the polygons (as the run sees them) for the framing and the
         # back-face check
         try:
@@ -652,7 +649,7 @@ def info(
                      "chosen (none in the file): from outside, the side that shows the most "
                      "front faces")
         away_camera, away_centre, n_faces = _facing_away(original, c)
-        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
+        mesh = stages.patch_mesh(prepared)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
         lo, hi = sc.bounds
@@ -744,10 +741,11 @@ def viewfactors(
         from ..pipeline.options import Settings
 
         # every option and output before the scene is read
-        checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
+        # a matrix method: the method a run would choose for a big scene has no matrix
+        checked = Settings(max_edge=max_edge, patches=patches, method=_value(method) or "hemicube",
                            resolution=resolution, reciprocity=_value(reciprocity),
                            two_sided=two_sided, cluster=cluster_option(workers, scheduler))
-        mo, ff = checked.mesh, checked.form_factors
+        ff = checked.form_factors
         if ff.method == "hierarchical":
             raise OptionsError("--method hierarchical has no patch-to-patch matrix: use "
                                "hemicube, raycast or exact for view factors")
@@ -770,15 +768,13 @@ def viewfactors(
 
         from ..formfactors import form_factors, hemicube_resolution, surface_view_factors
         from ..io.atomic import atomic_write_text
-        from ..meshing import mesh_scene
-
-        method, resolution = ff.method or "hemicube", ff.resolution
-        from ..scene import expand_two_sided
+        from ..pipeline import stages
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", out) for out in outputs], sc)
-        sc = expand_two_sided(sc, mo.two_sided, OptionsError)     # each side its own row
-        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
+        prepared = stages.prepare_scene(sc, checked)            # each side its own row
+        method, resolution = prepared.settings.form_factors.method, ff.resolution
+        mesh = stages.patch_mesh(prepared)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
         from ..pipeline.budget import OutOfMemory, check_memory
@@ -845,11 +841,13 @@ def thermal(
         import io as _io
         import math
 
-        from ..studies.thermal import check_spec, read_spec, solve_thermal
+        from ..studies.thermal import THERMAL_METHODS, read_spec
+        from ..studies.thermal import thermal as run_thermal
 
         # every option, the spec and the output before the scene is read
-        if method not in ("exact", "hemicube", "raycast"):
-            raise OptionsError(f"--method must be exact, hemicube or raycast, got '{method}'")
+        if method not in THERMAL_METHODS:
+            raise OptionsError(f"--method must be {', '.join(THERMAL_METHODS[:-1])} or "
+                               f"{THERMAL_METHODS[-1]}, got '{method}'")
         if max_edge is not None and patches is not None:
             raise OptionsError("give either --patches or --max-edge, not both")
         if max_edge is not None and not (max_edge > 0 and math.isfinite(max_edge)):
@@ -866,16 +864,13 @@ def thermal(
         specs = read_spec(surfaces, OptionsError)
         cluster = cluster_option(workers, scheduler)
 
-        from ..formfactors import form_factors
         from ..io.atomic import atomic_write_text
-        from ..meshing import mesh_scene
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", output)], sc)
-        check_spec(specs, [s.name for s in sc.surfaces], OptionsError, str(surfaces))
-        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
-        F = form_factors(mesh, method, cluster=cluster)
-        r = solve_thermal(mesh, F, specs, ambient_temperature=ambient_temperature)
+        r = run_thermal(sc, specs, method=method, patches=patches, max_edge=max_edge,
+                        ambient_temperature=ambient_temperature, cluster=cluster,
+                        error=OptionsError, source=str(surfaces))
         buf = _io.StringIO()
         w = csv.writer(buf)
         w.writerow(["surface", "area", "emissivity", "temperature_K", "flux_W_m2", "heat_W"])

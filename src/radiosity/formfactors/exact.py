@@ -712,9 +712,9 @@ class ExactRows:
         """Visibility ``V`` of ray pairs ``start:stop``, (stop - start,) float64 in [0, 1]."""
         self.ray_pairs()
         if self._rs is None:
-            from .raycast import _per_channel
+            from .raycast import per_channel
             self._rs = RayScene(self.verts, self.cells,
-                                transmission=_per_channel(self._transmission, self.shape[0]))
+                                transmission=per_channel(self._transmission, self.shape[0]))
         rs, k = self._rs, self.samples
         pi, pj = self._pairs[0][start:stop], self._pairs[1][start:stop]
         m = stop - start

@@ -54,7 +54,7 @@ from numba import prange
 
 from ..jit import njit
 from ..meshing.hierarchy import Hierarchy, subdivide
-from .lambert import _point_polygon
+from .lambert import point_polygon
 
 __all__ = ["Links", "refine_links", "LUMINANCE", "candidate_arrays", "directional_exitance",
            "node_exitance", "link_transfer", "cluster_reflectance"]
@@ -355,7 +355,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 f_lo, f_hi = np.inf, 0.0
                 for k in range(k_pts):
                     q = _quadrature_point(corners, is_quad, centroid, r, k, k_pts)
-                    f = max(0.0, _point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m, dist, buf))
+                    f = max(0.0, point_polygon(q[0], q[1], q[2], nx, ny, nz, poly, m, dist, buf))
                     F += f
                     f_lo, f_hi = min(f_lo, f), max(f_hi, f)
                 F /= k_pts
@@ -365,7 +365,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 # own error, from the centroid's value (a bright spot under a lamp
                 # is flat across the receiver, not even); and the source's angular
                 # size (its radiosity is taken as its mean)
-                fc = max(0.0, _point_polygon(centroid[r, 0], centroid[r, 1], centroid[r, 2],
+                fc = max(0.0, point_polygon(centroid[r, 0], centroid[r, 1], centroid[r, 2],
                                              nx, ny, nz, poly, m, dist, buf))
                 var_out[i] = max((f_hi - f_lo) / F if F > 0 else 1.0,
                                  CURVATURE * abs(fc - F) / max(F, 1e-300),

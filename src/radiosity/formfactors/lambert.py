@@ -135,7 +135,7 @@ def contour_sum(px, py, pz, nx, ny, nz, poly, m):
 
 
 @njit(inline="always")
-def _point_polygon(px, py, pz, nx, ny, nz, poly, m, dist, buf):
+def point_polygon(px, py, pz, nx, ny, nz, poly, m, dist, buf):
     """Clipped Lambert form factor from (p, n) to poly[:m]; ``buf`` holds >= 2 m rows."""
     lo, hi = plane_distances(px, py, pz, nx, ny, nz, poly, m, dist)
     if hi <= 0.0:
@@ -204,7 +204,7 @@ def point_to_polygon(point, normal, polygon) -> float:
     n = np.asarray(normal, dtype=np.float64).reshape(3)
     dist = np.empty(len(poly))
     buf = np.empty((2 * len(poly), 3))
-    return float(_point_polygon(p[0], p[1], p[2], n[0], n[1], n[2], poly, len(poly), dist, buf))
+    return float(point_polygon(p[0], p[1], p[2], n[0], n[1], n[2], poly, len(poly), dist, buf))
 
 
 @njit(parallel=True)
@@ -230,7 +230,7 @@ def _point_to_polygons(points, normals, vertices, cells):
                 poly[m, 2] = vertices[v, 2]
                 m += 1
             if m >= 3:
-                out[i, j] = _point_polygon(px, py, pz, nx, ny, nz, poly, m, dist, buf)
+                out[i, j] = point_polygon(px, py, pz, nx, ny, nz, poly, m, dist, buf)
     return out
 
 

@@ -93,7 +93,7 @@ class RaycastRows:
 
         if ray_scene is None:
             ray_scene = RayScene(mesh.vertices, mesh.patches,
-                                 transmission=_per_channel(transmission, mesh.n_patches))
+                                 transmission=per_channel(transmission, mesh.n_patches))
         self.rs = ray_scene
         self.glass = _glass_cells(ray_scene)
         self.n = mesh.n_patches
@@ -177,7 +177,7 @@ def raycast_form_factors(mesh, resolution: int | None = None, *, rotate: bool = 
     return out.tocsr()
 
 
-def _per_channel(transmission, n):
+def per_channel(transmission, n):
     """(n, 3) transmission for a RayScene from (n,) or (n, 3); None without glass."""
     if transmission is None:
         return None

@@ -73,7 +73,7 @@ def _vector(value, what: str, *, unit: bool = False) -> tuple[float, float, floa
     return tuple(float(x) for x in v)
 
 
-def _rgb(value, what: str) -> tuple[float, float, float]:
+def light_rgb(value, what: str) -> tuple[float, float, float]:
     try:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
@@ -122,7 +122,7 @@ class PointLight:
 
     def __post_init__(self):
         object.__setattr__(self, "position", _vector(self.position, f"light '{self.name}': position"))
-        object.__setattr__(self, "intensity", _rgb(self.intensity, f"light '{self.name}': intensity"))
+        object.__setattr__(self, "intensity", light_rgb(self.intensity, f"light '{self.name}': intensity"))
         object.__setattr__(self, "range", _range(self.range, f"light '{self.name}':"))
 
 
@@ -160,7 +160,7 @@ class SpotLight:
         object.__setattr__(self, "position", _vector(self.position, f"{who}: position"))
         object.__setattr__(self, "direction", _vector(self.direction, f"{who}: direction",
                                                       unit=True))
-        object.__setattr__(self, "intensity", _rgb(self.intensity, f"{who}: intensity"))
+        object.__setattr__(self, "intensity", light_rgb(self.intensity, f"{who}: intensity"))
         object.__setattr__(self, "range", _range(self.range, f"{who}:"))
         try:
             inner, outer = float(self.inner_deg), float(self.outer_deg)
@@ -195,7 +195,7 @@ class DirectionalLight:
         who = f"light '{self.name}'"
         object.__setattr__(self, "direction", _vector(self.direction, f"{who}: direction",
                                                       unit=True))
-        object.__setattr__(self, "irradiance", _rgb(self.irradiance, f"{who}: irradiance"))
+        object.__setattr__(self, "irradiance", light_rgb(self.irradiance, f"{who}: irradiance"))
 
 
 Light = PointLight | SpotLight | DirectionalLight
@@ -217,7 +217,7 @@ def light_power(light) -> np.ndarray:
 
 # --------------------------------------------------------------------------- text
 
-def _numbers(text: str, what: str, count: tuple[int, ...]) -> list[float]:
+def parse_numbers(text: str, what: str, count: tuple[int, ...]) -> list[float]:
     try:
         values = [float(x) for x in text.replace(" ", "").split(",")]
     except ValueError:
@@ -242,14 +242,14 @@ def parse_light(text: str):
     parts = str(text).strip().split(":")
     kind = parts[0].lower()
     if kind == "point" and len(parts) == 3:
-        pos = _numbers(parts[1], "point light position", (3,))
-        intensity = _numbers(parts[2], "point light intensity", (1, 3))
+        pos = parse_numbers(parts[1], "point light position", (3,))
+        intensity = parse_numbers(parts[2], "point light intensity", (1, 3))
         return PointLight(pos, intensity)
     if kind == "spot" and len(parts) == 5:
-        pos = _numbers(parts[1], "spot light position", (3,))
-        direction = _numbers(parts[2], "spot light direction", (3,))
-        inner, outer = _numbers(parts[3], "spot light cone angles (inner,outer degrees)", (2,))
-        intensity = _numbers(parts[4], "spot light intensity", (1, 3))
+        pos = parse_numbers(parts[1], "spot light position", (3,))
+        direction = parse_numbers(parts[2], "spot light direction", (3,))
+        inner, outer = parse_numbers(parts[3], "spot light cone angles (inner,outer degrees)", (2,))
+        intensity = parse_numbers(parts[4], "spot light intensity", (1, 3))
         return SpotLight(pos, direction, intensity, inner, outer)
     raise SceneError(f"expected point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I "
                      f"(I one number or r,g,b), got '{text}'")
@@ -275,10 +275,10 @@ def parse_sun(text: str) -> DirectionalLight:
     if len(parts) != 2:
         raise SceneError(f"expected azimuth,elevation:E (degrees, E one number or r,g,b), "
                          f"got '{text}'")
-    az, el = _numbers(parts[0], "sun azimuth,elevation", (2,))
+    az, el = parse_numbers(parts[0], "sun azimuth,elevation", (2,))
     if not -90 <= el <= 90:
         raise SceneError(f"sun elevation must lie in [-90, 90] degrees, got {el:g}")
-    irradiance = _numbers(parts[1], "sun irradiance", (1, 3))
+    irradiance = parse_numbers(parts[1], "sun irradiance", (1, 3))
     return DirectionalLight(sun_direction(az, el), irradiance)
 
 

@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SceneError
-from .punctual import DirectionalLight, _numbers, _rgb, sun_direction
+from .punctual import DirectionalLight, parse_numbers, light_rgb, sun_direction
 
 __all__ = ["Sky", "SKY_MODELS", "SKY_HIERARCHICAL_REFUSAL", "DEFAULT_RAYS", "DEFAULT_MAX_RAYS",
            "CLEAR_SKY_COEFFICIENTS", "parse_sky", "zenith_to_horizontal", "relative_radiance"]
@@ -202,9 +202,9 @@ class Sky:
         if self.model not in SKY_MODELS:
             raise SceneError(f"{who}: model must be one of {', '.join(SKY_MODELS)}, "
                              f"got {self.model!r}")
-        object.__setattr__(self, "zenith", _rgb(self.zenith, f"{who}: zenith radiance"))
+        object.__setattr__(self, "zenith", light_rgb(self.zenith, f"{who}: zenith radiance"))
         if self.sun is not None:
-            object.__setattr__(self, "sun", _rgb(self.sun, f"{who}: sun irradiance"))
+            object.__setattr__(self, "sun", light_rgb(self.sun, f"{who}: sun irradiance"))
         try:
             az, el, g = (float(self.sun_azimuth_deg), float(self.sun_elevation_deg),
                          float(self.ground))
@@ -230,7 +230,7 @@ class Sky:
             raise SceneError(f"{model} sky: give the zenith radiance or the horizontal "
                              f"irradiance E_h, one of them")
         if irradiance is not None:
-            e = np.asarray(_rgb(irradiance, f"{model} sky: horizontal irradiance"))
+            e = np.asarray(light_rgb(irradiance, f"{model} sky: horizontal irradiance"))
             zenith = e / zenith_to_horizontal(model, el)
         return cls(model, zenith, sun_elevation_deg=el, **kw)
 
@@ -313,18 +313,18 @@ def _extras(parts, text):
         out[key] = value
     kw = {}
     if "sun" in out:
-        kw["sun"] = _numbers(out["sun"], "sun irradiance", (1, 3))
+        kw["sun"] = parse_numbers(out["sun"], "sun irradiance", (1, 3))
     if "ground" in out:
-        kw["ground"] = _numbers(out["ground"], "ground reflectance", (1,))[0]
+        kw["ground"] = parse_numbers(out["ground"], "ground reflectance", (1,))[0]
     if "rays" in out:
-        n = _numbers(out["rays"], "sky rays per element", (1,))[0]
+        n = parse_numbers(out["rays"], "sky rays per element", (1,))[0]
         if n != int(n) or n < 1:
             raise SceneError(f"sky rays per element must be a whole number >= 1, "
                              f"got '{out['rays']}'")
         kw["rays"] = int(n)
     for key, field in (("az", "sun_azimuth_deg"), ("el", "sun_elevation_deg")):
         if key in out:
-            kw[field] = _numbers(out[key], f"sun {key}", (1,))[0]
+            kw[field] = parse_numbers(out[key], f"sun {key}", (1,))[0]
     return kw
 
 
@@ -354,11 +354,11 @@ def parse_sky(text: str) -> Sky:
     if model == "clear" and ("sun_azimuth_deg" in kw or "sun_elevation_deg" in kw):
         raise SceneError("a clear sky's sun position is its azimuth,elevation: no az=, el=")
     if scale.lower().startswith("e="):
-        value, key = _numbers(scale[2:], "sky horizontal irradiance E_h", (1, 3)), "irradiance"
+        value, key = parse_numbers(scale[2:], "sky horizontal irradiance E_h", (1, 3)), "irradiance"
     else:
-        value, key = _numbers(scale, "sky zenith radiance", (1, 3)), None
+        value, key = parse_numbers(scale, "sky zenith radiance", (1, 3)), None
     if model == "clear":
-        az, el = _numbers(parts[1], "clear sky sun azimuth,elevation", (2,))
+        az, el = parse_numbers(parts[1], "clear sky sun azimuth,elevation", (2,))
         return Sky.clear(az, el, **({key: value} if key else {"zenith": value}), **kw)
     make = Sky.uniform if model == "uniform" else Sky.overcast
     return make(**({key: value} if key else {("radiance" if model == "uniform" else "zenith"):

@@ -393,7 +393,7 @@ class FormFactorOptions(_Options):
     ----------
     method : {"hemicube", "raycast", "exact", "hierarchical"} or None, default None
         None: chosen for the scene when it is solved
-        (:func:`radiosity.pipeline.runner.choose_method`): ``"hierarchical"`` for a
+        (:func:`radiosity.pipeline.stages.choose_method`): ``"hierarchical"`` for a
         scene of more than ``AUTO_HIERARCHICAL_POLYGONS`` polygons (every one
         would be a patch of an all-pairs matrix) when no option says otherwise,
         else ``"hemicube"``.

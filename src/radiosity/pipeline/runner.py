@@ -19,11 +19,12 @@ import numpy as np
 
 from .budget import OutOfMemory, check_memory
 from ..errors import ArgumentError, RadiosityError, type_name
-from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
 from ..formfactors.hemicube import hemicube_resolution
-from ..meshing import Mesh, mesh_scene
+from ..meshing import Mesh
 from .options import OptionsError, Settings
-from ..scene import Camera, Scene, check_scale, expand_two_sided
+from ..scene import Camera, Scene
+from . import stages
+from .stages import PreparedScene, Stage, check_progress, check_settings
 
 if TYPE_CHECKING:
     import scipy.sparse
@@ -33,7 +34,8 @@ if TYPE_CHECKING:
     from ..solvers import Solution
     from ..solvers.hierarchical import HierarchicalSolution
 
-__all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
+__all__ = ["Settings", "Result", "run", "render", "solve_scene", "solve_prepared", "render_result", "render_radiance",
+           "patch_form_factors", "light_emission", "warn_if_silly", "warn_if_unconverged", "fewer_patches_advice",
            "camera_for", "default_camera", "framed_camera", "display_exposure"]
 
 
@@ -114,25 +116,7 @@ class Result:
         return out
 
 
-class _Stage:
-    """Times a stage; a MemoryError in it becomes one line naming what ran out.
-
-    ``advice`` is that line: what the stage was holding and what would fit.
-    """
-
-    def __init__(self, timings: dict, name: str, advice: str | None = None):
-        self.timings, self.name, self.advice = timings, name, advice
-
-    def __enter__(self):
-        self.t0 = time.perf_counter()
-
-    def __exit__(self, kind, value, tb):
-        self.timings[self.name] = time.perf_counter() - self.t0
-        if kind is not None and issubclass(kind, MemoryError):
-            raise OutOfMemory(f"out of memory {self.advice or 'in ' + self.name}") from None
-
-
-def _fewer_patches(mesh: Mesh, settings: Settings) -> str:
+def fewer_patches_advice(mesh: Mesh, settings: Settings) -> str:
     tail = "" if settings.form_factors.matrix_free else \
         ", or --matrix-free with --solver progressive (no stored matrix)"
     return f"use fewer patches (--patches, now {mesh.n_patches}){tail}"
@@ -165,7 +149,7 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32, *,
     return float((~front[hit]).sum() / hit.sum()) if hit.any() else 0.0
 
 
-def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
+def warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
     """One warning each for a run that would give a black or inside-out image."""
     if not scene.emitters and not scene.lights:
         warnings.warn("the scene has no emitter (no material emits light): the image will be "
@@ -184,7 +168,7 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
                       "--two-sided lights both)", stacklevel=3)
 
 
-def _warn_if_unconverged(sol) -> None:
+def warn_if_unconverged(sol) -> None:
     if not sol.converged and not sol.stopped:
         n = sol.iterations
         from ..solvers import stopping_measure
@@ -194,15 +178,6 @@ def _warn_if_unconverged(sol) -> None:
                       f"{'' if n == 1 else 's'} (the limit, --max-iterations): {name} "
                       f"{value:.2e}{above}; the image is darker than the solution",
                       stacklevel=3)
-
-
-def _progress(progress):
-    """``progress`` if callable (or None: a no-op), else the one-line ArgumentError."""
-    if progress is None:
-        return lambda *a, **k: None
-    if not callable(progress):
-        raise ArgumentError(f"progress must be a callable or None, got {type_name(progress)}")
-    return progress
 
 
 def _result(result) -> "Result":
@@ -228,44 +203,6 @@ def _check_frames_spare_the_scene(scene: Scene, frames) -> None:
         if os.path.dirname(source) == folder and _FRAME_NAME.fullmatch(os.path.basename(source)):
             raise OptionsError(f"--progress-frames {frames}: its frames would overwrite "
                                f"{source}, a file the input scene reads")
-
-
-#: A scene of more polygons than this is solved hierarchically when the settings
-#: leave the method open: each polygon would be at least one patch, and the
-#: hemicube's all-pairs matrix grows as the square (10,000 patches: ~1 GB and
-#: minutes here; hierarchical: 100,000 leaves in ~16 s, docs/hierarchical.md).
-AUTO_HIERARCHICAL_POLYGONS = 10_000
-
-
-def choose_method(scene: Scene, settings: Settings) -> Settings:
-    """The settings with their form factor method decided for ``scene``.
-
-    A method given is kept. None: ``"hierarchical"`` for a scene of more than
-    :data:`AUTO_HIERARCHICAL_POLYGONS` polygons, unless an option only the
-    matrix methods take is set (a patch count or edge, element splits, a
-    hemicube resolution, reciprocity, matrix-free, adaptive refinement,
-    discontinuity lines asked for, a cluster) or the scene has a sky (which hierarchical
-    does not take); else ``"hemicube"``, the lecture's method.
-    """
-    ff, mo = settings.form_factors, settings.mesh
-    if ff.method is not None:
-        return settings
-    matrix_options = (mo.patches is not None or mo.max_edge is not None
-                      or mo.element_split != 1 or mo.discontinuities is True
-                      or ff.resolution is not None or ff.reciprocity is not None
-                      or ff.matrix_free or settings.refine.adaptive is not None
-                      or ff.cluster is not None)
-    big = sum(s.n_faces for s in scene.surfaces) > AUTO_HIERARCHICAL_POLYGONS
-    hierarchical = big and not matrix_options and getattr(scene, "sky", None) is None
-    return settings.replace(method="hierarchical" if hierarchical else "hemicube")
-
-
-def _settings(settings: Settings | None) -> Settings:
-    if settings is None:
-        return Settings()
-    if not isinstance(settings, Settings):
-        raise RadiosityError(f"settings must be a radiosity Settings, got {type(settings).__name__}")
-    return settings
 
 
 def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
@@ -299,48 +236,32 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         A scene the stages cannot mesh or solve (for instance an element
         budget below the mesh's element count, or a diverging solve).
     """
-    settings = _settings(settings)
-    notify = _progress(progress)
-    if not isinstance(scene, Scene):
-        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
-                            f"got {type_name(scene)}")
-    timings: dict = {}
+    settings = check_settings(settings)
+    notify = check_progress(progress)
+    prepared = stages.prepare_scene(scene, settings, notify)
+    _check_frames_spare_the_scene(prepared.loaded, settings.render.progress_frames)
+    return solve_prepared(prepared, notify)
+
+
+def solve_prepared(prepared: PreparedScene, notify, timings: dict | None = None) -> Result:
+    """The solve of :func:`solve_scene` on a scene already prepared: mesh, form factors
+    (or the hierarchy and its links), solve, then refine if the settings ask.
+
+    ``notify`` is a checked progress callable (:func:`radiosity.pipeline.stages.check_progress`);
+    ``timings`` collects seconds by stage (a new dict when None).
+    """
+    scene, settings = prepared.scene, prepared.settings
+    timings = {} if timings is None else timings
     mo, refine = settings.mesh, settings.refine
-    check_scale(scene)
-    scene.check_lights()                # they may have been set after the scene was built
-    _check_frames_spare_the_scene(scene, settings.render.progress_frames)
-    # two-sided surfaces become two one-sided ones back to back, for every later stage
-    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
-    chosen = choose_method(scene, settings)
-    if settings.form_factors.method is None and chosen.form_factors.method == "hierarchical":
-        plan = getattr(notify, "plan", None)
-        if plan is not None:
-            plan(f"{sum(s.n_faces for s in scene.surfaces):,} polygons: solved hierarchically "
-                 "(--method hemicube for the all-pairs matrix)")
-    settings = chosen
     if settings.form_factors.method == "hierarchical":
-        if scene.sky is not None:
-            raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         return _solve_hierarchical(scene, settings, notify, timings)
-    with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
-                                 "--max-edge"):
-        lines = mo.discontinuities
-        if lines is None:
-            from ..meshing.shadows import auto_discontinuities
-            lines = refine.adaptive != "r" and auto_discontinuities(scene)
-        if lines:
-            from ..meshing.discontinuity import discontinuity_mesh
-            mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
-                                      element_split=mo.element_split)
-        else:
-            mesh = mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
-                              element_split=mo.element_split)
-    _warn_if_silly(scene, mesh, settings)
+    mesh = stages.solve_mesh(prepared, timings)
+    warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
         from ..formfactors.direct_light import patch_transmission
         from ..refine import refine_h
-        with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
+        with Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
                                        "--threshold"):
             fine, element_b = refine_h(result.mesh, result.patch_radiosity,
                                        threshold=refine.threshold,
@@ -354,7 +275,7 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
             _retexture_refined(scene, result)
     elif refine.adaptive == "r":
         from ..refine import refine_r
-        with _Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
+        with Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
                              max_edge=mo.max_edge, patches=mo.patches)
         first = dict(timings)
@@ -383,7 +304,7 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
     ff = settings.form_factors
     if scene.textured:
         from ..meshing.texture import texture_mesh
-        with _Stage(timings, "textures", "averaging the textures over the elements: use "
+        with Stage(timings, "textures", "averaging the textures over the elements: use "
                                          "fewer patches (--patches)"):
             texture_mesh(scene, mesh)
     resolution = _resolution(settings, mesh)
@@ -408,8 +329,8 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
         timings["form_factors"] = 0.0
         return HemicubeRows(mesh, resolution, transmission=trans), None
     tinted = tinted_matrices(trans)              # tinted glass: a matrix per channel
-    with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
-                f"patches: {_fewer_patches(mesh, settings)}"):
+    with Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
+               f"patches: {fewer_patches_advice(mesh, settings)}"):
         notify("form_factors", total=mesh.n_patches * max(tinted, 1))
         kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
                   progress=lambda k: notify("form_factors", advance=k), cluster=ff.cluster)
@@ -442,8 +363,8 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         def callback(state):
             watch(state, tol)
             return True if frames is None else frames(state)
-    emission, element_direct = _light_emission(scene, mesh, timings)
-    with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
+    emission, element_direct = light_emission(scene, mesh, timings)
+    with Stage(timings, "solve", f"in the solve: {fewer_patches_advice(mesh, settings)}"):
         notify("solve", total=None)
         sol = (solve if channels is None else solve_channels)(
             F if channels is None else channels, mesh.patch_reflectance, emission,
@@ -451,7 +372,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             areas=mesh.patch_area, callback=callback, **options)
     if frames is not None:
         frames.final(sol)
-    _warn_if_unconverged(sol)
+    warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -469,7 +390,7 @@ def _light_irradiance(scene):
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
-def _light_emission(scene, mesh, timings):
+def light_emission(scene, mesh, timings):
     """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
     function of the patch solution giving the element radiosity (None: the patches').
 
@@ -491,7 +412,7 @@ def _light_emission(scene, mesh, timings):
     from ..formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
     from ..rays import RayScene
 
-    with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
+    with Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
                                          "patches (--patches)"):
         rays = RayScene(mesh.vertices, mesh.patches,
                         transmission=patch_transmission(scene, mesh))
@@ -631,7 +552,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
 
     ff, so, ro = settings.form_factors, settings.solve, settings.render
     simpler = "use a larger --min-area or --epsilon, or a lower --max-links"
-    with _Stage(timings, "mesh", "building the element hierarchy: use a simpler scene"):
+    with Stage(timings, "mesh", "building the element hierarchy: use a simpler scene"):
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
@@ -640,7 +561,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         ray_scene = RayScene(*h.root_mesh(), transmission=None if glass is None
                              else glass[h.surface[:h.n_roots]])
     roots, _ = leaf_mesh(h, scene, np.arange(h.n_roots))
-    _warn_if_silly(scene, roots, settings)
+    warn_if_silly(scene, roots, settings)
     max_links = ff.max_links if ff.max_links is not None else default_max_links()
     camera = camera_for(scene, ro.camera)
     check_hierarchical_memory(h.n_roots, ff.min_area, max_links, width=camera.width,
@@ -686,7 +607,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
                       f"pass (the limit, --max-iterations): change per sweep "
                       f"{sol.residual:.2e} above the tolerance {sol.tol:.2g}; the "
                       "image is darker than the solution", stacklevel=3)
-    with _Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
+    with Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
         mesh, patch_b, element_b, ids = _leaf_result_mesh(h, scene, leaves, radiosity)
     if not (np.all(np.isfinite(patch_b)) and np.all(np.isfinite(element_b))):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -734,7 +655,7 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
-    image = _render(_result(result), _settings(settings), result.timings)
+    image = _render(_result(result), check_settings(settings), result.timings)
     result.image = image
     return image
 
@@ -772,7 +693,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
     >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
     """
     result = _result(result)
-    settings = _settings(settings if settings is not None else result.settings)
+    settings = check_settings(settings if settings is not None else result.settings)
     if camera is not None and not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
     if camera is not None:
@@ -785,21 +706,21 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
     advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
-    with _Stage(timings, "render", advice):
+    with Stage(timings, "render", advice):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
     sky = result.scene.sky
     if sky is not None:
         # camera rays that leave the scene see the sky (the raster leaves them black)
         from ..raster.background import sky_background
-        with _Stage(timings, "sky", advice):
+        with Stage(timings, "sky", advice):
             image = image + sky_background(camera_for(result.scene, ro.camera),
                                            result.mesh.vertices, result.mesh.patches, sky,
                                            spp=ro.spp)
     from ..raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):
-        with _Stage(timings, "specular", "in the specular pass, " + advice):
+        with Stage(timings, "specular", "in the specular pass, " + advice):
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
@@ -904,7 +825,7 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     """
     from ..raster.tonemap import resolve_exposure
 
-    ro = _settings(settings).render
+    ro = check_settings(settings).render
     return resolve_exposure(image, ro.exposure, ro.tonemap, getattr(scene, "exposure", None))
 
 
@@ -942,8 +863,8 @@ def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> 
     >>> result.image.shape                                                      # doctest: +SKIP
     (256, 256, 3)
     """
-    settings = _settings(settings)
-    _progress(progress)
+    settings = check_settings(settings)
+    check_progress(progress)
     if not isinstance(scene, Scene):
         if not isinstance(scene, (str, os.PathLike)):
             raise ArgumentError(f"scene must be a radiosity Scene, a file path or a built-in "

@@ -107,9 +107,9 @@ def emitter_form_factors(mesh, elements, *, samples: int = 4, rays=None,
                       mesh.patch_normal[em]) > 0
     F = np.where(front & (F > 0), F, 0.0)
     if rays is None:
-        from ..formfactors.raycast import _per_channel
+        from ..formfactors.raycast import per_channel
         rays = RayScene(mesh.vertices, mesh.patches,
-                        transmission=_per_channel(transmission, mesh.n_patches))
+                        transmission=per_channel(transmission, mesh.n_patches))
     # stratified sample points on each emitting patch (quads bilinear, triangles folded)
     g = (np.arange(samples) + 0.5) / samples
     su, sv = [a.ravel() for a in np.meshgrid(g, g, indexing="ij")]

@@ -257,14 +257,14 @@ def _group_illuminance(basis: "Basis", scene: "Scene") -> np.ndarray:
     """(G, E) illuminance on each element from each group at unit strength, lux."""
     from .photometry import element_illuminance
     from ..pipeline.runner import Result
-    from .relighting import _scaled_mesh, _surface_scale
+    from .relighting import scaled_mesh, surface_scale
 
     mesh = basis.get_mesh()
     G = len(basis.groups)
     ones = np.eye(G)[:, :, None] * np.ones(3)
     out = np.empty((G, mesh.n_elements))
     for g in range(G):
-        me = _scaled_mesh(mesh, _surface_scale(mesh, basis.groups, ones[g]))
+        me = scaled_mesh(mesh, surface_scale(mesh, basis.groups, ones[g]))
         part = Result(scene, me, None, None, basis.patch_radiosity[g], {},
                       element_radiosity=basis.element_radiosity[g])
         out[g] = element_illuminance(part)

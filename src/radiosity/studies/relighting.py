@@ -290,7 +290,7 @@ def scaled_scene(scene: "Scene", strengths: Mapping, light_groups_: Mapping | No
     return _scale(scene, groups, s, drop_dark=False)
 
 
-def _scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
+def scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
     """The mesh with each surface's emission times its (S, 3) factor (textured cells too)."""
     per_patch = surface_scale[mesh.patch_surface]
     return dataclasses.replace(
@@ -300,7 +300,7 @@ def _scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
         else mesh.element_emission * surface_scale[mesh.element_surface])
 
 
-def _surface_scale(mesh: "Mesh", groups: list[LightGroup], s: np.ndarray) -> np.ndarray:
+def surface_scale(mesh: "Mesh", groups: list[LightGroup], s: np.ndarray) -> np.ndarray:
     scale = np.ones((len(mesh.surface_names), 3))
     for g, row in zip(groups, s):
         for k, material in enumerate(mesh.surface_materials):
@@ -470,7 +470,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         hierarchical method; not adaptive refinement (its mesh follows the
         light, so the solution is not linear in it; :func:`check_basis_settings`).
         A method left open is chosen as a run chooses it
-        (:func:`radiosity.pipeline.runner.choose_method`: hierarchical for a big scene).
+        (:func:`radiosity.pipeline.stages.choose_method`: hierarchical for a big scene).
         Hierarchical: the hierarchy and links are refined once with every group
         at strength 1 (that run is ``Basis.result``), then each group is solved
         alone on those links (:func:`radiosity.solvers.hierarchical.solve_on_links`);
@@ -495,26 +495,20 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
         As for :func:`radiosity.pipeline.runner.solve_scene`.
     """
     from ..pipeline import runner as pl
-    from ..scene import Scene, check_scale, expand_two_sided
+    from ..pipeline import stages
 
-    settings = pl._settings(settings)
-    notify = pl._progress(progress)
-    if not isinstance(scene, Scene):
-        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
-                            f"got {type_name(scene)}")
-    check_scale(scene)
-    scene.check_lights()
-    groups = light_groups(scene, light_groups_)
+    settings = stages.check_settings(settings)
+    notify = stages.check_progress(progress)
     check_basis_settings(settings)
-    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
-    if settings.form_factors.method is None:
-        settings = pl.choose_method(scene, settings)      # as a run of the scene would
+    prepared = stages.prepare_scene(scene, settings, notify)
+    groups = light_groups(prepared.loaded, light_groups_)
+    scene, settings = prepared.scene, prepared.settings
     timings: dict = {}
     if settings.form_factors.method == "hierarchical":
-        return _basis_hierarchical(scene, settings, groups, notify, timings)
-    mesh = _mesh(scene, settings, timings)
+        return _basis_hierarchical(prepared, groups, notify, timings)
+    mesh = stages.solve_mesh(prepared, timings)
     # first: it frames the scene (if it has no camera) on the ray scene it traces anyway
-    pl._warn_if_silly(scene, mesh, settings)
+    pl.warn_if_silly(scene, mesh, settings)
     camera = pl.camera_for(scene, settings.render.camera)
     settings = settings.replace(camera=camera)
     F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
@@ -523,9 +517,9 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     group_scenes, group_meshes, emissions, to_elements = [], [], [], []
     for g in range(k):
         sc = _scale(scene, groups, ones[g], drop_dark=True)
-        me = _scaled_mesh(mesh, _surface_scale(mesh, groups, ones[g]))
+        me = scaled_mesh(mesh, surface_scale(mesh, groups, ones[g]))
         direct: dict = {}
-        e, f = pl._light_emission(sc, me, direct)
+        e, f = pl.light_emission(sc, me, direct)
         if direct:
             timings["direct_light"] = timings.get("direct_light", 0.0) + direct["direct_light"]
         group_scenes.append(sc)
@@ -553,11 +547,11 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
 def _group_images(parts, settings, timings) -> np.ndarray:
     """(k, H, W, 3) float32: each group's Result rendered through the run's camera; the
     render stages' seconds added to ``timings``."""
-    from ..pipeline import runner as pl
+    from ..pipeline.runner import render_result
 
     images = []
     for part in parts:
-        images.append(pl._render(part, settings, part.timings))
+        images.append(render_result(part, settings))
         for name, v in part.timings.items():
             timings[name] = timings.get(name, 0.0) + v
     return np.stack(images).astype(np.float32)
@@ -571,7 +565,7 @@ def _needs_scene(scene, settings) -> bool:
                 or (settings.render.specular and has_specular(scene)))
 
 
-def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
+def _basis_hierarchical(prepared, groups, notify, timings) -> Basis:
     """:func:`solve_basis` by the hierarchical method: links refined with every group
     at 1, then each group's light alone on them."""
     from ..pipeline import runner as pl
@@ -580,7 +574,10 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
     from ..refine.topology import conforming_fans
     from ..solvers.hierarchical import lights_direct, solve_on_links
 
-    result = pl._solve_hierarchical(scene, settings, notify, timings)
+    from ..pipeline.stages import Stage
+
+    scene, settings = prepared.scene, prepared.settings
+    result = pl.solve_prepared(prepared, notify, timings)
     sol = result.solution
     if sol.stopped:
         raise KeyboardInterrupt            # a partial basis would relight wrongly ever after
@@ -603,8 +600,8 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
         kw["max_sweeps"] = max(so.max_iterations, 1)
     patch_b, element_b, fine = [], [], None
     group_scenes = [_scale(scene, groups, ones[g], drop_dark=True) for g in range(k)]
-    with pl._Stage(timings, "group_solves", "solving each light group on the links: use a "
-                                            "larger --epsilon"):
+    with Stage(timings, "group_solves", "solving each light group on the links: use a "
+                                         "larger --epsilon"):
         for g, grp in enumerate(groups):
             emission = np.pi * group_scenes[g].surface_optics()[1]
             lights = [by_name[n] for n in grp.lights if n in by_name]
@@ -629,26 +626,6 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
                  needs_scene=needs, result=result, timings=timings)
 
 
-def _mesh(scene, settings, timings):
-    """The mesh :func:`radiosity.pipeline.runner.solve_scene` makes (no adaptive refinement)."""
-    from ..meshing import mesh_scene
-    from ..pipeline.runner import _Stage
-
-    mo = settings.mesh
-    with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
-                                 "--max-edge"):
-        lines = mo.discontinuities
-        if lines is None:
-            from ..meshing.shadows import auto_discontinuities
-            lines = auto_discontinuities(scene)
-        if lines:
-            from ..meshing.discontinuity import discontinuity_mesh
-            return discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
-                                      element_split=mo.element_split)
-        return mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
-                          element_split=mo.element_split)
-
-
 def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None) -> np.ndarray:
     """(k, P, 3) radiosity of each group: one solve with the groups as extra channels.
 
@@ -659,7 +636,8 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
     solvers' stopping measures (relative to the largest emission over all
     channels) hold each group to the same relative accuracy, however weak.
     """
-    from ..pipeline.runner import _fewer_patches, _Stage, _warn_if_unconverged
+    from ..pipeline.runner import fewer_patches_advice, warn_if_unconverged
+    from ..pipeline.stages import Stage
     from ..solvers import solve
 
     so = settings.solve
@@ -667,7 +645,7 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
     peak = np.array([e.max() if e.size and e.max() > 0 else 1.0 for e in emissions])
     stacked = np.concatenate([e / p for e, p in zip(emissions, peak)], axis=1)   # (P, 3k)
     rho = np.tile(np.asarray(mesh.patch_reflectance, dtype=np.float64), (1, k))
-    with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
+    with Stage(timings, "solve", f"in the solve: {fewer_patches_advice(mesh, settings)}"):
         notify("solve", total=None)
         if channels is None:
             sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
@@ -680,7 +658,7 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
     if sol.stopped:
         # Ctrl-C: a partial basis would relight wrongly ever after; nothing is kept
         raise KeyboardInterrupt
-    _warn_if_unconverged(sol)
+    warn_if_unconverged(sol)
     b = np.asarray(sol.radiosity, dtype=np.float64).reshape(n, k, 3).transpose(1, 0, 2)
     if not np.all(np.isfinite(b)):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -754,14 +732,14 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
                                  "(it has textures, a sky or specular materials): pass the "
                                  "scene (--scene)")
         return _diffuse_image(basis.get_mesh(), element_b / np.pi, camera, settings)
-    from ..pipeline.runner import Result, _render
+    from ..pipeline.runner import Result, render
 
     mix = _scale(sc, basis.groups, s, drop_dark=True)
     mesh = basis.get_mesh()
-    mesh = _scaled_mesh(mesh, _surface_scale(mesh, basis.groups, s))
+    mesh = scaled_mesh(mesh, surface_scale(mesh, basis.groups, s))
     part = Result(mix, mesh, None, None, patch_b, {}, element_radiosity=element_b,
                   settings=settings)
-    return _render(part, settings, {})
+    return render(part, settings=settings)
 
 
 def _diffuse_image(mesh, element_radiance, camera, settings) -> np.ndarray:

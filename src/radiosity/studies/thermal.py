@@ -33,7 +33,7 @@ from __future__ import annotations
 import csv
 import io as _io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +41,8 @@ import scipy.sparse as sp
 
 from ..errors import RadiosityError
 
-__all__ = ["SIGMA", "SurfaceSpec", "ThermalResult", "read_spec", "parse_spec", "check_spec",
+__all__ = ["SIGMA", "SurfaceSpec", "ThermalResult", "read_spec", "parse_spec", "check_spec", "sided_specs",
+           "THERMAL_METHODS",
            "solve_thermal", "thermal", "DENSE_LIMIT", "OPEN_LEAK"]
 
 #: Stefan-Boltzmann constant, W m^-2 K^-4 (CODATA 2018, exact in the SI).
@@ -55,6 +56,9 @@ DENSE_LIMIT = 4000
 OPEN_LEAK = 0.02
 
 COLUMNS = ("surface", "emissivity", "temperature_K", "flux_W_m2")
+
+#: The form factor methods that give a patch-to-patch matrix (hierarchical links do not).
+THERMAL_METHODS = ("exact", "hemicube", "raycast")
 
 
 @dataclass(frozen=True)
@@ -165,6 +169,25 @@ def check_spec(specs: dict[str, SurfaceSpec], surface_names, error=RadiosityErro
     if unknown:
         raise error(f"{source}: surface(s) {', '.join(unknown)} not in the scene "
                     f"(its surfaces: {', '.join(names)})")
+
+
+def sided_specs(specs: dict[str, SurfaceSpec], scene, error=RadiosityError, source: str = "spec"
+                ) -> dict[str, SurfaceSpec]:
+    """The spec of every surface of a prepared scene, back copies of two-sided surfaces included.
+
+    The rows name the surfaces as the file does (:func:`check_spec` against
+    those); the back copy ``"NAME (back)"`` of a two-sided surface
+    (:func:`radiosity.scene.expand_two_sided`) exchanges on its own side with
+    its front's emissivity and temperature or flux, unless the spec has a row
+    of its own for it.
+    """
+    backs = {s.name: s.back_of for s in scene.surfaces if s.back_of is not None}
+    check_spec({k: v for k, v in specs.items() if k not in backs},
+               [s.name for s in scene.surfaces if s.back_of is None], error, source)
+    out = dict(specs)
+    for back, front in backs.items():
+        out.setdefault(back, replace(specs[front], surface=back))
+    return out
 
 
 @dataclass
@@ -318,33 +341,50 @@ def solve_thermal(mesh, F, specs, *, ambient_temperature: float | None = None) -
 
 def thermal(scene, spec, *, method: str = "exact", patches: int | None = None,
             max_edge: float | None = None, resolution: int | None = None,
-            ambient_temperature: float | None = None) -> ThermalResult:
-    """Mesh ``scene``, compute its patch form factors and solve the radiative exchange.
+            ambient_temperature: float | None = None, two_sided=None, cluster=None,
+            error: type[Exception] = RadiosityError, source: str = "spec") -> ThermalResult:
+    """Prepare ``scene`` as every command does, mesh it, compute its patch form factors and
+    solve the radiative exchange.
 
     Parameters
     ----------
     scene : Scene or str
-        A Scene, or what :func:`radiosity.load` reads.
+        A Scene, or what :func:`radiosity.load` reads. Two-sided surfaces
+        (glTF ``doubleSided``, or ``two_sided``) exchange on both sides, each
+        side its own patches and its own row of the result
+        (:func:`sided_specs`).
     spec : dict of str to SurfaceSpec (or ``{"emissivity": .., "temperature": ..}`` /
         ``{"emissivity": .., "flux": ..}``), or a path to the CSV
         ``surface,emissivity,temperature_K,flux_W_m2``
     method : {"exact", "hemicube", "raycast"}
     patches, max_edge : optional
         Mesh size (as :func:`radiosity.mesh`); neither: the default patch count.
+    resolution : int, optional
+        Hemicube resolution (hemicube and raycast).
     ambient_temperature : float, optional
         Black surroundings (K) beyond the openings; see :func:`solve_thermal`.
+    two_sided : None, bool or sequence of str
+        As :class:`radiosity.pipeline.options.MeshOptions` ``two_sided``.
+    cluster : optional
+        As :func:`radiosity.formfactors.form_factors` takes it.
+    error, source
+        The exception raised for a spec that does not fit the scene, and the
+        spec's name in its message.
     """
     from ..formfactors import form_factors
-    from ..meshing import mesh_scene
+    from ..pipeline import stages
+    from ..pipeline.options import Settings
 
-    if method not in ("exact", "hemicube", "raycast"):
+    if method not in THERMAL_METHODS:
         raise RadiosityError(f"unknown form factor method '{method}' for thermal exchange "
-                             "(choose from exact, hemicube, raycast)")
+                             f"(choose from {', '.join(THERMAL_METHODS)})")
     specs = _as_specs(spec)
     if isinstance(scene, (str, Path)):
         from ..io import load_scene
         scene = load_scene(str(scene))
-    check_spec(specs, [s.name for s in scene.surfaces])
-    mesh = mesh_scene(scene, max_edge=max_edge, patches=patches)
-    F = form_factors(mesh, method, resolution=resolution)
+    settings = Settings(method=method, patches=patches, max_edge=max_edge, two_sided=two_sided)
+    prepared = stages.prepare_scene(scene, settings)
+    specs = sided_specs(specs, prepared.scene, error, source)
+    mesh = stages.patch_mesh(prepared)
+    F = form_factors(mesh, method, resolution=resolution, cluster=cluster)
     return solve_thermal(mesh, F, specs, ambient_temperature=ambient_temperature)
