@@ -29,6 +29,8 @@ import typer
 
 from .. import __version__
 from ..errors import RadiosityError
+from .params import (AllowOutsideFiles, Lights, MaxEdge, Patches, Quiet, SceneArg, Scheduler, Suns,
+                     TwoSided, Units, Workers)
 from ..pipeline.options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
                       Reciprocity, SolverAlias, SolverName, Tonemap)
 
@@ -465,10 +467,10 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
 
 @app.command()
 def render(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
+    scene: SceneArg,
     output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
     method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube; hierarchical for scenes of more than 10,000 polygons unless a hemicube-only option is given)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
@@ -501,19 +503,19 @@ def render(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
     discontinuities: Optional[bool] = typer.Option(None, "--discontinuities/--no-discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving (default: on for scenes lit by point, spot or sun lights, when the search is small)."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
+    two_sided: TwoSided = None,
     adaptive: Optional[AdaptiveChoice] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
     threshold: float = typer.Option(0.05, "--threshold", min=0.0, help="h-refinement: relative radiosity span that splits an element."),
     max_elements: Optional[int] = typer.Option(None, "--max-elements", min=1, help="h-refinement element budget."),
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sampled parts (glossy reflection)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light (repeatable): point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I, I in W/sr (one number or r,g,b), cone half-angles in degrees."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
+    allow_outside_files: AllowOutsideFiles = False,
+    light: Lights = None,
+    sun: Suns = None,
     sky: Optional[str] = typer.Option(None, "--sky", help="Light through the openings by a sky (+y up): uniform:L, overcast:Lz or clear:azimuth,elevation:Lz, radiance in W/(sr m^2) or E=Eh the horizontal irradiance in W/m^2; then optional :sun=E :ground=rho :rays=N (per element)."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    quiet: Quiet = False,
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
@@ -612,11 +614,11 @@ def render(
 
 @app.command()
 def info(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
+    scene: SceneArg,
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
+    two_sided: TwoSided = None,
+    allow_outside_files: AllowOutsideFiles = False,
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
@@ -718,19 +720,19 @@ def info(
 
 @app.command()
 def viewfactors(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
+    scene: SceneArg,
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
     method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
+    two_sided: TwoSided = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    quiet: Quiet = False,
 ):
     """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
 
@@ -823,12 +825,12 @@ def thermal(
     surfaces: Path = typer.Option(..., "--surfaces", help="CSV surface,emissivity,temperature_K,flux_W_m2: one row per surface, exactly one of temperature and flux."),
     output: Path = typer.Option(..., "-o", "--output", help="CSV to write: surface,area,emissivity,temperature_K,flux_W_m2,heat_W."),
     method: str = typer.Option("exact", "--method", help="Form factor method: exact, hemicube or raycast."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total (default 3000)."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
     ambient_temperature: Optional[float] = typer.Option(None, "--ambient-temperature", help="Black surroundings beyond the openings, K (needed for an open scene)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
+    allow_outside_files: AllowOutsideFiles = False,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
 ):
     """Net radiative heat exchange between grey diffuse surfaces of SCENE.
 
@@ -895,7 +897,7 @@ def batch(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Folder of the results, NAME/image.png and NAME/stats.json per job (default: the jobs file's path without .toml)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Run the jobs on a local Dask cluster of N worker processes, one job a task (needs the dask extra)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Run the jobs on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    quiet: Quiet = False,
 ):
     """Run every job of a TOML jobs file, each into its own result folder."""
     with _user_errors():
@@ -914,7 +916,7 @@ def batch(
 @app.command()
 def photometry(
     scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file, in metres."),
-    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m. Photometric outputs need metres."),
+    units: Units = None,
     work_plane: Optional[float] = typer.Option(None, "--work-plane", help="Height of the work plane above the lowest floor, m (> 0)."),
     spacing: Optional[float] = typer.Option(None, "--spacing", help="Work plane: largest grid spacing, m (default EN 12464-1's 0.2*5^log10(d))."),
     work_plane_surface: Optional[str] = typer.Option(None, "--work-plane-surface", help="Sample the work plane over this surface's top (a desk) instead of the floor; --work-plane is then the height above it (default 0)."),
@@ -923,12 +925,12 @@ def photometry(
     false_colour: Optional[Path] = typer.Option(None, "--false-colour", help="Write the work plane as a false-colour PNG with scale, iso-lines and figures."),
     surfaces_csv: Optional[Path] = typer.Option(None, "--surfaces", help="Write each surface's luminance (cd/m^2) and illuminance (lux) as CSV."),
     luminance: Optional[Path] = typer.Option(None, "--luminance", help="Render the view and write its luminance as a false-colour PNG (log scale)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
+    light: Lights = None,
+    sun: Suns = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    quiet: Quiet = False,
 ):
     """Photometric outputs of SCENE: a work plane's illuminance (average, minimum,
     uniformity), per-surface lux and cd/m^2, false-colour pictures.
@@ -1018,14 +1020,14 @@ def design(
     report: Optional[Path] = typer.Option(None, "--report", help="Write the strengths and what each requirement reached as CSV."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="A light group (repeatable), NAME=EMITTER[,EMITTER...]; other emitters are a group each."),
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also keep the basis (.npz) for `radiosity relight`."),
-    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
+    units: Units = None,
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
     solver: Optional[str] = typer.Option(None, "--solver", help="Solver for the basis (default gauss-seidel)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    light: Lights = None,
+    sun: Suns = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    quiet: Quiet = False,
 ):
     """Find the light group strengths that meet target light levels (lux) best.
 
@@ -1187,7 +1189,7 @@ def relight_command(
     up: Optional[str] = typer.Option(None, "--up", help="x,y,z: another camera."),
     fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees: another camera."),
     scene: Optional[str] = typer.Option(None, "--scene", help="The scene the basis was solved from: needed for another camera when it has textures, a sky or specular materials."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="With --scene: let a trusted scene file read files outside its own folder."),
+    allow_outside_files: AllowOutsideFiles = False,
 ):
     """Render a saved basis with any mix of light group strengths, without solving again."""
     import time
