@@ -265,3 +265,10 @@ def test_cli_writes_fluxes_and_refuses_a_missing_surface_before_meshing(tmp_path
     assert heat["floor"] > 0 > heat["ceiling"]
     assert abs(sum(heat.values())) < 1e-6 * heat["floor"]
     assert "balance" in p.stdout
+
+
+def test_thermal_takes_exactly_the_methods_that_give_a_matrix():
+    from radiosity.formfactors import MATRIX_METHODS
+    from radiosity.studies.thermal import THERMAL_METHODS
+
+    assert sorted(THERMAL_METHODS) == sorted(MATRIX_METHODS)

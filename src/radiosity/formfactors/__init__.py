@@ -26,11 +26,33 @@ from .hemicube import (HemicubeRows, auto_resolution, delta_form_factors, hemicu
 
 __all__ = ["form_factors", "channel_form_factors", "tinted_matrices", "luminance_matrix", "hemicube_form_factors", "HemicubeRows", "delta_form_factors",
            "auto_resolution", "hemicube_resolution",
-           "METHODS", "surface_view_factors"]
+           "METHODS", "MATRIX_METHODS", "surface_view_factors"]
 
-#: ``hierarchical`` has no patch-to-patch matrix: it is solved with its links
+
+def _hemicube(mesh, resolution, progress, transmission):
+    return hemicube_form_factors(mesh, resolution, progress=progress, transmission=transmission)
+
+
+def _raycast(mesh, resolution, progress, transmission):
+    from .raycast import raycast_form_factors
+    return raycast_form_factors(mesh, resolution, progress=progress, transmission=transmission)
+
+
+def _exact(mesh, resolution, progress, transmission):
+    from .exact import exact_form_factors
+    return exact_form_factors(mesh, progress=progress, transmission=transmission)
+
+
+#: The methods that give a patch-to-patch matrix, by name: ``fn(mesh, resolution,
+#: progress, transmission) -> (P, P) CSR``. The one place a name picks one
+#: (:func:`form_factors`); the options, the command line's choices, view factors
+#: and thermal exchange take their names from here.
+MATRIX_METHODS = {"hemicube": _hemicube, "raycast": _raycast, "exact": _exact}
+
+#: Every form factor method: the matrix ones and ``hierarchical``, which has no
+#: patch-to-patch matrix: it is solved with its links
 #: (:mod:`radiosity.solvers.hierarchical`, through :func:`radiosity.run`).
-METHODS = ("hemicube", "raycast", "exact", "hierarchical")
+METHODS = (*MATRIX_METHODS, "hierarchical")
 
 
 def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = None, progress=None,
@@ -65,21 +87,13 @@ def form_factors(mesh, method: str = "hemicube", *, resolution: int | None = Non
         to more: 1 plus T times the fraction seen through panes).
     """
     resolution = hemicube_resolution(resolution, mesh.n_patches)
-    if cluster is not None and method in ("hemicube", "raycast", "exact"):
+    if cluster is not None and method in MATRIX_METHODS:
         from .distributed import connect, distributed_form_factors
         with connect(cluster) as client:
             F = distributed_form_factors(mesh, method, client, resolution=resolution,
                                          progress=progress, transmission=transmission)
-    elif method == "hemicube":
-        F = hemicube_form_factors(mesh, resolution, progress=progress,
-                                  transmission=transmission)
-    elif method == "raycast":
-        from .raycast import raycast_form_factors
-        F = raycast_form_factors(mesh, resolution, progress=progress,
-                                 transmission=transmission)
-    elif method == "exact":
-        from .exact import exact_form_factors
-        F = exact_form_factors(mesh, progress=progress, transmission=transmission)
+    elif method in MATRIX_METHODS:
+        F = MATRIX_METHODS[method](mesh, resolution, progress, transmission)
     elif method == "hierarchical":
         raise RadiosityError("method 'hierarchical' has no patch-to-patch form factor matrix: "
                              "it links elements as it solves (radiosity.run or solve_scene)")

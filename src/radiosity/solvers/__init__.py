@@ -34,12 +34,19 @@ __all__ = [
     "relative_residual",
     "ambient_term",
     "METHODS",
+    "SOLVERS",
     "ALIASES",
     "DEFAULT_TOL",
     "stopping_measure",
 ]
 
-METHODS = ("progressive", "gauss-seidel", "jacobi", "direct")
+#: The solvers by name: ``fn(problem, tol=, max_iterations=, callback=, **options) -> Solution``,
+#: the one place a name picks one (:func:`solve`); the options and the command line take
+#: their names from here.
+SOLVERS = {"progressive": solve_progressive, "gauss-seidel": solve_gauss_seidel,
+           "jacobi": solve_jacobi, "direct": solve_direct}
+
+METHODS = tuple(SOLVERS)
 
 #: Tolerance used when ``tol`` is None. Each applies to that method's stopping
 #: measure (docs/solvers.md): relative change per sweep, fraction of emitted
@@ -147,13 +154,7 @@ def solve(F, reflectance, emission, *, method="progressive", tol=None, max_itera
     keep_csc = name == "progressive" and not options.get("reciprocity", False)
     problem = prepare(F, reflectance, emission, areas, keep_csc=keep_csc)
     common = dict(tol=tol, max_iterations=max_iterations, callback=callback)
-    if name == "jacobi":
-        return solve_jacobi(problem, **common)
-    if name == "gauss-seidel":
-        return solve_gauss_seidel(problem, **common)
-    if name == "progressive":
-        return solve_progressive(problem, **common, **options)
-    return solve_direct(problem, **common, **options)
+    return SOLVERS[name](problem, **common, **options)
 
 
 #: What each method stops on, as a summary line names it.

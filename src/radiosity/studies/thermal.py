@@ -57,7 +57,8 @@ OPEN_LEAK = 0.02
 
 COLUMNS = ("surface", "emissivity", "temperature_K", "flux_W_m2")
 
-#: The form factor methods that give a patch-to-patch matrix (hierarchical links do not).
+#: The form factor methods thermal exchange takes: those with a patch-to-patch matrix
+#: (:data:`radiosity.formfactors.MATRIX_METHODS`; hierarchical links have none), exact first.
 THERMAL_METHODS = ("exact", "hemicube", "raycast")
 
 
