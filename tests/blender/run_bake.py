@@ -1,0 +1,198 @@
+"""Bake the test scene with the add-on, headless, and measure it (run by Blender's
+Python: the bpy wheel, or ``blender -b --python-exit-code 1 --python run_bake.py --``).
+
+    run_bake.py -- --radiosity PATH --reference data/cycles_reference.json --out metrics.json
+        [--quality DRAFT|FINAL] [--lightmap-size 256] [--work DIR]
+
+Writes ``metrics.json``: per baked object the add-on's light (face-area-weighted mean
+of the colour attribute), the solver's own mean over that part's solved triangles,
+Cycles' (two seeds), and per-corner agreement; the floor lightmap against Cycles'
+image of it; the seam differences along the floor's UV island borders; the times.
+The test (test_addon.py) asserts on them.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "..", "blender"))
+
+import bpy  # noqa: E402
+
+import scene_build  # noqa: E402
+
+
+def lum(c):
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
+
+def area_mean(obj, values):
+    mesh = obj.data
+    tot, acc = 0.0, 0.0
+    for poly in mesh.polygons:
+        w = poly.area / poly.loop_total
+        for li in poly.loop_indices:
+            acc += w * lum(values[li])
+            tot += w
+    return acc / tot
+
+
+def solver_mean(surface):
+    """Area-weighted mean of the solved light (vertex values, linear over triangles)."""
+    tot, acc = 0.0, 0.0
+    for a, b, c in surface.tris:
+        va, vb, vc = surface.verts[a], surface.verts[b], surface.verts[c]
+        area = 0.5 * (vb - va).cross(vc - va).length
+        acc += area * (lum(surface.values[a]) + lum(surface.values[b]) + lum(surface.values[c])) / 3
+        tot += area
+    return acc / tot
+
+
+def bilinear(px, size, u, v):
+    """Blender's image convention: row 0 at the bottom, v up; texel centres at +0.5."""
+    x, y = u * size - 0.5, v * size - 0.5
+    x0, y0 = math.floor(x), math.floor(y)
+    fx, fy = x - x0, y - y0
+    out = 0.0
+    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)),
+                      (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        xi, yi = min(max(x0 + dx, 0), size - 1), min(max(y0 + dy, 0), size - 1)
+        out += w * lum(px[yi * size + xi])
+    return out
+
+
+def srgb8(x):
+    x = min(max(x, 0.0), 1.0)
+    s = 12.92 * x if x <= 0.0031308 else 1.055 * x ** (1 / 2.4) - 0.055
+    return 255.0 * s
+
+
+def seams(obj, img, uv_name, exposure):
+    """Along every edge where the UV map is cut (two faces, two UV places), the lightmap
+    read from each side at points along the edge (bilinear, as a renderer reads it):
+    the largest difference, in 8-bit sRGB levels of the light x exposure."""
+    mesh = obj.data
+    uv = mesh.uv_layers[uv_name].data
+    size = img.size[0]
+    px = list(img.pixels)
+    px = [px[i:i + 3] for i in range(0, len(px), 4)]
+    edge_loops = {}
+    for poly in mesh.polygons:
+        ids = list(poly.loop_indices)
+        for k, li in enumerate(ids):
+            lj = ids[(k + 1) % len(ids)]
+            a, b = mesh.loops[li].vertex_index, mesh.loops[lj].vertex_index
+            edge_loops.setdefault(frozenset((a, b)), []).append(
+                {a: tuple(uv[li].uv), b: tuple(uv[lj].uv)})
+    worst, n = 0.0, 0
+    for key, sides in edge_loops.items():
+        if len(sides) != 2:
+            continue
+        a, b = tuple(key)
+        s0, s1 = sides
+        if all(math.dist(s0[v], s1[v]) < 1e-6 for v in (a, b)):
+            continue                                 # not a seam
+        n += 1
+        for t in (0.25, 0.5, 0.75):
+            p = [tuple(s[a][i] * (1 - t) + s[b][i] * t for i in range(2)) for s in (s0, s1)]
+            v0 = srgb8(bilinear(px, size, *p[0]) * exposure)
+            v1 = srgb8(bilinear(px, size, *p[1]) * exposure)
+            worst = max(worst, abs(v0 - v1))
+    return worst, n
+
+
+def main(argv):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--radiosity", required=True)
+    ap.add_argument("--reference", default=os.path.join(HERE, "data", "cycles_reference.json"))
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--quality", default="DRAFT")
+    ap.add_argument("--lightmap-size", type=int, default=256)
+    ap.add_argument("--work", default=None)
+    args = ap.parse_args(argv)
+
+    import radiosity_bake
+    from radiosity_bake import apply, bake, glb
+
+    scene_build.build()
+    radiosity_bake.register()
+    props = bpy.context.scene.radiosity
+    props.quality = args.quality
+    props.lightmaps = True
+    props.lightmap_size = args.lightmap_size
+    props.reuse_solution = False
+    if args.work:
+        props.work_folder = args.work
+    load = os.getloadavg()[0]
+    b = bake.bake_now(bpy.context, args.radiosity)
+    if b.state != "done":
+        print("bake failed:", b.error, "\n".join(b.job.progress.lines[-10:]) if b.job else "")
+        sys.exit(1)
+    ref = json.load(open(args.reference)) if os.path.isfile(args.reference) else None
+    nodes, _ = glb.read_glb(b.out_path)
+    groups = apply.group_by_object(nodes, b.record)
+    out = {"timings": b.timings, "load": load, "objects": {}, "quality": args.quality}
+    for name in scene_build.BAKED:
+        obj = bpy.data.objects[name]
+        attr = obj.data.color_attributes.get(apply.ATTRIBUTE)
+        vals = [tuple(d.color)[:3] for d in attr.data]
+        rec = {"mean": area_mean(obj, vals), "n_corners": len(vals),
+               "solver_mean": solver_mean(apply.SolvedSurface(groups[name][0])),
+               "single_user": obj.data.users == 1,
+               "has_lightmap": name in b.images,
+               "material_wired": all(s.material.node_tree.nodes.get("Radiosity Baked")
+                                     is not None for s in obj.material_slots)}
+        if ref and name in ref["objects"]:
+            r = ref["objects"][name]
+            rec["cycles_mean"] = [lum(r["mean_seed0"]), lum(r["mean_seed1"])]
+            corners = r["corners"]
+            if len(corners) == len(vals):
+                # per-corner: the add-on against Cycles, relative to the surface's mean
+                m = sum(lum(c) for c in corners) / len(corners)
+                diffs = sorted(abs(lum(a) - lum(c)) / m for a, c in zip(vals, corners))
+                rec["corner_median_rel"] = diffs[len(diffs) // 2]
+                rec["corner_p90_rel"] = diffs[int(0.9 * len(diffs))]
+        out["objects"][name] = rec
+    floor = bpy.data.objects["Floor"]
+    img = b.images["Floor"]
+    px = list(img.pixels)
+    px = [px[i:i + 3] for i in range(0, len(px), 4)]
+    peak = max(lum(p) for p in px)
+    # the exposure that puts the floor's brightest texel (the sun patch) at white
+    out["seams"] = dict(zip(("worst_levels", "edges"),
+                            seams(floor, img, props.lightmap_uv, 1.0 / peak)))
+    # shadow edges: the sun patch's border on the floor, light jumping between corners
+    fvals = [tuple(d.color)[:3] for d in floor.data.color_attributes[apply.ATTRIBUTE].data]
+    fl = sorted(lum(v) for v in fvals)
+    out["floor_contrast"] = fl[-1] / max(fl[len(fl) // 2], 1e-9)
+    if ref and "floor_image" in ref:
+        size = ref["floor_image"]["size"]
+        rpx = ref["floor_image"]["pixels"]
+        # ours, read at the reference's texel centres on the same UVs
+        size_ours = img.size[0]
+        diffs, mean_ref = [], sum(lum(p) for p in rpx) / len(rpx)
+        mesh = floor.data
+        uvl = mesh.uv_layers[props.lightmap_uv].data
+        for poly in mesh.polygons:            # texels inside the floor's UV islands only
+            cu = sum(uvl[li].uv[0] for li in poly.loop_indices) / poly.loop_total
+            cv = sum(uvl[li].uv[1] for li in poly.loop_indices) / poly.loop_total
+            i, j = min(int(cu * size), size - 1), min(int(cv * size), size - 1)
+            u, v = (i + 0.5) / size, (j + 0.5) / size
+            diffs.append(abs(bilinear(px, size_ours, u, v) - lum(rpx[j * size + i])) / mean_ref)
+        diffs.sort()
+        out["lightmap_vs_cycles"] = {"median_rel": diffs[len(diffs) // 2],
+                                     "p90_rel": diffs[int(0.9 * len(diffs))]}
+        out["cycles_times"] = ref["times"]
+        out["cycles_load"] = ref.get("load")
+        out["cycles_samples"] = ref["samples"]
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:])
