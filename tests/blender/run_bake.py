@@ -24,10 +24,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "..", "blender"))
 import bpy  # noqa: E402
 
 import scene_build  # noqa: E402
-
-
-def lum(c):
-    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+from measure import image_rgb, lum  # noqa: E402
 
 
 def area_mean(obj, values):
@@ -71,15 +68,19 @@ def srgb8(x):
     return 255.0 * s
 
 
-def seams(obj, img, uv_name, exposure):
-    """Along every edge where the UV map is cut (two faces, two UV places), the lightmap
-    read from each side at points along the edge (bilinear, as a renderer reads it):
-    the largest difference, in 8-bit sRGB levels of the light x exposure."""
-    mesh = obj.data
+def seams(obj, img, uv_name):
+    """Along every edge of ``obj``'s evaluated mesh where its lightmap UVs are cut (two
+    faces, two places in the image), the lightmap read from each side at points along
+    the edge (bilinear, as a renderer reads it): the largest difference, in 8-bit sRGB
+    levels, with the object's brightest texel shown white, and the number of such
+    edges."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    mesh = ev.to_mesh()
     uv = mesh.uv_layers[uv_name].data
     size = img.size[0]
-    px = list(img.pixels)
-    px = [px[i:i + 3] for i in range(0, len(px), 4)]
+    px = image_rgb(img)
+    exposure = 1.0 / max(lum(p) for p in px)
     edge_loops = {}
     for poly in mesh.polygons:
         ids = list(poly.loop_indices)
@@ -90,7 +91,7 @@ def seams(obj, img, uv_name, exposure):
                 {a: tuple(uv[li].uv), b: tuple(uv[lj].uv)})
     worst, n = 0.0, 0
     for key, sides in edge_loops.items():
-        if len(sides) != 2:
+        if len(sides) != 2 or len(key) != 2:
             continue
         a, b = tuple(key)
         s0, s1 = sides
@@ -102,6 +103,7 @@ def seams(obj, img, uv_name, exposure):
             v0 = srgb8(bilinear(px, size, *p[0]) * exposure)
             v1 = srgb8(bilinear(px, size, *p[1]) * exposure)
             worst = max(worst, abs(v0 - v1))
+    ev.to_mesh_clear()
     return worst, n
 
 
@@ -157,41 +159,59 @@ def main(argv):
                 rec["corner_median_rel"] = diffs[len(diffs) // 2]
                 rec["corner_p90_rel"] = diffs[int(0.9 * len(diffs))]
         out["objects"][name] = rec
+    out["seams"] = {}
+    for name in scene_build.BAKED:
+        worst, n = seams(bpy.data.objects[name], b.images[name], props.lightmap_uv)
+        out["seams"][name] = {"worst_levels": worst, "edges": n}
     floor = bpy.data.objects["Floor"]
-    img = b.images["Floor"]
-    px = list(img.pixels)
-    px = [px[i:i + 3] for i in range(0, len(px), 4)]
-    peak = max(lum(p) for p in px)
-    # the exposure that puts the floor's brightest texel (the sun patch) at white
-    out["seams"] = dict(zip(("worst_levels", "edges"),
-                            seams(floor, img, props.lightmap_uv, 1.0 / peak)))
     # shadow edges: the sun patch's border on the floor, light jumping between corners
     fvals = [tuple(d.color)[:3] for d in floor.data.color_attributes[apply.ATTRIBUTE].data]
     fl = sorted(lum(v) for v in fvals)
     out["floor_contrast"] = fl[-1] / max(fl[len(fl) // 2], 1e-9)
-    if ref and "floor_image" in ref:
-        size = ref["floor_image"]["size"]
-        rpx = ref["floor_image"]["pixels"]
-        # ours, read at the reference's texel centres on the same UVs
-        size_ours = img.size[0]
-        diffs, mean_ref = [], sum(lum(p) for p in rpx) / len(rpx)
+
+    def sharpest(values):
+        """The largest jump of the light between the two ends of a floor edge (the
+        corners of a vertex averaged), over the floor's mean."""
         mesh = floor.data
-        uvl = mesh.uv_layers[props.lightmap_uv].data
-        for poly in mesh.polygons:            # texels inside the floor's UV islands only
-            cu = sum(uvl[li].uv[0] for li in poly.loop_indices) / poly.loop_total
-            cv = sum(uvl[li].uv[1] for li in poly.loop_indices) / poly.loop_total
-            i, j = min(int(cu * size), size - 1), min(int(cv * size), size - 1)
-            u, v = (i + 0.5) / size, (j + 0.5) / size
-            diffs.append(abs(bilinear(px, size_ours, u, v) - lum(rpx[j * size + i])) / mean_ref)
-        diffs.sort()
-        out["lightmap_vs_cycles"] = {"median_rel": diffs[len(diffs) // 2],
-                                     "p90_rel": diffs[int(0.9 * len(diffs))]}
+        per_vertex = {}
+        for li, loop in enumerate(mesh.loops):
+            per_vertex.setdefault(loop.vertex_index, []).append(lum(values[li]))
+        v = {k: sum(x) / len(x) for k, x in per_vertex.items()}
+        mean = sum(v.values()) / len(v)
+        return max(abs(v[e.vertices[0]] - v[e.vertices[1]]) for e in mesh.edges) / mean
+
+    out["floor_sharpest"] = sharpest(fvals)
+    if ref and len(ref["objects"]["Floor"]["corners"]) == len(fvals):
+        out["floor_sharpest_cycles"] = sharpest(ref["objects"]["Floor"]["corners"])
+    if ref:
+        # each lightmap against Cycles' image of the same object on the same UVs, at the
+        # reference's covered texel centres
+        for name in scene_build.BAKED:
+            r = ref["objects"].get(name, {}).get("image")
+            if r is None or name not in b.images:
+                continue
+            ours = image_rgb(b.images[name])
+            size_ours = b.images[name].size[0]
+            size = r["size"]
+            got = [bilinear(ours, size_ours, (k % size + 0.5) / size, (k // size + 0.5) / size)
+                   for k in r["covered"]]
+            want = [lum(r["pixels"][k]) for k in r["covered"]]
+            m_got, m_want = sum(got) / len(got), sum(want) / len(want)
+            diffs = sorted(abs(g - w) / m_want for g, w in zip(got, want))
+            rec = out["objects"][name]
+            rec["lightmap_mean"] = m_got
+            rec["cycles_image_mean"] = [m_want, ref["objects"][name]["image_mean_seed1"]]
+            rec["lightmap_rel"] = m_got / m_want - 1
+            rec["lightmap_texel_median_rel"] = diffs[len(diffs) // 2]
+            rec["lightmap_texel_p90_rel"] = diffs[int(0.9 * len(diffs))]
         out["cycles_times"] = ref["times"]
         out["cycles_load"] = ref.get("load")
-        out["cycles_samples"] = ref["samples"]
+        out["cycles_samples"] = [ref["samples"], ref.get("image_samples")]
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
     print(json.dumps(out, indent=1))
+    sys.stdout.flush()
+    os._exit(0)          # the bpy module can crash in its own teardown after a bake
 
 
 if __name__ == "__main__":
