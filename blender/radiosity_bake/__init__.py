@@ -19,8 +19,8 @@ import os
 import threading
 
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty,
-                       PointerProperty, StringProperty)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
 from . import bake, solver
 
@@ -68,6 +68,19 @@ class RADIOSITY_AP_preferences(bpy.types.AddonPreferences):
             box.label(text=self.install_log)
 
 
+def _group_strength(self, context):
+    from .apply import set_group_strength
+    set_group_strength(self.name, self.strength)
+
+
+class RadiosityGroup(bpy.types.PropertyGroup):
+    name: StringProperty()
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=10.0,
+                            update=_group_strength,
+                            description="This light group's strength (1: as baked); "
+                                        "relights the baked colours, no new solve")
+
+
 class RadiositySceneProps(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", items=[
         ("DRAFT", "Draft", "About 1,500 patches: quick, for arranging the light"),
@@ -82,6 +95,12 @@ class RadiositySceneProps(bpy.types.PropertyGroup):
         name="Re-bake only what changed", default=True,
         description="Skip the solve when nothing it sees changed (geometry, materials, "
                     "lamps, options): only the attributes and lightmaps are written again")
+    light_groups: BoolProperty(
+        name="Light groups", default=False,
+        description="Bake every lamp and emissive material as a group of its own "
+                    "(attributes 'Radiosity <group>'), with strength sliders that "
+                    "relight without a new solve")
+    groups: CollectionProperty(type=RadiosityGroup)
     extra_options: StringProperty(name="Solver options", default="",
                                   description="More `radiosity render` options, as typed")
     work_folder: StringProperty(name="Work folder", subtype="DIR_PATH", default="",
@@ -238,6 +257,9 @@ class RADIOSITY_PT_panel(bpy.types.Panel):
         if context.object is not None and hasattr(context.object, "radiosity"):
             sub.prop(context.object.radiosity, "lightmap_size",
                      text=f"{context.object.name} size")
+        col.prop(props, "light_groups")
+        for g in props.groups:
+            col.prop(g, "strength", text=g.name)
         col.prop(props, "reuse_solution")
         col.prop(props, "show_baked")
         col.prop(props, "extra_options")
@@ -255,7 +277,7 @@ class RADIOSITY_PT_panel(bpy.types.Panel):
                 layout.label(text=props.status)
 
 
-classes = (RADIOSITY_AP_preferences, RadiositySceneProps, RadiosityObjectProps,
+classes = (RADIOSITY_AP_preferences, RadiosityGroup, RadiositySceneProps, RadiosityObjectProps,
            RADIOSITY_OT_bake, RADIOSITY_OT_cancel, RADIOSITY_OT_install, RADIOSITY_PT_panel)
 
 

@@ -48,15 +48,16 @@ class SolvedSurface:
     """The solved triangles of some parts, in Blender's world coordinates, with the
     light at their vertices, and a BVH over them."""
 
-    def __init__(self, nodes_and_records):
+    def __init__(self, nodes_and_records, values_of=None, width=3):
         verts, tris, values = [], [], []
+        values_of = values_of or _light_values
         for node, rec in nodes_and_records:
             base = len(verts)
             pos = node["POSITION"]
             for i in range(0, len(pos), 3):
                 verts.append(Vector(yup_to_blender(pos[i], pos[i + 1], pos[i + 2])))
-            light = _light_values(node, rec)
-            values += [tuple(light[i:i + 3]) for i in range(0, len(light), 3)]
+            light = values_of(node, rec)
+            values += [tuple(light[i:i + width]) for i in range(0, len(light), width)]
             idx = node["indices"]
             tris += [(base + idx[i], base + idx[i + 1], base + idx[i + 2])
                      for i in range(0, len(idx), 3)]
@@ -73,7 +74,8 @@ class SolvedSurface:
         w = mathutils.geometry.barycentric_transform(
             loc, va, vb, vc, Vector((1, 0, 0)), Vector((0, 1, 0)), Vector((0, 0, 1)))
         la, lb, lc = self.values[a], self.values[b], self.values[c]
-        return tuple(max(0.0, w[0] * la[k] + w[1] * lb[k] + w[2] * lc[k]) for k in range(3))
+        return tuple(max(0.0, w[0] * la[k] + w[1] * lb[k] + w[2] * lc[k])
+                     for k in range(len(la)))
 
 
 def group_by_object(nodes: dict, record: dict):
@@ -91,17 +93,26 @@ def group_by_object(nodes: dict, record: dict):
     return out
 
 
-def corner_samples(obj, surface: SolvedSurface, flip=False):
-    """The light at each face corner of ``obj``'s original mesh (flat RGBA list)."""
+def corner_points(obj):
+    """Where each face corner of ``obj``'s original mesh samples the solution: the
+    corner (world coordinates) moved :data:`INSET` of the way to its face's centre."""
     mesh, matrix = obj.data, obj.matrix_world
-    out = [0.0] * (4 * len(mesh.loops))
     co = [matrix @ v.co for v in mesh.vertices]
+    out = [None] * len(mesh.loops)
     for poly in mesh.polygons:
         centre = matrix @ poly.center
         for li in poly.loop_indices:
             p = co[mesh.loops[li].vertex_index]
-            r, g, b = surface.sample(p + (centre - p) * INSET)
-            out[4 * li:4 * li + 4] = (r, g, b, 1.0)
+            out[li] = p + (centre - p) * INSET
+    return out
+
+
+def corner_samples(obj, surface: SolvedSurface):
+    """The light at each face corner of ``obj``'s original mesh (flat RGBA list)."""
+    out = []
+    for p in corner_points(obj):
+        r, g, b = surface.sample(p)
+        out += (r, g, b, 1.0)
     return out
 
 
@@ -138,6 +149,58 @@ def apply_attributes(nodes: dict, record: dict, scene=None) -> dict:
             write_attribute(obj.data, BACK_ATTRIBUTE, corner_samples(obj, SolvedSurface(back)))
         surfaces[name] = surf
     return surfaces
+
+
+def group_attribute(name: str) -> str:
+    return f"{ATTRIBUTE} {name}"
+
+
+def apply_groups(nodes: dict, extras: dict, record: dict) -> list:
+    """Light groups from ``radiosity relight --export``: one corner attribute per group
+    (``Radiosity <group>``), the group's share of the light at each corner.
+
+    The export holds each group's radiance ``_RADIANCE_k`` at unit strength and their
+    sum ``_RADIANCE``; the light (``H / pi``) of group k is the corner's light times
+    ``(L_k - own emission) / (L - emission)``, the emission counted in the group its
+    material belongs to. Returns the groups' names, in order."""
+    groups = extras.get("radiosity", {}).get("light_groups", [])
+    if not groups:
+        return []
+    members = [set(g.get("members", [])) for g in groups]
+    keys = [g["attribute"] for g in groups]
+    width = 3 * len(groups)
+
+    def values_of(node, rec):
+        em = rec["emission"]
+        mat = rec.get("material_name")
+        rad = node["_RADIANCE"]
+        per = [node[k] for k in keys]
+        out = []
+        for i in range(0, len(rad), 3):
+            tot = [rad[i + c] - em[c] for c in range(3)]
+            for k, arr in enumerate(per):
+                own = em if mat in members[k] else (0.0, 0.0, 0.0)
+                out += [max(0.0, arr[i + c] - own[c]) / tot[c] if tot[c] > 1e-12 else 0.0
+                        for c in range(3)]
+        return out
+
+    for name, (front, _back) in group_by_object(nodes, record).items():
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != "MESH" or not front:
+            continue
+        # the light as written from the render's export (texture-aware), shared out
+        # by the groups' shares of the radiance at the same point
+        light = [tuple(d.color)[:3] for d in obj.data.color_attributes[ATTRIBUTE].data]
+        surf = SolvedSurface(front, values_of, width)
+        cols = [[] for _ in groups]
+        for li, p in enumerate(corner_points(obj)):
+            v, w = surf.sample(p), light[li]
+            for k in range(len(groups)):
+                share = v[3 * k:3 * k + 3]
+                cols[k] += (w[0] * share[0], w[1] * share[1], w[2] * share[2], 1.0)
+        for k, g in enumerate(groups):
+            write_attribute(obj.data, group_attribute(g["name"]), cols[k])
+    return [g["name"] for g in groups]
 
 
 # --- lightmaps -------------------------------------------------------------------
@@ -265,35 +328,74 @@ def bake_lightmap(obj, surface: SolvedSurface, uv_name: str, size: int, margin: 
 # --- materials ---------------------------------------------------------------------
 
 def light_group_tree(groups=()):
-    """The shared node group that gives a material its baked light: the attribute
-    (or the lightmap, when one is wired to its input) of every light group times its
-    strength, summed. One group for all materials, so one slider moves them all."""
+    """The shared node group that gives a material its baked light: the lightmap where
+    one is wired to its input, else the corner attribute (its back-side attribute on
+    back faces); with light groups, the groups' attributes times their strengths (the
+    Value nodes ``strength <group>``, which the panel's sliders set), summed. One group
+    for all materials, so one slider moves them all. Rebuilt by every bake."""
     tree = bpy.data.node_groups.get(NODE_GROUP)
-    if tree is not None:
-        return tree
-    tree = bpy.data.node_groups.new(NODE_GROUP, "ShaderNodeTree")
-    tree.interface.new_socket("Lightmap", in_out="INPUT", socket_type="NodeSocketColor")
-    tree.interface.new_socket("Use Lightmap", in_out="INPUT", socket_type="NodeSocketFloat")
-    tree.interface.new_socket("Light", in_out="OUTPUT", socket_type="NodeSocketColor")
-    n = tree.nodes
+    if tree is None:
+        tree = bpy.data.node_groups.new(NODE_GROUP, "ShaderNodeTree")
+        tree.interface.new_socket("Lightmap", in_out="INPUT", socket_type="NodeSocketColor")
+        tree.interface.new_socket("Use Lightmap", in_out="INPUT", socket_type="NodeSocketFloat")
+        tree.interface.new_socket("Light", in_out="OUTPUT", socket_type="NodeSocketColor")
+    old = {n.name: n.outputs[0].default_value for n in tree.nodes
+           if n.name.startswith("strength ")}
+    tree.nodes.clear()
+    n, link = tree.nodes, tree.links.new
     gin, gout = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
-    attr = n.new("ShaderNodeAttribute")
-    attr.attribute_name = ATTRIBUTE
+    gout.location = (900, 0)
+    front = None
+    for k, name in enumerate(groups):
+        attr = n.new("ShaderNodeAttribute")
+        attr.attribute_name = group_attribute(name)
+        attr.location = (-400, -200 * k)
+        val = n.new("ShaderNodeValue")
+        val.name = val.label = f"strength {name}"
+        val.outputs[0].default_value = old.get(val.name, 1.0)
+        val.location = (-400, -200 * k - 100)
+        scale = n.new("ShaderNodeVectorMath")
+        scale.operation = "SCALE"
+        scale.location = (-200, -200 * k)
+        link(attr.outputs["Color"], scale.inputs[0])
+        link(val.outputs[0], scale.inputs["Scale"])
+        if front is None:
+            front = scale.outputs["Vector"]
+        else:
+            add = n.new("ShaderNodeVectorMath")
+            add.operation = "ADD"
+            add.location = (0, -200 * k)
+            link(front, add.inputs[0])
+            link(scale.outputs["Vector"], add.inputs[1])
+            front = add.outputs["Vector"]
+    if front is None:
+        attr = n.new("ShaderNodeAttribute")
+        attr.attribute_name = ATTRIBUTE
+        front = attr.outputs["Color"]
     back = n.new("ShaderNodeAttribute")
     back.attribute_name = BACK_ATTRIBUTE
     geo = n.new("ShaderNodeNewGeometry")
     side = n.new("ShaderNodeMix")
     side.data_type = "RGBA"
-    tree.links.new(geo.outputs["Backfacing"], side.inputs["Factor"])
-    tree.links.new(attr.outputs["Color"], side.inputs["A"])
-    tree.links.new(back.outputs["Color"], side.inputs["B"])
+    side.location = (300, 0)
+    link(geo.outputs["Backfacing"], side.inputs["Factor"])
+    link(front, side.inputs["A"])
+    link(back.outputs["Color"], side.inputs["B"])
     pick = n.new("ShaderNodeMix")
     pick.data_type = "RGBA"
-    tree.links.new(gin.outputs["Use Lightmap"], pick.inputs["Factor"])
-    tree.links.new(side.outputs["Result"], pick.inputs["A"])
-    tree.links.new(gin.outputs["Lightmap"], pick.inputs["B"])
-    tree.links.new(pick.outputs["Result"], gout.inputs["Light"])
+    pick.location = (600, 0)
+    link(gin.outputs["Use Lightmap"], pick.inputs["Factor"])
+    link(side.outputs["Result"], pick.inputs["A"])
+    link(gin.outputs["Lightmap"], pick.inputs["B"])
+    link(pick.outputs["Result"], gout.inputs["Light"])
     return tree
+
+
+def set_group_strength(name: str, strength: float):
+    tree = bpy.data.node_groups.get(NODE_GROUP)
+    node = tree.nodes.get(f"strength {name}") if tree else None
+    if node is not None:
+        node.outputs[0].default_value = strength
 
 
 def wire_material(mat, lightmap=None, uv_name=None):
@@ -322,7 +424,7 @@ def wire_material(mat, lightmap=None, uv_name=None):
         nt.links.new(mix.outputs["Shader"], shader_in)
         group = nt.nodes.new("ShaderNodeGroup")
         group.name = "Radiosity Light"
-        group.node_tree = light_group_tree()
+        group.node_tree = bpy.data.node_groups.get(NODE_GROUP) or light_group_tree()
         mult = nt.nodes.new("ShaderNodeMix")
         mult.name = "Radiosity Multiply"
         mult.data_type, mult.blend_type = "RGBA", "MULTIPLY"

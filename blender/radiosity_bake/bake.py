@@ -58,7 +58,9 @@ class Bake:
         if self.state == "export":
             return 0.0
         if self.state == "solve":
-            return 0.05 + 0.85 * (self.job.progress.fraction if self.job else 0.0)
+            return 0.05 + 0.8 * (self.job.progress.fraction if self.job else 0.0)
+        if self.state == "groups":
+            return 0.85
         if self.state == "apply":
             return 0.9
         return 1.0
@@ -72,7 +74,7 @@ class Bake:
         try:
             if self.state == "export":
                 self._export()
-            elif self.state == "solve":
+            elif self.state in ("solve", "groups"):
                 if self.job is None or self.job.poll():
                     self._solved()
                 else:
@@ -102,14 +104,19 @@ class Bake:
         sky = self.record["sky"]
         method = "hemicube" if sky is not None and self.record["n_triangles"] > 10000 else None
         extra = [a for a in self.props.extra_options.split() if a]
+        self.groups_path = os.path.join(self.folder, "groups.glb")
+        self.basis_path = os.path.join(self.folder, "basis.npz") if self.props.light_groups \
+            else None
         self.argv = solver.render_command(
             self.exe, self.scene_path, self.out_path, os.path.join(self.folder, "preview.png"),
-            quality=self.props.quality, sky=sky, method=method, extra=extra)
+            quality=self.props.quality, sky=sky, method=method, extra=extra,
+            save_result=self.basis_path)
         self.timings["export"] = time.monotonic() - t
         digest = _digest(self.scene_path, self.argv)
         stamp = os.path.join(self.folder, "lit.digest")
         if (self.props.reuse_solution and os.path.isfile(self.out_path)
-                and os.path.isfile(stamp) and open(stamp).read() == digest):
+                and os.path.isfile(stamp) and open(stamp).read() == digest
+                and (self.basis_path is None or os.path.isfile(self.groups_path))):
             self.reused = True               # nothing the solve sees has changed
             self.state = "apply"
             self.message = "the scene is unchanged: re-applying the last solution"
@@ -123,13 +130,22 @@ class Bake:
         self.message = "solving"
 
     def _solved(self):
-        self.timings["solve"] = time.monotonic() - self._t_solve
+        self.timings[self.state] = time.monotonic() - self._t_solve
         if self.job.cancelled:
             self.state = "cancelled"
             return
         if self.job.returncode != 0:
             self.error = f"radiosity: {self.job.error_text()}"
             self.state = "failed"
+            return
+        if self.basis_path is not None and self.state == "solve":
+            # each light group's radiance from the saved basis: no second solve
+            self._t_solve = time.monotonic()
+            self.job = solver.Job(solver.relight_command(
+                self.exe, self.basis_path, self.groups_path,
+                os.path.join(self.folder, "groups.png")), cwd=self.folder)
+            self.state = "groups"
+            self.message = "light groups"
             return
         with open(self.stamp, "w") as f:
             f.write(self.digest)
@@ -141,6 +157,19 @@ class Bake:
         nodes, _extras = glb.read_glb(self.out_path)
         surfaces = apply.apply_attributes(nodes, self.record)
         self.baked_objects = sorted(surfaces)
+        names = []
+        if self.basis_path is not None:
+            g_nodes, g_extras = glb.read_glb(self.groups_path)
+            names = apply.apply_groups(g_nodes, g_extras, self.record)
+        apply.light_group_tree(names)
+        groups = self.props.groups
+        strengths = {g.name: g.strength for g in groups}
+        groups.clear()
+        for name in names:
+            g = groups.add()
+            g.name = name
+            g.strength = strengths.get(name, 1.0)
+        self.group_names = names
         images = {}
         if self.props.lightmaps:
             for name, surf in surfaces.items():
@@ -171,6 +200,6 @@ def bake_now(context, executable: str, interval: float = 0.1) -> Bake:
     """Run a whole bake and wait (for scripts and tests; the operator polls instead)."""
     b = Bake(context, executable)
     while not b.step():
-        if b.state == "solve":
+        if b.state in ("solve", "groups"):
             time.sleep(interval)
     return b

@@ -193,3 +193,9 @@ def render_command(exe: str, scene: str, export: str, preview: str, *, quality="
     if lightmap:
         argv += ["--lightmap"]
     return argv + list(extra)
+
+
+def relight_command(exe: str, basis: str, export: str, preview: str) -> list:
+    """``radiosity relight``: every light group's radiance as its own attribute, from a
+    basis saved by ``render --save-result`` (no new solve)."""
+    return [exe, "relight", basis, "-o", preview, "--export", export]

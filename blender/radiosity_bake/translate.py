@@ -292,6 +292,7 @@ def export_scene(context, folder: str, path: str):
                 materials_info.append((mat, None))
                 parts.append(part)
                 record.append({"node": part["name"], "object": None, "lamp": obj.name,
+                               "material_name": mat["name"],
                                "slot": 0, "double_sided": False, "rho": (0, 0, 0),
                                "emission": mat["emission"], "textured": False})
             else:
@@ -319,6 +320,7 @@ def export_scene(context, folder: str, path: str):
         for part in new:
             info, tex = materials_info[part["material"]]
             record.append({"node": part["name"], "object": original,
+                           "material_name": info["name"],
                            "instance_of": obj.original.name, "slot": part["slot"],
                            "double_sided": bool(info.get("double_sided")),
                            "rho": solver_reflectance(info, tex is not None),

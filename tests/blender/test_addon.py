@@ -115,3 +115,20 @@ def test_extension_zip_installs_and_enables_in_a_fresh_blender(tmp_path):
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     got = json.loads(out.read_text())
     assert got.get("enabled") and got.get("operator") and got.get("scene_props"), got
+
+
+def test_light_groups_add_up_to_the_whole_and_sliders_relight(tmp_path):
+    exe = Path(sys.executable).with_name("radiosity")
+    out = tmp_path / "groups.json"
+    r = run_script(HERE / "run_groups.py", "--radiosity", exe, "--out", out,
+                   "--work", tmp_path / "work")
+    assert out.is_file(), r.stdout[-3000:] + r.stderr[-3000:]
+    got = json.loads(out.read_text())
+    assert got["groups"] == ["Sun", "Lamp"], got.get("error")
+    for name, rec in got["objects"].items():
+        assert rec["sum_vs_whole"] < 0.01, name       # the groups' attributes sum to it
+        assert all(m >= 0 for m in rec["group_means"])
+    # the sun through the window lights the floor; the lamp lights the ceiling
+    assert got["objects"]["Floor"]["group_means"][0] > 0
+    assert got["objects"]["Ceiling"]["group_means"][1] > got["objects"]["Ceiling"]["group_means"][0]
+    assert got["slider_sets_node"] == pytest.approx(0.25)   # a slider moves the shader
