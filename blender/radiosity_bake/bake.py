@@ -110,7 +110,8 @@ class Bake:
         self.argv = solver.render_command(
             self.exe, self.scene_path, self.out_path, os.path.join(self.folder, "preview.png"),
             quality=self.props.quality, sky=sky, method=method, extra=extra,
-            save_result=self.basis_path)
+            save_result=self.basis_path,
+            json_progress=solver.supports_json_progress(self.exe))
         self.timings["export"] = time.monotonic() - t
         digest = _digest(self.scene_path, self.argv)
         stamp = os.path.join(self.folder, "lit.digest")

@@ -21,12 +21,13 @@ from dataclasses import dataclass, field
 # Quality presets, in the solver's own options. Draft is for looking at the light while
 # arranging a scene; final is what a bake that ships is made with.
 PRESETS = {
-    "DRAFT": ["--patches", "1500", "--max-iterations", "200"],
+    "DRAFT": ["--patches", "1500"],
     "FINAL": ["--patches", "8000"],
 }
 
 # How far each of the solver's stages takes the whole run (for one progress bar).
-_STAGE_SPAN = {"form factors": (0.05, 0.75), "solve": (0.75, 0.95), "refine": (0.75, 0.95)}
+_STAGE_SPAN = {"form factors": (0.05, 0.75), "solve": (0.75, 0.95), "refine": (0.75, 0.95),
+               "links": (0.05, 0.75)}
 
 _LINE = re.compile(r"^(?P<stage>[a-z][a-z _-]*): (?P<rest>.*)$")
 _COUNT = re.compile(r"(?P<done>\d+)/(?P<total>\d+) \((?P<pct>\d+)%\)")
@@ -175,12 +176,30 @@ def venv_commands(folder: str, package: str = "radiosity", python: str | None = 
             os.path.join(folder, bindir, "radiosity"))
 
 
+_JSON_SUPPORT: dict = {}
+
+
+def supports_json_progress(exe: str) -> bool:
+    """Whether this ``radiosity`` has ``render --progress-format json`` (asked once per
+    executable; an older one gets the plain lines, which parse too)."""
+    if exe not in _JSON_SUPPORT:
+        try:
+            r = subprocess.run([exe, "render", "--help"], capture_output=True, text=True,
+                               timeout=120, env={**os.environ, "COLUMNS": "200"})
+            _JSON_SUPPORT[exe] = "--progress-format" in (r.stdout + r.stderr)
+        except (OSError, subprocess.SubprocessError):
+            _JSON_SUPPORT[exe] = False
+    return _JSON_SUPPORT[exe]
+
+
 def render_command(exe: str, scene: str, export: str, preview: str, *, quality="DRAFT",
                    extra=(), sky=None, save_result=None, light_groups=(),
-                   lightmap=False, method=None) -> list:
+                   lightmap=False, method=None, json_progress=False) -> list:
     """The ``radiosity render`` command line for a bake."""
     argv = [exe, "render", scene, "-o", preview, "--export", export,
             "--width", "64", "--height", "64", "--spp", "1", "--no-specular"]
+    if json_progress:
+        argv += ["--progress-format", "json"]
     argv += PRESETS[quality]
     if method:
         argv += ["--method", method]

@@ -66,6 +66,8 @@ SolverChoice = _choice("SolverChoice", SolverName, SolverAlias)
 InterpolationChoice = _choice("InterpolationChoice", Interpolation)
 TonemapChoice = _choice("TonemapChoice", Tonemap)
 AdaptiveChoice = _choice("AdaptiveChoice", Adaptive)
+# how progress is reported (the command line's own business, no stage's option)
+ProgressFormat = Enum("ProgressFormat", {"text": "text", "json": "json"}, type=str)
 
 
 def _value(choice):
@@ -321,7 +323,7 @@ class _LogProgress:
             return
         st["last"] = now
         elapsed = now - st["t0"]
-        parts, left = [], None
+        parts, left, frac = [], None, None
         if st["total"]:
             frac = min(st["done"] / st["total"], 1.0)
             parts.append(f"{st['done']}/{st['total']} ({frac:.0%})")
@@ -338,14 +340,41 @@ class _LogProgress:
             rate = (m1 - m0) / (t1 - t0) if t1 > t0 else 0.0
             if rate < 0 and tol > 0:
                 left = max(0.0, (math.log(tol) - m1) / rate)
+                if frac is None and m0 > math.log(tol):
+                    frac = min(max((m0 - m1) / (m0 - math.log(tol)), 0.0), 1.0)
         line = f"{stage.replace('_', ' ')}: {', '.join(parts + [f'{elapsed:.0f} s'])}"
         if left is not None:
             line += f", about {left:.0f} s left"
+        self._emit(stage, line, frac, left, elapsed)
+
+    def _emit(self, stage, line, fraction, left, elapsed) -> None:
         typer.echo(line, err=True)
 
 
-def _progress_for(quiet: bool, method: str = "gauss-seidel"):
-    """Bars on a terminal, log lines elsewhere, nothing with ``--quiet``."""
+class _JsonProgress(_LogProgress):
+    """``--progress-format json``: the same reports as one JSON object a line, twice a
+    second, for programs that show the progress (the Blender add-on):
+    ``{"stage", "fraction" (0..1 or null), "seconds_left" (or null), "elapsed",
+    "text"}``; what the run will cost comes as ``{"plan": text}``."""
+
+    def __init__(self, method: str = "gauss-seidel", period: float = 0.5, clock=None):
+        super().__init__(method, period, clock)
+
+    def plan(self, text: str) -> None:
+        import json
+        typer.echo(json.dumps({"plan": text}), err=True)
+
+    def _emit(self, stage, line, fraction, left, elapsed) -> None:
+        import json
+        typer.echo(json.dumps({"stage": stage, "fraction": fraction, "seconds_left": left,
+                               "elapsed": round(elapsed, 3), "text": line}), err=True)
+
+
+def _progress_for(quiet: bool, method: str = "gauss-seidel", fmt: str = "text"):
+    """Bars on a terminal, log lines elsewhere, nothing with ``--quiet``; JSON lines
+    with ``fmt="json"`` (terminal or not)."""
+    if fmt == "json" and not quiet:
+        return _JsonProgress(method)
     if sys.stderr.isatty():
         return _Progress(not quiet)
     if quiet:
@@ -514,6 +543,7 @@ def render(
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    progress_format: ProgressFormat = typer.Option("text", "--progress-format", help="Progress as text (bars on a terminal, lines elsewhere) or json: one JSON object a line on stderr, twice a second (stage, fraction, seconds_left)."),
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
@@ -568,7 +598,7 @@ def render(
         settings = settings.replace(camera=camera)
         method = "hierarchical" if settings.form_factors.method == "hierarchical" \
             else settings.solve.solver
-        with _progress_for(quiet, method) as progress:
+        with _progress_for(quiet, method, _value(progress_format)) as progress:
             if save_result is None:
                 result = solve_scene(sc, settings, progress)
                 image = render_result(result, settings)

@@ -100,7 +100,7 @@ def bake_images(objects, samples, seed, sizes, uv_name="Lightmap"):
         rgb = image_rgb(img)
         cov = covered_texels(obj, uv_name, size)
         out[obj.name] = {"size": size, "covered": cov,
-                         "pixels": [[round(c, 5) for c in p] for p in rgb],
+                         "pixels": [[round(c, 4) for c in p] for p in rgb],
                          "mean": sum(lum(rgb[k]) for k in cov) / len(cov)}
     return out, took
 
@@ -147,6 +147,14 @@ def main(argv=None):
         for name, rec in images.items():
             if seed == 0:
                 out["objects"][name]["image"] = rec
+            else:
+                # Cycles' own noise per texel: the two seeds' difference over sqrt(2)
+                p0, cov = out["objects"][name]["image"]["pixels"], rec["covered"]
+                d = sorted(abs(lum(rec["pixels"][k]) - lum(p0[k])) / 2 ** 0.5 / rec["mean"]
+                           for k in cov)
+                out["objects"][name]["image_noise_median_rel"] = d[len(d) // 2]
+                out["objects"][name]["image_noise_rms_rel"] = \
+                    (sum(x * x for x in d) / len(d)) ** 0.5
             out["objects"][name][f"image_mean_seed{seed}"] = rec["mean"]
         print(f"seed {seed}: images baked in {took:.1f} s", flush=True)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

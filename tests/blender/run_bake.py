@@ -73,7 +73,8 @@ def seams(obj, img, uv_name):
     faces, two places in the image), the lightmap read from each side at points along
     the edge (bilinear, as a renderer reads it): the largest difference, in 8-bit sRGB
     levels, with the object's brightest texel shown white, and the number of such
-    edges."""
+    edges. Creases (faces more than 30 degrees apart) are left out: the light on two
+    faces at an angle differs at their common edge, seam or not."""
     dg = bpy.context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(dg)
     mesh = ev.to_mesh()
@@ -88,13 +89,15 @@ def seams(obj, img, uv_name):
             lj = ids[(k + 1) % len(ids)]
             a, b = mesh.loops[li].vertex_index, mesh.loops[lj].vertex_index
             edge_loops.setdefault(frozenset((a, b)), []).append(
-                {a: tuple(uv[li].uv), b: tuple(uv[lj].uv)})
+                ({a: tuple(uv[li].uv), b: tuple(uv[lj].uv)}, poly.normal.copy()))
     worst, n = 0.0, 0
     for key, sides in edge_loops.items():
         if len(sides) != 2 or len(key) != 2:
             continue
         a, b = tuple(key)
-        s0, s1 = sides
+        (s0, n0), (s1, n1) = sides
+        if n0.dot(n1) < math.cos(math.radians(30)):
+            continue         # a crease: the light differs across it, seam or not
         if all(math.dist(s0[v], s1[v]) < 1e-6 for v in (a, b)):
             continue                                 # not a seam
         n += 1

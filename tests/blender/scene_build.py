@@ -46,11 +46,14 @@ def checker(name="floor checker", n=64, squares=8):
     return img
 
 
-def grid(name, size_u, size_v, nu, nv, matrix, mat, hole=None):
+def grid(name, size_u, size_v, nu, nv, matrix, mat, hole=None, split_lightmap=False):
     """A grid of nu x nv quads on the unit square mapped by ``matrix``; ``hole`` (u0,
-    u1, v0, v1 in the square's units) removes the faces inside it. UVs: the square."""
+    u1, v0, v1 in the square's units) removes the faces inside it. UVs: the square.
+    ``split_lightmap``: also a user's lightmap UV map, ``Lightmap``, cut down the
+    middle into two islands (a seam across the sun patch, for the seam test)."""
     bm = bmesh.new()
     uv_layer = bm.loops.layers.uv.new("UVMap")
+    lm_layer = bm.loops.layers.uv.new("Lightmap") if split_lightmap else None
     verts = [[bm.verts.new((size_u * (i / nu - 0.5), size_v * (j / nv - 0.5), 0.0))
               for i in range(nu + 1)] for j in range(nv + 1)]
     for j in range(nv):
@@ -59,9 +62,15 @@ def grid(name, size_u, size_v, nu, nv, matrix, mat, hole=None):
             if hole and hole[0] < cu < hole[1] and hole[2] < cv < hole[3]:
                 continue
             f = bm.faces.new((verts[j][i], verts[j][i + 1], verts[j + 1][i + 1], verts[j + 1][i]))
+            left = cu < 0.5
             for loop in f.loops:
                 x, y, _ = loop.vert.co
                 loop[uv_layer].uv = (x / size_u + 0.5, y / size_v + 0.5)
+                if lm_layer is not None:
+                    u, v = x / size_u + 0.5, y / size_v + 0.5
+                    # left half to u in [0.02, 0.48], right half to [0.52, 0.98]
+                    u = 0.02 + 0.92 * u if left else 0.52 + 0.92 * (u - 0.5)
+                    loop[lm_layer].uv = (u, 0.02 + 0.96 * v)
     bmesh.ops.delete(bm, geom=[v for v in bm.verts if not v.link_faces], context="VERTS")
     mesh = bpy.data.meshes.new(name)
     bm.to_mesh(mesh)
@@ -92,7 +101,7 @@ def build(scene=None):
     rot = lambda rx=0.0, rz=0.0: Euler((math.radians(rx), 0.0, math.radians(rz))).to_matrix().to_4x4()
     move = Matrix.Translation
     # floor faces +z, ceiling -z, walls inwards
-    grid("Floor", w, d, 32, 32, move((0, 0, 0)), floor_mat)
+    grid("Floor", w, d, 32, 32, move((0, 0, 0)), floor_mat, split_lightmap=True)
     grid("Ceiling", w, d, 16, 16, move((0, 0, h)) @ rot(180), ceiling)
     wx0, wx1, wz0, wz1 = WINDOW
     hole = ((wx0 + w / 2) / w, (wx1 + w / 2) / w, wz0 / h, wz1 / h)

@@ -74,6 +74,7 @@ def test_written_scene_reads_in_the_solver_by_part_name_with_units_kept(tmp_path
     np.testing.assert_allclose(sun.direction, (0, -1, 0), atol=1e-12)   # down its -Z
 
 
+@pytest.mark.slow
 def test_solver_export_is_found_again_by_part_name_front_and_back(tmp_path):
     import radiosity
 
@@ -150,17 +151,19 @@ def test_render_command_maps_presets_and_sky():
     assert argv[argv.index("--method") + 1] == "hemicube"
 
 
+@pytest.mark.slow
 @pytest.mark.cli
 def test_render_command_line_is_accepted_by_the_cli(tmp_path):
     """Every option the add-on passes exists: the command runs to the end."""
     path = _scene(tmp_path)
     exe = Path(sys.executable).with_name("radiosity")
     argv = solver.render_command(str(exe), str(path), str(tmp_path / "o.glb"),
-                                 str(tmp_path / "p.png"), quality="DRAFT")
+                                 str(tmp_path / "p.png"), quality="DRAFT", json_progress=True)
     argv[argv.index("--patches") + 1] = "40"
     r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "o.glb").is_file()
+
 
 
 def test_extension_zip_has_the_manifest_on_top_and_bl_info(tmp_path):
@@ -180,3 +183,11 @@ def test_extension_zip_has_the_manifest_on_top_and_bl_info(tmp_path):
     banned = re.compile(r"^\s*(import|from)\s+(radiosity|numpy|numba|embreex|llvmlite)\b", re.M)
     for name, text in texts.items():
         assert not banned.search(text), name
+
+
+@pytest.mark.slow
+@pytest.mark.cli
+def test_the_cli_is_seen_to_support_json_progress():
+    exe = str(Path(sys.executable).with_name("radiosity"))
+    assert solver.supports_json_progress(exe)
+    assert not solver.supports_json_progress(sys.executable + "-missing")
