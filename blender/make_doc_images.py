@@ -6,7 +6,6 @@ add-on's bake, its materials showing the baked light (noise-free at the same sam
         [--samples 16] [--out docs/images]
 """
 import argparse
-import math
 import os
 import sys
 import time

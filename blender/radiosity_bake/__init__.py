@@ -88,7 +88,7 @@ class RadiositySceneProps(bpy.types.PropertyGroup):
     lightmaps: BoolProperty(name="Lightmaps", default=False,
                             description="Also bake a lightmap image per object")
     lightmap_uv: StringProperty(name="Lightmap UV", default="Lightmap",
-                                description="UV map the lightmaps use (made by Lightmap Pack "
+                                description="UV map the lightmaps use (made by Smart UV Project "
                                             "where an object has none of that name)")
     lightmap_size: IntProperty(name="Lightmap size", default=512, min=16, max=8192)
     reuse_solution: BoolProperty(

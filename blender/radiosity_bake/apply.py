@@ -435,7 +435,7 @@ def wire_material(mat, lightmap=None, uv_name=None):
         add.name = "Radiosity Add"
         own = nt.nodes.new("ShaderNodeEmission")
         own.name = "Radiosity Own Emission"
-        from .translate import _linked_image, read_material
+        from .translate import read_material
         info, tex = read_material(mat)
         if tex is not None:
             nt.links.new(tex.outputs["Color"], mult.inputs["A"])

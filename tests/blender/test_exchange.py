@@ -4,8 +4,6 @@ meant (names, units, materials, lamps), the solver's export is read back by name
 the progress lines parse, a job can be cancelled, and the extension zip is laid out
 as Blender installs it. The add-on in real Blender: test_addon.py (slow)."""
 import importlib.util
-import json
-import math
 import re
 import subprocess
 import sys
