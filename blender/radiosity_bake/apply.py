@@ -78,9 +78,17 @@ class SolvedSurface:
                      for k in range(len(la)))
 
 
+def instance_matrix(front):
+    """The instance matrix the parts of an object baked through its one instance
+    carry, else None (a real object: its own matrix)."""
+    m = front[0][1].get("matrix") if front else None
+    return mathutils.Matrix(m) if m else None
+
+
 def group_by_object(nodes: dict, record: dict):
     """{object name: (front [(node, rec)], back [(node, rec)])} for the parts of real
-    objects (instances and lamps light the scene but have no mesh of their own)."""
+    objects and of objects shown as exactly one instance (lamps, and objects instanced
+    more than once, light the scene but are not baked)."""
     out = {}
     for rec in record["parts"]:
         if rec.get("object") is None:
@@ -93,10 +101,12 @@ def group_by_object(nodes: dict, record: dict):
     return out
 
 
-def corner_points(obj):
+def corner_points(obj, matrix=None):
     """Where each face corner of ``obj``'s original mesh samples the solution: the
-    corner (world coordinates) moved :data:`INSET` of the way to its face's centre."""
-    mesh, matrix = obj.data, obj.matrix_world
+    corner (world coordinates, under ``matrix``: the object's, or its instance's)
+    moved :data:`INSET` of the way to its face's centre."""
+    mesh = obj.data
+    matrix = obj.matrix_world if matrix is None else matrix
     co = [matrix @ v.co for v in mesh.vertices]
     out = [None] * len(mesh.loops)
     for poly in mesh.polygons:
@@ -107,10 +117,10 @@ def corner_points(obj):
     return out
 
 
-def corner_samples(obj, surface: SolvedSurface):
+def corner_samples(obj, surface: SolvedSurface, matrix=None):
     """The light at each face corner of ``obj``'s original mesh (flat RGBA list)."""
     out = []
-    for p in corner_points(obj):
+    for p in corner_points(obj, matrix):
         r, g, b = surface.sample(p)
         out += (r, g, b, 1.0)
     return out
@@ -144,9 +154,11 @@ def apply_attributes(nodes: dict, record: dict, scene=None) -> dict:
             continue
         make_single_user(obj)
         surf = SolvedSurface(front)
-        write_attribute(obj.data, ATTRIBUTE, corner_samples(obj, surf))
+        m = instance_matrix(front)
+        write_attribute(obj.data, ATTRIBUTE, corner_samples(obj, surf, m))
         if back:
-            write_attribute(obj.data, BACK_ATTRIBUTE, corner_samples(obj, SolvedSurface(back)))
+            write_attribute(obj.data, BACK_ATTRIBUTE,
+                            corner_samples(obj, SolvedSurface(back), m))
         surfaces[name] = surf
     return surfaces
 
@@ -193,7 +205,7 @@ def apply_groups(nodes: dict, extras: dict, record: dict) -> list:
         light = [tuple(d.color)[:3] for d in obj.data.color_attributes[ATTRIBUTE].data]
         surf = SolvedSurface(front, values_of, width)
         cols = [[] for _ in groups]
-        for li, p in enumerate(corner_points(obj)):
+        for li, p in enumerate(corner_points(obj, instance_matrix(front))):
             v, w = surf.sample(p), light[li]
             for k in range(len(groups)):
                 share = v[3 * k:3 * k + 3]
@@ -266,8 +278,9 @@ def _source_object(surface: SolvedSurface, name: str):
 def bake_lightmap(obj, surface: SolvedSurface, uv_name: str, size: int, margin: int = 16):
     """Bake the light of ``obj``'s solved surface into a float image on its UV map
     ``uv_name`` by Cycles (emission only, selected to active: one sample a texel, no
-    noise), with ``margin`` texels of extension beyond every island so that filtering
-    at a border reads the island's own light. Returns the image (packed)."""
+    noise), with ``margin`` texels beyond every island filled from the faces across
+    its border in 3D (Cycles' Adjacent Faces margin), so that filtering at a border
+    reads the same light from both sides: no seam. Returns the image (packed)."""
     scene = bpy.context.scene
     ensure_lightmap_uv(obj, uv_name)
     img_name = f"{obj.name} lightmap"
@@ -309,7 +322,7 @@ def bake_lightmap(obj, surface: SolvedSurface, uv_name: str, size: int, margin: 
             bpy.context.view_layer.objects.active = obj
             bpy.ops.object.bake(type="EMIT", use_selected_to_active=True,
                                 cage_extrusion=1e-3 * diag, max_ray_distance=4e-3 * diag,
-                                margin=margin, margin_type="EXTEND", use_clear=True,
+                                margin=margin, margin_type="ADJACENT_FACES", use_clear=True,
                                 target="IMAGE_TEXTURES")
     finally:
         scene.render.engine, scene.cycles.samples, scene.cycles.use_denoising = saved[:3]

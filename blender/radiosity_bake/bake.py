@@ -175,6 +175,8 @@ class Bake:
         if self.props.lightmaps:
             for name, surf in surfaces.items():
                 obj = bpy.data.objects[name]
+                if name not in bpy.context.view_layer.objects:
+                    continue       # shown through an instance only: Cycles cannot bake it
                 # a lightmap is the object's own: a material other objects share is
                 # copied, so each shows its own (colour attributes need no copy)
                 for slot in obj.material_slots:

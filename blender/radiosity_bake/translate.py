@@ -236,6 +236,25 @@ def _area_part(obj, matrix, k, segments=16):
             "uvs": None, "slot": 0}, mat
 
 
+def _bake_single_instances(record):
+    """An object shown only as one instance (a collection instanced once, its
+    collection not in the scene itself) gets the light of that instance: its parts
+    name it, with the instance's matrix. Instanced more than once, its one mesh cannot
+    hold every instance's light: it is lit and lights, but is not baked."""
+    direct = {r["object"] for r in record if r.get("object")}
+    seen = {}
+    for r in record:
+        if r.get("instance") is not None:
+            seen.setdefault(r["instance_of"], set()).add(r["instance"])
+    for r in record:
+        name = r.get("instance_of")
+        if r.get("instance") is None or name in direct or len(seen.get(name, ())) != 1:
+            continue
+        obj = bpy.data.objects.get(name)
+        if obj is not None and obj.type == "MESH" and obj.data.users == 1:
+            r["object"] = name
+
+
 def world_sky(scene):
     """The world's uniform background radiance (RGB), or None (black, or not uniform)."""
     world = scene.world
@@ -280,6 +299,7 @@ def export_scene(context, folder: str, path: str):
         return mat_key[key]
 
     parts, record, lights = [], [], []
+    n_inst = 0
     for inst in depsgraph.object_instances:
         obj = inst.object
         matrix = inst.matrix_world.copy()
@@ -317,6 +337,7 @@ def export_scene(context, folder: str, path: str):
         new = _mesh_parts(mesh, matrix, mat_index_of, materials_info, len(parts))
         obj.to_mesh_clear()
         original = None if inst.is_instance else obj.original.name
+        n_inst += 1
         for part in new:
             info, tex = materials_info[part["material"]]
             record.append({"node": part["name"], "object": original,
@@ -325,8 +346,11 @@ def export_scene(context, folder: str, path: str):
                            "double_sided": bool(info.get("double_sided")),
                            "rho": solver_reflectance(info, tex is not None),
                            "emission": tuple(info.get("emission", (0, 0, 0))),
-                           "textured": tex is not None})
+                           "textured": tex is not None,
+                           "instance": n_inst if inst.is_instance else None,
+                           "matrix": [list(r) for r in matrix] if inst.is_instance else None})
         parts += new
+    _bake_single_instances(record)
     for m in materials:
         m.setdefault("metallic", 0.0)
         m.setdefault("roughness", 1.0)     # the solve is diffuse: no glossy split

@@ -117,6 +117,8 @@ def main(argv):
     ap.add_argument("--quality", default="DRAFT")
     ap.add_argument("--lightmap-size", type=int, default=256)
     ap.add_argument("--work", default=None)
+    ap.add_argument("--reuse", action="store_true", help="re-apply the last solution "
+                    "in --work if the scene and options are unchanged")
     args = ap.parse_args(argv)
 
     import radiosity_bake
@@ -128,7 +130,7 @@ def main(argv):
     props.quality = args.quality
     props.lightmaps = True
     props.lightmap_size = args.lightmap_size
-    props.reuse_solution = False
+    props.reuse_solution = args.reuse
     if args.work:
         props.work_folder = args.work
     load = os.getloadavg()[0]
@@ -161,6 +163,13 @@ def main(argv):
                 rec["corner_median_rel"] = diffs[len(diffs) // 2]
                 rec["corner_p90_rel"] = diffs[int(0.9 * len(diffs))]
         out["objects"][name] = rec
+    # the pillar, shown only through one collection instance, baked through it
+    pillar = bpy.data.objects["Pillar"]
+    attr = pillar.data.color_attributes.get(apply.ATTRIBUTE)
+    if attr is not None and "Pillar" in groups:
+        vals = [tuple(d.color)[:3] for d in attr.data]
+        out["instance"] = {"mean": area_mean(pillar, vals), "solver_mean": solver_mean(
+            apply.SolvedSurface(groups["Pillar"][0]))}
     out["seams"] = {}
     for name in scene_build.BAKED:
         worst, n = seams(bpy.data.objects[name], b.images[name], props.lightmap_uv)

@@ -70,6 +70,12 @@ def test_every_baked_object_gets_its_light_attribute_lightmap_and_wired_material
         assert rec["single_user"], name            # the linked duplicate got its own mesh
 
 
+def test_an_object_shown_through_one_instance_is_baked_through_it(baked):
+    assert baked["instance"]["mean"] == pytest.approx(baked["instance"]["solver_mean"],
+                                                      rel=0.05)
+    assert baked["instance"]["mean"] > 0
+
+
 def test_attributes_are_the_solvers_own_light(baked):
     """Corner means against the solver's area means of the same parts: within 2% where
     the mesh has no topology-changing modifier (the boxes' corners sit on a bevel)."""
