@@ -67,8 +67,15 @@ def main():
           f"solve {t.get('solve', 0):.1f} s, attributes + lightmaps {t['apply']:.1f} s)")
     print(f"Cycles lightmap bake, {spp} samples: {cyc_t:.1f} s, per-texel noise up to "
           f"{100 * worst_noise:.1f}%")
+    cyc_texels = sum(len(ref["objects"][n]["image"]["pixels"]) for n in m["objects"])
+    ours = sum(s["texels"] for s in m["lightmaps"].values()) if "lightmaps" in m else None
     print(f"Cycles to {100 * args.noise:.0f}% noise: ~{spp * factor:.0f} samples, "
           f"~{cyc_t * factor:.0f} s: {cyc_t * factor / t['total']:.0f}x the add-on's bake")
+    if ours:
+        scale = ours / cyc_texels
+        print(f"texels: Cycles' reference {cyc_texels:,}, the add-on's lightmaps {ours:,}: at "
+              f"the add-on's size Cycles would take ~{cyc_t * scale:.0f} s at {spp} samples, "
+              f"~{cyc_t * scale * factor:.0f} s at {100 * args.noise:.0f}% noise")
     print(f"seams (worst, 8-bit levels, non-crease island borders): "
           f"{max(s['worst_levels'] for s in m['seams'].values()):.2f}")
 

@@ -35,6 +35,23 @@ def render(path, samples):
     return time.monotonic() - t
 
 
+def side_by_side(left, right, out, gap=8):
+    """One PNG of two, left and right, a white gap between (the two are removed)."""
+    import numpy as np
+    a, b = bpy.data.images.load(left), bpy.data.images.load(right)
+    w, h = a.size
+    pa = np.array(a.pixels[:]).reshape(h, w, 4)
+    pb = np.array(b.pixels[:]).reshape(h, w, 4)
+    both = np.ones((h, 2 * w + gap, 4))
+    both[:, :w], both[:, w + gap:] = pa, pb
+    img = bpy.data.images.new("both", 2 * w + gap, h)
+    img.pixels = both.ravel()
+    img.filepath_raw, img.file_format = out, "PNG"
+    img.save()
+    for p in (left, right):
+        os.remove(p)
+
+
 def main(argv):
     ap = argparse.ArgumentParser()
     ap.add_argument("--radiosity", required=True)
@@ -59,6 +76,9 @@ def main(argv):
     b = bake.bake_now(bpy.context, args.radiosity)
     assert b.state == "done", b.error
     after = render(os.path.join(args.out, "blender_after.png"), args.samples)
+    side_by_side(os.path.join(args.out, "blender_before.png"),
+                 os.path.join(args.out, "blender_after.png"),
+                 os.path.join(args.out, "blender_before_after.png"))
     print(f"before {before:.1f} s, bake {b.timings['total']:.1f} s, after {after:.1f} s "
           f"({args.samples} samples, load {os.getloadavg()[0]:.1f})")
     sys.stdout.flush()

@@ -340,6 +340,16 @@ def bake_lightmap(obj, surface: SolvedSurface, uv_name: str, size: int, margin: 
 
 # --- materials ---------------------------------------------------------------------
 
+def _in(node, name):
+    """The input socket ``name`` that is in use: a Mix node has one A per data type,
+    and only those of its data type are enabled."""
+    return next(s for s in node.inputs if s.name == name and s.enabled)
+
+
+def _out(node, name):
+    return next(s for s in node.outputs if s.name == name and s.enabled)
+
+
 def light_group_tree(groups=()):
     """The shared node group that gives a material its baked light: the lightmap where
     one is wired to its input, else the corner attribute (its back-side attribute on
@@ -391,16 +401,16 @@ def light_group_tree(groups=()):
     side = n.new("ShaderNodeMix")
     side.data_type = "RGBA"
     side.location = (300, 0)
-    link(geo.outputs["Backfacing"], side.inputs["Factor"])
-    link(front, side.inputs["A"])
-    link(back.outputs["Color"], side.inputs["B"])
+    link(geo.outputs["Backfacing"], _in(side, "Factor"))
+    link(front, _in(side, "A"))
+    link(back.outputs["Color"], _in(side, "B"))
     pick = n.new("ShaderNodeMix")
     pick.data_type = "RGBA"
     pick.location = (600, 0)
-    link(gin.outputs["Use Lightmap"], pick.inputs["Factor"])
-    link(side.outputs["Result"], pick.inputs["A"])
-    link(gin.outputs["Lightmap"], pick.inputs["B"])
-    link(pick.outputs["Result"], gout.inputs["Light"])
+    link(gin.outputs["Use Lightmap"], _in(pick, "Factor"))
+    link(_out(side, "Result"), _in(pick, "A"))
+    link(gin.outputs["Lightmap"], _in(pick, "B"))
+    link(_out(pick, "Result"), gout.inputs["Light"])
     return tree
 
 
@@ -441,7 +451,7 @@ def wire_material(mat, lightmap=None, uv_name=None):
         mult = nt.nodes.new("ShaderNodeMix")
         mult.name = "Radiosity Multiply"
         mult.data_type, mult.blend_type = "RGBA", "MULTIPLY"
-        mult.inputs["Factor"].default_value = 1.0
+        _in(mult, "Factor").default_value = 1.0
         emit = nt.nodes.new("ShaderNodeEmission")
         emit.name = "Radiosity Emission"
         add = nt.nodes.new("ShaderNodeAddShader")
@@ -451,13 +461,13 @@ def wire_material(mat, lightmap=None, uv_name=None):
         from .translate import read_material
         info, tex = read_material(mat)
         if tex is not None:
-            nt.links.new(tex.outputs["Color"], mult.inputs["A"])
+            nt.links.new(tex.outputs["Color"], _in(mult, "A"))
         else:
-            mult.inputs["A"].default_value = (*info["base"], 1.0)
+            _in(mult, "A").default_value = (*info["base"], 1.0)
         own.inputs["Color"].default_value = (*[min(c, 1e6) for c in info["emission"]], 1.0)
         own.inputs["Strength"].default_value = 1.0
-        nt.links.new(group.outputs["Light"], mult.inputs["B"])
-        nt.links.new(mult.outputs["Result"], emit.inputs["Color"])
+        nt.links.new(group.outputs["Light"], _in(mult, "B"))
+        nt.links.new(_out(mult, "Result"), emit.inputs["Color"])
         nt.links.new(emit.outputs["Emission"], add.inputs[0])
         nt.links.new(own.outputs["Emission"], add.inputs[1])
         nt.links.new(add.outputs["Shader"], mix.inputs[2])

@@ -63,7 +63,13 @@ def _surface_shader(mat):
     for out in active:
         s = out.inputs["Surface"]
         if s.is_linked:
-            return s.links[0].from_node
+            node = s.links[0].from_node
+            if node.name == "Radiosity Baked":
+                # a baked material: the user's own surface is the Mix Shader's first
+                # shader (what the bake inserted is not the material)
+                first = node.inputs[1]
+                return first.links[0].from_node if first.is_linked else None
+            return node
     return None
 
 

@@ -109,6 +109,26 @@ def seams(obj, img, uv_name):
     return worst, n
 
 
+def wired(mat):
+    """The material shows base colour (or its texture) x the baked light: the Mix
+    node's colour inputs fed by the texture (or holding the base colour) and by the
+    Radiosity Light group, its colour result into the Emission, which the Mix Shader
+    passes at factor 1."""
+    nt = mat.node_tree
+    mix, mult = nt.nodes.get("Radiosity Baked"), nt.nodes.get("Radiosity Multiply")
+    emit = nt.nodes.get("Radiosity Emission")
+    if mix is None or mult is None or emit is None:
+        return False
+    a = next(s for s in mult.inputs if s.name == "A" and s.enabled)
+    b = next(s for s in mult.inputs if s.name == "B" and s.enabled)
+    res = next(s for s in mult.outputs if s.name == "Result" and s.enabled)
+    from_b = b.links[0].from_node if b.is_linked else None
+    return (a.type == "RGBA" and b.type == "RGBA"
+            and from_b is not None and from_b.type == "GROUP"
+            and any(link.to_node == emit for link in res.links)
+            and mix.inputs["Fac"].default_value == 1.0)
+
+
 def main(argv):
     ap = argparse.ArgumentParser()
     ap.add_argument("--radiosity", required=True)
@@ -134,14 +154,30 @@ def main(argv):
     if args.work:
         props.work_folder = args.work
     load = os.getloadavg()[0]
-    b = bake.bake_now(bpy.context, args.radiosity)
+    # as the modal operator's timer does: step, and see that no step blocks while the
+    # solver runs
+    import time
+    b = bake.Bake(bpy.context, os.path.abspath(args.radiosity))
+    longest, fractions = 0.0, []
+    while True:
+        state = b.state
+        t = time.monotonic()
+        done = b.step()
+        if state in ("solve", "groups"):
+            longest = max(longest, time.monotonic() - t)
+            fractions.append(b.fraction)
+            time.sleep(0.05)
+        if done:
+            break
     if b.state != "done":
         print("bake failed:", b.error, "\n".join(b.job.progress.lines[-10:]) if b.job else "")
         sys.exit(1)
     ref = json.load(open(args.reference)) if os.path.isfile(args.reference) else None
     nodes, _ = glb.read_glb(b.out_path)
     groups = apply.group_by_object(nodes, b.record)
-    out = {"timings": b.timings, "load": load, "objects": {}, "quality": args.quality}
+    out = {"timings": b.timings, "load": load, "objects": {}, "quality": args.quality,
+           "longest_step_while_solving": longest, "polls": len(fractions),
+           "fraction_rises": fractions == sorted(fractions) and len(set(fractions)) > 1}
     for name in scene_build.BAKED:
         obj = bpy.data.objects[name]
         attr = obj.data.color_attributes.get(apply.ATTRIBUTE)
@@ -150,8 +186,7 @@ def main(argv):
                "solver_mean": solver_mean(apply.SolvedSurface(groups[name][0])),
                "single_user": obj.data.users == 1,
                "has_lightmap": name in b.images,
-               "material_wired": all(s.material.node_tree.nodes.get("Radiosity Baked")
-                                     is not None for s in obj.material_slots)}
+               "material_wired": all(wired(s.material) for s in obj.material_slots)}
         if ref and name in ref["objects"]:
             r = ref["objects"][name]
             rec["cycles_mean"] = [lum(r["mean_seed0"]), lum(r["mean_seed1"])]
@@ -170,6 +205,7 @@ def main(argv):
         vals = [tuple(d.color)[:3] for d in attr.data]
         out["instance"] = {"mean": area_mean(pillar, vals), "solver_mean": solver_mean(
             apply.SolvedSurface(groups["Pillar"][0]))}
+    out["lightmaps"] = {n: {"texels": img.size[0] * img.size[1]} for n, img in b.images.items()}
     out["seams"] = {}
     for name in scene_build.BAKED:
         worst, n = seams(bpy.data.objects[name], b.images[name], props.lightmap_uv)
@@ -218,6 +254,14 @@ def main(argv):
         out["cycles_times"] = ref["times"]
         out["cycles_load"] = ref.get("load")
         out["cycles_samples"] = [ref["samples"], ref.get("image_samples")]
+    # re-bake only what changed: a new lightmap size for one object changes nothing the
+    # solver sees, so the second bake re-applies the first one's solution
+    props.reuse_solution = True
+    bpy.data.objects["Box"].radiosity.lightmap_size = 64
+    b2 = bake.bake_now(bpy.context, args.radiosity)
+    out["rebake"] = {"state": b2.state, "reused": b2.reused, "seconds": b2.timings.get("total"),
+                     "box_size": list(b2.images["Box"].size) if b2.state == "done" else None,
+                     "floor_size": list(b2.images["Floor"].size) if b2.state == "done" else None}
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
     print(json.dumps(out, indent=1))

@@ -76,6 +76,20 @@ def test_an_object_shown_through_one_instance_is_baked_through_it(baked):
     assert baked["instance"]["mean"] > 0
 
 
+def test_blender_is_never_blocked_while_the_solver_runs(baked):
+    """The timer's step returns at once while the solver works, and the progress it
+    reads from the solver's lines only rises."""
+    assert baked["polls"] > 10
+    assert baked["longest_step_while_solving"] < 0.1
+    assert baked["fraction_rises"]
+
+
+def test_a_rebake_that_changes_only_a_lightmap_size_reuses_the_solution(baked):
+    r = baked["rebake"]
+    assert r["state"] == "done" and r["reused"]
+    assert r["box_size"] == [64, 64] and r["floor_size"] == [256, 256]
+
+
 def test_attributes_are_the_solvers_own_light(baked):
     """Corner means against the solver's area means of the same parts: within 2% where
     the mesh has no topology-changing modifier (the boxes' corners sit on a bevel)."""
