@@ -14,8 +14,10 @@ Units (checked against Cycles by baking a plane under each lamp, tests/blender):
 """
 from __future__ import annotations
 
+import json
 import math
 import os
+import re
 
 import bpy
 from mathutils import Matrix, Vector
@@ -290,15 +292,20 @@ def export_scene(context, folder: str, path: str):
     materials_info = []
 
     def material_index(mat):
-        key = mat.name if mat is not None else None
+        # one glTF material per distinct translation, named after the first Blender
+        # material that gives it, less Blender's .001 suffixes: the copies a bake makes
+        # (one per object, for its lightmap) then export as before, and an unchanged
+        # scene exports the same file (re-bake only what changed)
+        info, tex = read_material(mat)
+        key = json.dumps({k: info.get(k) for k in sorted(info) if k != "name"},
+                         sort_keys=True, default=str) + (tex.image.name if tex else "")
         if key not in mat_key:
-            info, tex = read_material(mat)
             if tex is not None:
                 uri = _save_png(tex.image, folder, images)
                 if uri not in image_uris:
                     image_uris.append(uri)
                 info["image"] = image_uris.index(uri)
-            info["name"] = f"m{len(materials)} {info['name']}"
+            info["name"] = f"m{len(materials)} {re.sub(r'[.][0-9]{3}$', '', info['name'])}"
             mat_key[key] = len(materials)
             materials.append(info)
             materials_info.append((info, tex))
