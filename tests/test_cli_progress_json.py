@@ -5,7 +5,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from radiosity import cli
+from radiosity.cli import app as cli
 
 
 class _Clock:
