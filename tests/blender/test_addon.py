@@ -152,3 +152,19 @@ def test_light_groups_add_up_to_the_whole_and_sliders_relight(tmp_path):
     assert got["objects"]["Floor"]["group_means"][0] > 0
     assert got["objects"]["Ceiling"]["group_means"][1] > got["objects"]["Ceiling"]["group_means"][0]
     assert got["slider_sets_node"] == pytest.approx(0.25)   # a slider moves the shader
+
+
+def test_blenders_own_builder_validates_and_packs_the_extension(tmp_path):
+    sys.path.insert(0, str(ROOT / "blender"))
+    try:
+        import build_extension
+    finally:
+        sys.path.pop(0)
+    if build_extension.official_builder() is None:
+        pytest.skip("no Blender extension builder")
+    out = build_extension.build_official(str(tmp_path / "official.zip"))
+    import zipfile
+    with zipfile.ZipFile(out) as z:
+        names = set(z.namelist())
+    with zipfile.ZipFile(build_extension.build(str(tmp_path / "by_hand.zip"))) as z:
+        assert set(z.namelist()) == names          # the hand-made zip packs the same
