@@ -9,7 +9,7 @@ bl_info = {
     "name": "Radiosity Bake",
     "author": "radiosity contributors",
     "version": (0, 1, 0),
-    "blender": (3, 6, 0),
+    "blender": (4, 0, 0),
     "location": "Properties > Render > Radiosity Bake",
     "description": "Bake noise-free radiosity light into colour attributes and lightmaps",
     "category": "Render",

@@ -155,7 +155,10 @@ def apply_attributes(nodes: dict, record: dict, scene=None) -> dict:
         make_single_user(obj)
         surf = SolvedSurface(front)
         m = instance_matrix(front)
-        write_attribute(obj.data, ATTRIBUTE, corner_samples(obj, surf, m))
+        attr = write_attribute(obj.data, ATTRIBUTE, corner_samples(obj, surf, m))
+        # the active colour attribute: what the viewport's Attribute colour shows and
+        # the glTF exporter's Vertex Color: Active writes as COLOR_0
+        obj.data.color_attributes.active_color = attr
         if back:
             write_attribute(obj.data, BACK_ATTRIBUTE,
                             corner_samples(obj, SolvedSurface(back), m))

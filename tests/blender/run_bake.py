@@ -262,6 +262,14 @@ def main(argv):
     out["rebake"] = {"state": b2.state, "reused": b2.reused, "seconds": b2.timings.get("total"),
                      "box_size": list(b2.images["Box"].size) if b2.state == "done" else None,
                      "floor_size": list(b2.images["Floor"].size) if b2.state == "done" else None}
+    # the engine workflow: Blender's glTF exporter carries the light as COLOR_0 and the
+    # lightmap UVs as a texture coordinate set
+    gl = os.path.join(b.folder, "engine.glb")
+    bpy.ops.export_scene.gltf(filepath=gl, export_format="GLB", export_vertex_color="ACTIVE",
+                              use_selection=False, export_apply=True)
+    g_nodes, _ = glb.read_glb(gl)
+    out["gltf_export"] = {n: sorted(k for k in d if k.startswith(("COLOR", "TEXCOORD")))
+                          for n, d in g_nodes.items()}
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
     print(json.dumps(out, indent=1))

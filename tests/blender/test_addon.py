@@ -90,6 +90,13 @@ def test_a_rebake_that_changes_only_a_lightmap_size_reuses_the_solution(baked):
     assert r["box_size"] == [64, 64] and r["floor_size"] == [256, 256]
 
 
+def test_blenders_gltf_exporter_carries_the_light_and_the_lightmap_uvs(baked):
+    got = baked["gltf_export"]
+    for name in ("Floor", "Box", "North wall"):
+        assert "COLOR_0" in got[name], (name, got[name])
+    assert {"TEXCOORD_0", "TEXCOORD_1"} <= set(got["Floor"])   # its UVMap and Lightmap
+
+
 def test_attributes_are_the_solvers_own_light(baked):
     """Corner means against the solver's area means of the same parts: within 2% where
     the mesh has no topology-changing modifier (the boxes' corners sit on a bevel)."""
