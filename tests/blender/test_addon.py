@@ -27,12 +27,14 @@ REFERENCE = HERE / "data" / "cycles_reference.json"
 
 
 def blender_command():
-    """argv prefix that runs a script in Blender's Python, or None."""
-    py = os.environ.get("RADIOSITY_BPY_PYTHON") or str(ROOT / ".bpy-venv" / "bin" / "python")
-    if Path(py).is_file():
-        ok = subprocess.run([py, "-c", "import bpy"], capture_output=True, timeout=120)
-        if ok.returncode == 0:
-            return [py]
+    """argv prefix that runs a script in Blender's Python, or None. Cheap (no process
+    started): collecting this file is part of the everyday loop."""
+    py = os.environ.get("RADIOSITY_BPY_PYTHON")
+    if py and Path(py).is_file():
+        return [py]
+    venv = ROOT / ".bpy-venv"
+    if (venv / "bin" / "python").is_file() and list(venv.glob("lib/python3*/site-packages/bpy")):
+        return [str(venv / "bin" / "python")]
     exe = os.environ.get("RADIOSITY_BLENDER") or shutil.which("blender")
     if exe:
         return [exe, "-b", "--factory-startup", "--python-exit-code", "1", "--python"]
