@@ -257,7 +257,7 @@ def _group_illuminance(basis: "Basis", scene: "Scene") -> np.ndarray:
     """(G, E) illuminance on each element from each group at unit strength, lux."""
     from .photometry import element_illuminance
     from ..pipeline.runner import Result
-    from .relighting import scaled_mesh, surface_scale
+    from .relighting.groups import scaled_mesh, surface_scale
 
     mesh = basis.get_mesh()
     G = len(basis.groups)
