@@ -411,7 +411,7 @@ def test_refusals_as_a_real_process(tmp_path):
     assert p.returncode == 2 and "resolution" in p.stderr and "\n" not in p.stderr.strip()
 
 
-# --- issue 12: outputs onto the input, warnings, interrupts, memory, scale ---------------
+# --- outputs onto the input, warnings, interrupts, memory, scale ------------------------
 
 DATA = __import__("pathlib").Path(__file__).parent / "data"
 SMALL = ["--patches", "120", "--resolution", "32", "--width", "48", "--height", "48", "--spp",

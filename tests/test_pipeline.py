@@ -104,7 +104,7 @@ def test_render_again_is_the_run_image_and_moves_with_the_camera():
         radiosity.render(result, interpolation="bicubic")
 
 
-# --- issue 12: the pipeline's own checks, for the Python API as for the command line -----
+# --- the pipeline's own checks, for the Python API as for the command line ---------------
 
 def _small(**kw):
     from radiosity.pipeline.options import Settings

@@ -435,7 +435,7 @@ def test_load_scene_builtin():
     assert load_scene("cornell-box").name == "cornell-box"
 
 
-# --- issue 12, item 7: repeated vertices --------------------------------------
+# --- repeated vertices --------------------------------------------------------
 
 @pytest.mark.parametrize("face, corners", [
     ("f 5 6 2 2 1", [4, 5, 1, 0]),      # a repeated corner inside the polygon
@@ -471,11 +471,16 @@ def test_repeated_vertex_polygon_solves(tmp_path):
     write(tmp_path, "m.mtl", "newmtl wall\nKd 0.5 0.5 0.5\nnewmtl light\nKe 1 1 1\nKd 0 0 0\n")
     path = write(tmp_path, "box.obj", text)
     scene = load_obj(path)
+    assert sum(s.n_faces for s in scene.surfaces) == 6       # each face kept, its repeats dropped
     result = solve_scene(scene, Settings(patches=50, resolution=16))
-    assert result is not None
+    b = result.patch_radiosity
+    assert np.all(np.isfinite(b)) and np.all(b >= 0)
+    light = np.asarray(result.mesh.surface_materials)[result.mesh.patch_surface] == "light"
+    # a black emitter of radiance 1 leaves exactly its emission: B = pi L
+    assert light.any() and np.allclose(b[light], np.pi, rtol=1e-9)
 
 
-# --- issue 12, item 1: what an OBJ may read ------------------------------------
+# --- what an OBJ may read ------------------------------------------------------
 
 MTL = "newmtl m\nKd 0.25 0.25 0.25\n"
 FACE = SQUARE + "usemtl m\nf 1 2 3\n"

@@ -155,7 +155,7 @@ def test_patch_target_below_the_polygon_count_gives_the_coarsest_mesh(cornell_sc
     assert n_polys <= mesh.n_patches <= 2 * n_polys
 
 
-# --- issue 12, item 5: triangulating big polygons -------------------------------
+# --- triangulating big polygons -------------------------------------------------
 
 def _check_triangulation(uv):
     from radiosity.meshing.uniform import _ear_clip

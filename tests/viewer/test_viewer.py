@@ -147,7 +147,7 @@ def test_page_loads_nothing_from_elsewhere():
         assert "http://" not in text and "https://" not in text and "//cdn" not in text
 
 
-# --- hostile and careless clients (issue 12, item 11) -----------------------------
+# --- hostile and careless clients -----------------------------------------------
 
 def _handler_threads():
     return [t for t in threading.enumerate() if "process_request_thread" in t.name]
