@@ -1,5 +1,6 @@
 """Two-sided surfaces: each side its own patches and radiosity, each side occluding."""
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -10,7 +11,7 @@ from radiosity.formfactors import form_factors
 from radiosity.formfactors.closed_forms import parallel_rectangles
 from radiosity.meshing import mesh_scene
 from radiosity.options import OptionsError, Settings
-from radiosity.pipeline import render_radiance, solve_scene
+from radiosity.pipeline import render_radiance, render_result, solve_scene
 from radiosity.scene import (BACK_SUFFIX, Camera, Material, Scene, Surface, expand_two_sided,
                              two_sided_offset)
 
@@ -231,3 +232,44 @@ def test_expansion_keeps_the_scenes_lights_and_exposure():
     out = expand_two_sided(scene)
     assert len(out.surfaces) == 2 * len(scene.surfaces)
     assert out.lights == scene.lights and out.exposure == scene.exposure == 0.0
+
+
+def _wound_away_two_sided(scene):
+    """``scene`` with every face but the lamp's wound away from the room and marked two-sided.
+
+    (A two-sided lamp would light the ceiling too: the lamp stays as it is.)
+    """
+    flipped = []
+    for s in scene.surfaces:
+        if np.any(scene.materials[s.material].emission > 0):
+            flipped.append(s)
+            continue
+        fo = s.face_offsets
+        face_of = np.repeat(np.arange(s.n_faces), np.diff(fo))
+        reverse = fo[face_of] + fo[face_of + 1] - 1 - np.arange(len(s.face_vertices))
+        flipped.append(Surface(s.name, s.material, s.vertices, s.face_vertices[reverse],
+                               fo.copy(), two_sided=True))
+    return dataclasses.replace(scene, surfaces=flipped)
+
+
+def test_a_two_sided_box_wound_away_from_the_room_renders_as_the_front_wound_box(cornell_scene):
+    # the front copy and its back copy lie 1e-6 of the extent apart: from one side only
+    # the one facing the camera may be drawn, or the two z-fight (black speckle: 17%
+    # relative L1 here when both were drawn, 0.01% with one). A longest edge, not a patch
+    # count, gives each side of the two-sided box the front-wound box's mesh.
+    camera = dataclasses.replace(cornell_scene.camera, width=64, height=64)
+    s = Settings(max_edge=80, resolution=64, camera=camera, spp=4)
+    front = render_result(solve_scene(cornell_scene, s), s)
+    away = render_result(solve_scene(_wound_away_two_sided(cornell_scene), s), s)
+    l1 = np.abs(away - front).sum() / np.abs(front).sum()
+    assert l1 < 0.005
+
+
+def test_back_copies_are_found_by_name_without_the_scene():
+    from radiosity.scene import back_to_back
+
+    names = ["wall", "wall (back)", "lamp", "odd (back)", "pane", "pane (back 2)"]
+    assert back_to_back(names).tolist() == [True, True, False, False, True, True]
+    scene = expand_two_sided(_plate_between_lamps())
+    names = [s.name for s in scene.surfaces]
+    assert back_to_back(names, scene).tolist() == [n.startswith("plate") for n in names]

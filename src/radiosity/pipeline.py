@@ -23,7 +23,7 @@ from .sky import SKY_HIERARCHICAL_REFUSAL
 from .formfactors.hemicube import hemicube_resolution
 from .meshing import Mesh, mesh_scene
 from .options import OptionsError, Settings
-from .scene import Camera, Scene, check_scale, expand_two_sided
+from .scene import Camera, Scene, back_to_back, check_scale, expand_two_sided
 
 if TYPE_CHECKING:
     import scipy.sparse
@@ -711,8 +711,10 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                                interpolation=ro.interpolation,
                                crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
+    sided = back_to_back(mesh.surface_names, scene)
     return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
-                        flat_values=sh.cell_values)
+                        flat_values=sh.cell_values,
+                        front_only=sided[mesh.element_surface[sh.cell_element]])
 
 
 def render_result(result: Result, settings: Settings | None = None) -> np.ndarray:

@@ -767,12 +767,15 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
 def _diffuse_image(mesh, element_radiance, camera, settings) -> np.ndarray:
     """The diffuse pass alone (an untextured scene without sky or specular materials)."""
     from .raster import render_image
+    from .scene import back_to_back
     from .shading import shade
 
     ro = settings.render
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
+    sided = back_to_back(mesh.surface_names)      # no scene here: by the back copies' names
     return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
-                        flat_values=sh.cell_values)
+                        flat_values=sh.cell_values,
+                        front_only=sided[mesh.element_surface[sh.cell_element]])
 
 
 # --------------------------------------------------------------------------- #

@@ -39,7 +39,7 @@ from .texture import check_texture, sample_nearest, samples_per_side, triangle_p
 
 __all__ = ["Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale",
            "MIN_EXTENT", "MAX_EXTENT", "MAX_REFLECTANCE", "LENGTH_UNITS", "expand_two_sided",
-           "two_sided_offset", "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo",
+           "two_sided_offset", "BACK_SUFFIX", "back_to_back", "fan_triangles", "surface_mean_albedo",
            "surface_mean_map", "first_copies"]
 
 #: The diffuse reflectance a material of reflectance 1 or more gets (glTF
@@ -799,6 +799,30 @@ def two_sided_offset(scene: "Scene") -> float:
     lo, hi = scene.bounds
     extent = max(float(np.linalg.norm(hi - lo)), float(np.abs(np.concatenate([lo, hi])).max()))
     return _BACK_OFFSET_REL * extent
+
+
+def back_to_back(surface_names, scene: "Scene | None" = None) -> np.ndarray:
+    """Which of ``surface_names`` are one of two sides back to back, (S,) bool.
+
+    With ``scene`` (expanded by :func:`expand_two_sided`): the back copies it
+    holds and their fronts. Without (a mesh read back from a file): the names
+    ``"<name> (back)"`` or ``"<name> (back K)"`` whose ``<name>`` is there too,
+    and those fronts. The renderer draws such a surface from its front only
+    (:func:`radiosity.raster.render_image`, ``front_only``).
+    """
+    names = list(surface_names)
+    if scene is not None:
+        pair = {s.back_of for s in scene.surfaces if s.back_of is not None}
+        pair |= {s.name for s in scene.surfaces if s.back_of is not None}
+    else:
+        import re
+
+        present, pair = set(names), set()
+        for n in names:
+            m = re.fullmatch(r"(.*) \(back(?: \d+)?\)", n, flags=re.S)
+            if m and m.group(1) in present:
+                pair |= {n, m.group(1)}
+    return np.array([n in pair for n in names], dtype=bool)
 
 
 def _back_copy(surface: Surface, offset: float, name: str) -> Surface:

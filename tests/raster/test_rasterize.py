@@ -262,3 +262,22 @@ def test_parallel_path_matches_serial(monkeypatch):
     monkeypatch.setattr(R.numba, "get_num_threads", lambda: 2)
     parallel = render_image(cam, sh.vertices, sh.cells, sh.vertex_values, spp=4)
     assert np.array_equal(serial, parallel)
+
+
+def test_a_front_only_cell_seen_from_its_back_is_not_drawn_and_hides_nothing():
+    import numpy as np
+
+    from radiosity.raster import render_image
+    from radiosity.scene import Camera
+
+    cam = Camera((0.5, 0.5, 2.0), (0.5, 0.5, 0.0), (0, 1, 0), 30.0, 8, 8)
+    # a far square facing the camera, a near one facing away (wound clockwise seen from it)
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                  [0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]], dtype=float)
+    cells = np.array([[0, 1, 2, 3], [4, 5, 6, 7]])
+    values = np.array([[1.0], [2.0]])
+    drawn = render_image(cam, v, cells, None, flat_values=values, spp=1)
+    assert drawn[4, 4, 0] == 0.0                    # the near back face: black, hiding the far
+    seen = render_image(cam, v, cells, None, flat_values=values, spp=1,
+                        front_only=[False, True])
+    assert seen[4, 4, 0] == 1.0                     # not drawn: the far square shows

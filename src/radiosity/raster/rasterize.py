@@ -17,7 +17,12 @@ Pipeline, per call of :func:`render_image`:
    screen space); box filter of the ``spp`` samples of each pixel.
 
 Surfaces are one-sided: a triangle seen from its back is drawn black but still
-hides what is behind it. Pixels where nothing is drawn are black.
+hides what is behind it, except a cell marked ``front_only`` (one side of a
+two-sided surface, whose other side lies a hair behind it, facing the other
+way): seen from its back it is not drawn at all, so that of a surface and its
+back copy only the one facing the camera reaches the depth test (two nearly
+equal depths would otherwise z-fight: black speckle where the back wins).
+Pixels where nothing is drawn are black.
 
 The values interpolated are whatever the caller passes; this project passes
 radiance L = B / pi (W sr^-1 m^-2 per channel), so the image is radiance.
@@ -207,7 +212,8 @@ def _setup(parallel, chunks, cam, tris, corner_idx, table, clip_planes, cull_pla
 
     Returns X, Y (M, 3) int64 fixed-point corners (positive area), IZ (M, 3)
     1/z, A (M, 3, C) value/z, FRONT (M,) bool, BOX (M, 4) int64 inclusive pixel
-    bounds x0, x1, y0, y1 (empty when x1 < x0).
+    bounds x0, x1, y0, y1 (empty when x1 < x0), and counts (T,) int64: how many
+    screen triangles each input triangle made.
     """
     drive = _setup_chunks_parallel if parallel else _setup_chunks_serial
     nt = len(tris)
@@ -225,7 +231,7 @@ def _setup(parallel, chunks, cam, tris, corner_idx, table, clip_planes, cull_pla
     outs = (np.empty((m, 3), np.int64), np.empty((m, 3), np.int64), np.empty((m, 3)),
             np.empty((m, 3, nc)), np.empty(m, np.bool_), np.empty((m, 4), np.int64))
     drive(step, *args, True, counts, offsets, *outs)
-    return outs
+    return (*outs, counts)
 
 
 # --------------------------------------------------------------------------- raster
@@ -452,7 +458,8 @@ def _planes(proj: Projection, guard: float, near: float) -> np.ndarray:
 
 
 def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4,
-                 flat_values=None, near: float | None = None, textures=None) -> np.ndarray:
+                 flat_values=None, near: float | None = None, textures=None,
+                 front_only=None) -> np.ndarray:
     """Rasterize cells seen by a pinhole camera.
 
     Parameters
@@ -487,6 +494,11 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
         filter; the image has 3 channels. A 10th channel, the index + 1 of an
         emission map among ``textures`` (0: none), multiplies ``b`` by that
         map at (u, v): ``glow(u, v) * b + albedo(u, v) * a``.
+    front_only : (N,) array_like of bool, optional
+        Cells not drawn at all where seen from the back (default: none): the
+        cells of two-sided surfaces, whose back copy, facing the other way a
+        hair behind, is what that side shows. Other cells seen from the back
+        are drawn black and hide what lies behind them.
 
     Returns
     -------
@@ -542,9 +554,16 @@ def render_image(camera: Camera, vertices, cells, vertex_values, *, spp: int = 4
     cull = _planes(proj, 0.0, float(near))
     threads = numba.get_num_threads()
     par = threads > 1 and len(tris) >= PARALLEL_MIN_TRIANGLES
-    X, Y, IZ, A, FRONT, BOX = _setup(par, 8 * threads if par else 1, cam, tris, corner_idx,
-                                     table, clip, cull, proj.focal, proj.cx, proj.cy,
-                                     width, height)
+    X, Y, IZ, A, FRONT, BOX, counts = _setup(par, 8 * threads if par else 1, cam, tris,
+                                             corner_idx, table, clip, cull, proj.focal,
+                                             proj.cx, proj.cy, width, height)
+    if front_only is not None:
+        front_only = np.asarray(front_only, dtype=bool).reshape(-1)
+        if front_only.shape != (len(cells),):
+            raise ValueError(f"front_only needs one flag per cell ({len(cells)}), "
+                             f"got {front_only.shape}")
+        hidden = ~FRONT & np.repeat(front_only[tri_cell], counts)
+        BOX[hidden] = (0, -1, 0, -1)             # an empty box: binned nowhere
     ntx = -(-width // TILE)
     nty = -(-height // TILE)
     start, tri_of = _bin(BOX, ntx, nty)

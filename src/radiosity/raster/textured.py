@@ -33,7 +33,7 @@ import numpy as np
 
 from ..meshing import Mesh
 from ..meshing.texture import UVLocator, emissive_surfaces, textured_surfaces
-from ..scene import Camera, Scene
+from ..scene import Camera, Scene, back_to_back
 from ..shading import shade
 from .rasterize import render_image
 
@@ -132,5 +132,6 @@ def render_textured(camera: Camera, scene: Scene, mesh: Mesh, element_radiance: 
             continue
         uv = UVLocator(surface)(inside[sel].reshape(-1, 3), np.repeat(normal[sel], 4, axis=0))
         values[sel, :, 6:8] = uv.reshape(len(sel), 4, 2)
+    sided = back_to_back(mesh.surface_names, scene)
     return render_image(camera, verts, corner_cells, values.reshape(-1, 10), spp=spp,
-                        textures=maps)
+                        textures=maps, front_only=sided[cell_surf])
