@@ -1,5 +1,7 @@
 """The wiring: stages composed by radiosity.pipeline give consistent results."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -154,3 +156,26 @@ def test_out_of_memory_in_a_stage_names_the_stage(cornell_scene, monkeypatch):
     with pytest.raises(OutOfMemory, match=r"^out of memory computing the form factors of 121 "
                                           r"patches: use fewer patches"):
         solve_scene(cornell_scene, _small())
+
+
+@pytest.mark.parametrize("solver", ["progressive", "gauss-seidel"])
+def test_auto_exposed_progress_frames_close_in_on_the_final_frame(tmp_path, solver):
+    # metering each frame again made the room's brightness jump (frames 12 and 23 of this
+    # box moved 4 grey levels away from the final image): one exposure for every frame
+    from PIL import Image
+
+    from radiosity.io import load_scene
+    from radiosity.scene import Camera
+
+    scene = load_scene(Path(__file__).parent / "data" / "cornell_box.obj")
+    assert scene.exposure is None                                   # so frames are auto exposed
+    cam = Camera((278, 273, -800), (278, 273, 0), (0, 1, 0), 39.3, 48, 48)
+    frames = tmp_path / "frames"
+    run(scene, Settings(solver=solver, patches=300, resolution=32, spp=1, camera=cam,
+                        progress_frames=frames))
+    images = [np.asarray(Image.open(f).convert("RGB"), dtype=float)
+              for f in sorted(frames.glob("frame_*.png"))]
+    assert len(images) >= 8
+    dist = [np.abs(im - images[-1]).mean() for im in images]
+    assert dist[0] > 5                                              # the first frames differ
+    assert all(b <= a + 0.25 for a, b in zip(dist, dist[1:])), np.round(dist, 2)

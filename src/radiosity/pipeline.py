@@ -816,7 +816,13 @@ class _FrameWriter:
 
     Without the ambient term the room starts dark and brightens frame by
     frame, as the lecture describes; with it, unshot energy is shown as a
-    uniform ambient glow from the first frame.
+    uniform ambient glow from the first frame. Under auto exposure a frame is
+    not metered on itself (that made the brightness jump back and forth
+    between frames) but on the solution it heads for: the current radiosity
+    plus the lecture's ambient term of the light not yet passed on (the unshot
+    radiosity; for the sweeping solvers, the last sweep's change), which tends
+    to the final solution, so the frames close in on the final image. The last
+    frame is the final solution with the final image's own exposure.
     """
 
     def __init__(self, scene: Scene, mesh: Mesh, settings: Settings):
@@ -829,19 +835,29 @@ class _FrameWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.count = 0
         self.next = 0
+        self.previous = None                 # the last sweep's radiosity (sweeping solvers)
 
-    def _write(self, radiosity) -> None:
+    def _radiance(self, radiosity) -> np.ndarray:
+        return np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
+
+    def _write(self, radiosity, heading_for=None) -> None:
+        """A frame of ``radiosity``; auto exposed as ``heading_for`` would be (None: itself)."""
         from .raster.image import write_image
 
-        radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
-        image = render_radiance(self.scene, self.mesh, radiance, self.settings)
-        write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=display_exposure(self.scene, image, self.settings)[0],
+        image = render_radiance(self.scene, self.mesh, self._radiance(radiosity), self.settings)
+        stops, source = display_exposure(self.scene, image, self.settings)
+        if source == "auto" and heading_for is not None:
+            stops, _ = display_exposure(self.scene, render_radiance(
+                self.scene, self.mesh, self._radiance(heading_for), self.settings), self.settings)
+        write_image(self.dir / f"frame_{self.count:04d}.png", image, exposure=stops,
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
-        """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
+        """A frame of a solution on its own mesh (hierarchical: each pass's leaves).
+
+        Each pass ends converged on its links: metered on itself, as a final image is.
+        """
         from .raster.image import write_image
 
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
@@ -851,14 +867,32 @@ class _FrameWriter:
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
+    def _heading_for(self, state) -> np.ndarray:
+        """``B + rho * ambient(U)``: U the unshot radiosity, or the last sweep's change."""
+        from .solvers.progressive import ambient_term
+
+        m = self.mesh
+        B = np.asarray(state.radiosity, dtype=np.float64).reshape(m.n_patches, -1)
+        if state.unshot is not None:
+            U = np.asarray(state.unshot, dtype=np.float64).reshape(B.shape)
+        else:
+            U = B if self.previous is None else B - self.previous
+            self.previous = B.copy()
+        R = np.broadcast_to(np.asarray(state.reflectance, dtype=np.float64).reshape(
+            m.n_patches, -1), B.shape)
+        return B + R * ambient_term(np.maximum(U, 0.0), R, m.patch_area)
+
     def __call__(self, state) -> bool:
         # frames thin out geometrically: early shots change the image most
+        progressive = state.unshot is not None
         if state.iteration >= self.next:
-            progressive = state.unshot is not None
             self._write(state.display_radiosity(self.settings.render.ambient) if progressive
-                        else state.radiosity)
+                        else state.radiosity, self._heading_for(state))
             self.next = max(state.iteration + 1, int(state.iteration * 1.25)) if progressive \
                 else state.iteration + 1
+        elif not progressive:
+            self.previous = np.array(state.radiosity, dtype=np.float64).reshape(
+                self.mesh.n_patches, -1)
         return True
 
     def final(self, solution) -> None:
@@ -902,7 +936,7 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     (:attr:`Scene.exposure`, 0 for the built-ins) unless the settings say
     ``"auto"``; else :func:`radiosity.raster.tonemap.auto_exposure` of the image
     for the settings' tone curve. (Progress frames under auto exposure are
-    each metered on their own.)
+    metered on the solution they head for: ``_FrameWriter``.)
     """
     from .raster.tonemap import resolve_exposure
 
