@@ -1320,7 +1320,45 @@ def _fmt(v) -> str:
 
 
 def main() -> None:
-    app()
+    """The ``radiosity`` command: run it, then end the process without the interpreter's teardown.
+
+    Tearing down the interpreter (every module, numba's compiled kernels and
+    LLVM state) took longer than many a small run's work: about 1.2 s of a 6 s
+    tiny run on the loaded 2-core machine (benchmarks/bench_startup.py). By the
+    time the command returns its outputs are written (atomically) and closed,
+    so the process ends at once, as ``sys.exit`` would, once it has done what
+    matters of the teardown: threads still running are waited for, the
+    ``atexit`` functions run (Dask's clusters, temporary folders) and the
+    standard streams are flushed. An exception other than SystemExit (a bug, or
+    Ctrl-C) ends the process the ordinary way.
+    """
+    try:
+        app()
+        code = 0
+    except SystemExit as e:
+        code = e.code
+    _end_now(code)
+
+
+def _end_now(code) -> None:
+    import atexit
+    import threading
+
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        print(code, file=sys.stderr)        # as sys.exit("message") does
+        code = 1
+    for t in threading.enumerate():
+        if t is not threading.current_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

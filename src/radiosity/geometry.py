@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .jit import njit
 
@@ -241,6 +240,8 @@ def corner_smooth_groups(cells: np.ndarray, normals: np.ndarray, n_vertices: int
         c = np.concatenate(cols)
         graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)),
                            shape=(n_corners, n_corners))
+        from scipy.sparse.csgraph import connected_components   # costly import, rarely used
+
         _, label = connected_components(graph, directed=False)
     else:
         label = np.arange(n_corners)

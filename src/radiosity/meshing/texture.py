@@ -28,7 +28,6 @@ texels emit.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..rays import RayScene
 from ..scene import Scene, Surface, fan_triangles
@@ -86,6 +85,8 @@ class UVLocator:
         miss = tri < 0
         if miss.any():
             if self._tree is None:
+                from scipy.spatial import cKDTree     # costly import, rarely needed
+
                 self._tree = cKDTree(self.pos.mean(axis=1))
             tri[miss] = self._tree.query(points[miss])[1]
         if at is not None:

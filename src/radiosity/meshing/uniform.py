@@ -20,8 +20,6 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import SceneError
 from ..scene import Scene, Surface
@@ -350,6 +348,10 @@ def _lattice_triangulate(p: np.ndarray, max_edge: float):
     when the polygon is not flat, or the pieces do not all appear within a few
     rounds and twice the points (sharp spikes); the caller ear-clips then.
     """
+    # imported here, not with the module: costly, and only concave polygons need them
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import Delaunay, cKDTree
+
     normal = newell_area_vector(p)
     area = float(np.linalg.norm(normal))
     size = float(np.ptp(p, axis=0).max())

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from radiosity.errors import RadiosityError
 
@@ -58,6 +57,8 @@ def solve_direct(problem: Problem, *, tol, max_iterations, callback, solver="aut
     M = problem.csr()
     if solver == "auto":
         solver = "dense" if n <= DENSE_LIMIT else "gmres"
+    import scipy.sparse.linalg as spla       # costly import (SuperLU, Krylov): only this solver
+
     R, E = problem.R, problem.E
     B = np.zeros((n, c))
     iterations = 0
