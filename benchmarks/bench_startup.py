@@ -2,10 +2,12 @@
 
     python benchmarks/bench_startup.py [--repeat 5] [--scene tests/data/cornell_box.obj]
 
-Rows: the bare interpreter (``python -c pass``), an option error (``radiosity
+``--src DIR`` runs another source tree's package (an older commit's
+``git archive``) for a before/after in one sitting. Rows: the bare interpreter (``python -c pass``), an option error (``radiosity
 render --patches 0``: refused before any work), ``import radiosity.cli``, the
 tiny run (50 patches, 16 x 16 pixels) and the default run (PNG out). Each is a
-fresh process, timed from outside (``process s``); the runs are also timed
+fresh process, timed from outside (``process s``, and its ``CPU s``, user +
+system, which a loaded machine disturbs less); the runs are also timed
 from inside by a child that imports the CLI, runs it with ``--stats`` and
 reports: the import, the pipeline's own stages (mesh, form factors, solve,
 render), what is left of the command (reading the scene, framing, option
@@ -22,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -76,7 +79,7 @@ def child(argv: list[str]) -> None:
         sys.argv = ["radiosity", *argv, "--stats", str(stats), "-q"]
         t2 = time.perf_counter()
         try:
-            cli.main()
+            cli.app()                  # what cli.main runs, before it ends the process
         except SystemExit as e:
             if e.code not in (0, None):
                 raise
@@ -87,20 +90,37 @@ def child(argv: list[str]) -> None:
                       "rest": t_main - sum(stages.values()),
                       "kernels": loads["n"], "kernel_s": loads["s"],
                       "embree": builds["n"], "embree_s": builds["s"]}))
+    end = getattr(cli, "_end_now", None)       # and end it as the command does
+    if end is not None:
+        end(0)
 
 
-def _process(cmd: list[str]) -> tuple[float, str]:
-    t = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    return time.perf_counter() - t, p.stdout
+ENV = dict(os.environ)
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _process(cmd: list[str]) -> tuple[float, float, str]:
+    """Wall and CPU seconds of a fresh process running ``cmd``, and its stdout."""
+    t, c = time.perf_counter(), _cpu()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=ENV)
+    return time.perf_counter() - t, _cpu() - c, p.stdout
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--scene", default="tests/data/cornell_box.obj")
+    ap.add_argument("--src", help="run this source tree's radiosity package instead (its src/ "
+                    "folder first on PYTHONPATH), e.g. an older commit's `git archive`")
     ap.add_argument("--child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.src:
+        ENV["PYTHONPATH"] = os.pathsep.join(filter(None, [str(Path(args.src).resolve() / "src"),
+                                                         ENV.get("PYTHONPATH")]))
     if args.child is not None:
         child(args.child)
         return
@@ -114,24 +134,26 @@ def main() -> None:
              "option error": [py, "-m", "radiosity.cli", "render", args.scene, "-o", out,
                               "--patches", "0"],
              "import radiosity.cli": [py, "-c", "import radiosity.cli"]}
-    cols = ["process s", "import s", "mesh s", "form factors s", "solve s", "render s",
+    cols = ["process s", "CPU s", "import s", "mesh s", "form factors s", "solve s", "render s",
             "rest s", "kernel loads s (n)", "Embree builds s (n)"]
     with open("/proc/loadavg") as f:
         load = f.read().split()[:3]
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"load average {' '.join(load)}; medians of {args.repeat} processes")
+          f"load average {' '.join(load)}; medians of {args.repeat} processes"
+          + (f"; package from {args.src}" if args.src else ""))
     print("| what | " + " | ".join(cols) + " |")
     print("|---|" + "---|" * len(cols))
     for name, cmd in plain.items():
-        t = statistics.median(_process(cmd)[0] for _ in range(args.repeat))
-        print(f"| {name} | {t:.2f} |" + " |" * (len(cols) - 1))
+        times = [_process(cmd)[:2] for _ in range(args.repeat)]
+        t, c = (statistics.median(x[k] for x in times) for k in (0, 1))
+        print(f"| {name} | {t:.2f} | {c:.2f} |" + " |" * (len(cols) - 2))
     for name, argv in runs.items():
         rows = []
         for _ in range(args.repeat):
-            t, text = _process([py, __file__, "--child", *argv])
-            rows.append({"process": t, **json.loads(text.strip().splitlines()[-1])})
+            t, c, text = _process([py, __file__, "--child", *argv])
+            rows.append({"process": t, "cpu": c, **json.loads(text.strip().splitlines()[-1])})
         m = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
-        print(f"| {name} | {m['process']:.2f} | {m['import']:.2f} | {m['mesh']:.2f} | "
+        print(f"| {name} | {m['process']:.2f} | {m['cpu']:.2f} | {m['import']:.2f} | {m['mesh']:.2f} | "
               f"{m['form_factors']:.2f} | {m['solve']:.2f} | {m['render']:.2f} | {m['rest']:.2f} | "
               f"{m['kernel_s']:.2f} ({m['kernels']:.0f}) | {m['embree_s']:.2f} ({m['embree']:.0f}) |")
 

@@ -205,6 +205,7 @@ def test_a_long_run_announces_its_timed_form_factor_cost_before_it_starts(monkey
     from radiosity import pipeline
 
     monkeypatch.setattr(pipeline, "ANNOUNCE_SECONDS", 0.0)
+    monkeypatch.setattr(pipeline, "ANNOUNCE_MIN_PATCHES", 2)
     plans = _Plans()
     result = pipeline.solve_scene(radiosity.load("cornell-box"), radiosity.Settings(patches=300),
                                   progress=plans)
@@ -224,3 +225,19 @@ def test_a_short_run_announces_nothing():
     pipeline.solve_scene(radiosity.load("cornell-box"), radiosity.Settings(patches=300),
                          progress=plans)
     assert plans.lines == []
+
+
+def test_a_small_run_runs_each_hemicube_once(monkeypatch):
+    # the cost estimate timed 16 + 2 sample hemicubes on top of the stage's own: a third
+    # of the form factor work of the 50-patch box, for an announcement it could never make
+    import radiosity
+    from radiosity import pipeline
+    from radiosity.formfactors import HemicubeRows
+
+    rows = []
+    original = HemicubeRows.rows_dense
+    monkeypatch.setattr(HemicubeRows, "rows_dense",
+                        lambda self, senders: rows.append(len(senders)) or original(self, senders))
+    result = pipeline.solve_scene(radiosity.load("cornell-box"),
+                                  radiosity.Settings(patches=50, resolution=32), progress=_Plans())
+    assert sum(rows) == result.mesh.n_patches

@@ -528,6 +528,10 @@ def _textured_elements(mesh, d_emit, h_e, h_p):
 ANNOUNCE_SECONDS = 10.0
 #: Hemicube rows timed for that estimate (spread over the patches).
 SAMPLE_ROWS = 16
+#: Below this many patches nothing is timed or announced: the form factors of such a
+#: mesh take a small fraction of ANNOUNCE_SECONDS, and the sample would be a third of a
+#: tiny run's hemicubes (18 of 51 for the Cornell box at 50 patches).
+ANNOUNCE_MIN_PATCHES = 500
 
 
 def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
@@ -540,7 +544,8 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     """
     plan = getattr(notify, "plan", None)
     ff = settings.form_factors
-    if plan is None or ff.method != "hemicube" or ff.matrix_free or mesh.n_patches < 2:
+    if plan is None or ff.method != "hemicube" or ff.matrix_free \
+            or mesh.n_patches < ANNOUNCE_MIN_PATCHES:
         return
     import time
 

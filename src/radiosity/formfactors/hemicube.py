@@ -629,10 +629,19 @@ class HemicubeRows:
         """All rows as a CSR float32 matrix, built chunk by chunk.
 
         The index and value arrays are sized once from a sample of rows spread
-        over the mesh (:class:`.sparse.CSRBuilder` grows them when that was too
+        over the mesh (a mesh of one chunk, from its rows themselves) (:class:`.sparse.CSRBuilder` grows them when that was too
         little), so the peak memory is about the matrix plus one dense chunk.
         """
         n = self.shape[0]
+        if n <= chunk:
+            # one chunk: its own count sizes the arrays (a 48-row sample would nearly
+            # double a small mesh's hemicubes)
+            block = self.rows_dense(np.arange(n))
+            out = CSRBuilder(self.shape, capacity=int(np.count_nonzero(block)) + 1024)
+            out.append(block)
+            if progress is not None:
+                progress(n)
+            return out.tocsr()
         sample = np.unique(np.linspace(0, n - 1, min(n, 48)).astype(np.int64))
         density = np.count_nonzero(self.rows_dense(sample)) / max(len(sample), 1)
         out = CSRBuilder(self.shape, capacity=int(density * n * 1.1) + 1024)
