@@ -4,7 +4,7 @@
 
 ``--src DIR`` runs another source tree's package (an older commit's
 ``git archive``) for a before/after in one sitting. Rows: the bare interpreter (``python -c pass``), an option error (``radiosity
-render --patches 0``: refused before any work), ``import radiosity.cli``, the
+render --patches 0``: refused before any work), ``radiosity --version`` (the CLI imported), the
 tiny run (50 patches, 16 x 16 pixels) and the default run (PNG out). Each is a
 fresh process, timed from outside (``process s``, and its ``CPU s``, user +
 system, which a loaded machine disturbs less); the runs are also timed
@@ -54,7 +54,10 @@ def child(argv: list[str]) -> None:
 
     caching.Cache.load_overload = load_overload
     t1 = time.perf_counter()
-    import radiosity.cli as cli
+    try:
+        import radiosity.cli.app as cli          # the package layout since issue 23
+    except ImportError:
+        import radiosity.cli as cli
     t_import = time.perf_counter() - t1 + t_numba
     builds = {"n": 0, "s": 0.0}
     try:
@@ -131,9 +134,9 @@ def main() -> None:
     for argv in runs.values():                     # warm the numba cache and the disk
         _process([py, __file__, "--child", *argv])
     plain = {"python -c pass": [py, "-c", "pass"],
-             "option error": [py, "-m", "radiosity.cli", "render", args.scene, "-o", out,
+             "option error": [py, "-m", "radiosity", "render", args.scene, "-o", out,
                               "--patches", "0"],
-             "import radiosity.cli": [py, "-c", "import radiosity.cli"]}
+             "import the CLI": [py, "-m", "radiosity", "--version"]}
     cols = ["process s", "CPU s", "import s", "mesh s", "form factors s", "solve s", "render s",
             "rest s", "kernel loads s (n)", "Embree builds s (n)"]
     with open("/proc/loadavg") as f:

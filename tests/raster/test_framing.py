@@ -5,7 +5,7 @@ import pytest
 
 from radiosity.io.obj import parse_obj
 from radiosity.meshing import mesh_scene
-from radiosity.pipeline import back_face_fraction, camera_for, framed_camera
+from radiosity.pipeline.runner import back_face_fraction, camera_for, framed_camera
 
 pytest.importorskip("embreex")
 
@@ -129,7 +129,8 @@ def _glowing_cubes_and_a_speck():
 
 
 def test_a_small_lit_object_in_a_large_empty_box_is_framed_centred_and_fills_the_frame():
-    from radiosity.pipeline import Settings, run
+    from radiosity.pipeline.options import Settings
+    from radiosity.pipeline.runner import run
 
     scene = _glowing_cubes_and_a_speck()
     cam, how = framed_camera(scene, 64, 64)

@@ -2,7 +2,7 @@
 
 Exit status: 0 on success; 2 on a usage error, found before any scene is read
 or meshed: a value outside its choices or range (refused by the parser), an
-option the :class:`~radiosity.options.Settings` refuses (the same one line as
+option the :class:`~radiosity.pipeline.options.Settings` refuses (the same one line as
 the Python API gives), or an output in a directory that is missing; 1 on a
 failure (a scene that cannot be read or solved, an unsupported file type, a
 write that fails, a run that would not fit the memory), reported as one
@@ -27,9 +27,11 @@ from typing import List, Optional, get_args
 
 import typer
 
-from . import __version__
-from .errors import RadiosityError
-from .options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
+from .. import __version__
+from ..errors import RadiosityError
+from .params import (AllowOutsideFiles, Lights, MaxEdge, Patches, Quiet, SceneArg, Scheduler, Suns,
+                     TwoSided, Units, Workers)
+from ..pipeline.options import (MAX_EXPOSURE, Adaptive, FormFactorMethod, Interpolation, OptionsError,
                       Reciprocity, SolverAlias, SolverName, Tonemap)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -58,7 +60,7 @@ def _choice(name: str, *literals) -> type[Enum]:
     return Enum(name, {v: v for v in names}, type=str)
 
 
-# the names options.py allows (kept equal to the stages' registries by a test);
+# the names pipeline/options.py allows (kept equal to the stages' registries by a test);
 # the parser refuses anything else as a usage error
 MethodChoice = _choice("MethodChoice", FormFactorMethod)
 ReciprocityChoice = _choice("ReciprocityChoice", Reciprocity)
@@ -157,7 +159,7 @@ def cluster_option(workers: Optional[int], scheduler: Optional[str]):
     if scheduler is None:
         scheduler = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if scheduler is not None:
-        from .options import cluster_problem
+        from ..pipeline.options import cluster_problem
         if cluster_problem(scheduler) is not None or _is_number_text(scheduler):
             raise OptionsError(f"--scheduler must be an address like tcp://HOST:PORT, "
                                f"got {scheduler!r}")
@@ -245,11 +247,11 @@ def parse_lights(lights=None, suns=None, sky=None) -> list:
     OptionsError (exit 2).
 
     Spellings: :func:`radiosity.lights.parse_light`, :func:`radiosity.lights.parse_sun`
-    and :func:`radiosity.sky.parse_sky`.
+    and :func:`radiosity.lights.sky.parse_sky`.
     """
-    from .errors import SceneError
-    from .lights import parse_light, parse_sun
-    from .sky import parse_sky
+    from ..errors import SceneError
+    from ..lights import parse_light, parse_sun
+    from ..lights.sky import parse_sky
 
     out, problems = [], []
     for flag, parse, values in (("--light", parse_light, lights), ("--sun", parse_sun, suns),
@@ -330,7 +332,7 @@ class _LogProgress:
         if st["measure"] is not None:
             import math
 
-            from .solvers import MEASURES
+            from ..solvers import MEASURES
             k, value, tol, (t1, m1) = st["measure"]
             parts.append(f"iteration {k}, {MEASURES.get(self.method, 'measure')} {value:.2e} "
                          f"(tol {tol:.2g})")
@@ -355,7 +357,7 @@ def _progress_for(quiet: bool, method: str = "gauss-seidel"):
 
 def _check_file(label: str, path: Path) -> Path:
     """Refuse an output ``path`` that cannot be written where it is asked for (exit 2)."""
-    from .io.atomic import check_output_path
+    from ..io.atomic import check_output_path
     return check_output_path(path, label, OptionsError)
 
 
@@ -368,7 +370,7 @@ def check_not_input(files, scene: Optional[str]) -> None:
     """
     if scene is None or not Path(scene).is_file():
         return                                # a built-in scene, or none to protect
-    from .outputs import check_not_sources
+    from ..pipeline.outputs import check_not_sources
     check_not_sources(files, [scene])
 
 
@@ -378,7 +380,7 @@ def check_not_read(files, sc) -> None:
     The scene file, its glTF buffers and images, its OBJ MTL libraries
     (``Scene.source_files``): checked right after loading, before any work.
     """
-    from .outputs import check_not_sources
+    from ..pipeline.outputs import check_not_sources
     check_not_sources(files, getattr(sc, "source_files", ()))
 
 
@@ -386,7 +388,7 @@ def _output_files(image, export, stats, lightmap) -> list[tuple[str, Path]]:
     """``(label, path)`` of every file ``render`` writes (already checked by check_outputs)."""
     files = [("-o/--output", Path(image))]
     if export is not None:
-        from .outputs import lightmap_image_paths
+        from ..pipeline.outputs import lightmap_image_paths
         files.append(("--export", Path(export)))
         if lightmap:
             files += [("--lightmap", p) for p in lightmap_image_paths(export)]
@@ -410,7 +412,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
     file, nor the input ``scene`` file (else OptionsError, a usage error, exit 2).
     Returns the files that will be written, in order.
     """
-    from .io.images import check_image_path
+    from ..io.images import check_image_path
 
     files: list[tuple[str, Path]] = []
     if image is not None:
@@ -419,21 +421,21 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
     if lightmap and export is None:
         raise OptionsError("--lightmap needs --export OUT.glb (the lightmap is written with it)")
     if lightmap_quantity is not None:
-        from .outputs import check_lightmap_quantity
+        from ..pipeline.outputs import check_lightmap_quantity
         check_lightmap_quantity(lightmap_quantity)
         if not lightmap:
             raise OptionsError("--lightmap-quantity needs --lightmap (it chooses what the "
                                "lightmap holds)")
     if lightmap:
-        from .shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
+        from ..shading.lightmap import MAX_RESOLUTION, MIN_RESOLUTION
         if not MIN_RESOLUTION <= lightmap_resolution <= MAX_RESOLUTION:
             raise OptionsError(f"--lightmap-resolution must be between {MIN_RESOLUTION} and "
                                f"{MAX_RESOLUTION}, got {lightmap_resolution}")
-        from .budget import check_memory
+        from ..pipeline.budget import check_memory
         check_memory(0, None, width=0, height=0, lightmap_resolution=lightmap_resolution)
     if export is not None:
-        from .io.gltf import check_export_path
-        from .outputs import lightmap_image_paths
+        from ..io.gltf import check_export_path
+        from ..pipeline.outputs import lightmap_image_paths
         check_export_path(export)
         files.append(("--export", Path(export)))
         if lightmap:
@@ -444,7 +446,7 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
         _check_file(label, path)
     check_not_input(files, scene)
     if export is not None:
-        from .outputs import check_export
+        from ..pipeline.outputs import check_export
         check_export(export, lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                      exposure=export_exposure)
     seen: dict[Path, str] = {}
@@ -465,10 +467,10 @@ def check_outputs(image: Optional[Path] = None, *, export: Optional[Path] = None
 
 @app.command()
 def render(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
+    scene: SceneArg,
     output: Path = typer.Option(..., "-o", "--output", help="Image to write: .png, .exr or .hdr."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
     method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube; hierarchical for scenes of more than 10,000 polygons unless a hemicube-only option is given)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
@@ -501,19 +503,19 @@ def render(
         None, "--progress-frames", help="Directory: a PNG after each sweep or group of shots."),
     ambient: bool = typer.Option(False, "--ambient", help="Show unshot energy as ambient light in progress frames."),
     discontinuities: Optional[bool] = typer.Option(None, "--discontinuities/--no-discontinuities", help="Mesh lines at contacts and shadow boundaries, before solving (default: on for scenes lit by point, spot or sun lights, when the search is small)."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
+    two_sided: TwoSided = None,
     adaptive: Optional[AdaptiveChoice] = typer.Option(None, "--adaptive", help="Refine after solving: h (split elements, gather) | r (move lines, re-solve)."),
     threshold: float = typer.Option(0.05, "--threshold", min=0.0, help="h-refinement: relative radiosity span that splits an element."),
     max_elements: Optional[int] = typer.Option(None, "--max-elements", min=1, help="h-refinement element budget."),
     no_specular: bool = typer.Option(False, "--no-specular", help="Skip the ray-traced specular pass."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sampled parts (glossy reflection)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light (repeatable): point:x,y,z:I or spot:x,y,z:dx,dy,dz:inner,outer:I, I in W/sr (one number or r,g,b), cone half-angles in degrees."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun (repeatable): azimuth,elevation:E in degrees (+y up, azimuth from -z towards +x), E in W/m^2 (one number or r,g,b)."),
+    allow_outside_files: AllowOutsideFiles = False,
+    light: Lights = None,
+    sun: Suns = None,
     sky: Optional[str] = typer.Option(None, "--sky", help="Light through the openings by a sky (+y up): uniform:L, overcast:Lz or clear:azimuth,elevation:Lz, radiance in W/(sr m^2) or E=Eh the horizontal irradiance in W/m^2; then optional :sun=E :ground=rho :rays=N (per element)."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    quiet: Quiet = False,
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
@@ -521,7 +523,7 @@ def render(
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
-        from .options import Settings, camera_problems
+        from ..pipeline.options import Settings, camera_problems
 
         # every option, then every output, before the scene is read
         settings = Settings(max_edge=max_edge, patches=patches, method=_value(method),
@@ -538,7 +540,7 @@ def render(
                             two_sided=two_sided, cluster=cluster_option(workers, scheduler))
         added = parse_lights(light, sun, sky)
         if sky is not None and settings.form_factors.method == "hierarchical":
-            from .sky import SKY_HIERARCHICAL_REFUSAL
+            from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
             raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
@@ -550,9 +552,9 @@ def render(
                       lightmap_quantity=lightmap_quantity)
         groups = _basis_options(settings, save_result, light_groups, output, scene)
 
-        from .pipeline import camera_for, display_exposure, render_result, solve_scene
-        from .raster.image import write_image
-        from .scene import Camera
+        from ..pipeline.runner import camera_for, display_exposure, render_result, solve_scene
+        from ..raster.image import write_image
+        from ..scene import Camera
 
         sc = _load(scene, allow_outside_files)
         check_not_read(_output_files(output, export, stats, lightmap), sc)
@@ -580,16 +582,16 @@ def render(
         stops, whose = display_exposure(sc, image, settings) if png else (0.0, "")
         write_image(output, image, exposure=stops, tonemap=ro.tonemap)
         if export is not None:
-            from .outputs import export as export_result
+            from ..pipeline.outputs import export as export_result
             export_result(result, export, interpolation=ro.interpolation,
                           crease_angle_deg=ro.crease_angle_deg, exposure=export_exposure,
                           lightmap=lightmap, lightmap_resolution=lightmap_resolution,
                           lightmap_quantity=lightmap_quantity or "radiance")
         if stats is not None:
-            from .outputs import write_stats
+            from ..pipeline.outputs import write_stats
             write_stats(stats, result)
         sol = result.solution
-        from .solvers import stopping_measure
+        from ..solvers import stopping_measure
         measure, value, tol, reached = stopping_measure(sol)
         stop = f"{measure} {value:.2e}"
         if tol is not None:
@@ -612,31 +614,28 @@ def render(
 
 @app.command()
 def info(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
+    scene: SceneArg,
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
+    two_sided: TwoSided = None,
+    allow_outside_files: AllowOutsideFiles = False,
 ):
     """Describe SCENE: surfaces, materials, areas, emitters and patch counts."""
     with _user_errors():
-        from .options import Settings
+        from ..pipeline.options import Settings
 
-        mo = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided).mesh
+        settings = Settings(max_edge=max_edge, patches=patches, two_sided=two_sided)
 
         import numpy as np
         from rich.console import Console
         from rich.table import Table
 
-        from .meshing import mesh_scene
-        from .scene import expand_two_sided
+        from ..pipeline import stages
+        from ..pipeline.runner import back_face_fraction, framed_camera
+        from ..raster.camera import scene_rays
 
-        from .pipeline import back_face_fraction, framed_camera
-        from .raster.camera import scene_rays
-
-        sc = _load(scene, allow_outside_files)
-        original = sc
-        sc = expand_two_sided(sc, mo.two_sided, OptionsError)
+        prepared = stages.prepare_scene(_load(scene, allow_outside_files), settings)
+        sc, original = prepared.scene, prepared.loaded
         # one ray scene of the polygons (as the run sees them) for the framing and the
         # back-face check
         try:
@@ -652,7 +651,7 @@ def info(
                      "chosen (none in the file): from outside, the side that shows the most "
                      "front faces")
         away_camera, away_centre, n_faces = _facing_away(original, c)
-        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
+        mesh = stages.patch_mesh(prepared)
         counts = np.bincount(mesh.patch_surface, minlength=len(sc.surfaces))
         con = Console()
         lo, hi = sc.bounds
@@ -687,7 +686,7 @@ def info(
                        "will be black", err=True)
         for lt in sc.lights:
             con.print(f"light: {lt}", markup=False, soft_wrap=True)
-        from .relighting import emitter_names
+        from ..studies.relighting import emitter_names
         materials, light_names = emitter_names(sc)
         if materials or light_names:
             con.print("light groups (render --save-result, relight, design): "
@@ -721,19 +720,19 @@ def info(
 
 @app.command()
 def viewfactors(
-    scene: str = typer.Argument(..., help="A built-in scene (cornell-box, two-rooms, office, office:N for N rooms) or an OBJ, glTF or GLB file."),
+    scene: SceneArg,
     output: Path = typer.Option(..., "-o", "--output",
                                 help="Matrix to write: OUT.json, OUT.csv, or OUT (no suffix) for both."),
     method: Optional[MethodChoice] = typer.Option(None, "--method", help="Form factor method (default: hemicube)."),
     resolution: Optional[int] = typer.Option(None, "--resolution", min=2, help="Hemicube resolution (pixels along a face edge, even); default 256, 128 above 1500 patches."),
     reciprocity: Optional[ReciprocityChoice] = typer.Option(None, "--reciprocity", help="Make F reciprocal."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    two_sided: Optional[str] = typer.Option(None, "--two-sided", help="Surfaces lit on both sides: all, none, or comma-separated material names (default: as the file says, glTF doubleSided)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder (buffers, textures, MTL)."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    max_edge: MaxEdge = None,
+    patches: Patches = None,
+    two_sided: TwoSided = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
+    quiet: Quiet = False,
 ):
     """Surface-to-surface view factor matrix of SCENE (for radiative heat transfer).
 
@@ -741,13 +740,14 @@ def viewfactors(
     over its area) that reaches surface j directly.
     """
     with _user_errors():
-        from .options import Settings
+        from ..pipeline.options import Settings
 
         # every option and output before the scene is read
-        checked = Settings(max_edge=max_edge, patches=patches, method=_value(method),
+        # a matrix method: the method a run would choose for a big scene has no matrix
+        checked = Settings(max_edge=max_edge, patches=patches, method=_value(method) or "hemicube",
                            resolution=resolution, reciprocity=_value(reciprocity),
                            two_sided=two_sided, cluster=cluster_option(workers, scheduler))
-        mo, ff = checked.mesh, checked.form_factors
+        ff = checked.form_factors
         if ff.method == "hierarchical":
             raise OptionsError("--method hierarchical has no patch-to-patch matrix: use "
                                "hemicube, raycast or exact for view factors")
@@ -768,20 +768,18 @@ def viewfactors(
 
         import numpy as np
 
-        from .formfactors import form_factors, hemicube_resolution, surface_view_factors
-        from .io.atomic import atomic_write_text
-        from .meshing import mesh_scene
-
-        method, resolution = ff.method or "hemicube", ff.resolution
-        from .scene import expand_two_sided
+        from ..formfactors import form_factors, hemicube_resolution, surface_view_factors
+        from ..io.atomic import atomic_write_text
+        from ..pipeline import stages
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", out) for out in outputs], sc)
-        sc = expand_two_sided(sc, mo.two_sided, OptionsError)     # each side its own row
-        mesh = mesh_scene(sc, max_edge=mo.max_edge, patches=mo.patches)
+        prepared = stages.prepare_scene(sc, checked)            # each side its own row
+        method, resolution = prepared.settings.form_factors.method, ff.resolution
+        mesh = stages.patch_mesh(prepared)
         if method != "exact":
             resolution = hemicube_resolution(resolution, mesh.n_patches)
-        from .budget import OutOfMemory, check_memory
+        from ..pipeline.budget import OutOfMemory, check_memory
         check_memory(mesh.n_patches, resolution if method != "exact" else None,
                      width=0, height=0, suggest_matrix_free=False)
         with _progress_for(quiet) as progress:
@@ -794,7 +792,7 @@ def viewfactors(
                 raise OutOfMemory(f"out of memory computing the form factors of "
                                   f"{mesh.n_patches} patches: use fewer patches (--patches)"
                                   ) from None
-        from .formfactors.reciprocity import closure_error, reciprocity_error
+        from ..formfactors.reciprocity import closure_error, reciprocity_error
 
         agg = surface_view_factors(mesh, F)
         checks = {"reciprocity_error": reciprocity_error(F, mesh.patch_area),
@@ -827,12 +825,12 @@ def thermal(
     surfaces: Path = typer.Option(..., "--surfaces", help="CSV surface,emissivity,temperature_K,flux_W_m2: one row per surface, exactly one of temperature and flux."),
     output: Path = typer.Option(..., "-o", "--output", help="CSV to write: surface,area,emissivity,temperature_K,flux_W_m2,heat_W."),
     method: str = typer.Option("exact", "--method", help="Form factor method: exact, hemicube or raycast."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total (default 3000)."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, in scene units (> 0)."),
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
     ambient_temperature: Optional[float] = typer.Option(None, "--ambient-temperature", help="Black surroundings beyond the openings, K (needed for an open scene)."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Compute the form factors on a local Dask cluster of N worker processes, started and stopped by the run (needs the dask extra)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Compute the form factors on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
+    allow_outside_files: AllowOutsideFiles = False,
+    workers: Workers = None,
+    scheduler: Scheduler = None,
 ):
     """Net radiative heat exchange between grey diffuse surfaces of SCENE.
 
@@ -845,11 +843,13 @@ def thermal(
         import io as _io
         import math
 
-        from .solvers.thermal import check_spec, read_spec, solve_thermal
+        from ..studies.thermal import THERMAL_METHODS, read_spec
+        from ..studies.thermal import thermal as run_thermal
 
         # every option, the spec and the output before the scene is read
-        if method not in ("exact", "hemicube", "raycast"):
-            raise OptionsError(f"--method must be exact, hemicube or raycast, got '{method}'")
+        if method not in THERMAL_METHODS:
+            raise OptionsError(f"--method must be {', '.join(THERMAL_METHODS[:-1])} or "
+                               f"{THERMAL_METHODS[-1]}, got '{method}'")
         if max_edge is not None and patches is not None:
             raise OptionsError("give either --patches or --max-edge, not both")
         if max_edge is not None and not (max_edge > 0 and math.isfinite(max_edge)):
@@ -866,16 +866,13 @@ def thermal(
         specs = read_spec(surfaces, OptionsError)
         cluster = cluster_option(workers, scheduler)
 
-        from .formfactors import form_factors
-        from .io.atomic import atomic_write_text
-        from .meshing import mesh_scene
+        from ..io.atomic import atomic_write_text
 
         sc = _load(scene, allow_outside_files)
         check_not_read([("-o/--output", output)], sc)
-        check_spec(specs, [s.name for s in sc.surfaces], OptionsError, str(surfaces))
-        mesh = mesh_scene(sc, max_edge=max_edge, patches=patches)
-        F = form_factors(mesh, method, cluster=cluster)
-        r = solve_thermal(mesh, F, specs, ambient_temperature=ambient_temperature)
+        r = run_thermal(sc, specs, method=method, patches=patches, max_edge=max_edge,
+                        ambient_temperature=ambient_temperature, cluster=cluster,
+                        error=OptionsError, source=str(surfaces))
         buf = _io.StringIO()
         w = csv.writer(buf)
         w.writerow(["surface", "area", "emissivity", "temperature_K", "flux_W_m2", "heat_W"])
@@ -900,11 +897,11 @@ def batch(
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Folder of the results, NAME/image.png and NAME/stats.json per job (default: the jobs file's path without .toml)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Run the jobs on a local Dask cluster of N worker processes, one job a task (needs the dask extra)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="Run the jobs on a running Dask cluster: its scheduler's address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    quiet: Quiet = False,
 ):
     """Run every job of a TOML jobs file, each into its own result folder."""
     with _user_errors():
-        from .batch import read_jobs, run_batch
+        from ..studies.batch import read_jobs, run_batch
 
         cluster = cluster_option(workers, scheduler)
         todo = read_jobs(jobs)
@@ -919,7 +916,7 @@ def batch(
 @app.command()
 def photometry(
     scene: str = typer.Argument(..., help="A built-in scene or an OBJ, glTF or GLB file, in metres."),
-    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m. Photometric outputs need metres."),
+    units: Units = None,
     work_plane: Optional[float] = typer.Option(None, "--work-plane", help="Height of the work plane above the lowest floor, m (> 0)."),
     spacing: Optional[float] = typer.Option(None, "--spacing", help="Work plane: largest grid spacing, m (default EN 12464-1's 0.2*5^log10(d))."),
     work_plane_surface: Optional[str] = typer.Option(None, "--work-plane-surface", help="Sample the work plane over this surface's top (a desk) instead of the floor; --work-plane is then the height above it (default 0)."),
@@ -928,12 +925,12 @@ def photometry(
     false_colour: Optional[Path] = typer.Option(None, "--false-colour", help="Write the work plane as a false-colour PNG with scale, iso-lines and figures."),
     surfaces_csv: Optional[Path] = typer.Option(None, "--surfaces", help="Write each surface's luminance (cd/m^2) and illuminance (lux) as CSV."),
     luminance: Optional[Path] = typer.Option(None, "--luminance", help="Render the view and write its luminance as a false-colour PNG (log scale)."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
+    light: Lights = None,
+    sun: Suns = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    quiet: Quiet = False,
 ):
     """Photometric outputs of SCENE: a work plane's illuminance (average, minimum,
     uniformity), per-surface lux and cd/m^2, false-colour pictures.
@@ -944,7 +941,7 @@ def photometry(
     with _user_errors():
         import math
 
-        from .options import Settings
+        from ..pipeline.options import Settings
 
         # every option and output before the scene is read
         _check_units(units)
@@ -978,9 +975,9 @@ def photometry(
         settings = Settings(patches=patches, max_edge=max_edge)
         added = parse_lights(light, sun, None)
 
-        from . import photometry as ph
-        from .io.images import write_pixels
-        from .pipeline import render_result, solve_scene
+        from ..studies import photometry as ph
+        from ..io.images import write_pixels
+        from ..pipeline.runner import render_result, solve_scene
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
@@ -1023,14 +1020,14 @@ def design(
     report: Optional[Path] = typer.Option(None, "--report", help="Write the strengths and what each requirement reached as CSV."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="A light group (repeatable), NAME=EMITTER[,EMITTER...]; other emitters are a group each."),
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also keep the basis (.npz) for `radiosity relight`."),
-    units: Optional[str] = typer.Option(None, "--units", help="The scene's length unit where the file states none (OBJ): m."),
-    patches: Optional[int] = typer.Option(None, "--patches", min=1, help="About this many patches in total."),
-    max_edge: Optional[float] = typer.Option(None, "--max-edge", min=0.0, help="Longest patch edge, m (> 0)."),
+    units: Units = None,
+    patches: Patches = None,
+    max_edge: MaxEdge = None,
     solver: Optional[str] = typer.Option(None, "--solver", help="Solver for the basis (default gauss-seidel)."),
-    light: Optional[List[str]] = typer.Option(None, "--light", help="Add a light, as for render: point:x,y,z:I or spot:..."),
-    sun: Optional[List[str]] = typer.Option(None, "--sun", help="Add a sun, as for render: azimuth,elevation:E."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="Let a trusted scene file read files outside its own folder."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+    light: Lights = None,
+    sun: Suns = None,
+    allow_outside_files: AllowOutsideFiles = False,
+    quiet: Quiet = False,
 ):
     """Find the light group strengths that meet target light levels (lux) best.
 
@@ -1040,8 +1037,8 @@ def design(
     reported per requirement and group, with the constraints that hold it back.
     """
     with _user_errors():
-        from .lighting_design import check_requirements, parse_requirement
-        from .options import Settings
+        from ..studies.design import check_requirements, parse_requirement
+        from ..pipeline.options import Settings
 
         reqs = check_requirements(
             [parse_requirement("target", t) for t in target or ()]
@@ -1066,8 +1063,8 @@ def design(
         groups = _light_groups(light_groups)
         added = parse_lights(light, sun, None)
 
-        from .lighting_design import design as run_design
-        from .photometry import check_metres
+        from ..studies.design import design as run_design
+        from ..studies.photometry import check_metres
 
         sc = _load(scene, allow_outside_files)
         check_not_read(files, sc)
@@ -1078,7 +1075,7 @@ def design(
             got = run_design(sc, reqs, settings, groups or None, progress=progress)
         typer.echo(got.report())
         if report is not None:
-            from .io.atomic import atomic_write_text
+            from ..io.atomic import atomic_write_text
 
             rows = ["kind,name,asked,reached"]
             rows += [f"{r.kind},{r.surface},{r.value:.6g},{v:.6g}"
@@ -1086,12 +1083,12 @@ def design(
             rows += [f"strength,{n},,{s:.6g}" for n, s in got.strengths.items()]
             atomic_write_text(report, "\n".join(rows) + "\n")
         if save_result is not None:
-            from .relighting import save_basis
+            from ..studies.relighting import save_basis
 
             save_basis(got.basis, save_result)
         if output is not None:
-            from .raster.image import write_image
-            from .relighting import display_stops
+            from ..raster.image import write_image
+            from ..studies.relighting import display_stops
 
             curve = got.basis.render_option("tonemap")
             png = Path(output).suffix.lower() == ".png"
@@ -1114,7 +1111,7 @@ def view(
     with _user_errors():
         from rich.console import Console
 
-        from .viewer import serve_forever      # checks the model (one check: viewer.check_model)
+        from ..viewer import serve_forever      # checks the model (one check: viewer.check_model)
 
         console = Console(stderr=True)
         try:
@@ -1136,7 +1133,7 @@ def _basis_options(settings, save_result, light_groups, output, scene):
             raise OptionsError("--light-groups needs --save-result FILE.npz (the groups are "
                                "what the saved basis holds)")
         return None
-    from .relighting import check_basis_settings
+    from ..studies.relighting import check_basis_settings
 
     _check_file("--save-result", save_result)
     if save_result.suffix.lower() != ".npz":
@@ -1161,13 +1158,13 @@ def _named(texts, parse, option: str) -> dict:
 
 def _light_groups(texts) -> dict:
     """``--light-groups NAME=EMITTER,...`` (repeatable) as a mapping, each name once."""
-    from .relighting import parse_group
+    from ..studies.relighting import parse_group
 
     return _named(texts, parse_group, "--light-groups")
 
 
 def _solve_basis(sc, settings, groups, progress, path):
-    from .relighting import save_basis, solve_basis
+    from ..studies.relighting import save_basis, solve_basis
 
     basis = solve_basis(sc, settings, groups, progress)
     save_basis(basis, path)
@@ -1192,7 +1189,7 @@ def relight_command(
     up: Optional[str] = typer.Option(None, "--up", help="x,y,z: another camera."),
     fov: Optional[float] = typer.Option(None, "--fov", help="Vertical field of view, degrees: another camera."),
     scene: Optional[str] = typer.Option(None, "--scene", help="The scene the basis was solved from: needed for another camera when it has textures, a sky or specular materials."),
-    allow_outside_files: bool = typer.Option(False, "--allow-outside-files", help="With --scene: let a trusted scene file read files outside its own folder."),
+    allow_outside_files: AllowOutsideFiles = False,
 ):
     """Render a saved basis with any mix of light group strengths, without solving again."""
     import time
@@ -1201,8 +1198,8 @@ def relight_command(
     cam_pos, cam_look, cam_up = (_vec3(camera_position, "--camera-position"),
                                  _vec3(look_at, "--look-at"), _vec3(up, "--up"))
     with _user_errors():
-        from .options import camera_problems
-        from .relighting import parse_strength
+        from ..pipeline.options import camera_problems
+        from ..studies.relighting import parse_strength
 
         strengths = _named(set_, parse_strength, "--set")
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
@@ -1215,7 +1212,7 @@ def relight_command(
         for label, path in (("-o/--output", output), ("--export", export)):
             if path is not None and Path(path).resolve() == Path(result).resolve():
                 raise OptionsError(f"{label} {path}: the same file as the result file")
-        from .relighting import display_stops, load_basis, relight
+        from ..studies.relighting import display_stops, load_basis, relight
 
         basis = load_basis(result)
         if list_groups:
@@ -1232,7 +1229,7 @@ def relight_command(
         changed = {k: v for k, v in dict(given, width=width, height=height).items()
                    if v is not None}
         if changed:
-            from .scene import Camera
+            from ..scene import Camera
 
             base = basis.camera
             view = {k: changed.get(k, getattr(base, k))
@@ -1246,7 +1243,7 @@ def relight_command(
             check_not_read([(label, Path(p)) for label, p in
                             (("-o/--output", output), ("--export", export)) if p is not None], sc)
         if export is not None:
-            from .relighting import export_basis
+            from ..studies.relighting import export_basis
 
             export_basis(basis, export, strengths)
             typer.echo(f"wrote {export} ({len(names)} light groups: {', '.join(names)})",
@@ -1254,7 +1251,7 @@ def relight_command(
         if output is None:
             return
         image = relight(basis, strengths, camera, scene=sc)
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         curve = _value(tonemap) if tonemap is not None else basis.render_option("tonemap")
         png = Path(output).suffix.lower() == ".png"
@@ -1268,7 +1265,7 @@ def relight_command(
 
 def _check_units(units: Optional[str]) -> None:
     """``--units``, before the scene is read."""
-    from .scene import LENGTH_UNITS
+    from ..scene import LENGTH_UNITS
 
     if units is not None and units not in LENGTH_UNITS:
         raise OptionsError(f"--units must be one of {', '.join(LENGTH_UNITS)}, got '{units}'")
@@ -1284,7 +1281,7 @@ def _set_units(sc, units: Optional[str]) -> None:
 
 def _load(scene: str, allow_outside_files: bool):
     """The scene, through the ``radiosity.io.load_scene`` of the moment (tests patch it)."""
-    from . import io
+    from .. import io
 
     return io.load_scene(scene, allow_outside_files=allow_outside_files)
 

@@ -40,15 +40,15 @@ from typing import TYPE_CHECKING, Iterable, Mapping
 
 import numpy as np
 
-from . import __version__
-from .errors import ArgumentError, RadiosityError, type_name
-from .options import OptionsError
+from .. import __version__
+from ..errors import ArgumentError, RadiosityError, type_name
+from ..pipeline.options import OptionsError
 
 if TYPE_CHECKING:
-    from .meshing import Mesh
-    from .pipeline import Result
-    from .options import Settings
-    from .scene import Camera, Scene
+    from ..meshing import Mesh
+    from ..pipeline.runner import Result
+    from ..pipeline.options import Settings
+    from ..scene import Camera, Scene
 
 __all__ = ["LightGroup", "Basis", "light_groups", "scaled_scene", "solve_basis", "relight",
            "save_basis", "load_basis", "export_basis", "check_basis_settings", "read_header",
@@ -244,8 +244,8 @@ def _strengths(names: list[str], strengths) -> np.ndarray:
 
 
 def _scaled_light(light, s: np.ndarray):
-    from .lights import DirectionalLight
-    from .sky import Sky
+    from ..lights import DirectionalLight
+    from ..lights.sky import Sky
 
     if isinstance(light, Sky):
         sun = None if light.sun is None else tuple(np.asarray(light.sun) * s)
@@ -290,7 +290,7 @@ def scaled_scene(scene: "Scene", strengths: Mapping, light_groups_: Mapping | No
     return _scale(scene, groups, s, drop_dark=False)
 
 
-def _scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
+def scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
     """The mesh with each surface's emission times its (S, 3) factor (textured cells too)."""
     per_patch = surface_scale[mesh.patch_surface]
     return dataclasses.replace(
@@ -300,7 +300,7 @@ def _scaled_mesh(mesh: "Mesh", surface_scale: np.ndarray) -> "Mesh":
         else mesh.element_emission * surface_scale[mesh.element_surface])
 
 
-def _surface_scale(mesh: "Mesh", groups: list[LightGroup], s: np.ndarray) -> np.ndarray:
+def surface_scale(mesh: "Mesh", groups: list[LightGroup], s: np.ndarray) -> np.ndarray:
     scale = np.ones((len(mesh.surface_names), 3))
     for g, row in zip(groups, s):
         for k, material in enumerate(mesh.surface_materials):
@@ -385,7 +385,7 @@ class Basis:
         """The settings, built from the file's record the first time for a loaded basis:
         its render options, two-sided surfaces and camera (the rest is kept as a record)."""
         if self.settings is None:
-            from .options import Settings
+            from ..pipeline.options import Settings
 
             r = self.settings_record["render"]
             two = self.settings_record["mesh"].get("two_sided")
@@ -399,7 +399,7 @@ class Basis:
     def get_mesh(self) -> "Mesh":
         """The mesh, built from the file's arrays the first time for a loaded basis."""
         if self.mesh is None:
-            from .meshing import Mesh
+            from ..meshing import Mesh
 
             a = self.mesh_arrays
             self.mesh = Mesh(*(a[n] for n in _MESH_ARRAYS[:5]), list(a["surface_names"]),
@@ -464,13 +464,13 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     ----------
     scene : Scene
     settings : Settings, optional
-        As for :func:`radiosity.pipeline.solve_scene`; its camera (None: the
+        As for :func:`radiosity.pipeline.runner.solve_scene`; its camera (None: the
         scene's, else the framed one) is the camera of the group images. The
         hemicube, ray-cast and exact form factors with any solver, and the
         hierarchical method; not adaptive refinement (its mesh follows the
         light, so the solution is not linear in it; :func:`check_basis_settings`).
         A method left open is chosen as a run chooses it
-        (:func:`radiosity.pipeline.choose_method`: hierarchical for a big scene).
+        (:func:`radiosity.pipeline.stages.choose_method`: hierarchical for a big scene).
         Hierarchical: the hierarchy and links are refined once with every group
         at strength 1 (that run is ``Basis.result``), then each group is solved
         alone on those links (:func:`radiosity.solvers.hierarchical.solve_on_links`);
@@ -480,7 +480,7 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     light_groups_ : mapping of str to iterable of str, optional
         As for :func:`light_groups`.
     progress : callable, optional
-        As for :func:`radiosity.pipeline.solve_scene`.
+        As for :func:`radiosity.pipeline.runner.solve_scene`.
 
     Returns
     -------
@@ -492,29 +492,23 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     OptionsError
         Bad groups, or a method without a basis; before any work.
     RadiosityError
-        As for :func:`radiosity.pipeline.solve_scene`.
+        As for :func:`radiosity.pipeline.runner.solve_scene`.
     """
-    from . import pipeline as pl
-    from .scene import Scene, check_scale, expand_two_sided
+    from ..pipeline import runner as pl
+    from ..pipeline import stages
 
-    settings = pl._settings(settings)
-    notify = pl._progress(progress)
-    if not isinstance(scene, Scene):
-        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
-                            f"got {type_name(scene)}")
-    check_scale(scene)
-    scene.check_lights()
-    groups = light_groups(scene, light_groups_)
+    settings = stages.check_settings(settings)
+    notify = stages.check_progress(progress)
     check_basis_settings(settings)
-    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
-    if settings.form_factors.method is None:
-        settings = pl.choose_method(scene, settings)      # as a run of the scene would
+    prepared = stages.prepare_scene(scene, settings, notify)
+    groups = light_groups(prepared.loaded, light_groups_)
+    scene, settings = prepared.scene, prepared.settings
     timings: dict = {}
     if settings.form_factors.method == "hierarchical":
-        return _basis_hierarchical(scene, settings, groups, notify, timings)
-    mesh = _mesh(scene, settings, timings)
+        return _basis_hierarchical(prepared, groups, notify, timings)
+    mesh = stages.solve_mesh(prepared, timings)
     # first: it frames the scene (if it has no camera) on the ray scene it traces anyway
-    pl._warn_if_silly(scene, mesh, settings)
+    pl.warn_if_silly(scene, mesh, settings)
     camera = pl.camera_for(scene, settings.render.camera)
     settings = settings.replace(camera=camera)
     F, channels = pl.patch_form_factors(scene, mesh, settings, notify, timings)
@@ -523,9 +517,9 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
     group_scenes, group_meshes, emissions, to_elements = [], [], [], []
     for g in range(k):
         sc = _scale(scene, groups, ones[g], drop_dark=True)
-        me = _scaled_mesh(mesh, _surface_scale(mesh, groups, ones[g]))
+        me = scaled_mesh(mesh, surface_scale(mesh, groups, ones[g]))
         direct: dict = {}
-        e, f = pl._light_emission(sc, me, direct)
+        e, f = pl.light_emission(sc, me, direct)
         if direct:
             timings["direct_light"] = timings.get("direct_light", 0.0) + direct["direct_light"]
         group_scenes.append(sc)
@@ -553,11 +547,11 @@ def solve_basis(scene: "Scene", settings: "Settings | None" = None,
 def _group_images(parts, settings, timings) -> np.ndarray:
     """(k, H, W, 3) float32: each group's Result rendered through the run's camera; the
     render stages' seconds added to ``timings``."""
-    from . import pipeline as pl
+    from ..pipeline.runner import render_result
 
     images = []
     for part in parts:
-        images.append(pl._render(part, settings, part.timings))
+        images.append(render_result(part, settings))
         for name, v in part.timings.items():
             timings[name] = timings.get(name, 0.0) + v
     return np.stack(images).astype(np.float32)
@@ -565,22 +559,25 @@ def _group_images(parts, settings, timings) -> np.ndarray:
 
 def _needs_scene(scene, settings) -> bool:
     """Whether rendering another camera needs the scene (textures, a sky, gloss), not only the mesh."""
-    from .raster.specular import has_specular
+    from ..raster.specular import has_specular
 
     return bool(scene.textured or scene.sky is not None
                 or (settings.render.specular and has_specular(scene)))
 
 
-def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
+def _basis_hierarchical(prepared, groups, notify, timings) -> Basis:
     """:func:`solve_basis` by the hierarchical method: links refined with every group
     at 1, then each group's light alone on them."""
-    from . import pipeline as pl
-    from .meshing.leaves import leaf_mesh
-    from .rays import RayScene
-    from .refine.topology import conforming_fans
-    from .solvers.hierarchical import lights_direct, solve_on_links
+    from ..pipeline import runner as pl
+    from ..meshing.leaves import leaf_mesh
+    from ..rays import RayScene
+    from ..refine.topology import conforming_fans
+    from ..solvers.hierarchical import lights_direct, solve_on_links
 
-    result = pl._solve_hierarchical(scene, settings, notify, timings)
+    from ..pipeline.stages import Stage
+
+    scene, settings = prepared.scene, prepared.settings
+    result = pl.solve_prepared(prepared, notify, timings)
     sol = result.solution
     if sol.stopped:
         raise KeyboardInterrupt            # a partial basis would relight wrongly ever after
@@ -603,8 +600,8 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
         kw["max_sweeps"] = max(so.max_iterations, 1)
     patch_b, element_b, fine = [], [], None
     group_scenes = [_scale(scene, groups, ones[g], drop_dark=True) for g in range(k)]
-    with pl._Stage(timings, "group_solves", "solving each light group on the links: use a "
-                                            "larger --epsilon"):
+    with Stage(timings, "group_solves", "solving each light group on the links: use a "
+                                         "larger --epsilon"):
         for g, grp in enumerate(groups):
             emission = np.pi * group_scenes[g].surface_optics()[1]
             lights = [by_name[n] for n in grp.lights if n in by_name]
@@ -629,26 +626,6 @@ def _basis_hierarchical(scene, settings, groups, notify, timings) -> Basis:
                  needs_scene=needs, result=result, timings=timings)
 
 
-def _mesh(scene, settings, timings):
-    """The mesh :func:`radiosity.pipeline.solve_scene` makes (no adaptive refinement)."""
-    from .meshing import mesh_scene
-    from .pipeline import _Stage
-
-    mo = settings.mesh
-    with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
-                                 "--max-edge"):
-        lines = mo.discontinuities
-        if lines is None:
-            from .meshing.shadows import auto_discontinuities
-            lines = auto_discontinuities(scene)
-        if lines:
-            from .meshing.discontinuity import discontinuity_mesh
-            return discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
-                                      element_split=mo.element_split)
-        return mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
-                          element_split=mo.element_split)
-
-
 def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None) -> np.ndarray:
     """(k, P, 3) radiosity of each group: one solve with the groups as extra channels.
 
@@ -659,28 +636,29 @@ def _solve_stacked(F, mesh, emissions, settings, notify, timings, channels=None)
     solvers' stopping measures (relative to the largest emission over all
     channels) hold each group to the same relative accuracy, however weak.
     """
-    from .pipeline import _fewer_patches, _Stage, _warn_if_unconverged
-    from .solvers import solve
+    from ..pipeline.runner import fewer_patches_advice, warn_if_unconverged
+    from ..pipeline.stages import Stage
+    from ..solvers import solve
 
     so = settings.solve
     k, n = len(emissions), mesh.n_patches
     peak = np.array([e.max() if e.size and e.max() > 0 else 1.0 for e in emissions])
     stacked = np.concatenate([e / p for e, p in zip(emissions, peak)], axis=1)   # (P, 3k)
     rho = np.tile(np.asarray(mesh.patch_reflectance, dtype=np.float64), (1, k))
-    with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
+    with Stage(timings, "solve", f"in the solve: {fewer_patches_advice(mesh, settings)}"):
         notify("solve", total=None)
         if channels is None:
             sol = solve(F, rho, stacked, method=so.solver, tol=so.tol,
                         max_iterations=so.max_iterations, areas=mesh.patch_area)
         else:
-            from .solvers.channels import solve_channels
+            from ..solvers.channels import solve_channels
             sol = solve_channels(list(channels) * k, rho, stacked, method=so.solver,
                                  tol=so.tol, max_iterations=so.max_iterations,
                                  areas=mesh.patch_area)
     if sol.stopped:
         # Ctrl-C: a partial basis would relight wrongly ever after; nothing is kept
         raise KeyboardInterrupt
-    _warn_if_unconverged(sol)
+    warn_if_unconverged(sol)
     b = np.asarray(sol.radiosity, dtype=np.float64).reshape(n, k, 3).transpose(1, 0, 2)
     if not np.all(np.isfinite(b)):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -733,7 +711,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
         # radiance is linear in the strengths: the group images, weighted
         image = np.einsum("khwc,kc->hwc", basis.images, s.astype(np.float32))
         return np.ascontiguousarray(image, dtype=np.float32)
-    from .scene import Camera
+    from ..scene import Camera
 
     if not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
@@ -742,7 +720,7 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
     settings = basis.get_settings().replace(camera=camera)
     sc = basis.scene
     if sc is None and scene is not None:
-        from .scene import expand_two_sided
+        from ..scene import expand_two_sided
 
         sc = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
         if scene_hash(sc) != basis.scene_hash:
@@ -754,21 +732,21 @@ def relight(basis: Basis, strengths: Mapping | None = None, camera: "Camera | No
                                  "(it has textures, a sky or specular materials): pass the "
                                  "scene (--scene)")
         return _diffuse_image(basis.get_mesh(), element_b / np.pi, camera, settings)
-    from .pipeline import Result, _render
+    from ..pipeline.runner import Result, render
 
     mix = _scale(sc, basis.groups, s, drop_dark=True)
     mesh = basis.get_mesh()
-    mesh = _scaled_mesh(mesh, _surface_scale(mesh, basis.groups, s))
+    mesh = scaled_mesh(mesh, surface_scale(mesh, basis.groups, s))
     part = Result(mix, mesh, None, None, patch_b, {}, element_radiosity=element_b,
                   settings=settings)
-    return _render(part, settings, {})
+    return render(part, settings=settings)
 
 
 def _diffuse_image(mesh, element_radiance, camera, settings) -> np.ndarray:
     """The diffuse pass alone (an untextured scene without sky or specular materials)."""
-    from .raster import render_image
-    from .scene import back_to_back
-    from .shading import shade
+    from ..raster import render_image
+    from ..scene import back_to_back
+    from ..shading import shade
 
     ro = settings.render
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
@@ -830,7 +808,7 @@ def save_basis(basis: Basis, path) -> "os.PathLike":
     Path
         The path written.
     """
-    from .io.atomic import atomic_path, check_output_path
+    from ..io.atomic import atomic_path, check_output_path
 
     if not isinstance(basis, Basis):
         raise ArgumentError(f"basis must be a radiosity relight Basis, got {type_name(basis)}")
@@ -882,7 +860,7 @@ def read_header(path) -> tuple[dict, dict]:
     format version or program version (stale: solve again), or arrays that
     differ from what the header says (a damaged or changed file).
     """
-    from .io.atomic import as_path
+    from ..io.atomic import as_path
 
     path = as_path(path, "result file")
     if not path.is_file():
@@ -932,7 +910,7 @@ def load_basis(path) -> Basis:
     :func:`relight` mixes its images, or renders its mesh through another
     camera (with the scene where ``needs_scene``).
     """
-    from .scene import Camera
+    from ..scene import Camera
 
     header, arrays = read_header(path)
     try:
@@ -997,8 +975,8 @@ def export_basis(basis: Basis, path, strengths: Mapping | None = None, *,
     -------
     Path
     """
-    from .io.gltf import write_gltf
-    from .shading import shade
+    from ..io.gltf import write_gltf
+    from ..shading import shade
 
     if not isinstance(basis, Basis):
         raise ArgumentError(f"basis must be a radiosity relight Basis, got {type_name(basis)}")
@@ -1031,8 +1009,8 @@ def export_basis(basis: Basis, path, strengths: Mapping | None = None, *,
 
 def display_stops(basis: Basis, image: np.ndarray, exposure=None, tonemap: str = "clamp"
                   ) -> tuple[float, str]:
-    """Stops a PNG of a relit image is written with, as :func:`radiosity.pipeline.display_exposure`."""
-    from .raster.tonemap import resolve_exposure
+    """Stops a PNG of a relit image is written with, as :func:`radiosity.pipeline.runner.display_exposure`."""
+    from ..raster.tonemap import resolve_exposure
 
     if exposure is None:
         exposure = basis.render_option("exposure")
