@@ -99,6 +99,9 @@ def child(argv: list[str]) -> None:
 
 
 ENV = dict(os.environ)
+# a user's installed package has its bytecode cached; without it every module is
+# compiled again in every process (0.2 s of CPU for radiosity's own on the 2-core machine)
+ENV.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def _cpu() -> float:
