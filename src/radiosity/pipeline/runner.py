@@ -22,7 +22,7 @@ from ..errors import ArgumentError, RadiosityError, type_name
 from ..formfactors.hemicube import hemicube_resolution
 from ..meshing import Mesh
 from .options import OptionsError, Settings
-from ..scene import Camera, Scene
+from ..scene import Camera, Scene, back_to_back
 from . import stages
 from .stages import PreparedScene, Stage, check_progress, check_settings
 
@@ -506,6 +506,10 @@ def _textured_elements(mesh, d_emit, h_e, h_p):
 ANNOUNCE_SECONDS = 10.0
 #: Hemicube rows timed for that estimate (spread over the patches).
 SAMPLE_ROWS = 16
+#: Below this many patches nothing is timed or announced: the form factors of such a
+#: mesh take a small fraction of ANNOUNCE_SECONDS, and the sample would be a third of a
+#: tiny run's hemicubes (18 of 51 for the Cornell box at 50 patches).
+ANNOUNCE_MIN_PATCHES = 500
 
 
 def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
@@ -518,7 +522,8 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     """
     plan = getattr(notify, "plan", None)
     ff = settings.form_factors
-    if plan is None or ff.method != "hemicube" or ff.matrix_free or mesh.n_patches < 2:
+    if plan is None or ff.method != "hemicube" or ff.matrix_free \
+            or mesh.n_patches < ANNOUNCE_MIN_PATCHES:
         return
     import time
 
@@ -689,8 +694,10 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                                interpolation=ro.interpolation,
                                crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
+    sided = back_to_back(mesh.surface_names, scene)
     return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
-                        flat_values=sh.cell_values)
+                        flat_values=sh.cell_values,
+                        front_only=sided[mesh.element_surface[sh.cell_element]])
 
 
 def render_result(result: Result, settings: Settings | None = None) -> np.ndarray:
@@ -832,7 +839,13 @@ class _FrameWriter:
 
     Without the ambient term the room starts dark and brightens frame by
     frame, as the lecture describes; with it, unshot energy is shown as a
-    uniform ambient glow from the first frame.
+    uniform ambient glow from the first frame. Under auto exposure a frame is
+    not metered on itself (that made the brightness jump back and forth
+    between frames) but on the solution it heads for: the current radiosity
+    plus the lecture's ambient term of the light not yet passed on (the unshot
+    radiosity; for the sweeping solvers, the last sweep's change), which tends
+    to the final solution, so the frames close in on the final image. The last
+    frame is the final solution with the final image's own exposure.
     """
 
     def __init__(self, scene: Scene, mesh: Mesh, settings: Settings):
@@ -845,22 +858,33 @@ class _FrameWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.count = 0
         self.next = 0
-        self.emitted = None
+        self.emitted = None                  # set when the solve is for the reflected light only
+        self.previous = None                 # the last sweep's radiosity (sweeping solvers)
 
-    def _write(self, radiosity) -> None:
-        from ..raster.image import write_image
-
+    def _radiance(self, radiosity) -> np.ndarray:
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         if self.emitted is not None:          # solved for the reflected light only
             radiance = radiance + self.emitted / np.pi
-        image = render_radiance(self.scene, self.mesh, radiance, self.settings)
-        write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=display_exposure(self.scene, image, self.settings)[0],
+        return radiance
+
+    def _write(self, radiosity, heading_for=None) -> None:
+        """A frame of ``radiosity``; auto exposed as ``heading_for`` would be (None: itself)."""
+        from ..raster.image import write_image
+
+        image = render_radiance(self.scene, self.mesh, self._radiance(radiosity), self.settings)
+        stops, source = display_exposure(self.scene, image, self.settings)
+        if source == "auto" and heading_for is not None:
+            stops, _ = display_exposure(self.scene, render_radiance(
+                self.scene, self.mesh, self._radiance(heading_for), self.settings), self.settings)
+        write_image(self.dir / f"frame_{self.count:04d}.png", image, exposure=stops,
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
-        """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
+        """A frame of a solution on its own mesh (hierarchical: each pass's leaves).
+
+        Each pass ends converged on its links: metered on itself, as a final image is.
+        """
         from ..raster.image import write_image
 
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
@@ -870,14 +894,32 @@ class _FrameWriter:
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
+    def _heading_for(self, state) -> np.ndarray:
+        """``B + rho * ambient(U)``: U the unshot radiosity, or the last sweep's change."""
+        from ..solvers.progressive import ambient_term
+
+        m = self.mesh
+        B = np.asarray(state.radiosity, dtype=np.float64).reshape(m.n_patches, -1)
+        if state.unshot is not None:
+            U = np.asarray(state.unshot, dtype=np.float64).reshape(B.shape)
+        else:
+            U = B if self.previous is None else B - self.previous
+            self.previous = B.copy()
+        R = np.broadcast_to(np.asarray(state.reflectance, dtype=np.float64).reshape(
+            m.n_patches, -1), B.shape)
+        return B + R * ambient_term(np.maximum(U, 0.0), R, m.patch_area)
+
     def __call__(self, state) -> bool:
         # frames thin out geometrically: early shots change the image most
+        progressive = state.unshot is not None
         if state.iteration >= self.next:
-            progressive = state.unshot is not None
             self._write(state.display_radiosity(self.settings.render.ambient) if progressive
-                        else state.radiosity)
+                        else state.radiosity, self._heading_for(state))
             self.next = max(state.iteration + 1, int(state.iteration * 1.25)) if progressive \
                 else state.iteration + 1
+        elif not progressive:
+            self.previous = np.array(state.radiosity, dtype=np.float64).reshape(
+                self.mesh.n_patches, -1)
         return True
 
     def final(self, solution) -> None:
@@ -921,7 +963,7 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     (:attr:`Scene.exposure`, 0 for the built-ins) unless the settings say
     ``"auto"``; else :func:`radiosity.raster.tonemap.auto_exposure` of the image
     for the settings' tone curve. (Progress frames under auto exposure are
-    each metered on their own.)
+    metered on the solution they head for: ``_FrameWriter``.)
     """
     from ..raster.tonemap import resolve_exposure
 
