@@ -293,13 +293,18 @@ def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
 
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, split_close, F_out, var_out, kind, org, dirs,
-             tfar, first=0):
+             cl_last, cum, n_rays, eps, seed, need_F, split_close, settle, cl_atomic, F_out,
+             var_out, kind, promoted, org, dirs, tfar, first=0):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
     at once, 3 split the receiving cluster at once (too close, or straddling a plane;
-    unless not ``split_close``: under a spent link budget, everything is traced as it is).
+    unless not ``split_close``: under a spent link budget, everything is traced as it is;
+    nor when ``settle[i]``: the light it can carry at most is within the tolerance; nor
+    a cluster below the element floor, ``cl_atomic``, which is never split: then the
+    other side is, or, neither splittable, it is traced as it is).
+    ``promoted[i]`` says a candidate too close for its point estimate is traced anyway
+    (its transfer is then capped by its flux bound, :func:`flux_bound`).
     For a receiving cluster ``F_out`` is ``1 / (pi d^2)`` between the centres.
     """
     # blocks of candidates, the scratch buffers allocated once per block
@@ -310,6 +315,8 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
         buf = np.empty((8, 3))
         for i in range(blk * len(pr) // n_blocks, (blk + 1) * len(pr) // n_blocks):
             r, s = pr[i], ps[i]
+            if need_F:
+                promoted[i] = False
             if not need_F:
                 pass                   # a second look: only the rays
             elif r < 0:
@@ -320,20 +327,30 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 dx, dy, dz = rx - sx, ry - sy, rz - sz
                 d = math.sqrt(dx * dx + dy * dy + dz * dz)
                 F_out[i] = 0.0
+                atom_r = cl_atomic[-r - 1]
                 if s >= 0:
                     hs = dx * normal[s, 0] + dy * normal[s, 1] + dz * normal[s, 2]
                     if hs <= -rr:
                         kind[i] = 0    # wholly behind the source
                     elif hs < rr or d < 2.0 * (rr + rs):
-                        kind[i] = 3
+                        kind[i] = 1 if atom_r else 3
+                        promoted[i] = atom_r
                     else:
                         kind[i] = 1
                 elif d < 2.0 * (rr + rs):
-                    kind[i] = 3 if rr >= rs else 2
+                    atom_s = cl_atomic[-s - 1]
+                    if atom_r and atom_s:
+                        kind[i] = 1
+                        promoted[i] = True
+                    elif atom_r or (rr < rs and not atom_s):
+                        kind[i] = 2
+                    else:
+                        kind[i] = 3
                 else:
                     kind[i] = 1
-                if kind[i] > 1 and not split_close:
+                if kind[i] > 1 and (settle[i] or not split_close):
                     kind[i] = 1
+                    promoted[i] = settle[i]
                 if kind[i] == 1:
                     F_out[i] = 1.0 / (math.pi * max(d, rr + rs) ** 2)
             elif s >= 0:
@@ -380,10 +397,12 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                     kind[i] = 0        # wholly behind the receiver
                     F_out[i] = 0.0
                     continue
-                if (d < 2.0 * rad or h < rad) and split_close:
-                    kind[i] = 2
-                    F_out[i] = 0.0
-                    continue
+                if d < 2.0 * rad or h < rad:
+                    if split_close and not settle[i] and not cl_atomic[c]:
+                        kind[i] = 2
+                        F_out[i] = 0.0
+                        continue
+                    promoted[i] = settle[i] or cl_atomic[c]
                 F_out[i] = max(cos_r, 0.0) / (math.pi * max(d, rad) ** 2)
                 kind[i] = 1
             if kind[i] != 1:
@@ -473,6 +492,61 @@ def link_transfer(r, s, F, area, surface, centroid, normal, cl_lo, cl_hi, cl_pro
 
 
 @njit
+def node_peaks(B, lum, n, child, cl_first, cl_last, cl_left, cl_right):
+    """Largest luminance radiosity in each element's subtree, (cap,), and in each cluster's
+    contents, (C,) (element children and child clusters have larger ids than their parents)."""
+    peak = np.zeros(len(B))
+    for e in range(n - 1, -1, -1):
+        v = lum[0] * B[e, 0] + lum[1] * B[e, 1] + lum[2] * B[e, 2]
+        c = child[e]
+        if c >= 0:
+            for k in range(4):
+                v = max(v, peak[c + k])
+        peak[e] = v
+    C = len(cl_first)
+    cl_peak = np.zeros(C)
+    for c in range(C - 1, -1, -1):
+        if cl_left[c] < 0:
+            for e in range(cl_first[c], cl_last[c]):
+                cl_peak[c] = max(cl_peak[c], peak[e])
+        else:
+            cl_peak[c] = max(cl_peak[cl_left[c]], cl_peak[cl_right[c]])
+    return peak, cl_peak
+
+
+@njit(inline="always")
+def flux_bound(r, s, area, surface, refl, lum, cl_area, cl_rho, B, Q, peak, cl_peak):
+    """An upper bound of the light (luminance, W) that node s can send node r, whatever
+    their geometry: ``rho_r`` times the least of the source's whole exitance and its
+    largest radiosity over the receiver's area (``A_s F_sr = A_r F_rs <= A_r``)."""
+    if r >= 0:
+        rho = lum[0] * refl[surface[r], 0] + lum[1] * refl[surface[r], 1] \
+            + lum[2] * refl[surface[r], 2]
+        a_r = area[r]
+    else:
+        rho = cl_rho[-r - 1]
+        a_r = cl_area[-r - 1]
+    if s >= 0:
+        phi = (lum[0] * B[s, 0] + lum[1] * B[s, 1] + lum[2] * B[s, 2]) * area[s]
+        top = peak[s]
+    else:
+        c = -s - 1
+        phi = 0.0            # the sum over the six axis directions bounds the whole exitance
+        for d in range(6):
+            for ch in range(3):
+                phi += lum[ch] * Q[c, d, ch]
+        top = cl_peak[c]
+    return rho * min(phi, top * a_r)
+
+
+@njit(parallel=True)
+def _flux_bounds(pr, ps, area, surface, refl, lum, cl_area, cl_rho, B, Q, peak, cl_peak, out):
+    for i in prange(len(pr)):
+        out[i] = flux_bound(pr[i], ps[i], area, surface, refl, lum, cl_area, cl_rho, B, Q, peak,
+                            cl_peak)
+
+
+@njit
 def _small_and_blocked(pr, ps, F, kind, hits, valid, area, surface, centroid, normal, cl_lo,
                        cl_hi, cl_proj, cl_rho, B, Q, refl, lum, low, limit):
     """Candidates whose rays all missed and whose unoccluded transfer is in (low, limit]:
@@ -519,18 +593,18 @@ def cluster_reflectance(refl, surface, lum, cl_first, cl_last, cl_left, cl_right
 
 
 @njit(inline="always")
-def _splittable(x, area, cl_area, min_area):
-    """Whether node x can be split (a cluster always; an element down to the minimum),
-    and its area."""
+def _splittable(x, area, cl_area, cl_atomic, min_area):
+    """Whether node x can be split (a cluster unless below the element floor; an element
+    down to the minimum), and its area."""
     if x >= 0:
         return area[x] >= 4.0 * min_area, area[x]
-    return True, cl_area[-x - 1]
+    return not cl_atomic[-x - 1], cl_area[-x - 1]
 
 
 @njit
 def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, cl_right, cl_first,
             cl_last, cl_lo, cl_hi, cl_area, cl_proj, cl_rho, var, B, Q, refl, lum, eps_abs,
-            min_area,
+            min_area, cl_atomic, promoted, bound,
             out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir, out_gr, out_gs,
             out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF, out_cpart):
     """Accept or split each candidate; returns counts and the new element count."""
@@ -550,10 +624,17 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
             # a partly blocked candidate is judged by its unoccluded transfer, so
             # that shadow boundaries refine
             Vj = V if (hits == valid and valid > 0) else 1.0
-            delta = link_transfer(r, s, F[i], area, surface, centroid, normal, cl_lo, cl_hi,
-                                  cl_proj, cl_rho, B, Q, refl, lum) * Vj
-            can_r, size_r = _splittable(r, area, cl_area, min_area)
-            can_s, size_s = _splittable(s, area, cl_area, min_area)
+            Fi = F[i]
+            t = link_transfer(r, s, Fi, area, surface, centroid, normal, cl_lo, cl_hi,
+                              cl_proj, cl_rho, B, Q, refl, lum)
+            if promoted[i] and t > bound[i]:
+                # too close for its point estimate: the transfer is at most its flux
+                # bound, and so is the link's coefficient made
+                Fi *= bound[i] / t
+                t = bound[i]
+            delta = t * Vj
+            can_r, size_r = _splittable(r, area, cl_area, cl_atomic, min_area)
+            can_s, size_s = _splittable(s, area, cl_area, cl_atomic, min_area)
             # a partly visible link with a cluster at either end is where light
             # leaks: its rays saw some of the contents, its exitance (or its
             # receiving area) is all of them (a lit room behind a wall); it is
@@ -574,19 +655,19 @@ def _decide(pr, ps, F, kind, n_hits, n_valid, frac, h_arrays, n_elem, cl_left, c
                 part = 0 < hits < valid
                 if r < 0:
                     wx, wy, wz = cluster_link_direction(centroid, cl_lo, cl_hi, r, s)
-                    out_gr[n_g], out_gs[n_g], out_gcoef[n_g] = -r - 1, s, F[i] * V
+                    out_gr[n_g], out_gs[n_g], out_gcoef[n_g] = -r - 1, s, Fi * V
                     out_gdir[n_g, 0], out_gdir[n_g, 1], out_gdir[n_g, 2] = wx, wy, wz
                     n_g += 1
                 elif s >= 0:
-                    out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, F[i] * V
-                    out_F[n_l], out_part[n_l] = F[i], part
+                    out_r[n_l], out_s[n_l], out_coef[n_l] = r, s, Fi * V
+                    out_F[n_l], out_part[n_l] = Fi, part
                     n_l += 1
                 else:
                     c = -s - 1
                     d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo,
                                                                   cl_hi, c)
-                    out_cr[n_c], out_cs[n_c], out_ccoef[n_c] = r, c, F[i] * V
-                    out_cF[n_c], out_cpart[n_c] = F[i], part
+                    out_cr[n_c], out_cs[n_c], out_ccoef[n_c] = r, c, Fi * V
+                    out_cF[n_c], out_cpart[n_c] = Fi, part
                     out_cdir[n_c, 0], out_cdir[n_c, 1], out_cdir[n_c, 2] = wx, wy, wz
                     n_c += 1
                 continue
@@ -694,7 +775,8 @@ class _RayBuffers:
 
 
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
-           split_close=True, var=None, buffers=None):
+           split_close=True, var=None, buffers=None, settle=None, cl_atomic=None,
+           promoted=None):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
     the visible fraction.
 
@@ -705,6 +787,9 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
     m = len(pr)
     var = np.ones(m) if var is None else var
     buffers = _RayBuffers() if buffers is None else buffers
+    settle = np.zeros(m, np.bool_) if settle is None else settle
+    cl_atomic = np.zeros(len(h.cl_first), np.bool_) if cl_atomic is None else cl_atomic
+    promoted = np.zeros(m, np.bool_) if promoted is None else promoted
     glass = bool(getattr(ray_scene, "has_glass", False))
     hits = np.zeros(m, np.float64 if glass else np.int32)
     valid = np.zeros(m, np.int32)
@@ -715,7 +800,8 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
         # the slice's draws are numbered as in one call: seeds per candidate index
         _prepare(pr[a:b], ps[a:b], h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo,
                  h.cl_hi, h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed,
-                 need_F, split_close, F[a:b], var[a:b], kind[a:b], org, dirs, tfar, a)
+                 need_F, split_close, settle[a:b], cl_atomic, F[a:b], var[a:b], kind[a:b],
+                 promoted[a:b], org, dirs, tfar, a)
         n = _compact(kind[a:b], org, dirs, tfar, n_rays, org, dirs, tfar, owner)  # k <= j
         if n and glass:
             through = ray_scene.luminous_transmittance(org[:n], dirs[:n], tfar[:n])
@@ -778,6 +864,12 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                                  h.cl_left, h.cl_right)
     buffers = _RayBuffers()
     n_links = links.n
+    # a cluster of less area than an element may be split to is one element (many
+    # small parts: a chair's thousand triangles far below the floor on element size
+    # take their light together, by their own normals, and never pair one by one)
+    cl_atomic = h.cl_area < 4.0 * min_area
+    peak, cl_peak = node_peaks(B, LUMINANCE, h.n, h.child, h.cl_first, h.cl_last, h.cl_left,
+                               h.cl_right)
     leaf = h.cl_left < 0
     fan = max(4, int(np.max((h.cl_last - h.cl_first)[leaf])))   # new candidates per split
     # a stack of candidate batches, at most CHUNK each: memory stays bounded by
@@ -804,9 +896,17 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         var = np.ones(m)
         if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
+        # what each candidate can carry at most, whatever its geometry: a pair too close
+        # for its point estimate is not split for its closeness when that is within
+        # the tolerance (touching and interpenetrating parts, clutter on a floor)
+        bound = np.empty(m)
+        _flux_bounds(pr, ps, h.area, h.surface, h.reflectance, LUMINANCE, h.cl_area, cl_rho, B,
+                     Q, peak, cl_peak, bound)
+        promoted = np.zeros(m, np.bool_)
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
                                    links, split_close=not capped, var=var,
-                                   buffers=buffers)
+                                   buffers=buffers, settle=bound <= epsilon_power,
+                                   cl_atomic=cl_atomic, promoted=promoted)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses
         # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
@@ -861,8 +961,8 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         n_l, n_c, n_g, n_new, h.n = _decide(
             pr, ps, F, kind, hits, valid, frac, arrays, h.n, h.cl_left, h.cl_right, h.cl_first,
             h.cl_last, h.cl_lo, h.cl_hi, h.cl_area, h.cl_proj, cl_rho, var, B, Q, h.reflectance,
-            LUMINANCE, eps_now, min_area_now, out_r, out_s, out_coef, out_cr, out_cs, out_ccoef,
-            out_cdir, out_gr, out_gs, out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF,
+            LUMINANCE, eps_now, min_area_now, cl_atomic, promoted, bound, out_r, out_s, out_coef,
+            out_cr, out_cs, out_ccoef, out_cdir, out_gr, out_gs, out_gcoef, out_gdir, new_r, new_s, out_F, out_part, out_cF,
             out_cpart)
         # more rays where they disagree: a partly visible link's fraction from
         # four times more rays (it was accepted as small, but a shadow's edge
@@ -883,6 +983,8 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
             V = np.where(v3 > 0, (V1 * v1 + f3 * v3) / (v1 + v3), V1)
             cc[idx] = FF[idx] * V
         # new children start from their parent's radiosity (for the oracle's next look)
+        if len(peak) < len(B):
+            peak = np.concatenate([peak, np.zeros(len(B) - len(peak))])
         if h.n > n0:
             B[n0:h.n] = B[h.parent[n0:h.n]]
             if direct is not None:
@@ -890,6 +992,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
                 direct(n0, h.n)
                 up = h.parent[n0:h.n]
                 B[n0:h.n] += h.reflectance[h.surface[n0:h.n]] * (h.direct[n0:h.n] - h.direct[up])
+            peak[n0:h.n] = np.maximum(peak[h.parent[n0:h.n]], B[n0:h.n] @ LUMINANCE)
         for lst, arr, k in zip(acc, (out_r, out_s, out_coef, out_cr, out_cs, out_ccoef, out_cdir,
                                      out_gr, out_gs, out_gcoef, out_gdir),
                                (n_l, n_l, n_l, n_c, n_c, n_c, n_c, n_g, n_g, n_g, n_g)):
