@@ -71,8 +71,9 @@ def main() -> None:
               f"{'/'.join(f'{x:,}' for x in stats['kinds'])}  links e/c/g "
               f"{'/'.join(f'{x:,}' for x in stats['acc'])}  new {stats['new']:,}  elements "
               f"{h.n:,}  rays {stats['rays']:,} (+{stats['second_rays']:,} 2nd)  trace "
-              f"{stats['trace_s']:.1f} s decide {stats['decide_s']:.1f} s  peak "
-              f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB", flush=True)
+              f"{stats['trace_s']:.1f} s (embree {stats['embree_s']:.1f} s) decide {stats['decide_s']:.1f} s  peak "
+              f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB  cpu "
+              f"{sum(resource.getrusage(resource.RUSAGE_SELF)[:2]):.0f} s", flush=True)
 
     def trace(h_, pr, ps, ray_scene, n_rays, eps_, seed, F, kind, links, need_F=True, **kw):
         t = time.perf_counter()
@@ -105,6 +106,16 @@ def main() -> None:
         return out
 
     hf._trace, hf._decide = trace, decide
+    stats["embree_s"] = 0.0
+    orig_occ = rs.occluded32
+
+    def occluded32(*args, **kw):
+        t = time.perf_counter()
+        out = orig_occ(*args, **kw)
+        stats["embree_s"] += time.perf_counter() - t
+        return out
+
+    rs.occluded32 = occluded32
     try:
         sol = solve_hierarchical(h, rs, epsilon=eps, min_area=min_area * float(area.sum()),
                                  passes=passes,

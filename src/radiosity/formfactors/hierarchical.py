@@ -291,10 +291,66 @@ def _centre(corners, is_quad, centroid, cl_lo, cl_hi, x):
     return cx, cy, cz, rad
 
 
+@njit
+def cluster_planes(normal, centroid, cl_first, cl_last, cl_left, cl_right, tol):
+    """(C, 4) plane ``(n, n . x)`` of each cluster whose root elements all lie in one plane
+    (the same normal up to sign, offsets within ``tol``), NaN for the others."""
+    C = len(cl_first)
+    out = np.full((C, 4), np.nan)
+    for c in range(C - 1, -1, -1):
+        if cl_left[c] < 0:
+            e0 = cl_first[c]
+            n0 = normal[e0]
+            off = n0[0] * centroid[e0, 0] + n0[1] * centroid[e0, 1] + n0[2] * centroid[e0, 2]
+            flat = True
+            for e in range(e0 + 1, cl_last[c]):
+                dot = n0[0] * normal[e, 0] + n0[1] * normal[e, 1] + n0[2] * normal[e, 2]
+                o = n0[0] * centroid[e, 0] + n0[1] * centroid[e, 1] + n0[2] * centroid[e, 2]
+                if abs(abs(dot) - 1.0) > 1e-6 or abs(o - off) > tol:
+                    flat = False
+                    break
+            if flat:
+                out[c, 0], out[c, 1], out[c, 2], out[c, 3] = n0[0], n0[1], n0[2], off
+        else:
+            a, b = cl_left[c], cl_right[c]
+            if not (np.isnan(out[a, 0]) or np.isnan(out[b, 0])):
+                dot = out[a, 0] * out[b, 0] + out[a, 1] * out[b, 1] + out[a, 2] * out[b, 2]
+                if abs(abs(dot) - 1.0) <= 1e-6 and abs(out[b, 3] * (1.0 if dot > 0 else -1.0)
+                                                       - out[a, 3]) <= tol:
+                    out[c] = out[a]
+    return out
+
+
+@njit(inline="always")
+def _in_plane_of(cl_plane, c, centroid, normal, e, tol):
+    """Whether cluster c lies wholly in element e's plane (it and e exchange no light)."""
+    if np.isnan(cl_plane[c, 0]):
+        return False
+    dot = (cl_plane[c, 0] * normal[e, 0] + cl_plane[c, 1] * normal[e, 1]
+           + cl_plane[c, 2] * normal[e, 2])
+    if abs(abs(dot) - 1.0) > 1e-6:
+        return False
+    off = (normal[e, 0] * centroid[e, 0] + normal[e, 1] * centroid[e, 1]
+           + normal[e, 2] * centroid[e, 2])
+    return abs(cl_plane[c, 3] * (1.0 if dot > 0 else -1.0) - off) <= tol
+
+
+@njit(inline="always")
+def _box_heights(cl_lo, cl_hi, c, centroid, normal, e):
+    """Lowest and highest signed height of cluster c's box over element e's plane."""
+    h = 0.0
+    spread = 0.0
+    for k in range(3):
+        mid = 0.5 * (cl_lo[c, k] + cl_hi[c, k])
+        h += normal[e, k] * (mid - centroid[e, k])
+        spread += abs(normal[e, k]) * 0.5 * (cl_hi[c, k] - cl_lo[c, k])
+    return h - spread, h + spread
+
+
 @njit(parallel=True)
 def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_first,
-             cl_last, cum, n_rays, eps, seed, need_F, split_close, settle, cl_atomic, F_out,
-             var_out, kind, promoted, org, dirs, tfar, first=0):
+             cl_last, cum, n_rays, eps, seed, need_F, split_close, settle, cl_atomic, min_area,
+             cl_plane, F_out, var_out, kind, promoted, org, dirs, tfar, first=0):
     """Unoccluded form factor and kind of each candidate; shadow rays for those that need them.
 
     kind: 0 drop (nothing passes), 1 trace ``n_rays`` rays, 2 split the source
@@ -327,12 +383,36 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 dx, dy, dz = rx - sx, ry - sy, rz - sz
                 d = math.sqrt(dx * dx + dy * dy + dz * dz)
                 F_out[i] = 0.0
+                exact = False
                 atom_r = cl_atomic[-r - 1]
                 if s >= 0:
-                    hs = dx * normal[s, 0] + dy * normal[s, 1] + dz * normal[s, 2]
-                    if hs <= -rr:
-                        kind[i] = 0    # wholly behind the source
-                    elif hs < rr or d < 2.0 * (rr + rs):
+                    # the receiving box against the source's plane: wholly behind or in
+                    # it (a wall's own coplanar triangles) it receives nothing
+                    lo_h, hi_h = _box_heights(cl_lo, cl_hi, -r - 1, centroid, normal, s)
+                    if hi_h <= eps or _in_plane_of(cl_plane, -r - 1, centroid, normal, s, eps):
+                        kind[i] = 0
+                    elif lo_h >= -eps and rs > rr and d < 2.0 * (rr + rs):
+                        # wholly in front of a larger source polygon and close to it
+                        # for its size: splitting the receiver would not make it less
+                        # close (clutter along a wall, down to every part). The exact
+                        # point-to-polygon factor at its centre, facing the source,
+                        # stored so that the gather's B_s A_s cos_s times it is F B_s
+                        m = 4 if is_quad[s] else 3
+                        for k in range(m):
+                            for q in range(3):
+                                poly[k, q] = corners[s, k, q]
+                        inv = 1.0 / max(d, 1e-300)
+                        f = max(0.0, _point_polygon(rx, ry, rz, -dx * inv, -dy * inv,
+                                                    -dz * inv, poly, m, dist, buf))
+                        cos_s = (dx * normal[s, 0] + dy * normal[s, 1] + dz * normal[s, 2]) * inv
+                        kind[i] = 1 if f > 0.0 else 0
+                        exact = True
+                        F_out[i] = f / (area[s] * max(cos_s, 1e-9))
+                    elif lo_h < -eps or d < 2.0 * (rr + rs):
+                        # straddling, or close to a source no larger: the receiver is
+                        # split (a source element split for small clutter next to it
+                        # would make leaves, and links, all over a wall), down to the
+                        # element floor
                         kind[i] = 1 if atom_r else 3
                         promoted[i] = atom_r
                     else:
@@ -351,7 +431,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                 if kind[i] > 1 and (settle[i] or not split_close):
                     kind[i] = 1
                     promoted[i] = settle[i]
-                if kind[i] == 1:
+                if kind[i] == 1 and not exact:
                     F_out[i] = 1.0 / (math.pi * max(d, rr + rs) ** 2)
             elif s >= 0:
                 nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
@@ -392,17 +472,19 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
             else:
                 c = -s - 1
                 d, cos_r, wx, wy, wz, rad = _cluster_geometry(centroid, normal, r, cl_lo, cl_hi, c)
-                h = cos_r * d          # height of the cluster's centre over the receiver's plane
-                if h <= -rad:
-                    kind[i] = 0        # wholly behind the receiver
+                lo_h, hi_h = _box_heights(cl_lo, cl_hi, c, centroid, normal, r)
+                if hi_h <= eps or _in_plane_of(cl_plane, c, centroid, normal, r, eps):
+                    kind[i] = 0        # wholly behind the receiver, or in its plane
                     F_out[i] = 0.0
                     continue
-                if d < 2.0 * rad or h < rad:
+                if d < 2.0 * rad or lo_h < -eps:
+                    # close or straddling: the source cluster is split, down to the
+                    # element floor
                     if split_close and not settle[i] and not cl_atomic[c]:
                         kind[i] = 2
                         F_out[i] = 0.0
                         continue
-                    promoted[i] = settle[i] or cl_atomic[c]
+                    promoted[i] = True
                 F_out[i] = max(cos_r, 0.0) / (math.pi * max(d, rad) ** 2)
                 kind[i] = 1
             if kind[i] != 1:
@@ -776,7 +858,7 @@ class _RayBuffers:
 
 def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
            split_close=True, var=None, buffers=None, settle=None, cl_atomic=None,
-           promoted=None):
+           promoted=None, min_area=np.inf, cl_plane=None):
     """Form factors and kinds of candidates; their shadow rays' hit and valid counts and
     the visible fraction.
 
@@ -790,6 +872,8 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
     settle = np.zeros(m, np.bool_) if settle is None else settle
     cl_atomic = np.zeros(len(h.cl_first), np.bool_) if cl_atomic is None else cl_atomic
     promoted = np.zeros(m, np.bool_) if promoted is None else promoted
+    if cl_plane is None:
+        cl_plane = np.full((len(h.cl_first), 4), np.nan)
     glass = bool(getattr(ray_scene, "has_glass", False))
     hits = np.zeros(m, np.float64 if glass else np.int32)
     valid = np.zeros(m, np.int32)
@@ -800,7 +884,9 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
         # the slice's draws are numbered as in one call: seeds per candidate index
         _prepare(pr[a:b], ps[a:b], h.corners, h.is_quad, h.area, h.normal, h.centroid, h.cl_lo,
                  h.cl_hi, h.cl_first, h.cl_last, h.root_cumarea, n_rays, eps, seed,
-                 need_F, split_close, settle[a:b], cl_atomic, F[a:b], var[a:b], kind[a:b],
+                 need_F, split_close, settle[a:b], cl_atomic, min_area, cl_plane, F[a:b],
+                 var[a:b],
+                 kind[a:b],
                  promoted[a:b], org, dirs, tfar, a)
         n = _compact(kind[a:b], org, dirs, tfar, n_rays, org, dirs, tfar, owner)  # k <= j
         if n and glass:
@@ -868,6 +954,9 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
     # small parts: a chair's thousand triangles far below the floor on element size
     # take their light together, by their own normals, and never pair one by one)
     cl_atomic = h.cl_area < 4.0 * min_area
+    # which clusters are flat: a wall's own triangles neither light it nor straddle it
+    cl_plane = cluster_planes(h.normal, h.centroid, h.cl_first, h.cl_last, h.cl_left,
+                              h.cl_right, eps)
     peak, cl_peak = node_peaks(B, LUMINANCE, h.n, h.child, h.cl_first, h.cl_last, h.cl_left,
                                h.cl_right)
     leaf = h.cl_left < 0
@@ -906,7 +995,9 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
                                    links, split_close=not capped, var=var,
                                    buffers=buffers, settle=bound <= epsilon_power,
-                                   cl_atomic=cl_atomic, promoted=promoted)
+                                   cl_atomic=cl_atomic, promoted=promoted,
+                                   min_area=min_area if not capped else np.inf,
+                                   cl_plane=cl_plane)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses
         # T V (1 - V)^n, at most T / (e n): four times the rays up to epsilon,
