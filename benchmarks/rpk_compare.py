@@ -92,10 +92,16 @@ def run_rpk(rpk: Path, mgf: Path, threshold: float, iterations: int, timeout: fl
            "-radiance-method", "Galerkin", "-iterations", str(iterations),
            "-gr-link-error-threshold", str(threshold), "-timings", "-dont-force-onesided"]
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                       cwd=str(rpk.parent.parent))
-    wall = time.perf_counter() - t0
-    out = p.stdout + p.stderr
+    # rpkCpp prints its whole element hierarchy every iteration (24 MB at 250 k triangles):
+    # to a file, and only the summary lines kept
+    with tempfile.TemporaryFile("w+") as log:
+        p = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, text=True, timeout=timeout,
+                           cwd=str(rpk.parent.parent))
+        wall = time.perf_counter() - t0
+        log.seek(0)
+        keep = ("Nr. ", "CPU time", "Radiance total time", "Maximum resident", "User time",
+                "System time", "Elapsed", "rror", "arning")
+        out = "".join(line for line in log if line.lstrip().startswith(keep) or "rror" in line)
     peak = re.search(r"Maximum resident set size \(kbytes\): (\d+)", out)
     user = re.search(r"User time \(seconds\): ([\d.]+)", out)
     res = dict(wall_s=wall, peak_mb=int(peak.group(1)) / 1024 if peak else None,
