@@ -402,7 +402,7 @@ def _prepare(pr, ps, corners, is_quad, area, normal, centroid, cl_lo, cl_hi, cl_
                             for q in range(3):
                                 poly[k, q] = corners[s, k, q]
                         inv = 1.0 / max(d, 1e-300)
-                        f = max(0.0, _point_polygon(rx, ry, rz, -dx * inv, -dy * inv,
+                        f = max(0.0, point_polygon(rx, ry, rz, -dx * inv, -dy * inv,
                                                     -dz * inv, poly, m, dist, buf))
                         cos_s = (dx * normal[s, 0] + dy * normal[s, 1] + dz * normal[s, 2]) * inv
                         kind[i] = 1 if f > 0.0 else 0
