@@ -157,4 +157,7 @@ def test_cli_renders_cornell_box_with_a_light_and_a_sun_hierarchically(tmp_path)
     block = json.loads(stats.read_text())["form_factors"]["hierarchical"]
     # the point light's 4 pi I, plus what the sun delivers through the open side
     assert np.all(np.array(block["light_power"]) > 4 * math.pi * 1000)
-    assert block["direct_points"] == 9 * block["elements"]        # each element once, 3 x 3
+    # each element once, 3 x 3, and the shadow edges' leaves at the minimum area once
+    # more, 8 x 8
+    extra = block["direct_points"] - 9 * block["elements"]
+    assert extra >= 0 and extra % 64 == 0

@@ -36,6 +36,7 @@ import numpy as np
 from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, cluster_reflectance,
                                         directional_exitance, link_transfer, node_exitance,
                                         refine_links)
+from ..formfactors.closure import SourceClosure
 from ..formfactors.direct_light import cell_irradiance, cell_irradiance_spread
 from ..errors import RadiosityError
 from ..jit import njit
@@ -76,14 +77,18 @@ def _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q):
 @njit
 def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_coef, g_dir, B, Q,
            area, parent, child, surface, refl, emis, G, down, P, cl_first, cl_last, cl_left,
-           cl_right, cl_parent, normal, H):
+           cl_right, cl_parent, normal, H, S, K):
     """One gather + push-pull; returns the largest change of a leaf's radiosity and the
-    largest reflected radiosity (B - E) of a leaf, the scale the change is judged by."""
+    largest reflected radiosity (B - E) of a leaf, the scale the change is judged by.
+
+    The links gather from ``S``, what the elements send: ``B`` itself when ``K`` is
+    empty, else each leaf's ``K B`` (its source closure,
+    :mod:`radiosity.formfactors.closure`), pulled up as ``B`` is; ``Q`` is ``S``'s."""
     G[:n] = 0.0
     for i in range(len(recv)):
         r, s, f = recv[i], src[i], coef[i]
         for ch in range(3):
-            G[r, ch] += f * B[s, ch]
+            G[r, ch] += f * S[s, ch]
     for i in range(len(c_recv)):
         r, c, f = c_recv[i], c_src[i], c_coef[i]
         wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
@@ -97,7 +102,7 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_co
         c, s, f = g_recv[i], g_src[i], g_coef[i]
         wx, wy, wz = g_dir[i, 0], g_dir[i, 1], g_dir[i, 2]
         for ch in range(3):
-            x = f * node_exitance(B, Q, area, normal, s, wx, wy, wz, ch)
+            x = f * node_exitance(S, Q, area, normal, s, wx, wy, wz, ch)
             P[c, 0, ch] += x * max(0.0, -wx)
             P[c, 1, ch] += x * max(0.0, wx)
             P[c, 2, ch] += x * max(0.0, -wy)
@@ -127,23 +132,40 @@ def _sweep(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_co
                 reflected = max(reflected, b - emis[sf, ch])
                 B[e, ch] = b
     _pull_elements(n, B, area, child)
-    _pull_clusters(B, area, normal, cl_first, cl_last, cl_left, cl_right, Q)
+    if len(K):
+        _send(n, B, K, child, S)
+        _pull_elements(n, S, area, child)
+    _pull_clusters(S, area, normal, cl_first, cl_last, cl_left, cl_right, Q)
     return change, reflected
 
 
-def sweep(h: Hierarchy, links: Links, B, Q, G=None, down=None) -> tuple[float, float]:
+@njit
+def _send(n, B, K, child, S):
+    """What the leaves send: ``K B`` (internal elements: pulled afterwards)."""
+    for e in range(n):
+        if child[e] < 0:
+            for ch in range(3):
+                S[e, ch] = K[e] * B[e, ch]
+
+
+def sweep(h: Hierarchy, links: Links, B, Q, G=None, down=None, K=None,
+          S=None) -> tuple[float, float]:
     """One gather and push-pull in place: the largest leaf change and the largest
     reflected leaf radiosity, W m^-2. A leaf's direct irradiance ``h.direct`` (lights)
-    is a fixed source: ``B = E + rho (H + gathered)``."""
+    is a fixed source: ``B = E + rho (H + gathered)``. With ``K`` (n,) the links
+    gather ``S`` (n, 3), each leaf's ``K B`` (source closure, kept in ``S`` between
+    sweeps; ``Q`` is then ``S``'s exitance)."""
     n = h.n
     G = np.zeros((n, 3)) if G is None else G
     down = np.zeros((n, 3)) if down is None else down
     H = h.direct if h.direct is not None else np.zeros((n, 3))
     P = np.zeros_like(Q)
+    if K is None:
+        K, S = np.zeros(0), B
     return _sweep(n, links.recv, links.src, links.coef, links.c_recv, links.c_src, links.c_coef,
                   links.c_dir, links.g_recv, links.g_src, links.g_coef, links.g_dir, B, Q,
                   h.area, h.parent, h.child, h.surface, h.reflectance, h.emission, G, down, P,
-                  h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.cl_parent, h.normal, H)
+                  h.cl_first, h.cl_last, h.cl_left, h.cl_right, h.cl_parent, h.normal, H, S, K)
 
 
 @njit
@@ -179,6 +201,22 @@ class _Direct:
         h.direct[lo:hi] = mean
         h.direct_spread[lo:hi] = (h.reflectance[h.surface[lo:hi]] * spread) @ LUMINANCE
         self.points += (hi - lo) * self.samples ** 2
+
+    def resample(self, elements, samples: int = 8) -> None:
+        """The mean direct light of ``elements`` again, on ``samples x samples`` points:
+        leaves across a shadow's edge that the minimum area keeps from splitting,
+        whose 3 x 3 points would count a third of them lit or dark at a time (a sun
+        patch's edges: -0.13% of its power at the defaults, grid-aligned)."""
+        h = self.h
+        elements = np.asarray(elements, np.int64)
+        if len(elements) == 0:
+            return
+        corners = h.corners[elements]
+        cells = np.arange(4 * len(elements)).reshape(-1, 4)
+        cells[~h.is_quad[elements], 3] = -1
+        h.direct[elements] = cell_irradiance(corners.reshape(-1, 3), cells, h.normal[elements],
+                                             self.lights, self.rays, samples=samples)
+        self.points += len(elements) * samples ** 2
 
     def power(self) -> np.ndarray:
         """(3,) W: the point and spot lights' emitted power, and what the directional
@@ -222,6 +260,19 @@ def _refine_direct(h: Hierarchy, direct: _Direct, eps_abs: float, min_area: floa
             up = h.parent[n0:h.n]
             B[n0:h.n] = B[up] + h.reflectance[h.surface[n0:h.n]] * (h.direct[n0:h.n]
                                                                     - h.direct[up])
+
+
+def _resample_edges(h: Hierarchy, direct: _Direct, eps_abs: float, min_area: float,
+                    done: set) -> None:
+    """:meth:`_Direct.resample` the leaves that :func:`_refine_direct` would split but
+    for the minimum area (each once: ``done`` holds their ids)."""
+    leaves = h.leaves()
+    a = h.area[leaves]
+    edge = leaves[(h.direct_spread[leaves] * a > eps_abs) & (a < 4.0 * min_area)]
+    edge = np.array([e for e in edge.tolist() if e not in done], np.int64)
+    if len(edge):
+        direct.resample(edge)
+        done.update(edge.tolist())
 
 
 @njit
@@ -278,6 +329,11 @@ class HierarchicalSolution:
         Elements split because their direct light varied across them.
     direct_points : int
         Quadrature points of the direct light traced (one shadow ray per light each).
+    send : (n,) float64 or None
+        Each leaf's source closure factor: the links gather ``send x B`` of it
+        (:mod:`radiosity.formfactors.closure`); None without closure.
+    closure_rays : int
+        Rays the closure traced.
     """
 
     hierarchy: Hierarchy
@@ -296,13 +352,15 @@ class HierarchicalSolution:
     light_power: np.ndarray = field(default_factory=lambda: np.zeros(3))
     direct_splits: int = 0
     direct_points: int = 0
+    send: np.ndarray | None = None
+    closure_rays: int = 0
 
 
 def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                        min_area: float | None = None, tol: float = 1e-4,
                        max_sweeps: int = 500, passes: int = 3, n_rays: int = 4, seed: int = 0,
                        max_links: int | None = None, callback=None,
-                       lights=()) -> HierarchicalSolution:
+                       lights=(), closure: bool = True) -> HierarchicalSolution:
     """Refine links and solve, alternating (multigridding).
 
     Parameters
@@ -337,6 +395,10 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         (shadow rays through ``ray_scene``) is a fixed source of the gather,
         their power joins the tolerance, and elements across which it varies
         too much are split (module notes).
+    closure : bool
+        Weigh what each leaf sends so that its links deliver the light it sees
+        (:mod:`radiosity.formfactors.closure`): energy conserved whatever the
+        tolerance. False: the links as refined (what the closure corrects).
 
     Returns
     -------
@@ -384,6 +446,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links,
                                light_power=lights_power, direct_splits=direct_splits)
     pr, ps = candidate_arrays(h)
+    closing = SourceClosure(h, ray_scene, seed) if closure else None
+    resampled = set()
     for p in range(passes):
         t0 = time.perf_counter()
         rays0 = links.rays
@@ -395,6 +459,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
             # link refinement's new leaves may see a shadow edge their parent's points missed
             B, k = _refine_direct(h, direct, eps_abs, min_area, B)
             sol.direct_splits += k
+            _resample_edges(h, direct, eps_abs, min_area, resampled)
             _pull_elements(h.n, h.direct, h.area, h.child)
             H = h.direct
             sol.direct_points = direct.points
@@ -404,8 +469,11 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
             _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance,
                      np.zeros(3), H)
             _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
+        if closing is not None:
+            sol.send = closing.factors(links, B)
+            sol.closure_rays = closing.rays
         t1 = time.perf_counter()
-        sweeps, sol.residual = _converge(h, links, B, Q, tol, max_sweeps)
+        sweeps, sol.residual = _converge(h, links, B, Q, tol, max_sweeps, sol.send)
         sol.iterations += sweeps
         sol.converged = sol.residual <= tol
         sol.passes = p + 1
@@ -440,13 +508,21 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     return sol
 
 
-def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int) -> tuple[int, float]:
+def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int,
+              K=None) -> tuple[int, float]:
     """Sweeps in place until no leaf changes by more than ``tol`` times the largest
-    reflected leaf radiosity (or ``max_sweeps``); the sweeps and that relative change."""
+    reflected leaf radiosity (or ``max_sweeps``); the sweeps and that relative change.
+    With ``K`` the leaves send ``K B`` (source closure; ``Q`` becomes that's exitance)."""
     G, down = np.zeros((h.n, 3)), np.zeros((h.n, 3))
+    S = None
+    if K is not None:
+        S = np.zeros_like(B)
+        _send(h.n, B, K, h.child, S)
+        _pull_elements(h.n, S, h.area, h.child)
+        _pull_clusters(S, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
     sweeps, change, scale = 0, np.inf, 1.0
     while sweeps < max_sweeps:
-        change, reflected = sweep(h, links, B, Q, G, down)
+        change, reflected = sweep(h, links, B, Q, G, down, K, S)
         sweeps += 1
         scale = max(reflected, 1e-300)
         if change <= tol * scale:
@@ -455,7 +531,7 @@ def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int) -> 
 
 
 def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: float = 1e-4,
-                   max_sweeps: int = 500) -> tuple[np.ndarray, int, bool]:
+                   max_sweeps: int = 500, send=None) -> tuple[np.ndarray, int, bool]:
     """The gather on a refined hierarchy and its links, for another emission.
 
     With the links fixed the solve is linear in the sources, so a light group's
@@ -476,6 +552,9 @@ def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: fl
         of their children), W m^-2; None: no lights.
     tol, max_sweeps
         As for :func:`solve_hierarchical`.
+    send : (n,) array_like, optional
+        The run's source closure factors (``HierarchicalSolution.send``), so that
+        the groups' solutions sum to the run's.
 
     Returns
     -------
@@ -496,7 +575,8 @@ def solve_on_links(h: Hierarchy, links: Links, emission, direct=None, *, tol: fl
         _initial(h.n, B, h.area, h.parent, h.child, h.surface, emission, h.reflectance,
                  np.zeros(3), H)
         _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
-        sweeps, residual = _converge(h, links, B, Q, tol, max_sweeps)
+        sweeps, residual = _converge(h, links, B, Q, tol, max_sweeps,
+                                     None if send is None else np.asarray(send, np.float64))
     finally:
         h.emission, h.direct = saved
     return B, sweeps, residual <= tol
