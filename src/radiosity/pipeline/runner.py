@@ -3,7 +3,7 @@
 scene -> mesh -> form factors -> solution -> (refinement) -> shading -> image.
 Each stage is timed; the command line and the library both call :func:`run`
 (or :func:`solve_scene` then :func:`render_result`). What a run is told is a
-:class:`~radiosity.options.Settings`, checked in full when it is built.
+:class:`~radiosity.pipeline.options.Settings`, checked in full when it is built.
 """
 
 from __future__ import annotations
@@ -18,22 +18,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .budget import OutOfMemory, check_memory
-from .errors import ArgumentError, RadiosityError, type_name
-from .sky import SKY_HIERARCHICAL_REFUSAL
-from .formfactors.hemicube import hemicube_resolution
-from .meshing import Mesh, mesh_scene
+from ..errors import ArgumentError, RadiosityError, type_name
+from ..formfactors.hemicube import hemicube_resolution
+from ..meshing import Mesh
 from .options import OptionsError, Settings
-from .scene import Camera, Scene, check_scale, expand_two_sided
+from ..scene import Camera, Scene
+from . import stages
+from .stages import PreparedScene, Stage, check_progress, check_settings
 
 if TYPE_CHECKING:
     import scipy.sparse
 
-    from .formfactors import HemicubeRows
-    from .formfactors.hierarchical import Links
-    from .solvers import Solution
-    from .solvers.hierarchical import HierarchicalSolution
+    from ..formfactors import HemicubeRows
+    from ..formfactors.hierarchical import Links
+    from ..solvers import Solution
+    from ..solvers.hierarchical import HierarchicalSolution
 
-__all__ = ["Settings", "Result", "run", "render", "solve_scene", "render_result", "render_radiance",
+__all__ = ["Settings", "Result", "run", "render", "solve_scene", "solve_prepared", "render_result", "render_radiance",
+           "patch_form_factors", "light_emission", "warn_if_silly", "warn_if_unconverged", "fewer_patches_advice",
            "camera_for", "default_camera", "framed_camera", "display_exposure"]
 
 
@@ -114,25 +116,7 @@ class Result:
         return out
 
 
-class _Stage:
-    """Times a stage; a MemoryError in it becomes one line naming what ran out.
-
-    ``advice`` is that line: what the stage was holding and what would fit.
-    """
-
-    def __init__(self, timings: dict, name: str, advice: str | None = None):
-        self.timings, self.name, self.advice = timings, name, advice
-
-    def __enter__(self):
-        self.t0 = time.perf_counter()
-
-    def __exit__(self, kind, value, tb):
-        self.timings[self.name] = time.perf_counter() - self.t0
-        if kind is not None and issubclass(kind, MemoryError):
-            raise OutOfMemory(f"out of memory {self.advice or 'in ' + self.name}") from None
-
-
-def _fewer_patches(mesh: Mesh, settings: Settings) -> str:
+def fewer_patches_advice(mesh: Mesh, settings: Settings) -> str:
     tail = "" if settings.form_factors.matrix_free else \
         ", or --matrix-free with --solver progressive (no stored matrix)"
     return f"use fewer patches (--patches, now {mesh.n_patches}){tail}"
@@ -151,7 +135,7 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32, *,
     already (the scene's polygons: a patch faces the way its polygon does);
     else the mesh's patches are traced.
     """
-    from .rays import RayScene
+    from ..rays import RayScene
 
     r, u, f = camera.basis()
     half = np.tan(np.radians(camera.fov) / 2)
@@ -165,14 +149,14 @@ def back_face_fraction(scene: Scene, mesh: Mesh, camera: Camera, n: int = 32, *,
     return float((~front[hit]).sum() / hit.sum()) if hit.any() else 0.0
 
 
-def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
+def warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
     """One warning each for a run that would give a black or inside-out image."""
     if not scene.emitters and not scene.lights:
         warnings.warn("the scene has no emitter (no material emits light): the image will be "
                       "black", stacklevel=3)
     try:
         # one ray scene of the polygons for the framing (if it is still to do) and this check
-        from .raster.camera import scene_rays
+        from ..raster.camera import scene_rays
         rays = scene_rays(scene)
         camera = settings.render.camera or scene.camera or framed_camera(scene, rays=rays)[0]
         back = back_face_fraction(scene, mesh, camera, rays=rays)
@@ -184,25 +168,16 @@ def _warn_if_silly(scene: Scene, mesh: Mesh, settings: Settings) -> None:
                       "--two-sided lights both)", stacklevel=3)
 
 
-def _warn_if_unconverged(sol) -> None:
+def warn_if_unconverged(sol) -> None:
     if not sol.converged and not sol.stopped:
         n = sol.iterations
-        from .solvers import stopping_measure
+        from ..solvers import stopping_measure
         name, value, tol, _ = stopping_measure(sol)
         above = f" above the tolerance {tol:.2g}" if tol is not None else ""
         warnings.warn(f"the solve stopped before converging, after {n} iteration"
                       f"{'' if n == 1 else 's'} (the limit, --max-iterations): {name} "
                       f"{value:.2e}{above}; the image is darker than the solution",
                       stacklevel=3)
-
-
-def _progress(progress):
-    """``progress`` if callable (or None: a no-op), else the one-line ArgumentError."""
-    if progress is None:
-        return lambda *a, **k: None
-    if not callable(progress):
-        raise ArgumentError(f"progress must be a callable or None, got {type_name(progress)}")
-    return progress
 
 
 def _result(result) -> "Result":
@@ -228,44 +203,6 @@ def _check_frames_spare_the_scene(scene: Scene, frames) -> None:
         if os.path.dirname(source) == folder and _FRAME_NAME.fullmatch(os.path.basename(source)):
             raise OptionsError(f"--progress-frames {frames}: its frames would overwrite "
                                f"{source}, a file the input scene reads")
-
-
-#: A scene of more polygons than this is solved hierarchically when the settings
-#: leave the method open: each polygon would be at least one patch, and the
-#: hemicube's all-pairs matrix grows as the square (10,000 patches: ~1 GB and
-#: minutes here; hierarchical: 100,000 leaves in ~16 s, docs/hierarchical.md).
-AUTO_HIERARCHICAL_POLYGONS = 10_000
-
-
-def choose_method(scene: Scene, settings: Settings) -> Settings:
-    """The settings with their form factor method decided for ``scene``.
-
-    A method given is kept. None: ``"hierarchical"`` for a scene of more than
-    :data:`AUTO_HIERARCHICAL_POLYGONS` polygons, unless an option only the
-    matrix methods take is set (a patch count or edge, element splits, a
-    hemicube resolution, reciprocity, matrix-free, adaptive refinement,
-    discontinuity lines asked for, a cluster) or the scene has a sky (which hierarchical
-    does not take); else ``"hemicube"``, the lecture's method.
-    """
-    ff, mo = settings.form_factors, settings.mesh
-    if ff.method is not None:
-        return settings
-    matrix_options = (mo.patches is not None or mo.max_edge is not None
-                      or mo.element_split != 1 or mo.discontinuities is True
-                      or ff.resolution is not None or ff.reciprocity is not None
-                      or ff.matrix_free or settings.refine.adaptive is not None
-                      or ff.cluster is not None)
-    big = sum(s.n_faces for s in scene.surfaces) > AUTO_HIERARCHICAL_POLYGONS
-    hierarchical = big and not matrix_options and getattr(scene, "sky", None) is None
-    return settings.replace(method="hierarchical" if hierarchical else "hemicube")
-
-
-def _settings(settings: Settings | None) -> Settings:
-    if settings is None:
-        return Settings()
-    if not isinstance(settings, Settings):
-        raise RadiosityError(f"settings must be a radiosity Settings, got {type(settings).__name__}")
-    return settings
 
 
 def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -> Result:
@@ -299,48 +236,32 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         A scene the stages cannot mesh or solve (for instance an element
         budget below the mesh's element count, or a diverging solve).
     """
-    settings = _settings(settings)
-    notify = _progress(progress)
-    if not isinstance(scene, Scene):
-        raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
-                            f"got {type_name(scene)}")
-    timings: dict = {}
+    settings = check_settings(settings)
+    notify = check_progress(progress)
+    prepared = stages.prepare_scene(scene, settings, notify)
+    _check_frames_spare_the_scene(prepared.loaded, settings.render.progress_frames)
+    return solve_prepared(prepared, notify)
+
+
+def solve_prepared(prepared: PreparedScene, notify, timings: dict | None = None) -> Result:
+    """The solve of :func:`solve_scene` on a scene already prepared: mesh, form factors
+    (or the hierarchy and its links), solve, then refine if the settings ask.
+
+    ``notify`` is a checked progress callable (:func:`radiosity.pipeline.stages.check_progress`);
+    ``timings`` collects seconds by stage (a new dict when None).
+    """
+    scene, settings = prepared.scene, prepared.settings
+    timings = {} if timings is None else timings
     mo, refine = settings.mesh, settings.refine
-    check_scale(scene)
-    scene.check_lights()                # they may have been set after the scene was built
-    _check_frames_spare_the_scene(scene, settings.render.progress_frames)
-    # two-sided surfaces become two one-sided ones back to back, for every later stage
-    scene = expand_two_sided(scene, settings.mesh.two_sided, OptionsError)
-    chosen = choose_method(scene, settings)
-    if settings.form_factors.method is None and chosen.form_factors.method == "hierarchical":
-        plan = getattr(notify, "plan", None)
-        if plan is not None:
-            plan(f"{sum(s.n_faces for s in scene.surfaces):,} polygons: solved hierarchically "
-                 "(--method hemicube for the all-pairs matrix)")
-    settings = chosen
     if settings.form_factors.method == "hierarchical":
-        if scene.sky is not None:
-            raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         return _solve_hierarchical(scene, settings, notify, timings)
-    with _Stage(timings, "mesh", "meshing: use fewer patches (--patches) or a longer "
-                                 "--max-edge"):
-        lines = mo.discontinuities
-        if lines is None:
-            from .meshing.shadows import auto_discontinuities
-            lines = refine.adaptive != "r" and auto_discontinuities(scene)
-        if lines:
-            from .meshing.discontinuity import discontinuity_mesh
-            mesh = discontinuity_mesh(scene, max_edge=mo.max_edge, patches=mo.patches,
-                                      element_split=mo.element_split)
-        else:
-            mesh = mesh_scene(scene, max_edge=mo.max_edge, patches=mo.patches,
-                              element_split=mo.element_split)
-    _warn_if_silly(scene, mesh, settings)
+    mesh = stages.solve_mesh(prepared, timings)
+    warn_if_silly(scene, mesh, settings)
     result = _form_factors_and_solve(scene, mesh, settings, notify, timings)
     if refine.adaptive == "h":
-        from .formfactors.direct_light import patch_transmission
-        from .refine import refine_h
-        with _Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
+        from ..formfactors.direct_light import patch_transmission
+        from ..refine import refine_h
+        with Stage(timings, "refine", "refining the mesh: lower --max-elements or raise "
                                        "--threshold"):
             fine, element_b = refine_h(result.mesh, result.patch_radiosity,
                                        threshold=refine.threshold,
@@ -353,8 +274,8 @@ def solve_scene(scene: Scene, settings: Settings | None = None, progress=None) -
         if scene.textured:
             _retexture_refined(scene, result)
     elif refine.adaptive == "r":
-        from .refine import refine_r
-        with _Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
+        from ..refine import refine_r
+        with Stage(timings, "refine", "refining the mesh: use fewer patches (--patches)"):
             moved = refine_r(scene, result.mesh, result.patch_radiosity,
                              max_edge=mo.max_edge, patches=mo.patches)
         first = dict(timings)
@@ -376,14 +297,14 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
     ``matrix_free``; ``channels`` None, or with tinted glass the three channels'
     matrices (``F`` is then their luminance mean). Light crosses glass panes.
     """
-    from .formfactors import (channel_form_factors, form_factors, luminance_matrix,
+    from ..formfactors import (channel_form_factors, form_factors, luminance_matrix,
                               tinted_matrices)
-    from .formfactors.direct_light import patch_transmission   # light crosses panes
+    from ..formfactors.direct_light import patch_transmission   # light crosses panes
 
     ff = settings.form_factors
     if scene.textured:
-        from .meshing.texture import texture_mesh
-        with _Stage(timings, "textures", "averaging the textures over the elements: use "
+        from ..meshing.texture import texture_mesh
+        with Stage(timings, "textures", "averaging the textures over the elements: use "
                                          "fewer patches (--patches)"):
             texture_mesh(scene, mesh)
     resolution = _resolution(settings, mesh)
@@ -401,15 +322,15 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
     trans = patch_transmission(scene, mesh)
     if ff.matrix_free:
         # Settings allows it only with the hemicube and the progressive solver
-        from .formfactors import HemicubeRows
+        from ..formfactors import HemicubeRows
         # "re-calculate the form factors every time we need them": one hemicube
         # per shot gives the shooter's row, reciprocity the rest (tinted glass:
         # its luminance mean)
         timings["form_factors"] = 0.0
         return HemicubeRows(mesh, resolution, transmission=trans), None
     tinted = tinted_matrices(trans)              # tinted glass: a matrix per channel
-    with _Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
-                f"patches: {_fewer_patches(mesh, settings)}"):
+    with Stage(timings, "form_factors", f"computing the form factors of {mesh.n_patches} "
+               f"patches: {fewer_patches_advice(mesh, settings)}"):
         notify("form_factors", total=mesh.n_patches * max(tinted, 1))
         kw = dict(resolution=resolution, reciprocity=ff.reciprocity,
                   progress=lambda k: notify("form_factors", advance=k), cluster=ff.cluster)
@@ -421,8 +342,8 @@ def patch_form_factors(scene, mesh, settings, notify, timings):
 
 
 def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
-    from .solvers import solve
-    from .solvers.channels import solve_channels
+    from ..solvers import solve
+    from ..solvers.channels import solve_channels
 
     so = settings.solve
     F, channels = patch_form_factors(scene, mesh, settings, notify, timings)
@@ -436,14 +357,14 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     watch = getattr(notify, "solve_state", None)
     if watch is not None:
         # a progress object that follows the solve: each state, with the tolerance
-        from .solvers import DEFAULT_TOL
+        from ..solvers import DEFAULT_TOL
         tol = so.tol if so.tol is not None else DEFAULT_TOL[so.solver]
 
         def callback(state):
             watch(state, tol)
             return True if frames is None else frames(state)
-    emission, element_direct = _light_emission(scene, mesh, timings)
-    with _Stage(timings, "solve", f"in the solve: {_fewer_patches(mesh, settings)}"):
+    emission, element_direct = light_emission(scene, mesh, timings)
+    with Stage(timings, "solve", f"in the solve: {fewer_patches_advice(mesh, settings)}"):
         notify("solve", total=None)
         sol = (solve if channels is None else solve_channels)(
             F if channels is None else channels, mesh.patch_reflectance, emission,
@@ -451,7 +372,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             areas=mesh.patch_area, callback=callback, **options)
     if frames is not None:
         frames.final(sol)
-    _warn_if_unconverged(sol)
+    warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -463,13 +384,13 @@ def _light_irradiance(scene):
     """``irradiance(mesh, elements)`` of the scene's lights for h-refinement; None without."""
     if not scene.lights:
         return None
-    from .formfactors.direct_light import element_irradiance, patch_transmission
+    from ..formfactors.direct_light import element_irradiance, patch_transmission
 
     return lambda mesh, elements: element_irradiance(
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
-def _light_emission(scene, mesh, timings):
+def light_emission(scene, mesh, timings):
     """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
     function of the patch solution giving the element radiosity (None: the patches').
 
@@ -488,10 +409,10 @@ def _light_emission(scene, mesh, timings):
         if np.isscalar(d_emit):
             return mesh.patch_emitted_radiosity, lambda b: None
         return mesh.patch_emitted_radiosity, lambda b: b[mesh.element_patch] + d_emit
-    from .formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
-    from .rays import RayScene
+    from ..formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
+    from ..rays import RayScene
 
-    with _Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
+    with Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
                                          "patches (--patches)"):
         rays = RayScene(mesh.vertices, mesh.patches,
                         transmission=patch_transmission(scene, mesh))
@@ -536,7 +457,7 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     The time is measured, not modelled: ``SAMPLE_ROWS`` hemicubes spread over
     the patches are timed (a fraction of a percent of the work of any run long
     enough to be announced), and the memory is the estimate the memory check
-    made (:func:`radiosity.budget.estimate`).
+    made (:func:`radiosity.pipeline.budget.estimate`).
     """
     plan = getattr(notify, "plan", None)
     ff = settings.form_factors
@@ -545,7 +466,7 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     import time
 
     from .budget import estimate
-    from .formfactors import HemicubeRows
+    from ..formfactors import HemicubeRows
 
     n = mesh.n_patches
     sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_ROWS)).astype(np.int64))
@@ -566,7 +487,7 @@ def _retexture_refined(scene, result) -> None:
     """After h-refinement: the fine elements' own texel means, and their radiosity
     ``E_e + rho (B - E) / rho_gathered`` (the gather used each surface's mean
     reflectance and emission E; E_e the element's own texels' emission)."""
-    from .meshing.texture import texture_mesh
+    from ..meshing.texture import texture_mesh
 
     fine = result.mesh
     rho_used = fine.reflectance[fine.element_surface]
@@ -580,8 +501,8 @@ def _retexture_refined(scene, result) -> None:
 
 def _leaf_result_mesh(h, scene, leaves, radiosity):
     """The conforming leaf mesh, the leaves' radiosity (P, 3), per element (E, 3), leaf ids."""
-    from .meshing.leaves import leaf_mesh
-    from .refine.topology import conforming_fans
+    from ..meshing.leaves import leaf_mesh
+    from ..refine.topology import conforming_fans
 
     mesh, ids = leaf_mesh(h, scene, leaves)
     patch_b = np.asarray(radiosity[ids], dtype=np.float64)
@@ -624,14 +545,14 @@ class _PassKeeper:
 def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Result:
     """Hierarchical radiosity with clustering: hierarchy, links and solve, the leaves as mesh."""
     from .budget import check_hierarchical_memory, default_max_links
-    from .meshing.hierarchy import build_hierarchy
-    from .meshing.leaves import leaf_mesh
-    from .rays import RayScene
-    from .solvers.hierarchical import solve_hierarchical
+    from ..meshing.hierarchy import build_hierarchy
+    from ..meshing.leaves import leaf_mesh
+    from ..rays import RayScene
+    from ..solvers.hierarchical import solve_hierarchical
 
     ff, so, ro = settings.form_factors, settings.solve, settings.render
     simpler = "use a larger --min-area or --epsilon, or a lower --max-links"
-    with _Stage(timings, "mesh", "building the element hierarchy: use a simpler scene"):
+    with Stage(timings, "mesh", "building the element hierarchy: use a simpler scene"):
         h = build_hierarchy(scene)
         if h.n_roots == 0:
             raise RadiosityError("the scene has no surface with an area: nothing to solve")
@@ -640,7 +561,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         ray_scene = RayScene(*h.root_mesh(), transmission=None if glass is None
                              else glass[h.surface[:h.n_roots]])
     roots, _ = leaf_mesh(h, scene, np.arange(h.n_roots))
-    _warn_if_silly(scene, roots, settings)
+    warn_if_silly(scene, roots, settings)
     max_links = ff.max_links if ff.max_links is not None else default_max_links()
     camera = camera_for(scene, ro.camera)
     check_hierarchical_memory(h.n_roots, ff.min_area, max_links, width=camera.width,
@@ -686,7 +607,7 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
                       f"pass (the limit, --max-iterations): change per sweep "
                       f"{sol.residual:.2e} above the tolerance {sol.tol:.2g}; the "
                       "image is darker than the solution", stacklevel=3)
-    with _Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
+    with Stage(timings, "leaf_mesh", f"making the mesh of the leaves: {simpler}"):
         mesh, patch_b, element_b, ids = _leaf_result_mesh(h, scene, leaves, radiosity)
     if not (np.all(np.isfinite(patch_b)) and np.all(np.isfinite(element_b))):
         raise RadiosityError("the solve produced non-finite radiosity")
@@ -697,8 +618,8 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
 def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                     settings: Settings, element_radiance: np.ndarray | None = None) -> np.ndarray:
     """Image (H, W, 3) of radiance for per-patch (P, 3) or per-element (E, 3) radiance."""
-    from .raster import render_image
-    from .shading import shade
+    from ..raster import render_image
+    from ..shading import shade
 
     camera = camera_for(scene, settings.render.camera)
     if element_radiance is None:
@@ -706,7 +627,7 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
     ro = settings.render
     if scene.textured:
         # texture x irradiance per sample: detail sharper than the mesh
-        from .raster.textured import render_textured
+        from ..raster.textured import render_textured
         return render_textured(camera, scene, mesh, element_radiance,
                                interpolation=ro.interpolation,
                                crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
@@ -734,7 +655,7 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
         Radiance per pixel, W m^-2 sr^-1, for the camera's ``height`` x
         ``width``; exposure and tone mapping come when an image is written.
     """
-    image = _render(_result(result), _settings(settings), result.timings)
+    image = _render(_result(result), check_settings(settings), result.timings)
     result.image = image
     return image
 
@@ -754,7 +675,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
         Whose ``render`` group to start from; None: the settings the run used
         (``result.settings``), else ``Settings()``.
     **render_options
-        Fields of :class:`radiosity.options.RenderOptions` to change, checked
+        Fields of :class:`radiosity.pipeline.options.RenderOptions` to change, checked
         before any work: ``interpolation`` ("flat", "gouraud", "cubic"),
         ``crease_angle_deg``, ``spp``, ``specular``, ``seed``.
 
@@ -772,7 +693,7 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
     >>> image = radiosity.render(result, side, interpolation="cubic")  # doctest: +SKIP
     """
     result = _result(result)
-    settings = _settings(settings if settings is not None else result.settings)
+    settings = check_settings(settings if settings is not None else result.settings)
     if camera is not None and not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be a radiosity Camera or None, got {type_name(camera)}")
     if camera is not None:
@@ -785,21 +706,21 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
     advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
-    with _Stage(timings, "render", advice):
+    with Stage(timings, "render", advice):
         image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
                                 result.element_radiance)
     sky = result.scene.sky
     if sky is not None:
         # camera rays that leave the scene see the sky (the raster leaves them black)
-        from .raster.background import sky_background
-        with _Stage(timings, "sky", advice):
+        from ..raster.background import sky_background
+        with Stage(timings, "sky", advice):
             image = image + sky_background(camera_for(result.scene, ro.camera),
                                            result.mesh.vertices, result.mesh.patches, sky,
                                            spp=ro.spp)
-    from .raster.specular import has_specular, specular_image
+    from ..raster.specular import has_specular, specular_image
 
     if ro.specular and has_specular(result.scene):
-        with _Stage(timings, "specular", "in the specular pass, " + advice):
+        with Stage(timings, "specular", "in the specular pass, " + advice):
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
@@ -829,7 +750,7 @@ class _FrameWriter:
         self.next = 0
 
     def _write(self, radiosity) -> None:
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
         image = render_radiance(self.scene, self.mesh, radiance, self.settings)
@@ -840,7 +761,7 @@ class _FrameWriter:
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
         """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
-        from .raster.image import write_image
+        from ..raster.image import write_image
 
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
                                 self.settings, np.asarray(element_radiosity) / np.pi)
@@ -881,7 +802,7 @@ def framed_camera(scene: Scene, width: int = 256, height: int = 256, *, rays=Non
 
     ``rays``: the scene's :func:`radiosity.raster.camera.scene_rays`, if built already.
     """
-    from .raster.camera import frame_scene
+    from ..raster.camera import frame_scene
 
     key = (width, height, len(scene.surfaces), sum(s.n_faces for s in scene.surfaces),
            tuple(np.concatenate(scene.bounds).tolist()))
@@ -902,9 +823,9 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     for the settings' tone curve. (Progress frames under auto exposure are
     each metered on their own.)
     """
-    from .raster.tonemap import resolve_exposure
+    from ..raster.tonemap import resolve_exposure
 
-    ro = _settings(settings).render
+    ro = check_settings(settings).render
     return resolve_exposure(image, ro.exposure, ro.tonemap, getattr(scene, "exposure", None))
 
 
@@ -942,13 +863,13 @@ def run(scene: Scene | str, settings: Settings | None = None, progress=None) -> 
     >>> result.image.shape                                                      # doctest: +SKIP
     (256, 256, 3)
     """
-    settings = _settings(settings)
-    _progress(progress)
+    settings = check_settings(settings)
+    check_progress(progress)
     if not isinstance(scene, Scene):
         if not isinstance(scene, (str, os.PathLike)):
             raise ArgumentError(f"scene must be a radiosity Scene, a file path or a built-in "
                                 f"scene's name, got {type_name(scene)}")
-        from .io import load_scene
+        from ..io import load_scene
         scene = load_scene(scene)
     result = solve_scene(scene, settings, progress)
     render_result(result, settings)
