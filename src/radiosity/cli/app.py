@@ -229,6 +229,14 @@ class _Progress:
         if self.bar is not None:
             self.bar.console.print(text, markup=False, soft_wrap=True)
 
+    def status(self, stage: str, text: str) -> None:
+        """A stage's state in words (the hierarchical refinement and gather): its bar's label."""
+        if self.bar is None:
+            return
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bar.add_task(stage, total=None)
+        self.bar.update(self.tasks[stage], description=f"{stage}: {text}")
+
     def __call__(self, stage: str, total=None, advance=None):
         if self.bar is None:
             return
@@ -302,6 +310,16 @@ class _LogProgress:
     def plan(self, text: str) -> None:
         """What the run will cost, said once before it starts."""
         typer.echo(text, err=True)
+
+    def status(self, stage: str, text: str) -> None:
+        """A stage's state in words (the hierarchical refinement and gather, which carry
+        their own elapsed and time-left figures): a line every ``period`` seconds."""
+        st = self._stage(stage)
+        now = self.clock()
+        if now - st["last"] < self.period:
+            return
+        st["last"] = now
+        typer.echo(f"{stage}: {text}", err=True)
 
     def solve_state(self, state, tol: float) -> None:
         """A solver's :class:`~radiosity.solvers.Progress`, and the tolerance it stops at."""
@@ -478,6 +496,7 @@ def render(
     link_rays: int = typer.Option(4, "--link-rays", help="Hierarchical: shadow rays per candidate link, 1..64."),
     passes: int = typer.Option(3, "--passes", help="Hierarchical: refinement passes (refine, solve, refine ...), 1..20."),
     max_links: Optional[int] = typer.Option(None, "--max-links", help="Hierarchical: link budget (default: half the memory available at 64 bytes a link)."),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", metavar="SECONDS", help="Hierarchical: stop refining after this many seconds of the solve and solve on the links made (says so in one line)."),
     solver: SolverChoice = typer.Option("gauss-seidel", "--solver", case_sensitive=False, help="Solver (shooting is progressive; gs is gauss-seidel)."),
     tol: Optional[float] = typer.Option(None, "--tol", min=0.0, help="Stop when the solver's measure is below this (default: 1e-6 sweep change; 1e-4 unshot energy for progressive)."),
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", min=0, help="Sweeps (or shots) at most."),
@@ -528,6 +547,7 @@ def render(
                             resolution=resolution, reciprocity=_value(reciprocity),
                             matrix_free=matrix_free, epsilon=epsilon, min_area=min_area,
                             link_rays=link_rays, passes=passes, max_links=max_links,
+                            time_limit=time_limit,
                             solver=_value(solver), tol=tol,
                             max_iterations=max_iterations, interpolation=_value(interpolation),
                             spp=spp, progress_frames=progress_frames,

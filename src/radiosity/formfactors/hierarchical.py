@@ -731,7 +731,7 @@ def _trace(h, pr, ps, ray_scene, n_rays, eps, seed, F, kind, links, need_F=True,
 
 def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon_power: float,
                  min_area: float, n_rays: int = 4, seed: int = 0, max_links: int | None = None,
-                 eps: float | None = None, direct=None):
+                 eps: float | None = None, direct=None, tick=None):
     """Refine candidate links ``(pr[i] <- ps[i])`` until each is accepted or dropped.
 
     Parameters
@@ -760,6 +760,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         ``direct(lo, hi)`` fills ``h.direct`` of the new elements ``lo .. hi - 1``
         (a scene with point, spot or directional lights); their ``B`` then starts
         from their parent's plus ``rho`` times the difference of direct light.
+    tick : callable, optional
+        ``tick(links_made, elements, pending)`` before each batch; True stops the
+        splitting as a spent ``max_links`` does (a time limit), but for clusters
+        too close to be linked as points (a cluster linked to itself lights nothing).
 
     Returns
     -------
@@ -769,7 +773,7 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         Whether ``max_links`` stopped the refinement.
     """
     eps = ray_scene.eps if eps is None else eps
-    capped = False
+    capped = timed = False
     rnd = 0
     acc = [[links.recv], [links.src], [links.coef], [links.c_recv], [links.c_src],
            [links.c_coef], [links.c_dir], [links.g_recv], [links.g_src], [links.g_coef],
@@ -804,8 +808,10 @@ def refine_links(h: Hierarchy, links: Links, pr, ps, B, Q, ray_scene, *, epsilon
         var = np.ones(m)
         if max_links is not None and n_links + pending + len(pr) >= max_links:
             capped = True
+        if tick is not None and not capped and tick(n_links, h.n, pending + len(pr)):
+            capped = timed = True
         hits, valid, frac = _trace(h, pr, ps, ray_scene, n_rays, eps, seed * 7919 + rnd, F, kind,
-                                   links, split_close=not capped, var=var,
+                                   links, split_close=not capped or timed, var=var,
                                    buffers=buffers)
         # a second look at the wholly blocked that would be dropped for it. Dropping
         # a candidate of unoccluded transfer T when its n rays all miss loses

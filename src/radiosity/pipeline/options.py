@@ -425,6 +425,11 @@ class FormFactorOptions(_Options):
     max_links : int, optional
         Link budget, >= 1: refinement stops there (and says so). None: what
         the memory available holds (:func:`radiosity.pipeline.budget.default_max_links`).
+    time_limit : float, optional
+        Seconds, > 0, the refinement may take from the start of the hierarchical
+        solve: when reached it stops (the candidates pending become links as they
+        are), the solve runs on the links made, and a warning says so in one line.
+        None: no limit.
     cluster : int or str or distributed.Client, optional
         Compute the matrix's rows on a Dask cluster (:mod:`radiosity.formfactors.distributed`,
         hemicube, raycast and exact; the same matrix bit for bit): a whole
@@ -444,6 +449,7 @@ class FormFactorOptions(_Options):
     link_rays: int = 4
     passes: int = 3
     max_links: int | None = None
+    time_limit: float | None = None
     cluster: object = None
 
     def _check(self, c):
@@ -463,6 +469,8 @@ class FormFactorOptions(_Options):
         c.integer("link_rays", 1, MAX_LINK_RAYS)
         c.integer("passes", 1, MAX_PASSES)
         c.integer("max_links", 1, optional=True)
+        if self.time_limit is not None:
+            c.positive("time_limit")
         problem = cluster_problem(self.cluster)
         if problem:
             c.problems.append(problem)

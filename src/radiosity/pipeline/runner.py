@@ -578,7 +578,9 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
         sol = solve_hierarchical(h, ray_scene, epsilon=ff.epsilon,
                                  min_area=ff.min_area * total_area, passes=ff.passes,
                                  n_rays=ff.link_rays, seed=ro.seed, max_links=max_links,
-                                 callback=keeper, lights=scene.lights, **options)
+                                 callback=keeper, lights=scene.lights,
+                                 time_limit=ff.time_limit,
+                                 progress=getattr(notify, "status", None), **options)
         leaves, radiosity = h.leaves(), sol.radiosity
     except KeyboardInterrupt:
         if keeper.solution is None:          # not one pass done: nothing to keep
@@ -598,7 +600,11 @@ def _solve_hierarchical(scene: Scene, settings: Settings, notify, timings) -> Re
     if frames is not None:
         timings["frames"] = keeper.frame_s
     sol.stopped = stopped
-    if sol.capped:
+    if getattr(sol, "timed_out", False):
+        warnings.warn(f"time limit of {ff.time_limit:g} s reached: refinement stopped at "
+                      f"{sol.links.n} links and {h.n} elements, solved on those (raise "
+                      "--time-limit or --epsilon)", stacklevel=3)
+    elif sol.capped:
         warnings.warn(f"link budget reached: refinement stopped at {sol.links.n} links; raise "
                       "--max-links or --epsilon", stacklevel=3)
     elif not sol.converged and not stopped:

@@ -37,6 +37,7 @@ from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, clus
                                         directional_exitance, link_transfer, node_exitance,
                                         refine_links)
 from ..formfactors.closure import SourceClosure
+from .hierarchical_progress import Reporter
 from ..formfactors.direct_light import cell_irradiance, cell_irradiance_spread
 from ..errors import RadiosityError
 from ..jit import njit
@@ -315,6 +316,8 @@ class HierarchicalSolution:
     converged : bool
     capped : bool
         Whether the link budget stopped refinement.
+    timed_out : bool
+        Whether the time limit stopped refinement (the solve ran on the links made).
     history : list of dict
         Per pass: links, elements, rays, sweeps, seconds of refinement and solve.
     tol : float
@@ -344,6 +347,7 @@ class HierarchicalSolution:
     residual: float = np.inf
     converged: bool = False
     capped: bool = False
+    timed_out: bool = False
     history: list = field(default_factory=list)
     Q: np.ndarray | None = None
     tol: float = 1e-4
@@ -360,7 +364,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                        min_area: float | None = None, tol: float = 1e-4,
                        max_sweeps: int = 500, passes: int = 3, n_rays: int = 4, seed: int = 0,
                        max_links: int | None = None, callback=None,
-                       lights=(), closure: bool = True) -> HierarchicalSolution:
+                       lights=(), closure: bool = True, time_limit: float | None = None,
+                       progress=None, clock=time.monotonic) -> HierarchicalSolution:
     """Refine links and solve, alternating (multigridding).
 
     Parameters
@@ -399,11 +404,24 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         Weigh what each leaf sends so that its links deliver the light it sees
         (:mod:`radiosity.formfactors.closure`): energy conserved whatever the
         tolerance. False: the links as refined (what the closure corrects).
+    time_limit : float, optional
+        Seconds from the call: once reached, refinement stops (the pending
+        candidates become links as they are, as under a spent ``max_links``), no
+        further pass starts, and the solve runs on the links made
+        (``timed_out``).
+    progress : callable, optional
+        ``progress(stage, text)`` with ``stage`` ``"refine"`` before each batch of
+        candidates and ``"gather"`` after each sweep: a line of links, leaves, rays,
+        elapsed time and an estimate of the time left
+        (:class:`radiosity.solvers.hierarchical_progress.Reporter` words them).
+    clock : callable
+        Seconds, monotonic (a test's stand-in).
 
     Returns
     -------
     HierarchicalSolution
     """
+    start = clock()
     n = h.n_roots
     total_area = float(h.area[:n].sum())
     min_area = 1e-6 * total_area if min_area is None else float(min_area)
@@ -446,6 +464,15 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
     sol = HierarchicalSolution(h, links, B, tol=tol, max_links=max_links,
                                light_power=lights_power, direct_splits=direct_splits)
     pr, ps = candidate_arrays(h)
+    report = Reporter(progress, clock, start, time_limit)
+
+    def tick(made, elements, pending):
+        report.refine(p, made, elements, pending, links.rays)
+        if time_limit is not None and clock() - start >= time_limit:
+            sol.timed_out = True
+            return True
+        return False
+
     closing = SourceClosure(h, ray_scene, seed) if closure else None
     resampled = set()
     for p in range(passes):
@@ -453,8 +480,10 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
         rays0 = links.rays
         B, capped = refine_links(h, links, pr, ps, B, Q, ray_scene, epsilon_power=eps_abs,
                                  min_area=min_area, n_rays=n_rays, seed=seed + 1000 * p,
-                                 max_links=max_links, direct=direct)
-        sol.capped |= capped
+                                 max_links=max_links, direct=direct,
+                                 tick=tick if (progress is not None or time_limit is not None)
+                                 else None)
+        sol.capped |= capped and not sol.timed_out
         if direct is not None:
             # link refinement's new leaves may see a shadow edge their parent's points missed
             B, k = _refine_direct(h, direct, eps_abs, min_area, B)
@@ -473,7 +502,8 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
             sol.send = closing.factors(links, B)
             sol.closure_rays = closing.rays
         t1 = time.perf_counter()
-        sweeps, sol.residual = _converge(h, links, B, Q, tol, max_sweeps, sol.send)
+        sweeps, sol.residual = _converge(h, links, B, Q, tol, max_sweeps, sol.send,
+                                         report=report.gather if progress is not None else None)
         sol.iterations += sweeps
         sol.converged = sol.residual <= tol
         sol.passes = p + 1
@@ -483,7 +513,10 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
                                 solve_s=time.perf_counter() - t1))
         if callback is not None:
             callback(sol)
-        if p + 1 == passes or sol.capped:
+        if p + 1 == passes or sol.capped or sol.timed_out:
+            break
+        if time_limit is not None and clock() - start >= time_limit:
+            sol.timed_out = True
             break
         # multigridding: the links that the new radiosity makes too coarse, group by
         # group (a concatenation of all links would double their memory)
@@ -509,7 +542,7 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
 
 
 def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int,
-              K=None) -> tuple[int, float]:
+              K=None, report=None) -> tuple[int, float]:
     """Sweeps in place until no leaf changes by more than ``tol`` times the largest
     reflected leaf radiosity (or ``max_sweeps``); the sweeps and that relative change.
     With ``K`` the leaves send ``K B`` (source closure; ``Q`` becomes that's exitance)."""
@@ -525,6 +558,8 @@ def _converge(h: Hierarchy, links: Links, B, Q, tol: float, max_sweeps: int,
         change, reflected = sweep(h, links, B, Q, G, down, K, S)
         sweeps += 1
         scale = max(reflected, 1e-300)
+        if report is not None:
+            report(sweeps, change / scale, tol, links.n, h.n)
         if change <= tol * scale:
             break
     return sweeps, change / scale
