@@ -138,7 +138,6 @@ def _invoke(*args):
     (["--sky", "cloudy:1"], "--sky cloudy:1"),
     (["--sky", "clear:0,100:1"], "elevation must lie in [0, 90]"),
     (["--sky", "overcast:E=-1"], "must not be negative"),
-    (["--sky", "uniform:1", "--method", "hierarchical"], "does not take a sky"),
 ])
 def test_bad_sky_options_exit_2_before_the_scene_is_read(tmp_path, tripwires, extra, words):
     r = _invoke("render", "cornell-box", "-o", tmp_path / "a.png", *extra, "--quiet")
@@ -245,15 +244,16 @@ def test_through_the_window_the_camera_sees_the_sky():
     assert np.all(image2 == 0)
 
 
-def test_hierarchical_refuses_a_sky_before_any_work(monkeypatch):
-    import radiosity.meshing.hierarchy
+@pytest.mark.parametrize("sky", [Sky.uniform(1.0), Sky.clear(100.0, 35.0, 1.0, sun=300.0)],
+                         ids=["uniform", "clear-with-sun"])
+def test_sky_through_a_window_hierarchical_matches_the_stored_matrix_per_surface(sky):
     from radiosity.pipeline.runner import Settings, solve_scene
 
-    def reached(*a, **k):
-        raise AssertionError("the hierarchy was built")
-
-    monkeypatch.setattr(radiosity.meshing.hierarchy, "build_hierarchy", reached)
     surfaces, mats, cam = _room(True)
-    with pytest.raises(OptionsError, match="does not take a sky"):
-        solve_scene(Scene(surfaces, mats, cam, lights=(Sky.uniform(1.0),)),
-                    Settings(method="hierarchical"))
+    sc = Scene(surfaces, mats, cam, lights=(sky,))
+    ours = solve_scene(sc, Settings(method="hierarchical", epsilon=1e-4, tol=1e-8))
+    ref = solve_scene(sc, Settings(max_edge=0.1, method="exact", tol=1e-9))
+    a, b = ours.surface_radiance(), ref.surface_radiance()
+    assert set(a) == set(b)
+    for name in a:
+        assert a[name] == pytest.approx(b[name], rel=0.03), name

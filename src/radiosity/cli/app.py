@@ -557,9 +557,6 @@ def render(
                             threshold=threshold, max_elements=max_elements,
                             two_sided=two_sided, cluster=cluster_option(workers, scheduler))
         added = parse_lights(light, sun, sky)
-        if sky is not None and settings.form_factors.method == "hierarchical":
-            from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
-            raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
         if problems:

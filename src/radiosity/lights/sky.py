@@ -68,7 +68,7 @@ import numpy as np
 from ..errors import SceneError
 from .punctual import DirectionalLight, parse_numbers, light_rgb, sun_direction
 
-__all__ = ["Sky", "SKY_MODELS", "SKY_HIERARCHICAL_REFUSAL", "DEFAULT_RAYS", "DEFAULT_MAX_RAYS",
+__all__ = ["Sky", "SKY_MODELS", "DEFAULT_RAYS", "DEFAULT_MAX_RAYS",
            "CLEAR_SKY_COEFFICIENTS", "parse_sky", "zenith_to_horizontal", "relative_radiance"]
 
 SKY_MODELS = ("uniform", "overcast", "clear")
@@ -82,10 +82,6 @@ DEFAULT_MAX_RAYS = 1 << 25
 
 #: ISO 15469 type 12 gradation (a, b) and indicatrix (c, d, e) coefficients.
 CLEAR_SKY_COEFFICIENTS = {"a": -1.0, "b": -0.32, "c": 10.0, "d": -3.0, "e": 0.45}
-
-#: Why ``method="hierarchical"`` refuses a scene with a sky (before any work).
-SKY_HIERARCHICAL_REFUSAL = ("--method hierarchical does not take a sky yet (its links carry "
-                            "light from polygons only): use hemicube, raycast or exact")
 
 
 def _to_sun(azimuth_deg: float, elevation_deg: float) -> np.ndarray:

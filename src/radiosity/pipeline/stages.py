@@ -79,8 +79,8 @@ def choose_method(scene: Scene, settings: Settings) -> Settings:
     :data:`AUTO_HIERARCHICAL_POLYGONS` polygons, unless an option only the
     matrix methods take is set (a patch count or edge, element splits, a
     hemicube resolution, reciprocity, matrix-free, adaptive refinement,
-    discontinuity lines asked for, a cluster) or the scene has a sky (which hierarchical
-    does not take); else ``"hemicube"``, the lecture's method.
+    discontinuity lines asked for, a cluster); else ``"hemicube"``, the
+    lecture's method.
     """
     ff, mo = settings.form_factors, settings.mesh
     if ff.method is not None:
@@ -91,7 +91,7 @@ def choose_method(scene: Scene, settings: Settings) -> Settings:
                       or ff.matrix_free or settings.refine.adaptive is not None
                       or ff.cluster is not None)
     big = sum(s.n_faces for s in scene.surfaces) > AUTO_HIERARCHICAL_POLYGONS
-    hierarchical = big and not matrix_options and getattr(scene, "sky", None) is None
+    hierarchical = big and not matrix_options
     return settings.replace(method="hierarchical" if hierarchical else "hemicube")
 
 
@@ -139,10 +139,8 @@ def prepare_scene(scene: Scene, settings: Settings | None = None, notify=None) -
     SceneError
         A scene too small or too large for the stages' precision, or a bad light.
     OptionsError
-        ``two_sided`` names a material the scene lacks; hierarchical with a sky.
+        ``two_sided`` names a material the scene lacks.
     """
-    from ..lights.sky import SKY_HIERARCHICAL_REFUSAL
-
     settings = check_settings(settings)
     if not isinstance(scene, Scene):
         raise ArgumentError(f"scene must be a radiosity Scene (from radiosity.load), "
@@ -157,8 +155,6 @@ def prepare_scene(scene: Scene, settings: Settings | None = None, notify=None) -
         if plan is not None:
             plan(f"{sum(s.n_faces for s in expanded.surfaces):,} polygons: solved hierarchically "
                  "(--method hemicube for the all-pairs matrix)")
-    if chosen.form_factors.method == "hierarchical" and expanded.sky is not None:
-        raise OptionsError(SKY_HIERARCHICAL_REFUSAL)
     return PreparedScene(expanded, chosen, scene)
 
 

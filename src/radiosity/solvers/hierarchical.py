@@ -39,9 +39,11 @@ from ..formfactors.hierarchical import (LUMINANCE, Links, candidate_arrays, clus
 from ..formfactors.closure import SourceClosure
 from .hierarchical_progress import Reporter
 from ..formfactors.direct_light import cell_irradiance, cell_irradiance_spread
+from ..formfactors.sky_light import sky_cell_irradiance
 from ..errors import RadiosityError
 from ..jit import njit
 from ..lights import DirectionalLight, light_power
+from ..lights.sky import Sky
 from ..meshing.hierarchy import Hierarchy, subdivide_all
 
 __all__ = ["HierarchicalSolution", "solve_hierarchical", "sweep", "solve_on_links",
@@ -185,10 +187,21 @@ class _Direct:
     ``h.direct_spread`` (the luminance of rho x its spread over the quadrature
     points) of elements ``lo .. hi - 1``; ``points`` counts the quadrature
     points traced, each one shadow ray per light that faces it.
+
+    A sky (:class:`radiosity.lights.sky.Sky`) adds its area-mean irradiance
+    through the openings, as for the other methods
+    (:func:`radiosity.formfactors.sky_light.sky_cell_irradiance`: ``Sky.rays``
+    stratified directions per element, shared among its points), and its sun is
+    a directional light. The sky's part has no spread (a point's few directions
+    would make noise of it and split everything): where its light varies, the
+    links' refinement, driven by the radiosity it makes, splits.
     """
 
     def __init__(self, h: Hierarchy, lights, rays, samples: int = 3):
         self.h, self.lights, self.rays, self.samples = h, tuple(lights), rays, samples
+        self.skies = tuple(x for x in self.lights if isinstance(x, Sky))
+        self.punctual = tuple(x for x in self.lights if not isinstance(x, Sky)) + tuple(
+            x.sun_light() for x in self.skies if x.sun is not None)
         self.points = 0
         h.enable_direct()
 
@@ -197,7 +210,10 @@ class _Direct:
         if hi <= lo:
             return
         vertices, cells = h.cells(lo, hi)
-        mean, spread = cell_irradiance_spread(vertices, cells, h.normal[lo:hi], self.lights,
+        mean, spread = cell_irradiance_spread(vertices, cells, h.normal[lo:hi], self.punctual,
+                                              self.rays, samples=self.samples)
+        for sky in self.skies:          # its sun is among the punctual lights
+            mean = mean + sky_cell_irradiance(vertices, cells, h.normal[lo:hi], sky,
                                               self.rays, samples=self.samples)
         h.direct[lo:hi] = mean
         h.direct_spread[lo:hi] = (h.reflectance[h.surface[lo:hi]] * spread) @ LUMINANCE
@@ -221,17 +237,22 @@ class _Direct:
 
     def power(self) -> np.ndarray:
         """(3,) W: the point and spot lights' emitted power, and what the directional
-        lights deliver to the root elements (a sun's own power is infinite)."""
+        lights and the sky deliver to the root elements (a sun's own power is infinite)."""
         h, n = self.h, self.h.n_roots
         total = np.zeros(3)
-        suns = [x for x in self.lights if isinstance(x, DirectionalLight)]
-        for x in self.lights:
+        # a sun's and a sky's: what they deliver to the root elements
+        suns = [x for x in self.punctual if isinstance(x, DirectionalLight)]
+        for x in self.punctual:
             if not isinstance(x, DirectionalLight):
                 total += light_power(x)
+        vertices, cells = h.cells(0, n)
         if suns:
-            vertices, cells = h.cells(0, n)
             e = cell_irradiance(vertices, cells, h.normal[:n], suns, self.rays,
                                 samples=self.samples)
+            total += (e * h.area[:n, None]).sum(axis=0)
+        for sky in self.skies:
+            e = sky_cell_irradiance(vertices, cells, h.normal[:n], sky, self.rays,
+                                    samples=self.samples)
             total += (e * h.area[:n, None]).sum(axis=0)
         return total
 
