@@ -12,7 +12,7 @@ from radiosity.formfactors.closure import deal_rays, seen_fraction, sent_fractio
 from radiosity.formfactors.lambert import point_to_polygons
 from radiosity.lights import DirectionalLight, PointLight
 from radiosity.meshing.hierarchy import build_hierarchy
-from radiosity.pipeline import Settings, solve_scene
+from radiosity.pipeline.runner import Settings, solve_scene
 from radiosity.rays import RayScene
 from radiosity.scene import Material, Scene, Surface
 from radiosity.solvers.hierarchical import solve_hierarchical
