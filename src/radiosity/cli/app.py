@@ -68,6 +68,8 @@ SolverChoice = _choice("SolverChoice", SolverName, SolverAlias)
 InterpolationChoice = _choice("InterpolationChoice", Interpolation)
 TonemapChoice = _choice("TonemapChoice", Tonemap)
 AdaptiveChoice = _choice("AdaptiveChoice", Adaptive)
+# how progress is reported (the command line's own business, no stage's option)
+ProgressFormat = Enum("ProgressFormat", {"text": "text", "json": "json"}, type=str)
 
 
 def _value(choice):
@@ -341,7 +343,7 @@ class _LogProgress:
             return
         st["last"] = now
         elapsed = now - st["t0"]
-        parts, left = [], None
+        parts, left, frac = [], None, None
         if st["total"]:
             frac = min(st["done"] / st["total"], 1.0)
             parts.append(f"{st['done']}/{st['total']} ({frac:.0%})")
@@ -358,14 +360,41 @@ class _LogProgress:
             rate = (m1 - m0) / (t1 - t0) if t1 > t0 else 0.0
             if rate < 0 and tol > 0:
                 left = max(0.0, (math.log(tol) - m1) / rate)
+                if frac is None and m0 > math.log(tol):
+                    frac = min(max((m0 - m1) / (m0 - math.log(tol)), 0.0), 1.0)
         line = f"{stage.replace('_', ' ')}: {', '.join(parts + [f'{elapsed:.0f} s'])}"
         if left is not None:
             line += f", about {left:.0f} s left"
+        self._emit(stage, line, frac, left, elapsed)
+
+    def _emit(self, stage, line, fraction, left, elapsed) -> None:
         typer.echo(line, err=True)
 
 
-def _progress_for(quiet: bool, method: str = "gauss-seidel"):
-    """Bars on a terminal, log lines elsewhere, nothing with ``--quiet``."""
+class _JsonProgress(_LogProgress):
+    """``--progress-format json``: the same reports as one JSON object a line, twice a
+    second, for programs that show the progress (the Blender add-on):
+    ``{"stage", "fraction" (0..1 or null), "seconds_left" (or null), "elapsed",
+    "text"}``; what the run will cost comes as ``{"plan": text}``."""
+
+    def __init__(self, method: str = "gauss-seidel", period: float = 0.5, clock=None):
+        super().__init__(method, period, clock)
+
+    def plan(self, text: str) -> None:
+        import json
+        typer.echo(json.dumps({"plan": text}), err=True)
+
+    def _emit(self, stage, line, fraction, left, elapsed) -> None:
+        import json
+        typer.echo(json.dumps({"stage": stage, "fraction": fraction, "seconds_left": left,
+                               "elapsed": round(elapsed, 3), "text": line}), err=True)
+
+
+def _progress_for(quiet: bool, method: str = "gauss-seidel", fmt: str = "text"):
+    """Bars on a terminal, log lines elsewhere, nothing with ``--quiet``; JSON lines
+    with ``fmt="json"`` (terminal or not)."""
+    if fmt == "json" and not quiet:
+        return _JsonProgress(method)
     if sys.stderr.isatty():
         return _Progress(not quiet)
     if quiet:
@@ -504,6 +533,10 @@ def render(
     max_iterations: Optional[int] = typer.Option(None, "--max-iterations", min=0, help="Sweeps (or shots) at most."),
     interpolation: InterpolationChoice = typer.Option("gouraud", "--interpolation", help="Shading across elements (cubic: C1 Clough-Tocher)."),
     spp: int = typer.Option(64, "--spp", min=1, help="Samples per pixel (antialiasing, box filter)."),
+    image_pass: Optional[str] = typer.Option(None, "--image-pass", metavar="direct|mesh", help="direct (default): direct light computed per pixel sample, the mesh carrying the reflected light; mesh: everything from the mesh."),
+    direct_spp: Optional[int] = typer.Option(None, "--direct-spp", help="Direct pass: camera samples per pixel that compute the direct light, at most --spp (default 16)."),
+    light_samples: Optional[int] = typer.Option(None, "--light-samples", help="Direct pass: shadow rays to the area lights per camera sample (default 1)."),
+    final_gather: Optional[int] = typer.Option(None, "--final-gather", metavar="N", help="Direct pass: gather the first bounce per pixel sample with N rays (default 0: from the mesh)."),
     width: Optional[int] = typer.Option(None, "--width", min=1, help="Image width in pixels."),
     height: Optional[int] = typer.Option(None, "--height", min=1, help="Image height in pixels."),
     camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z"),
@@ -535,6 +568,7 @@ def render(
     workers: Workers = None,
     scheduler: Scheduler = None,
     quiet: Quiet = False,
+    progress_format: ProgressFormat = typer.Option("text", "--progress-format", help="Progress as text (bars on a terminal, lines elsewhere) or json: one JSON object a line on stderr, twice a second (stage, fraction, seconds_left)."),
     save_result: Optional[Path] = typer.Option(None, "--save-result", help="Also solve each light group at unit strength (one solve) and save that basis as .npz, for `radiosity relight` (docs/relight.md)."),
     light_groups: Optional[List[str]] = typer.Option(None, "--light-groups", help="With --save-result: a light group (repeatable), NAME=EMITTER[,EMITTER...] naming emissive materials and lights; other emitters are a group each."),
 ):
@@ -557,7 +591,11 @@ def render(
                             specular=not no_specular, seed=seed,
                             discontinuities=discontinuities, adaptive=_value(adaptive),
                             threshold=threshold, max_elements=max_elements,
-                            two_sided=two_sided, cluster=cluster_option(workers, scheduler))
+                            two_sided=two_sided, cluster=cluster_option(workers, scheduler),
+                            **{k: v for k, v in dict(image_pass=image_pass, direct_spp=direct_spp,
+                                                     light_samples=light_samples,
+                                                     final_gather=final_gather).items()
+                               if v is not None})
         added = parse_lights(light, sun, sky)
         given = dict(position=cam_pos, look_at=cam_look, up=cam_up, fov=fov)
         problems = camera_problems(**given, width=width, height=height)
@@ -587,7 +625,7 @@ def render(
         settings = settings.replace(camera=camera)
         method = "hierarchical" if settings.form_factors.method == "hierarchical" \
             else settings.solve.solver
-        with _progress_for(quiet, method) as progress:
+        with _progress_for(quiet, method, _value(progress_format)) as progress:
             if save_result is None:
                 result = solve_scene(sc, settings, progress)
                 image = render_result(result, settings)
@@ -1334,7 +1372,45 @@ def _fmt(v) -> str:
 
 
 def main() -> None:
-    app()
+    """The ``radiosity`` command: run it, then end the process without the interpreter's teardown.
+
+    Tearing down the interpreter (every module, numba's compiled kernels and
+    LLVM state) took longer than many a small run's work: about 1.2 s of a 6 s
+    tiny run on the loaded 2-core machine (benchmarks/bench_startup.py). By the
+    time the command returns its outputs are written (atomically) and closed,
+    so the process ends at once, as ``sys.exit`` would, once it has done what
+    matters of the teardown: threads still running are waited for, the
+    ``atexit`` functions run (Dask's clusters, temporary folders) and the
+    standard streams are flushed. An exception other than SystemExit (a bug, or
+    Ctrl-C) ends the process the ordinary way.
+    """
+    try:
+        app()
+        code = 0
+    except SystemExit as e:
+        code = e.code
+    _end_now(code)
+
+
+def _end_now(code) -> None:
+    import atexit
+    import threading
+
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        print(code, file=sys.stderr)        # as sys.exit("message") does
+        code = 1
+    for t in threading.enumerate():
+        if t is not threading.current_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

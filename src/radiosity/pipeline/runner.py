@@ -22,7 +22,7 @@ from ..errors import ArgumentError, RadiosityError, type_name
 from ..formfactors.hemicube import hemicube_resolution
 from ..meshing import Mesh
 from .options import OptionsError, Settings
-from ..scene import Camera, Scene
+from ..scene import Camera, Scene, back_to_back
 from . import stages
 from .stages import PreparedScene, Stage, check_progress, check_settings
 
@@ -78,6 +78,10 @@ class Result:
         The settings the run used (None for a Result built by hand).
     hierarchy_ids : ndarray, (P,), int64, optional
         Hierarchical: the hierarchy element id of each patch (leaf); None otherwise.
+    direct_irradiance : ndarray, (P, 3), float64, optional
+        Solved for the direct image pass: each patch's mean direct irradiance
+        from the area emitters and the punctual lights (W per square unit), the
+        part the image computes per pixel; None otherwise.
     """
 
     scene: Scene
@@ -90,6 +94,7 @@ class Result:
     element_radiosity: np.ndarray | None = None   # (E, 3) B; None: each element shows its patch
     settings: Settings | None = None
     hierarchy_ids: np.ndarray | None = None      # (P,) hierarchical: element id of each leaf
+    direct_irradiance: np.ndarray | None = None  # (P, 3) direct pass: H from emitters and lights
 
     @property
     def patch_radiance(self) -> np.ndarray:
@@ -363,7 +368,13 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         def callback(state):
             watch(state, tol)
             return True if frames is None else frames(state)
-    emission, element_direct = light_emission(scene, mesh, timings)
+    # the direct image pass: the emitters' direct light sampled at the elements, like the lights'
+    if settings.render.image_pass == "direct":
+        emission, element_direct, direct_h = area_light_emission(scene, mesh, timings)
+    else:
+        (emission, element_direct), direct_h = light_emission(scene, mesh, timings), None
+    if frames is not None and direct_h is not None:
+        frames.emitted = mesh.patch_emitted_radiosity
     with Stage(timings, "solve", f"in the solve: {fewer_patches_advice(mesh, settings)}"):
         notify("solve", total=None)
         sol = (solve if channels is None else solve_channels)(
@@ -374,10 +385,15 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
         frames.final(sol)
     warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
+    if direct_h is not None:
+        # solved for the reflected light R (emission rho H): B = E + R
+        radiosity = radiosity + mesh.patch_emitted_radiosity
+        sol.radiosity = radiosity if np.ndim(sol.radiosity) == 2 else radiosity.reshape(
+            np.shape(sol.radiosity))
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings, settings=settings,
-                  element_radiosity=element_direct(radiosity))
+                  element_radiosity=element_direct(radiosity), direct_irradiance=direct_h)
 
 
 def _light_irradiance(scene):
@@ -390,6 +406,16 @@ def _light_irradiance(scene):
         mesh, scene.lights, elements, transmission=patch_transmission(scene, mesh))
 
 
+def _element_setup(mesh):
+    """Whether the elements are the patches, each element's emission less its patch's
+    (an emission map; 0.0 without), and whether elements have their own albedo."""
+    same = mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
+                                                                np.arange(mesh.n_patches))
+    d_emit = 0.0 if same or mesh.element_emission is None else \
+        np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
+    return same, d_emit, not same and mesh.element_albedo is not None
+
+
 def light_emission(scene, mesh, timings):
     """The solve's emission E + rho H (P, 3) with the lights' direct irradiance H, and a
     function of the patch solution giving the element radiosity (None: the patches').
@@ -397,12 +423,8 @@ def light_emission(scene, mesh, timings):
     The elements show their own direct light on the patch's indirect light,
     ``B_e = B_p + rho (H_e - H_p)``, so shadow edges follow the elements.
     """
-    same = mesh.n_elements == mesh.n_patches and np.array_equal(mesh.element_patch,
-                                                                np.arange(mesh.n_patches))
     # an emission map: each element emits its own texels' mean, not its patch's
-    d_emit = 0.0 if same or mesh.element_emission is None else \
-        np.pi * mesh.element_emission - mesh.patch_emitted_radiosity[mesh.element_patch]
-    textured = not same and mesh.element_albedo is not None
+    same, d_emit, textured = _element_setup(mesh)
     if not scene.lights:
         if textured:
             return mesh.patch_emitted_radiosity, _textured_elements(mesh, d_emit, 0.0, 0.0)
@@ -419,13 +441,48 @@ def light_emission(scene, mesh, timings):
         h_e = element_irradiance(mesh, scene.lights, rays=rays)
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_emitted_radiosity + mesh.patch_reflectance * h_p
+    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p)
+
+
+def _element_function(mesh, same, textured, d_emit, h_e, h_p):
+    """:func:`light_emission`'s second value: the element B from the patch B (None
+    where the elements are the patches)."""
     if same:
-        return emission, lambda b: None
+        return lambda b: None
     if textured:
-        return emission, _textured_elements(mesh, d_emit, h_e, h_p)
+        return _textured_elements(mesh, d_emit, h_e, h_p)
     rho_e = mesh.element_reflectance
-    return emission, lambda b: (b[mesh.element_patch] + d_emit
-                                + rho_e * (h_e - h_p[mesh.element_patch]))
+    return lambda b: (b[mesh.element_patch] + d_emit + rho_e * (h_e - h_p[mesh.element_patch]))
+
+
+def area_light_emission(scene, mesh, timings):
+    """The solve's emission for the direct image pass: ``rho H`` (P, 3), H the direct
+    irradiance from the area emitters (sampled at the elements:
+    :func:`radiosity.formfactors.area_lights.element_area_irradiance`) and every
+    light, so the solve gives the reflected light R and the caller adds E
+    (``B = E + R``): no form factor carries direct light. Also the element function
+    (as :func:`light_emission`'s) and the (P, 3) patch H of what the image computes
+    per pixel (area emitters and punctual lights, not a sky dome)."""
+    same, d_emit, textured = _element_setup(mesh)
+    from ..formfactors.area_lights import area_emitters, element_area_irradiance, \
+        punctual_lights
+    from ..formfactors.direct_light import element_irradiance, patch_irradiance, patch_transmission
+    from ..rays import RayScene
+
+    with Stage(timings, "direct_light", "tracing the lights' shadow rays: use fewer "
+                                         "patches (--patches)"):
+        rays = RayScene(mesh.vertices, mesh.patches,
+                        transmission=patch_transmission(scene, mesh))
+        h_px = element_area_irradiance(mesh, area_emitters(mesh, scene), rays)
+        punctual = punctual_lights(scene.lights)
+        if punctual:
+            h_px = h_px + element_irradiance(mesh, punctual, rays=rays)
+        h_e = h_px + (element_irradiance(mesh, [scene.sky], rays=rays)
+                      if scene.sky is not None else 0.0)
+        h_p = patch_irradiance(mesh, h_e)
+    emission = mesh.patch_reflectance * h_p
+    return emission, _element_function(mesh, same, textured, d_emit, h_e, h_p), \
+        patch_irradiance(mesh, h_px)
 
 
 def _textured_elements(mesh, d_emit, h_e, h_p):
@@ -449,6 +506,10 @@ def _textured_elements(mesh, d_emit, h_e, h_p):
 ANNOUNCE_SECONDS = 10.0
 #: Hemicube rows timed for that estimate (spread over the patches).
 SAMPLE_ROWS = 16
+#: Below this many patches nothing is timed or announced: the form factors of such a
+#: mesh take a small fraction of ANNOUNCE_SECONDS, and the sample would be a third of a
+#: tiny run's hemicubes (18 of 51 for the Cornell box at 50 patches).
+ANNOUNCE_MIN_PATCHES = 500
 
 
 def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
@@ -461,7 +522,8 @@ def _announce_cost(notify, mesh, settings, resolution, camera) -> None:
     """
     plan = getattr(notify, "plan", None)
     ff = settings.form_factors
-    if plan is None or ff.method != "hemicube" or ff.matrix_free or mesh.n_patches < 2:
+    if plan is None or ff.method != "hemicube" or ff.matrix_free \
+            or mesh.n_patches < ANNOUNCE_MIN_PATCHES:
         return
     import time
 
@@ -638,8 +700,10 @@ def render_radiance(scene: Scene, mesh: Mesh, patch_radiance: np.ndarray,
                                interpolation=ro.interpolation,
                                crease_angle_deg=ro.crease_angle_deg, spp=ro.spp)
     sh = shade(mesh, element_radiance, ro.interpolation, crease_angle_deg=ro.crease_angle_deg)
+    sided = back_to_back(mesh.surface_names, scene)
     return render_image(camera, sh.vertices, sh.cells, sh.vertex_values, spp=ro.spp,
-                        flat_values=sh.cell_values)
+                        flat_values=sh.cell_values,
+                        front_only=sided[mesh.element_surface[sh.cell_element]])
 
 
 def render_result(result: Result, settings: Settings | None = None) -> np.ndarray:
@@ -712,9 +776,16 @@ def render(result: Result, camera: Camera | None = None, *, settings: Settings |
 def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
     ro = settings.render
     advice = _image_advice(camera_for(result.scene, ro.camera), ro.spp)
-    with Stage(timings, "render", advice):
-        image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
-                                result.element_radiance)
+    rays = None
+    solved = result.settings or settings
+    if ro.image_pass == "direct" and result.hierarchy_ids is None and \
+            solved.form_factors.method != "hierarchical":
+        # direct light per pixel sample; the mesh shows the reflected light only
+        image, rays = _render_direct(result, settings, timings, advice)
+    else:
+        with Stage(timings, "render", advice):
+            image = render_radiance(result.scene, result.mesh, result.patch_radiance, settings,
+                                    result.element_radiance)
     sky = result.scene.sky
     if sky is not None:
         # camera rays that leave the scene see the sky (the raster leaves them black)
@@ -730,10 +801,43 @@ def _render(result: Result, settings: Settings, timings: dict) -> np.ndarray:
             camera = camera_for(result.scene, ro.camera)
             interp = "flat" if ro.interpolation == "flat" else "gouraud"
             image = image + specular_image(result.scene, result.mesh, result.element_radiance,
-                                           camera, spp=ro.spp, seed=ro.seed,
+                                           camera, spp=ro.spp, seed=ro.seed, ray_scene=rays,
                                            interpolation=interp,
                                            crease_angle_deg=ro.crease_angle_deg)
     return image
+
+
+def _render_direct(result: Result, settings: Settings, timings: dict, advice: str):
+    """The direct image pass (:mod:`radiosity.raster.direct_pass`): the mesh drawn with
+    its reflected light only, plus the direct light at each pixel sample. Returns the
+    image and the ray scene over the elements (for the specular pass)."""
+    from ..raster.direct_pass import (direct_image, element_rays, indirect_element_radiance,
+                                     indirect_irradiance, reflected_irradiance)
+
+    ro, scene, mesh = settings.render, result.scene, result.mesh
+    with Stage(timings, "render", advice):
+        rays = element_rays(scene, mesh)
+        # with a final gather the first bounce is gathered per sample: the mesh shows L_e only
+        if ro.final_gather:
+            h_ind = 0.0
+        elif result.direct_irradiance is not None or result.form_factors is None:
+            # no form factors kept (a relit basis): the direct part again, as the solve took it
+            h = result.direct_irradiance if result.direct_irradiance is not None else \
+                area_light_emission(scene, mesh, {})[2]
+            h_ind = reflected_irradiance(mesh, result.patch_radiosity, h)
+        else:
+            h_ind = indirect_irradiance(scene, mesh, result.form_factors, result.patch_radiosity,
+                                        rays)
+        image = render_radiance(scene, mesh, result.patch_radiance, settings,
+                                indirect_element_radiance(mesh, h_ind))
+    with Stage(timings, "direct", advice):
+        reflected = result.element_radiance - mesh.element_emitted_radiance
+        image = image + direct_image(scene, mesh, camera_for(scene, ro.camera),
+                                     spp=min(ro.direct_spp, ro.spp),
+                                     light_samples=ro.light_samples, seed=ro.seed, rays=rays,
+                                     final_gather=ro.final_gather,
+                                     element_reflected=reflected).astype(np.float32)
+    return image, rays
 
 
 class _FrameWriter:
@@ -741,7 +845,13 @@ class _FrameWriter:
 
     Without the ambient term the room starts dark and brightens frame by
     frame, as the lecture describes; with it, unshot energy is shown as a
-    uniform ambient glow from the first frame.
+    uniform ambient glow from the first frame. Under auto exposure a frame is
+    not metered on itself (that made the brightness jump back and forth
+    between frames) but on the solution it heads for: the current radiosity
+    plus the lecture's ambient term of the light not yet passed on (the unshot
+    radiosity; for the sweeping solvers, the last sweep's change), which tends
+    to the final solution, so the frames close in on the final image. The last
+    frame is the final solution with the final image's own exposure.
     """
 
     def __init__(self, scene: Scene, mesh: Mesh, settings: Settings):
@@ -754,19 +864,33 @@ class _FrameWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.count = 0
         self.next = 0
+        self.emitted = None                  # set when the solve is for the reflected light only
+        self.previous = None                 # the last sweep's radiosity (sweeping solvers)
 
-    def _write(self, radiosity) -> None:
+    def _radiance(self, radiosity) -> np.ndarray:
+        radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
+        if self.emitted is not None:          # solved for the reflected light only
+            radiance = radiance + self.emitted / np.pi
+        return radiance
+
+    def _write(self, radiosity, heading_for=None) -> None:
+        """A frame of ``radiosity``; auto exposed as ``heading_for`` would be (None: itself)."""
         from ..raster.image import write_image
 
-        radiance = np.asarray(radiosity, dtype=np.float64).reshape(self.mesh.n_patches, -1) / np.pi
-        image = render_radiance(self.scene, self.mesh, radiance, self.settings)
-        write_image(self.dir / f"frame_{self.count:04d}.png", image,
-                    exposure=display_exposure(self.scene, image, self.settings)[0],
+        image = render_radiance(self.scene, self.mesh, self._radiance(radiosity), self.settings)
+        stops, source = display_exposure(self.scene, image, self.settings)
+        if source == "auto" and heading_for is not None:
+            stops, _ = display_exposure(self.scene, render_radiance(
+                self.scene, self.mesh, self._radiance(heading_for), self.settings), self.settings)
+        write_image(self.dir / f"frame_{self.count:04d}.png", image, exposure=stops,
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
     def write_mesh(self, mesh: Mesh, patch_radiosity, element_radiosity) -> None:
-        """A frame of a solution on its own mesh (hierarchical: each pass's leaves)."""
+        """A frame of a solution on its own mesh (hierarchical: each pass's leaves).
+
+        Each pass ends converged on its links: metered on itself, as a final image is.
+        """
         from ..raster.image import write_image
 
         image = render_radiance(self.scene, mesh, np.asarray(patch_radiosity) / np.pi,
@@ -776,14 +900,32 @@ class _FrameWriter:
                     tonemap=self.settings.render.tonemap)
         self.count += 1
 
+    def _heading_for(self, state) -> np.ndarray:
+        """``B + rho * ambient(U)``: U the unshot radiosity, or the last sweep's change."""
+        from ..solvers.progressive import ambient_term
+
+        m = self.mesh
+        B = np.asarray(state.radiosity, dtype=np.float64).reshape(m.n_patches, -1)
+        if state.unshot is not None:
+            U = np.asarray(state.unshot, dtype=np.float64).reshape(B.shape)
+        else:
+            U = B if self.previous is None else B - self.previous
+            self.previous = B.copy()
+        R = np.broadcast_to(np.asarray(state.reflectance, dtype=np.float64).reshape(
+            m.n_patches, -1), B.shape)
+        return B + R * ambient_term(np.maximum(U, 0.0), R, m.patch_area)
+
     def __call__(self, state) -> bool:
         # frames thin out geometrically: early shots change the image most
+        progressive = state.unshot is not None
         if state.iteration >= self.next:
-            progressive = state.unshot is not None
             self._write(state.display_radiosity(self.settings.render.ambient) if progressive
-                        else state.radiosity)
+                        else state.radiosity, self._heading_for(state))
             self.next = max(state.iteration + 1, int(state.iteration * 1.25)) if progressive \
                 else state.iteration + 1
+        elif not progressive:
+            self.previous = np.array(state.radiosity, dtype=np.float64).reshape(
+                self.mesh.n_patches, -1)
         return True
 
     def final(self, solution) -> None:
@@ -827,7 +969,7 @@ def display_exposure(scene: Scene, image: np.ndarray, settings: Settings | None 
     (:attr:`Scene.exposure`, 0 for the built-ins) unless the settings say
     ``"auto"``; else :func:`radiosity.raster.tonemap.auto_exposure` of the image
     for the settings' tone curve. (Progress frames under auto exposure are
-    each metered on their own.)
+    metered on the solution they head for: ``_FrameWriter``.)
     """
     from ..raster.tonemap import resolve_exposure
 

@@ -32,10 +32,11 @@ from .material import MAX_REFLECTANCE, Material
 from .model import LENGTH_UNITS, MAX_EXTENT, MIN_EXTENT, Scene, check_scale
 from .surface import (Surface, fan_triangles, first_copies, polygon_area_vectors, surface_mean_albedo,
                       surface_mean_map)
-from .two_sided import BACK_SUFFIX, expand_two_sided, two_sided_offset
+from .two_sided import BACK_SUFFIX, back_to_back, expand_two_sided, two_sided_offset
 
 __all__ = [
     "Material", "Surface", "Camera", "Scene", "polygon_area_vectors", "check_scale", "MIN_EXTENT",
     "MAX_EXTENT", "MAX_REFLECTANCE", "LENGTH_UNITS", "expand_two_sided", "two_sided_offset",
+    "back_to_back",
     "BACK_SUFFIX", "fan_triangles", "surface_mean_albedo", "surface_mean_map", "first_copies",
 ]

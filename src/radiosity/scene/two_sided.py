@@ -18,7 +18,7 @@ from .surface import Surface
 if TYPE_CHECKING:
     from .model import Scene
 
-__all__ = ["BACK_SUFFIX", "two_sided_offset", "expand_two_sided"]
+__all__ = ["BACK_SUFFIX", "two_sided_offset", "expand_two_sided", "back_to_back"]
 
 
 #: Appended to a two-sided surface's name to name its back copy.
@@ -47,6 +47,30 @@ def two_sided_offset(scene: "Scene") -> float:
     lo, hi = scene.bounds
     extent = max(float(np.linalg.norm(hi - lo)), float(np.abs(np.concatenate([lo, hi])).max()))
     return _BACK_OFFSET_REL * extent
+
+
+def back_to_back(surface_names, scene: "Scene | None" = None) -> np.ndarray:
+    """Which of ``surface_names`` are one of two sides back to back, (S,) bool.
+
+    With ``scene`` (expanded by :func:`expand_two_sided`): the back copies it
+    holds and their fronts. Without (a mesh read back from a file): the names
+    ``"<name> (back)"`` or ``"<name> (back K)"`` whose ``<name>`` is there too,
+    and those fronts. The renderer draws such a surface from its front only
+    (:func:`radiosity.raster.render_image`, ``front_only``).
+    """
+    names = list(surface_names)
+    if scene is not None:
+        pair = {s.back_of for s in scene.surfaces if s.back_of is not None}
+        pair |= {s.name for s in scene.surfaces if s.back_of is not None}
+    else:
+        import re
+
+        present, pair = set(names), set()
+        for n in names:
+            m = re.fullmatch(r"(.*) \(back(?: \d+)?\)", n, flags=re.S)
+            if m and m.group(1) in present:
+                pair |= {n, m.group(1)}
+    return np.array([n in pair for n in names], dtype=bool)
 
 
 def _back_copy(surface: Surface, offset: float, name: str) -> Surface:
