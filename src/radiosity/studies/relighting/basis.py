@@ -336,7 +336,7 @@ def _basis_hierarchical(prepared, groups, notify, timings) -> Basis:
             emission = np.pi * group_scenes[g].surface_optics()[1]
             lights = [by_name[n] for n in grp.lights if n in by_name]
             direct = lights_direct(h, lights, rays) if lights else None
-            B, _, converged = solve_on_links(h, links, emission, direct, **kw)
+            B, _, converged = solve_on_links(h, links, emission, direct, send=sol.send, **kw)
             if not converged:
                 warnings.warn(f"light group '{grp.name}': its solve on the links stopped "
                               "before converging (--max-iterations)", stacklevel=3)
