@@ -257,3 +257,17 @@ def test_sky_through_a_window_hierarchical_matches_the_stored_matrix_per_surface
     assert set(a) == set(b)
     for name in a:
         assert a[name] == pytest.approx(b[name], rel=0.03), name
+
+
+def test_direct_and_mesh_image_passes_solve_a_sky_with_sun_alike():
+    # the direct pass solves for the reflected light with the sun among the punctual
+    # lights; the dome's own irradiance must not carry the sun a second time
+    from radiosity.pipeline.runner import Settings, solve_scene
+
+    surfaces, mats, cam = _room(True)
+    sc = Scene(surfaces, mats, cam, lights=(Sky.clear(100.0, 35.0, 1.0, sun=300.0),))
+    a = solve_scene(sc, Settings(max_edge=0.2, method="exact", tol=1e-9, image_pass="mesh"))
+    b = solve_scene(sc, Settings(max_edge=0.2, method="exact", tol=1e-9, image_pass="direct"))
+    ra, rb = a.surface_radiance(), b.surface_radiance()
+    for name in ra:
+        assert rb[name] == pytest.approx(ra[name], rel=1e-3), name

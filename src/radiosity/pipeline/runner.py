@@ -8,6 +8,7 @@ Each stage is timed; the command line and the library both call :func:`run`
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import time
@@ -477,7 +478,9 @@ def area_light_emission(scene, mesh, timings):
         punctual = punctual_lights(scene.lights)
         if punctual:
             h_px = h_px + element_irradiance(mesh, punctual, rays=rays)
-        h_e = h_px + (element_irradiance(mesh, [scene.sky], rays=rays)
+        # the dome alone: its sun is among the punctual lights above, counted once
+        h_e = h_px + (element_irradiance(mesh, [dataclasses.replace(scene.sky, sun=None)],
+                                         rays=rays)
                       if scene.sky is not None else 0.0)
         h_p = patch_irradiance(mesh, h_e)
     emission = mesh.patch_reflectance * h_p
