@@ -882,8 +882,10 @@ def test_a_double_sided_plate_between_two_lamps_is_lit_on_each_side():
     g.node(name="top", mesh=g.mesh(g.primitive(material=1)),
            translation=[0, 1, 0.5], rotation=[1, 0, 0, 0])
     g.node(name="bottom", mesh=g.mesh(g.primitive(material=2)), translation=[0, 0, -0.5])
+    # the mesh pass: the lamps' light through the exact form factors (the direct pass
+    # samples it at 3 x 3 points an element, 0.45% off at 32 patches)
     L = solve_scene(parse_gltf(g.finish()),
-                    Settings(method="exact", patches=32)).surface_radiance()
+                    Settings(method="exact", patches=32, image_pass="mesh")).surface_radiance()
     F = parallel_rectangles(1.0, 1.0, 0.5)
     assert L["plate"] == pytest.approx(np.full(3, 0.6 * 2.0 * F), rel=2e-3)
     assert L["plate (back)"] == pytest.approx(np.full(3, 0.6 * 0.5 * F), rel=2e-3)
