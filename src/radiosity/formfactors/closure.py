@@ -66,6 +66,24 @@ K_BOUND = 2.0
 
 
 @njit
+def _add_axes(WQ, c, a, wx, wy, wz):
+    """Adds weight ``a`` along direction w to cluster c's six axis exitances (+x, -x, +y,
+    -y, +z, -z: each axis takes the part of w that points its way)."""
+    if wx > 0:
+        WQ[c, 0] += a * wx
+    else:
+        WQ[c, 1] -= a * wx
+    if wy > 0:
+        WQ[c, 2] += a * wy
+    else:
+        WQ[c, 3] -= a * wy
+    if wz > 0:
+        WQ[c, 4] += a * wz
+    else:
+        WQ[c, 5] -= a * wz
+
+
+@njit
 def _adjoint(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_coef, g_dir,
              area, normal, parent, cl_first, cl_last, cl_left, cl_parent, cl_proj, n_roots, W, WQ):
     """The adjoint of one gather: ``W[e]`` the power received by all receivers per unit
@@ -79,18 +97,7 @@ def _adjoint(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_
         a = area[c_recv[i]] * c_coef[i]
         c = c_src[i]
         wx, wy, wz = c_dir[i, 0], c_dir[i, 1], c_dir[i, 2]
-        if wx > 0:
-            WQ[c, 0] += a * wx
-        else:
-            WQ[c, 1] -= a * wx
-        if wy > 0:
-            WQ[c, 2] += a * wy
-        else:
-            WQ[c, 3] -= a * wy
-        if wz > 0:
-            WQ[c, 4] += a * wz
-        else:
-            WQ[c, 5] -= a * wz
+        _add_axes(WQ, c, a, wx, wy, wz)
     for i in range(len(g_recv)):
         c, s, f = g_recv[i], g_src[i], g_coef[i]
         wx, wy, wz = g_dir[i, 0], g_dir[i, 1], g_dir[i, 2]
@@ -104,18 +111,7 @@ def _adjoint(n, recv, src, coef, c_recv, c_src, c_coef, c_dir, g_recv, g_src, g_
                                       + normal[s, 2] * wz)
         else:
             q = -s - 1
-            if wx > 0:
-                WQ[q, 0] += a * wx
-            else:
-                WQ[q, 1] -= a * wx
-            if wy > 0:
-                WQ[q, 2] += a * wy
-            else:
-                WQ[q, 3] -= a * wy
-            if wz > 0:
-                WQ[q, 4] += a * wz
-            else:
-                WQ[q, 5] -= a * wz
+            _add_axes(WQ, q, a, wx, wy, wz)
     # a cluster's exitance is the sum of its children's: their weight is their parent's
     for c in range(1, len(cl_first)):
         p = cl_parent[c]
