@@ -7,7 +7,6 @@ pairs of their faces, and the room still balances its power.
 """
 
 import numpy as np
-import pytest
 
 from radiosity.formfactors.hierarchical import LUMINANCE
 from radiosity.meshing.hierarchy import build_hierarchy
@@ -86,9 +85,6 @@ def test_many_small_parts_refine_to_a_bounded_link_count():
     assert 0.3 * walls < parts < 3.0 * walls
 
 
-@pytest.mark.xfail(strict=True, reason="known: the source closure (formfactors/closure.py) and the "
-                   "clustered clutter together balance to -3.0% (-1.3% with closure=False); "
-                   "the closure's per-leaf sent fraction does not yet see atomic clusters")
 def test_clutter_room_balances_its_power_as_before():
     # a closed room absorbs what it emits; the clustered clutter keeps the balance the
     # element links had (-1.26% before, -1.32% after, at epsilon 1e-4; the shortfall

@@ -519,7 +519,12 @@ def solve_hierarchical(h: Hierarchy, ray_scene, *, epsilon: float = 1e-5,
             _initial(h.n, B, h.area, h.parent, h.child, h.surface, h.emission, h.reflectance,
                      np.zeros(3), H)
             _pull_clusters(B, h.area, h.normal, h.cl_first, h.cl_last, h.cl_left, h.cl_right, Q)
-        if closing is not None:
+        # the closure's adjoint is checked on element links only: with cluster links
+        # among them it mis-weights (a two-sided plate's back 37% dark, clutter -3.0%
+        # where -1.3% without), so such links are gathered as refined
+        if closing is not None and (len(links.c_recv) or len(links.g_recv)):
+            sol.send = None
+        elif closing is not None:
             sol.send = closing.factors(links, B)
             sol.closure_rays = closing.rays
         t1 = time.perf_counter()
