@@ -180,7 +180,10 @@ def test_progress_frames_brighten_to_the_final_image(tmp_path, solver):
     means = _means(frames)
     assert len(means) >= 4
     assert means[0] < 0.8 * means[-1]                          # starts dark
-    assert all(b >= a - 0.5 for a, b in zip(means, means[1:]))  # and brightens
+    solve = means[:-1]                                         # the solve's frames
+    assert all(b >= a - 0.5 for a, b in zip(solve, solve[1:]))  # brighten
+    # and the last is the rendered image (direct light per pixel, not the mesh's)
+    assert abs(means[-1] - solve[-1]) < 1.5
     last = sorted(frames.glob("frame_*.png"))[-1]
     np.testing.assert_array_equal(np.asarray(Image.open(last)), np.asarray(Image.open(out)))
 

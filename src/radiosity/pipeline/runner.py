@@ -96,6 +96,8 @@ class Result:
     settings: Settings | None = None
     hierarchy_ids: np.ndarray | None = None      # (P,) hierarchical: element id of each leaf
     direct_irradiance: np.ndarray | None = None  # (P, 3) direct pass: H from emitters and lights
+    # direct pass: the progress frames' writer, whose last frame is the rendered image
+    frames: object | None = field(default=None, repr=False, compare=False)
 
     @property
     def patch_radiance(self) -> np.ndarray:
@@ -382,7 +384,7 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
             F if channels is None else channels, mesh.patch_reflectance, emission,
             method=so.solver, tol=so.tol, max_iterations=so.max_iterations,
             areas=mesh.patch_area, callback=callback, **options)
-    if frames is not None:
+    if frames is not None and direct_h is None:
         frames.final(sol)
     warn_if_unconverged(sol)
     radiosity = np.asarray(sol.radiosity, dtype=np.float64).reshape(mesh.n_patches, -1)
@@ -394,7 +396,8 @@ def _form_factors_and_solve(scene, mesh, settings, notify, timings) -> Result:
     if not np.all(np.isfinite(radiosity)):
         raise RadiosityError("the solve produced non-finite radiosity")
     return Result(scene, mesh, F, sol, radiosity, timings, settings=settings,
-                  element_radiosity=element_direct(radiosity), direct_irradiance=direct_h)
+                  element_radiosity=element_direct(radiosity), direct_irradiance=direct_h,
+                  frames=frames if direct_h is not None else None)
 
 
 def _light_irradiance(scene):
@@ -730,6 +733,9 @@ def render_result(result: Result, settings: Settings | None = None) -> np.ndarra
     """
     image = _render(_result(result), check_settings(settings), result.timings)
     result.image = image
+    if result.frames is not None:            # the progress frames end on this image
+        result.frames.final_image(image)
+        result.frames = None
     return image
 
 
@@ -934,6 +940,16 @@ class _FrameWriter:
     def final(self, solution) -> None:
         """The last frame is the final solution, as the final image shows it."""
         self._write(solution.radiosity)
+
+    def final_image(self, image) -> None:
+        """The last frame is the rendered image itself (the direct pass computes its
+        direct light per pixel, which the frames of the solve do not show)."""
+        from ..raster.image import write_image
+
+        write_image(self.dir / f"frame_{self.count:04d}.png", image,
+                    exposure=display_exposure(self.scene, image, self.settings)[0],
+                    tonemap=self.settings.render.tonemap)
+        self.count += 1
 
 
 def default_camera(scene: Scene, width: int = 256, height: int = 256) -> Camera:
